@@ -1,0 +1,28 @@
+cmake_minimum_required(VERSION 3.25)
+project(caustica VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+option(CAUSTICA_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(CAUSTICA_BUILD_BENCHMARKS "Build the Google Benchmarks" ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(CausticaDependencies)
+
+# Warnings live in one interface target (every project target links it).
+add_library(caustica_warnings INTERFACE)
+target_compile_options(caustica_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+
+add_subdirectory(src)
+add_subdirectory(apps)
+
+if(CAUSTICA_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,19 @@
+# Finds every dependency from Debian 12's packages, working around the packaging quirks listed
+# in the project's dependency notes. Nothing is downloaded.
+find_package(PkgConfig REQUIRED)
+find_package(Threads REQUIRED)
+find_package(TBB REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(embree 3 REQUIRED)
+
+# OpenImageIO's CMake config needs openimageio-tools and opencv; pkg-config does not.
+pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+
+# CGAL is header-only here; keep it inside a few translation units (src/geometry/cgal_*.cpp).
+find_package(CGAL REQUIRED)
+include(CGAL_TBB_support)
+
+# After CGAL, a plain find_package(OpenMesh) would pick CGAL's find module: ask for the config.
+find_package(OpenMesh CONFIG REQUIRED)

@@ -1,0 +1,44 @@
+// The plain triangle mesh at every boundary between pipeline stages (mm).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "core/vec.h"
+
+namespace caustica {
+
+struct TriMesh {
+  std::vector<Vec3> vertices;                          ///< mm
+  std::vector<std::array<uint32_t, 3>> triangles;      ///< counter-clockwise seen from outside
+};
+
+struct Box3 {
+  Vec3 lo{1e300, 1e300, 1e300};
+  Vec3 hi{-1e300, -1e300, -1e300};
+  void extend(const Vec3& p);
+  bool empty() const { return lo.x > hi.x; }
+  /// Largest absolute coordinate: the scale that floating-point tolerances are taken from.
+  double magnitude() const;
+};
+
+Box3 boundingBox(const TriMesh& mesh);
+
+/// Signed volume (mm^3) by the divergence theorem; positive for a closed, outward mesh.
+double signedVolume(const TriMesh& mesh);
+
+/// Total surface area (mm^2).
+double surfaceArea(const TriMesh& mesh);
+
+/// Reverses every triangle's winding.
+void flipOrientation(TriMesh& mesh);
+
+/// Merges vertices with bit-identical coordinates (the welding a triangle soup from STL needs).
+/// Triangles keep their order; unused vertices are dropped.
+void weldExact(TriMesh& mesh);
+
+/// Rounds every coordinate to the nearest float32, the precision an STL file stores.
+void roundToFloat(TriMesh& mesh);
+
+}  // namespace caustica

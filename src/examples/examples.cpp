@@ -1,0 +1,114 @@
+#include "examples/examples.h"
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+
+namespace caustica {
+namespace {
+
+bool ring(double x, double y) {
+  const double r = std::hypot(x, y);
+  return r > 0.45 && r < 0.75;
+}
+
+/// Even-odd point-in-polygon test.
+bool insidePolygon(const std::vector<std::pair<double, double>>& poly, double x, double y) {
+  bool in = false;
+  for (size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
+    const auto [xi, yi] = poly[i];
+    const auto [xj, yj] = poly[j];
+    if ((yi > y) != (yj > y) && x < (xj - xi) * (y - yi) / (yj - yi) + xi) in = !in;
+  }
+  return in;
+}
+
+/// A regular star with `points` tips, outer radius `ro`, inner `ri`, turned by `turn` radians
+/// (one tip points up when turn = 0).
+std::function<bool(double, double)> star(int points, double ro, double ri, double turn) {
+  std::vector<std::pair<double, double>> poly;
+  for (int k = 0; k < 2 * points; ++k) {
+    const double a = M_PI / 2 + turn + k * M_PI / points;
+    const double r = k % 2 ? ri : ro;
+    poly.push_back({r * std::cos(a), r * std::sin(a)});
+  }
+  return [poly](double x, double y) { return insidePolygon(poly, x, y); };
+}
+
+struct PatternDef {
+  std::string name;
+  std::function<bool(double, double)> shape;
+  double distance;
+};
+
+std::string writeScene(const std::string& dir, const nlohmann::json& object,
+                       const std::vector<PatternDef>& pats, double size, int image_px,
+                       const nlohmann::json& trace) {
+  ensureDirectory(dir);
+  nlohmann::json j;
+  j["object"] = object;
+  j["light"] = {{"type", "directional"}, {"direction", {0, 0, 1}}};
+  j["patterns"] = nlohmann::json::array();
+  for (const PatternDef& p : pats) {
+    writeGreyPng(dir + "/" + p.name + ".png", drawShape(image_px, p.shape));
+    j["patterns"].push_back({{"name", p.name},
+                             {"image", p.name + ".png"},
+                             {"distance", p.distance},
+                             {"size", {size, size}},
+                             {"center", {0, 0}},
+                             {"weight", 1}});
+  }
+  j["trace"] = trace;
+  j["solver"] = {{"name", "joint-pmf"}, {"mode", "sample"}, {"seed", 1}};
+  const std::string path = dir + "/scene.json";
+  writeFileAtomically(path, [&](std::ostream& out) { out << j.dump(2) << '\n'; });
+  return path;
+}
+
+}  // namespace
+
+Image drawShape(int size, const std::function<bool(double, double)>& inside) {
+  Image img(size, size);
+  constexpr int kSuper = 4;
+  for (int y = 0; y < size; ++y)
+    for (int x = 0; x < size; ++x) {
+      int hits = 0;
+      for (int sy = 0; sy < kSuper; ++sy)
+        for (int sx = 0; sx < kSuper; ++sx) {
+          const double u = -1 + 2 * (x + (sx + 0.5) / kSuper) / size;
+          const double v = 1 - 2 * (y + (sy + 0.5) / kSuper) / size;  // row 0 at the top
+          hits += inside(u, v);
+        }
+      img.at(x, y) = float(hits) / (kSuper * kSuper);
+    }
+  return img;
+}
+
+void writeGreyPng(const std::string& path, const Image& img) {
+  std::vector<float> rgb(img.pixels.size() * 3);
+  for (size_t i = 0; i < img.pixels.size(); ++i)
+    rgb[3 * i] = rgb[3 * i + 1] = rgb[3 * i + 2] = linearToSrgb(img.pixels[i]);
+  writePngRgb(path, img.width, img.height, rgb);
+}
+
+std::vector<std::string> exampleNames() { return {"default", "single"}; }
+
+std::string writeExample(const std::string& name, const std::string& dir) {
+  const nlohmann::json object = {{"width", 40},     {"height", 40},       {"cells", {64, 64}},
+                                 {"thickness", 6},  {"ior", 1.49},        {"max_tilt_deg", 30},
+                                 {"min_thickness", 2}};
+  const nlohmann::json trace = {{"rays_per_cell", 16}, {"max_depth", 12}, {"seed", 1}};
+  if (name == "default")
+    return writeScene(dir, object,
+                      {{"ring", ring, 150.0}, {"star", star(5, 0.9, 0.4, 0.0), 300.0}}, 40.0, 128,
+                      trace);
+  if (name == "single")
+    return writeScene(dir, object, {{"star", star(5, 0.9, 0.4, 0.0), 200.0}}, 40.0, 128, trace);
+  std::string names;
+  for (const std::string& n : exampleNames()) names += (names.empty() ? "" : ", ") + n;
+  throw InputError("example '" + name + "' is not allowed: one of " + names);
+}
+
+}  // namespace caustica

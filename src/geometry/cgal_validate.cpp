@@ -1,0 +1,108 @@
+// The only translation unit that includes CGAL's Polygon Mesh Processing (slow to compile).
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/connected_components.h>
+#include <CGAL/Polygon_mesh_processing/manifoldness.h>
+#include <CGAL/Polygon_mesh_processing/measure.h>
+#include <CGAL/Polygon_mesh_processing/orientation.h>
+#include <CGAL/Polygon_mesh_processing/polygon_soup_to_polygon_mesh.h>
+#include <CGAL/Polygon_mesh_processing/repair_polygon_soup.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Polygon_mesh_processing/shape_predicates.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/boost/graph/helpers.h>
+
+#include <array>
+#include <iterator>
+#include <sstream>
+#include <vector>
+
+#include "geometry/validate.h"
+
+namespace PMP = CGAL::Polygon_mesh_processing;
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = Kernel::Point_3;
+using SurfaceMesh = CGAL::Surface_mesh<Point>;
+
+namespace caustica {
+namespace {
+
+/// Stops the self-intersection report after a cap, so a badly broken mesh stays cheap.
+struct CappedCounter {
+  size_t* count;
+  size_t cap;
+  struct Stop {};
+  CappedCounter& operator=(const std::pair<SurfaceMesh::Face_index, SurfaceMesh::Face_index>&) {
+    if (++*count >= cap) throw Stop{};
+    return *this;
+  }
+  CappedCounter& operator*() { return *this; }
+  CappedCounter& operator++() { return *this; }
+  CappedCounter operator++(int) { return *this; }
+};
+
+}  // namespace
+
+std::string MeshCheck::problem() const {
+  std::ostringstream os;
+  if (!polygon_mesh) os << "not a 2-manifold polygon mesh (edges shared by more than two triangles, or inconsistent orientation)";
+  else if (!closed) os << "not closed (" << border_edges << " border edges)";
+  else if (non_manifold_vertices) os << non_manifold_vertices << " non-manifold vertices";
+  else if (!outward) os << "not oriented outward";
+  else if (self_intersections) os << self_intersections << (self_intersection_capped ? "+" : "") << " pairs of self-intersecting triangles";
+  else if (degenerate_faces) os << degenerate_faces << " zero-area triangles";
+  else if (!(volume_mm3 > 0)) os << "volume " << volume_mm3 << " mm^3 is not positive";
+  return os.str();
+}
+
+MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
+  MeshCheck r;
+  r.vertices = mesh.vertices.size();
+  r.triangles = mesh.triangles.size();
+  std::vector<Point> points;
+  points.reserve(mesh.vertices.size());
+  for (const Vec3& v : mesh.vertices) points.emplace_back(v.x, v.y, v.z);
+  std::vector<std::array<size_t, 3>> polygons;
+  polygons.reserve(mesh.triangles.size());
+  for (const auto& t : mesh.triangles) polygons.push_back({t[0], t[1], t[2]});
+
+  // Zero-area triangles, decided with exact predicates on the input coordinates.
+  for (const auto& t : polygons)
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2] ||
+        CGAL::collinear(points[t[0]], points[t[1]], points[t[2]]))
+      ++r.degenerate_faces;
+
+  r.polygon_mesh = PMP::is_polygon_soup_a_polygon_mesh(polygons);
+  if (!r.polygon_mesh) return r;
+
+  SurfaceMesh sm;
+  PMP::polygon_soup_to_polygon_mesh(points, polygons, sm);
+  for (auto h : sm.halfedges())
+    if (sm.is_border(h)) ++r.border_edges;
+  r.closed = r.border_edges == 0;
+  std::vector<SurfaceMesh::Halfedge_index> nm;
+  PMP::non_manifold_vertices(sm, std::back_inserter(nm));
+  r.non_manifold_vertices = nm.size();
+  r.manifold = r.non_manifold_vertices == 0;
+
+  auto fcc = sm.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:cc", 0).first;
+  r.components = PMP::connected_components(sm, fcc);
+  r.area_mm2 = PMP::area(sm);
+  if (r.closed) {
+    r.volume_mm3 = PMP::volume(sm);
+    r.outward = PMP::is_outward_oriented(sm);
+  }
+  if (r.degenerate_faces == 0) {
+    // CGAL's self-intersection test needs non-degenerate faces.
+    size_t count = 0;
+    try {
+      PMP::self_intersections<CGAL::Parallel_if_available_tag>(
+          sm, CappedCounter{&count, opts.max_self_intersections});
+    } catch (const CappedCounter::Stop&) {
+      r.self_intersection_capped = true;
+    }
+    r.self_intersections = count;
+  }
+  return r;
+}
+
+}  // namespace caustica

@@ -1,0 +1,45 @@
+// The faceted front face: one plane per cell, from the refraction direction the solver chose.
+#pragma once
+
+#include <vector>
+
+#include "core/mesh.h"
+#include "scene/scene.h"
+
+namespace caustica {
+
+/// Cell (i, j) covers x in [-W/2 + i dx, -W/2 + (i+1) dx], y likewise; index j * nx + i.
+struct FacetField {
+  int nx = 0, ny = 0;
+  double width = 0, height = 0;  ///< mm
+  /// Per cell: the plane z = z0 + a (x - xc) + b (y - yc) through the cell centre (xc, yc).
+  std::vector<double> z0, a, b;
+
+  double dx() const { return width / nx; }
+  double dy() const { return height / ny; }
+  double xEdge(int i) const { return -0.5 * width + i * dx(); }
+  double yEdge(int j) const { return -0.5 * height + j * dy(); }
+  double xCenter(int i) const { return -0.5 * width + (i + 0.5) * dx(); }
+  double yCenter(int j) const { return -0.5 * height + (j + 0.5) * dy(); }
+  size_t cells() const { return size_t(nx) * ny; }
+  double zAt(size_t c, double x, double y) const {
+    const int i = int(c % nx), j = int(c / nx);
+    return z0[c] + a[c] * (x - xCenter(i)) + b[c] * (y - yCenter(j));
+  }
+  /// Lowest corner over all facets (mm).
+  double minCornerZ() const;
+};
+
+/// Facets whose normals refract `d_in` (inside the glass, unit) into each cell's `d_out`
+/// (unit, in air), centres at height `z_ref` (the seed's equal-height choice).
+FacetField facetsFromDirections(const ObjectSpec& obj, const Vec3& d_in,
+                                const std::vector<Vec3>& d_out, double z_ref);
+
+/// The facets alone, two triangles per cell, normals up: an open sheet for tracing what the
+/// solver intended.
+TriMesh facetSheet(const FacetField& f);
+
+/// Largest facet tilt from +z, degrees.
+double maxTiltDeg(const FacetField& f);
+
+}  // namespace caustica

@@ -1,0 +1,476 @@
+// Construction of the closed solid. Vocabulary:
+//  - grid point (gi, gj): a corner of the cell grid, gi in [0, nx], gj in [0, ny];
+//  - column: the vertical line through a grid point; its vertices are the distinct heights of
+//    the facet corners that meet there (and z = 0 on the object's border);
+//  - edge: a grid segment between two grid points; a wall fills the gap between the height
+//    profiles of the two cells beside it (or between one cell and z = 0 on the border);
+//  - profile: a cell's height along one of its sides, piecewise linear in t (distance from the
+//    side's first grid point), with knots at the corners and at notch points.
+// Every decision (equal, above, crossing) compares heights with one tolerance scaled by the
+// object's size; vertices closer than it are one vertex, so rounding to float32 for STL cannot
+// merge or fold anything.
+#include "geometry/solid.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "core/error.h"
+
+namespace caustica {
+namespace {
+
+enum class Kind : uint8_t { Corner, NotchPoint, NotchCorner, Inserted };
+
+struct LoopEntry {
+  uint32_t v;
+  Kind kind;
+};
+
+struct Profile {
+  std::vector<double> t, z;  // knots, t ascending, first 0 and last = side length
+  std::vector<Kind> kind;
+  double at(double tt) const {
+    if (tt <= t.front()) return z.front();
+    if (tt >= t.back()) return z.back();
+    size_t k = std::upper_bound(t.begin(), t.end(), tt) - t.begin();
+    const double s = (tt - t[k - 1]) / (t[k] - t[k - 1]);
+    return z[k - 1] + s * (z[k] - z[k - 1]);
+  }
+};
+
+class SolidBuilder {
+ public:
+  SolidBuilder(const FacetField& f, const SolidOptions& o) : f_(f), opts_(o) {
+    const double scale = std::max({f.width, f.height, maxAbsHeight()});
+    tol_ = std::ldexp(scale, -16);  // ~1.5e-5 of the size: 256 float32 steps
+    delta_ = opts_.notch_fraction * std::min(f.dx(), f.dy());
+    CAUSTICA_CHECK(delta_ > 8 * tol_, "cells too small for this object size");
+  }
+
+  TriMesh build(SolidStats* stats) {
+    cornerHeights();
+    resolveSaddles();
+    buildColumns();
+    side_seq_.assign(f_.cells() * 4, {});
+    for (int gj = 0; gj <= f_.ny; ++gj)
+      for (int gi = 0; gi < f_.nx; ++gi) horizontalEdge(gi, gj);
+    for (int gi = 0; gi <= f_.nx; ++gi)
+      for (int gj = 0; gj < f_.ny; ++gj) verticalEdge(gi, gj);
+    for (size_t c = 0; c < f_.cells(); ++c) cellTop(c);
+    bottom();
+    if (stats) {
+      stats_.mean_step = step_count_ ? step_sum_ / double(step_count_) : 0.0;
+      *stats = stats_;
+    }
+    return std::move(mesh_);
+  }
+
+ private:
+  // Corner index of a cell: 0 = (x0, y0), 1 = (x1, y0), 2 = (x1, y1), 3 = (x0, y1).
+  static constexpr int kCornerDi[4] = {0, 1, 1, 0};
+  static constexpr int kCornerDj[4] = {0, 0, 1, 1};
+
+  double maxAbsHeight() const {
+    double m = 0;
+    for (size_t c = 0; c < f_.cells(); ++c) m = std::max(m, std::abs(f_.z0[c]));
+    return m;
+  }
+  size_t cellIndex(int i, int j) const { return size_t(j) * f_.nx + i; }
+  size_t gridIndex(int gi, int gj) const { return size_t(gj) * (f_.nx + 1) + gi; }
+  double& corner(size_t c, int k) { return corner_[4 * c + k]; }
+
+  void cornerHeights() {
+    corner_.resize(4 * f_.cells());
+    notched_.assign(4 * f_.cells(), false);
+    for (int j = 0; j < f_.ny; ++j)
+      for (int i = 0; i < f_.nx; ++i) {
+        const size_t c = cellIndex(i, j);
+        for (int k = 0; k < 4; ++k) {
+          const double x = f_.xEdge(i + kCornerDi[k]), y = f_.yEdge(j + kCornerDj[k]);
+          corner(c, k) = f_.zAt(c, x, y);
+          CAUSTICA_CHECK(corner(c, k) > 0 && std::isfinite(corner(c, k)),
+                         "facet corner at or below the back face");
+        }
+      }
+    // Heights within the tolerance at one grid point become one height (the lowest).
+    forEachGridPoint([&](int, int, std::vector<std::pair<size_t, int>>& inc) {
+      std::sort(inc.begin(), inc.end(), [&](auto& p, auto& q) {
+        return corner(p.first, p.second) < corner(q.first, q.second);
+      });
+      for (size_t k = 1; k < inc.size(); ++k) {
+        double& prev = corner(inc[k - 1].first, inc[k - 1].second);
+        double& cur = corner(inc[k].first, inc[k].second);
+        if (cur - prev <= tol_) cur = prev;
+      }
+    });
+  }
+
+  /// Calls fn(gi, gj, incident) with the (cell, corner index) pairs meeting at each grid point.
+  template <class Fn>
+  void forEachGridPoint(Fn fn) {
+    std::vector<std::pair<size_t, int>> inc;
+    for (int gj = 0; gj <= f_.ny; ++gj)
+      for (int gi = 0; gi <= f_.nx; ++gi) {
+        inc.clear();
+        // Cells around the point, in counter-clockwise order: SW, SE, NE, NW.
+        const int ci[4] = {gi - 1, gi, gi, gi - 1}, cj[4] = {gj - 1, gj - 1, gj, gj};
+        const int ck[4] = {2, 3, 0, 1};
+        for (int q = 0; q < 4; ++q)
+          if (ci[q] >= 0 && ci[q] < f_.nx && cj[q] >= 0 && cj[q] < f_.ny)
+            inc.push_back({cellIndex(ci[q], cj[q]), ck[q]});
+        fn(gi, gj, inc);
+      }
+  }
+
+  void resolveSaddles() {
+    forEachGridPoint([&](int, int, std::vector<std::pair<size_t, int>>& inc) {
+      if (inc.size() != 4) return;
+      double h[4];
+      for (int q = 0; q < 4; ++q) h[q] = corner(inc[q].first, inc[q].second);
+      for (int d = 0; d < 2; ++d) {
+        // Diagonal pair (d, d+2) strictly above both of the other pair: the solid would touch
+        // itself along the column between the two pairs.
+        const int hi1 = d, hi2 = d + 2, lo1 = 1 - d, lo2 = 3 - d;
+        const double low_top = std::max(h[lo1], h[lo2]);
+        if (std::min(h[hi1], h[hi2]) > low_top) {
+          const int q = h[hi1] <= h[hi2] ? hi1 : hi2;
+          corner(inc[q].first, inc[q].second) = low_top;
+          notched_[4 * inc[q].first + inc[q].second] = true;
+          ++stats_.notches;
+          return;
+        }
+      }
+    });
+  }
+
+  uint32_t addVertex(const Vec3& p) {
+    mesh_.vertices.push_back(p);
+    return uint32_t(mesh_.vertices.size() - 1);
+  }
+
+  void buildColumns() {
+    columns_.assign(size_t(f_.nx + 1) * (f_.ny + 1), {});
+    forEachGridPoint([&](int gi, int gj, std::vector<std::pair<size_t, int>>& inc) {
+      std::vector<double> hs;
+      for (auto& [c, k] : inc) hs.push_back(corner(c, k));
+      if (inc.size() < 4) hs.push_back(0.0);  // the border: the back face's edge
+      std::sort(hs.begin(), hs.end());
+      hs.erase(std::unique(hs.begin(), hs.end()), hs.end());
+      auto& col = columns_[gridIndex(gi, gj)];
+      for (double z : hs) col.push_back({z, addVertex({f_.xEdge(gi), f_.yEdge(gj), z})});
+    });
+  }
+
+  uint32_t columnVertex(int gi, int gj, double z) const {
+    for (auto& [h, v] : columns_[gridIndex(gi, gj)])
+      if (h == z) return v;
+    CAUSTICA_CHECK(false, "column height not found");
+    return 0;
+  }
+
+  /// Column vertices strictly between heights za and zb at a grid point, ordered from za to zb.
+  std::vector<uint32_t> columnBetween(int gi, int gj, double za, double zb) const {
+    std::vector<uint32_t> out;
+    const auto& col = columns_[gridIndex(gi, gj)];
+    if (za < zb) {
+      for (auto& [h, v] : col)
+        if (h > za && h < zb) out.push_back(v);
+    } else {
+      for (auto it = col.rbegin(); it != col.rend(); ++it)
+        if (it->first < za && it->first > zb) out.push_back(it->second);
+    }
+    return out;
+  }
+
+  /// The profile of cell c along its side s (0 = south, 1 = east, 2 = north, 3 = west), t from
+  /// the side's lower-left grid point. Notched corners start a linear ramp to the facet plane.
+  Profile profile(size_t c, int s) const {
+    const int i = int(c % f_.nx), j = int(c / f_.nx);
+    // Corner indices at t = 0 and t = L for each side (sides run along +x or +y).
+    static constexpr int k0[4] = {0, 1, 3, 0}, k1[4] = {1, 2, 2, 3};
+    const bool along_x = s == 0 || s == 2;
+    const double L = along_x ? f_.dx() : f_.dy();
+    const double x0 = f_.xEdge(i + kCornerDi[k0[s]]), y0 = f_.yEdge(j + kCornerDj[k0[s]]);
+    auto point = [&](double t) {
+      return along_x ? std::pair{x0 + t, y0} : std::pair{x0, y0 + t};
+    };
+    Profile p;
+    p.t.push_back(0);
+    p.z.push_back(corner_[4 * c + k0[s]]);
+    p.kind.push_back(notched_[4 * c + k0[s]] ? Kind::NotchCorner : Kind::Corner);
+    if (notched_[4 * c + k0[s]]) {
+      auto [x, y] = point(delta_);
+      p.t.push_back(delta_);
+      p.z.push_back(f_.zAt(c, x, y));
+      p.kind.push_back(Kind::NotchPoint);
+    }
+    if (notched_[4 * c + k1[s]]) {
+      auto [x, y] = point(L - delta_);
+      p.t.push_back(L - delta_);
+      p.z.push_back(f_.zAt(c, x, y));
+      p.kind.push_back(Kind::NotchPoint);
+    }
+    p.t.push_back(L);
+    p.z.push_back(corner_[4 * c + k1[s]]);
+    p.kind.push_back(notched_[4 * c + k1[s]] ? Kind::NotchCorner : Kind::Corner);
+    return p;
+  }
+
+  static Profile flatProfile(double L) {
+    Profile p;
+    p.t = {0, L};
+    p.z = {0, 0};
+    p.kind = {Kind::Corner, Kind::Corner};
+    return p;
+  }
+
+  /// Emits a planar convex polygon (vertex loop, corners flagged) as triangles facing `out`.
+  /// Loops whose sides carry extra collinear points are fanned from their centroid.
+  void emitPolygon(std::vector<LoopEntry> loop, const Vec3& out, bool is_wall) {
+    // Drop repeated vertices (zero-height wall ends collapse that way).
+    std::vector<LoopEntry> clean;
+    for (const LoopEntry& e : loop)
+      if (clean.empty() || clean.back().v != e.v) clean.push_back(e);
+    while (clean.size() > 1 && clean.front().v == clean.back().v) clean.pop_back();
+    if (clean.size() < 3) return;
+    auto orient = [&](uint32_t a, uint32_t b, uint32_t c) {
+      const Vec3 n = cross(mesh_.vertices[b] - mesh_.vertices[a], mesh_.vertices[c] - mesh_.vertices[a]);
+      if (dot(n, out) < 0) std::swap(b, c);
+      mesh_.triangles.push_back({a, b, c});
+      if (is_wall) ++stats_.walls_triangles;
+    };
+    size_t corners = 0;
+    bool inserted = false;
+    for (const LoopEntry& e : clean) {
+      if (e.kind == Kind::Inserted) inserted = true;
+      else ++corners;
+    }
+    if (!inserted) {
+      for (size_t k = 1; k + 1 < clean.size(); ++k) orient(clean[0].v, clean[k].v, clean[k + 1].v);
+      return;
+    }
+    Vec3 centre{0, 0, 0};
+    for (const LoopEntry& e : clean)
+      if (e.kind != Kind::Inserted) centre += mesh_.vertices[e.v];
+    const uint32_t cv = addVertex(centre / double(corners));
+    for (size_t k = 0; k < clean.size(); ++k)
+      orient(cv, clean[k].v, clean[(k + 1) % clean.size()].v);
+  }
+
+  struct SidePoint {
+    double t;
+    uint32_t va, vb;
+    Kind ka, kb;
+  };
+
+  /// Builds the wall along one edge between profile A (cell ca's side sa) and profile B (cell
+  /// cb's side sb, or z = 0 when cb is absent). `origin` is the edge's first grid point, `axis`
+  /// the unit direction of t, `normal_a_to_b` the horizontal unit vector from A's side to B's.
+  void edge(int gi0, int gj0, int gi1, int gj1, const Vec3& axis, const Vec3& a_to_b, long ca,
+            int sa, long cb, int sb) {
+    const bool along_x = axis.x != 0;
+    const double L = along_x ? f_.dx() : f_.dy();
+    const Profile A = ca >= 0 ? profile(size_t(ca), sa) : flatProfile(L);
+    const Profile B = cb >= 0 ? profile(size_t(cb), sb) : flatProfile(L);
+    const Vec3 origin{f_.xEdge(gi0), f_.yEdge(gj0), 0};
+
+    // Breakpoints of both profiles; breakpoints closer than 3 tol are one.
+    std::vector<double> ts = A.t;
+    ts.insert(ts.end(), B.t.begin(), B.t.end());
+    std::sort(ts.begin(), ts.end());
+    std::vector<double> merged;
+    for (double t : ts)
+      if (merged.empty() || t - merged.back() > 3 * tol_) merged.push_back(t);
+    merged.back() = L;
+    merged.front() = 0;
+    // Crossings: the sign of A - B flips strictly between two breakpoints.
+    auto diff = [&](double t) {
+      const double d = A.at(t) - B.at(t);
+      return std::abs(d) <= tol_ ? 0.0 : d;
+    };
+    std::vector<double> all;
+    std::vector<bool> crossing;
+    for (size_t k = 0; k < merged.size(); ++k) {
+      all.push_back(merged[k]);
+      crossing.push_back(false);
+      if (k + 1 == merged.size()) break;
+      const double d0 = diff(merged[k]), d1 = diff(merged[k + 1]);
+      if ((d0 > 0 && d1 < 0) || (d0 < 0 && d1 > 0)) {
+        double t = merged[k] + (merged[k + 1] - merged[k]) * d0 / (d0 - d1);
+        t = std::clamp(t, merged[k] + tol_, merged[k + 1] - tol_);
+        all.push_back(t);
+        crossing.push_back(true);
+        ++stats_.crossings;
+      }
+    }
+    auto kindAt = [](const Profile& p, double t) {
+      for (size_t k = 0; k < p.t.size(); ++k)
+        if (p.t[k] == t) return p.kind[k];
+      return Kind::Inserted;
+    };
+    std::vector<SidePoint> pts;
+    for (size_t k = 0; k < all.size(); ++k) {
+      const double t = all[k];
+      SidePoint sp{t, 0, 0, kindAt(A, t), kindAt(B, t)};
+      if (k == 0 || k + 1 == all.size()) {
+        const int gi = k == 0 ? gi0 : gi1, gj = k == 0 ? gj0 : gj1;
+        const double za = k == 0 ? A.z.front() : A.z.back();
+        const double zb = k == 0 ? B.z.front() : B.z.back();
+        sp.va = columnVertex(gi, gj, za);
+        sp.vb = columnVertex(gi, gj, zb);
+        if (ca >= 0 && cb >= 0) {
+          step_sum_ += std::abs(za - zb);
+          ++step_count_;
+          stats_.max_step = std::max(stats_.max_step, std::abs(za - zb));
+        }
+      } else {
+        double za = A.at(t), zb = B.at(t);
+        if (crossing[k] || std::abs(za - zb) <= tol_) zb = za;
+        const Vec3 base = origin + axis * t;
+        sp.va = addVertex({base.x, base.y, za});
+        sp.vb = zb == za ? sp.va : addVertex({base.x, base.y, zb});
+      }
+      pts.push_back(sp);
+    }
+    // Hand each cell its side's vertex sequence, in t order.
+    if (ca >= 0)
+      for (auto& sp : pts) side_seq_[4 * ca + sa].push_back({sp.va, sp.ka});
+    if (cb >= 0)
+      for (auto& sp : pts) side_seq_[4 * cb + sb].push_back({sp.vb, sp.kb});
+    if (ca < 0 || cb < 0) {
+      auto& bottom_seq = border_[borderKey(gi0, gj0, gi1, gj1)];
+      for (auto& sp : pts) bottom_seq.push_back(ca < 0 ? sp.va : sp.vb);
+    }
+    // One convex piece per interval between consecutive points.
+    for (size_t k = 0; k + 1 < pts.size(); ++k) {
+      const SidePoint &p0 = pts[k], &p1 = pts[k + 1];
+      const double zA0 = mesh_.vertices[p0.va].z, zB0 = mesh_.vertices[p0.vb].z;
+      const double zA1 = mesh_.vertices[p1.va].z, zB1 = mesh_.vertices[p1.vb].z;
+      const double sgn = (zA0 - zB0) + (zA1 - zB1);  // the ends never disagree in sign
+      if (p0.va == p0.vb && p1.va == p1.vb) continue;
+      // Material lies on the higher side: the wall faces the lower side.
+      const Vec3 out = sgn > 0 ? a_to_b : -a_to_b;
+      std::vector<LoopEntry> loop{{p0.va, Kind::Corner}, {p1.va, Kind::Corner}};
+      if (k + 1 == pts.size() - 1)
+        for (uint32_t v : columnBetween(gi1, gj1, zA1, zB1)) loop.push_back({v, Kind::Inserted});
+      loop.push_back({p1.vb, Kind::Corner});
+      loop.push_back({p0.vb, Kind::Corner});
+      if (k == 0)
+        for (uint32_t v : columnBetween(gi0, gj0, zB0, zA0)) loop.push_back({v, Kind::Inserted});
+      const size_t before = mesh_.triangles.size();
+      emitPolygon(loop, out, true);
+      for (size_t t = before; t < mesh_.triangles.size(); ++t) {
+        const auto& tri = mesh_.triangles[t];
+        const double area = 0.5 * length(cross(mesh_.vertices[tri[1]] - mesh_.vertices[tri[0]],
+                                               mesh_.vertices[tri[2]] - mesh_.vertices[tri[0]]));
+        (ca >= 0 && cb >= 0 ? stats_.wall_area : stats_.side_area) += area;
+      }
+    }
+  }
+
+  static uint64_t borderKey(int gi0, int gj0, int gi1, int gj1) {
+    return (uint64_t(gi0) << 48) | (uint64_t(gj0) << 32) | (uint64_t(gi1) << 16) | uint64_t(gj1);
+  }
+
+  void horizontalEdge(int gi, int gj) {
+    // Edge from (gi, gj) to (gi + 1, gj): cell below is A (its north side), cell above is B.
+    const long below = gj > 0 ? long(cellIndex(gi, gj - 1)) : -1;
+    const long above = gj < f_.ny ? long(cellIndex(gi, gj)) : -1;
+    edge(gi, gj, gi + 1, gj, {1, 0, 0}, {0, 1, 0}, below, 2, above, 0);
+  }
+
+  void verticalEdge(int gi, int gj) {
+    // Edge from (gi, gj) to (gi, gj + 1): cell left is A (its east side), cell right is B.
+    const long left = gi > 0 ? long(cellIndex(gi - 1, gj)) : -1;
+    const long right = gi < f_.nx ? long(cellIndex(gi, gj)) : -1;
+    edge(gi, gj, gi, gj + 1, {0, 1, 0}, {1, 0, 0}, left, 1, right, 3);
+  }
+
+  void cellTop(size_t c) {
+    // Counter-clockwise from above: south (t up), east (t up), north (t down), west (t down).
+    std::vector<LoopEntry> loop;
+    auto append = [&](std::vector<LoopEntry> seq, bool reverse) {
+      if (reverse) std::reverse(seq.begin(), seq.end());
+      for (const LoopEntry& e : seq)
+        if (loop.empty() || loop.back().v != e.v) loop.push_back(e);
+    };
+    append(side_seq_[4 * c + 0], false);
+    append(side_seq_[4 * c + 1], false);
+    append(side_seq_[4 * c + 2], true);
+    append(side_seq_[4 * c + 3], true);
+    if (loop.size() > 1 && loop.front().v == loop.back().v) loop.pop_back();
+    const Vec3 up{0, 0, 1};
+    const size_t n = loop.size();
+    std::vector<bool> in_facet(n, true);
+    for (size_t k = 0; k < n; ++k) {
+      if (loop[k].kind != Kind::NotchCorner) continue;
+      size_t a = k, b = k;
+      while (loop[a].kind != Kind::NotchPoint) a = (a + n - 1) % n;
+      while (loop[b].kind != Kind::NotchPoint) b = (b + 1) % n;
+      std::vector<LoopEntry> floor;
+      for (size_t m = a;; m = (m + 1) % n) {
+        LoopEntry e = loop[m];
+        if (e.kind == Kind::NotchPoint || e.kind == Kind::NotchCorner) e.kind = Kind::Corner;
+        floor.push_back(e);
+        if (m != a && m != b) in_facet[m] = false;
+        if (m == b) break;
+      }
+      emitPolygon(floor, up, false);
+    }
+    std::vector<LoopEntry> facet;
+    for (size_t k = 0; k < n; ++k)
+      if (in_facet[k]) {
+        LoopEntry e = loop[k];
+        if (e.kind == Kind::NotchPoint) e.kind = Kind::Corner;
+        facet.push_back(e);
+      }
+    emitPolygon(facet, up, false);
+  }
+
+  void bottom() {
+    // The back face's border, counter-clockwise from above: south, east, north (reversed),
+    // west (reversed); its outward normal is -z.
+    std::vector<LoopEntry> loop;
+    auto add = [&](const std::vector<uint32_t>& seq, bool reverse) {
+      std::vector<uint32_t> s = seq;
+      if (reverse) std::reverse(s.begin(), s.end());
+      for (uint32_t v : s)
+        if (loop.empty() || loop.back().v != v) loop.push_back({v, Kind::Inserted});
+    };
+    for (int gi = 0; gi < f_.nx; ++gi) add(border_[borderKey(gi, 0, gi + 1, 0)], false);
+    for (int gj = 0; gj < f_.ny; ++gj) add(border_[borderKey(f_.nx, gj, f_.nx, gj + 1)], false);
+    for (int gi = f_.nx - 1; gi >= 0; --gi) add(border_[borderKey(gi, f_.ny, gi + 1, f_.ny)], true);
+    for (int gj = f_.ny - 1; gj >= 0; --gj) add(border_[borderKey(0, gj, 0, gj + 1)], true);
+    if (loop.front().v == loop.back().v) loop.pop_back();
+    const uint32_t corners[4] = {columnVertex(0, 0, 0.0), columnVertex(f_.nx, 0, 0.0),
+                                 columnVertex(f_.nx, f_.ny, 0.0), columnVertex(0, f_.ny, 0.0)};
+    for (LoopEntry& e : loop)
+      for (uint32_t cv : corners)
+        if (e.v == cv) e.kind = Kind::Corner;
+    emitPolygon(loop, {0, 0, -1}, false);
+  }
+
+  const FacetField& f_;
+  SolidOptions opts_;
+  double tol_ = 0, delta_ = 0;
+  std::vector<double> corner_;
+  std::vector<bool> notched_;
+  std::vector<std::vector<std::pair<double, uint32_t>>> columns_;
+  std::vector<std::vector<LoopEntry>> side_seq_;
+  std::map<uint64_t, std::vector<uint32_t>> border_;
+  TriMesh mesh_;
+  SolidStats stats_;
+  double step_sum_ = 0;
+  size_t step_count_ = 0;
+};
+
+}  // namespace
+
+TriMesh buildSolid(const FacetField& facets, const SolidOptions& opts, SolidStats* stats) {
+  CAUSTICA_CHECK(facets.nx > 0 && facets.ny > 0, "empty facet field");
+  SolidBuilder b(facets, opts);
+  return b.build(stats);
+}
+
+}  // namespace caustica

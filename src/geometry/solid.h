@@ -1,0 +1,32 @@
+// Closes the faceted front into one solid: vertical walls between neighbouring facets, side
+// walls, and the flat back face at z = 0. The result is watertight and 2-manifold by
+// construction (checked again by CGAL in validate.h before anything is written).
+#pragma once
+
+#include "core/mesh.h"
+#include "geometry/facets.h"
+
+namespace caustica {
+
+struct SolidOptions {
+  /// Saddle corners (two diagonal facets above the other two) would make the solid touch itself
+  /// along a vertical segment; the lower of the two high facets gets a small triangular notch of
+  /// this size (fraction of the smaller cell side) that lowers its corner.
+  double notch_fraction = 0.05;
+};
+
+struct SolidStats {
+  size_t walls_triangles = 0;
+  double wall_area = 0;          ///< mm^2, interior walls between facets
+  double side_area = 0;          ///< mm^2, outer side walls
+  double max_step = 0;           ///< mm, largest height difference across a facet edge
+  double mean_step = 0;          ///< mm, mean over interior edge end points
+  size_t crossings = 0;          ///< facet edges that cross inside a wall
+  size_t notches = 0;            ///< saddle corners resolved by a notch
+};
+
+/// Builds the closed solid over `facets` (every facet corner must lie above z = 0).
+TriMesh buildSolid(const FacetField& facets, const SolidOptions& opts = {},
+                   SolidStats* stats = nullptr);
+
+}  // namespace caustica

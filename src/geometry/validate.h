@@ -1,0 +1,43 @@
+// Mesh validity as CGAL's Polygon Mesh Processing sees it. CGAL types stay in cgal_validate.cpp.
+#pragma once
+
+#include <cstddef>
+#include <string>
+
+#include "core/mesh.h"
+
+namespace caustica {
+
+struct MeshCheck {
+  size_t vertices = 0, triangles = 0;
+  bool polygon_mesh = false;       ///< the triangles form a combinatorial 2-manifold (CGAL soup test)
+  bool closed = false;             ///< no border edges
+  size_t border_edges = 0;
+  size_t non_manifold_vertices = 0;
+  bool manifold = false;           ///< 2-manifold at every edge and vertex
+  bool outward = false;            ///< closed and oriented outward
+  size_t self_intersections = 0;   ///< intersecting pairs of faces (0 when none; capped)
+  bool self_intersection_capped = false;
+  size_t degenerate_faces = 0;     ///< zero-area triangles (exact predicates)
+  size_t components = 0;
+  double volume_mm3 = 0;           ///< signed, when closed
+  double area_mm2 = 0;
+
+  /// True when the mesh is a valid solid: closed, manifold, outward, no self-intersection,
+  /// no degenerate face, volume > 0.
+  bool validSolid() const {
+    return polygon_mesh && closed && manifold && outward && self_intersections == 0 &&
+           degenerate_faces == 0 && volume_mm3 > 0;
+  }
+  /// The first problem in words, or "" when validSolid().
+  std::string problem() const;
+};
+
+struct CheckOptions {
+  size_t max_self_intersections = 1000;  ///< stop counting intersecting pairs after this many
+};
+
+/// Checks `mesh` with CGAL (exact predicates, Epick kernel).
+MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts = {});
+
+}  // namespace caustica

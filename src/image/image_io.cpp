@@ -1,0 +1,196 @@
+// OpenImageIO stays in this file: reading targets, resampling, writing renders.
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "image/image.h"
+
+namespace caustica {
+
+
+double Image::sum() const {
+  double s = 0;
+  for (float v : pixels) s += v;
+  return s;
+}
+
+float Image::maxValue() const {
+  float m = 0;
+  for (float v : pixels) m = std::max(m, v);
+  return m;
+}
+
+double normalizeToUnitSum(Image& img) {
+  double s = img.sum();
+  if (s > 0)
+    for (float& v : img.pixels) v = static_cast<float>(v / s);
+  return s;
+}
+
+float srgbToLinear(float v) {
+  v = std::clamp(v, 0.f, 1.f);
+  return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+float linearToSrgb(float v) {
+  v = std::clamp(v, 0.f, 1.f);
+  return v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.f / 2.4f) - 0.055f;
+}
+
+Image loadLuminance(const std::string& path, const ImageLoadOptions& opts) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw InputError(path + ": image file does not exist");
+  if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not an image");
+  if (fs::file_size(path, ec) == 0) throw InputError(path + ": image file is empty (0 bytes)");
+
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) {
+    std::string err = OIIO::geterror();
+    throw InputError(path + ": not a readable image (" + (err.empty() ? "unknown format" : err) +
+                     ")");
+  }
+  const OIIO::ImageSpec spec = in->spec();
+  const int w = spec.width, h = spec.height, nc = spec.nchannels;
+  if (w <= 0 || h <= 0 || nc <= 0)
+    throw InputError(path + ": image has no pixels (" + std::to_string(w) + "x" +
+                     std::to_string(h) + ")");
+  if (spec.depth > 1) throw InputError(path + ": volume images are not supported");
+  if (static_cast<long>(w) * h > opts.max_pixels)
+    throw InputError(path + ": image is " + std::to_string(w) + "x" + std::to_string(h) +
+                     " pixels, more than the " + std::to_string(opts.max_pixels) + " allowed");
+
+  std::vector<float> data(size_t(w) * h * nc);
+  if (!in->read_image(0, 0, 0, nc, OIIO::TypeDesc::FLOAT, data.data())) {
+    std::string err = in->geterror();
+    throw InputError(path + ": image data cannot be read (" + err + ")");
+  }
+  in->close();
+
+  // 8-bit files are sRGB-encoded; other integer files only when tagged so; float is linear.
+  std::string cs = spec.get_string_attribute("oiio:ColorSpace");
+  std::transform(cs.begin(), cs.end(), cs.begin(), ::tolower);
+  const bool is_float = spec.format.is_floating_point();
+  bool srgb = !is_float && (spec.format.size() == 1 || cs == "srgb");
+  if (cs == "linear" || cs == "scene_linear") srgb = false;
+
+  const int alpha = spec.alpha_channel >= 0 ? spec.alpha_channel : (nc == 2 || nc == 4 ? nc - 1 : -1);
+  Image img(w, h);
+  for (size_t i = 0; i < size_t(w) * h; ++i) {
+    const float* px = &data[i * nc];
+    auto lin = [&](int c) {
+      float v = px[c];
+      if (!std::isfinite(v))
+        throw InputError(path + ": pixel " + std::to_string(i % w) + "," + std::to_string(i / w) +
+                         " is not finite (NaN or Inf)");
+      return srgb ? srgbToLinear(v) : v;
+    };
+    float y;
+    int colour = nc - (alpha >= 0 ? 1 : 0);
+    if (colour >= 3)
+      y = 0.2126f * lin(0) + 0.7152f * lin(1) + 0.0722f * lin(2);
+    else
+      y = lin(0);
+    if (alpha >= 0) {
+      float a = px[alpha];
+      if (!std::isfinite(a)) throw InputError(path + ": alpha is not finite (NaN or Inf)");
+      y *= std::clamp(a, 0.f, 1.f);
+    }
+    if (y < 0)
+      throw InputError(path + ": pixel " + std::to_string(i % w) + "," + std::to_string(i / w) +
+                       " is negative (" + std::to_string(y) + "); light cannot be negative");
+    img.pixels[i] = y;
+  }
+  return img;
+}
+
+Image resample(const Image& src, int w, int h) {
+  if (src.width == w && src.height == h) return src;
+  OIIO::ImageSpec sspec(src.width, src.height, 1, OIIO::TypeDesc::FLOAT);
+  OIIO::ImageBuf in(sspec, const_cast<float*>(src.pixels.data()));
+  OIIO::ImageSpec dspec(w, h, 1, OIIO::TypeDesc::FLOAT);
+  OIIO::ImageBuf out(dspec);
+  // A box filter as wide as one source pixel mapped to the destination keeps flux local.
+  float fw = std::max(1.f, std::max(float(src.width) / w, float(src.height) / h));
+  if (!OIIO::ImageBufAlgo::resize(out, in, "box", fw))
+    throw InternalError("image resampling failed: " + out.geterror());
+  Image dst(w, h);
+  out.get_pixels(OIIO::ROI(0, w, 0, h, 0, 1, 0, 1), OIIO::TypeDesc::FLOAT, dst.pixels.data());
+  for (float& v : dst.pixels) v = std::max(v, 0.f);
+  return dst;
+}
+
+namespace {
+void writeWithOiio(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type,
+                   const void* data) {
+  const std::string tmp = temporarySibling(path);
+  auto out = OIIO::ImageOutput::create(path);
+  if (!out) throw IoError(path + ": no image writer for this file type");
+  bool ok = out->open(tmp, spec) && out->write_image(type, data) && out->close();
+  if (!ok) {
+    std::string err = out->geterror();
+    std::error_code ec;
+    std::filesystem::remove(tmp, ec);
+    throw IoError(path + ": cannot write image (" + err + ")");
+  }
+  commitTemporary(tmp, path);
+}
+}  // namespace
+
+void writeExr(const std::string& path, const Image& img) {
+  OIIO::ImageSpec spec(img.width, img.height, 1, OIIO::TypeDesc::FLOAT);
+  spec.channelnames = {"Y"};
+  spec.attribute("oiio:ColorSpace", "Linear");
+  spec.attribute("Software", "caustica");
+  writeWithOiio(path, spec, OIIO::TypeDesc::FLOAT, img.pixels.data());
+}
+
+void writePngRgb(const std::string& path, int width, int height, const std::vector<float>& rgb) {
+  OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
+  spec.attribute("Software", "caustica");
+  writeWithOiio(path, spec, OIIO::TypeDesc::FLOAT, rgb.data());
+}
+
+std::vector<float> toneMap(const Image& img, float white) {
+  if (!(white > 0)) {
+    std::vector<float> nz;
+    for (float v : img.pixels)
+      if (v > 0) nz.push_back(v);
+    if (!nz.empty()) {
+      size_t k = std::min(nz.size() - 1, size_t(0.995 * double(nz.size())));
+      std::nth_element(nz.begin(), nz.begin() + k, nz.end());
+      white = nz[k];
+    }
+  }
+  std::vector<float> rgb(img.pixels.size() * 3, 0.f);
+  if (!(white > 0)) return rgb;
+  for (size_t i = 0; i < img.pixels.size(); ++i) {
+    float v = linearToSrgb(img.pixels[i] / white);
+    rgb[3 * i] = rgb[3 * i + 1] = rgb[3 * i + 2] = v;
+  }
+  return rgb;
+}
+
+std::vector<float> divergingMap(const Image& e, float scale) {
+  if (!(scale > 0))
+    for (float v : e.pixels) scale = std::max(scale, std::abs(v));
+  std::vector<float> rgb(e.pixels.size() * 3, 1.f);
+  if (!(scale > 0)) return rgb;
+  for (size_t i = 0; i < e.pixels.size(); ++i) {
+    float t = std::clamp(e.pixels[i] / scale, -1.f, 1.f);
+    // Positive (too bright) towards red, negative (too dark) towards blue, zero white.
+    float r = t >= 0 ? 1.f : 1.f + t, b = t <= 0 ? 1.f : 1.f - t, g = 1.f - std::abs(t);
+    rgb[3 * i] = r;
+    rgb[3 * i + 1] = g;
+    rgb[3 * i + 2] = b;
+  }
+  return rgb;
+}
+
+}  // namespace caustica

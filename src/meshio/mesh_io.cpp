@@ -1,0 +1,219 @@
+#include "meshio/mesh_io.h"
+
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+
+namespace fs = std::filesystem;
+
+namespace caustica {
+namespace {
+
+std::string lowerExtension(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+  return ext;
+}
+
+std::string readAll(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(path + ": cannot read the mesh file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void checkVertex(const std::string& path, const Vec3& v, size_t tri) {
+  if (!isFinite(v))
+    throw InputError(path + ": triangle " + std::to_string(tri) +
+                     " has a vertex that is not finite (NaN or Inf)");
+}
+
+TriMesh readBinaryStl(const std::string& path, const std::string& data) {
+  uint32_t n = 0;
+  std::memcpy(&n, data.data() + 80, 4);
+  const uint64_t expected = 84 + 50ull * n;
+  if (data.size() != expected)
+    throw InputError(path + ": binary STL header says " + std::to_string(n) +
+                     " triangles (" + std::to_string(expected) + " bytes) but the file has " +
+                     std::to_string(data.size()) + " bytes (truncated or wrong count)");
+  if (n == 0) throw InputError(path + ": STL file has no triangles");
+  TriMesh mesh;
+  mesh.vertices.reserve(3ull * n);
+  mesh.triangles.reserve(n);
+  const char* p = data.data() + 84;
+  for (uint32_t t = 0; t < n; ++t, p += 50) {
+    float f[12];
+    std::memcpy(f, p, sizeof f);
+    for (int c = 0; c < 3; ++c) {
+      Vec3 v{f[3 + 3 * c], f[4 + 3 * c], f[5 + 3 * c]};
+      checkVertex(path, v, t);
+      mesh.vertices.push_back(v);
+    }
+    mesh.triangles.push_back({3 * t, 3 * t + 1, 3 * t + 2});
+  }
+  return mesh;
+}
+
+TriMesh readAsciiStl(const std::string& path, const std::string& data) {
+  std::istringstream in(data);
+  std::string word;
+  TriMesh mesh;
+  size_t line_tri = 0;
+  auto bad = [&](const std::string& what) -> InputError {
+    return InputError(path + ": malformed ASCII STL near facet " + std::to_string(line_tri) +
+                      ": " + what);
+  };
+  in >> word;  // "solid"
+  std::string rest;
+  std::getline(in, rest);
+  std::vector<Vec3> loop;
+  while (in >> word) {
+    if (word == "facet") {
+      std::getline(in, rest);  // normal nx ny nz: recomputed from the winding
+      loop.clear();
+    } else if (word == "outer") {
+      in >> word;
+      if (word != "loop") throw bad("expected 'outer loop'");
+    } else if (word == "vertex") {
+      std::string sx, sy, sz;
+      if (!(in >> sx >> sy >> sz)) throw bad("a vertex needs three numbers");
+      Vec3 v;
+      try {
+        size_t a, b, c;
+        v = {std::stod(sx, &a), std::stod(sy, &b), std::stod(sz, &c)};
+        if (a != sx.size() || b != sy.size() || c != sz.size()) throw std::invalid_argument("");
+      } catch (const std::exception&) {
+        throw bad("vertex coordinates '" + sx + " " + sy + " " + sz + "' are not numbers");
+      }
+      checkVertex(path, v, line_tri);
+      loop.push_back(v);
+    } else if (word == "endloop") {
+      if (loop.size() != 3) throw bad("a facet needs exactly 3 vertices, has " + std::to_string(loop.size()));
+    } else if (word == "endfacet") {
+      if (loop.size() != 3) throw bad("facet ended without 3 vertices");
+      uint32_t b = uint32_t(mesh.vertices.size());
+      mesh.vertices.insert(mesh.vertices.end(), loop.begin(), loop.end());
+      mesh.triangles.push_back({b, b + 1, b + 2});
+      loop.clear();
+      ++line_tri;
+    } else if (word == "endsolid") {
+      break;
+    } else {
+      throw bad("unexpected '" + word.substr(0, 40) + "'");
+    }
+  }
+  if (!loop.empty()) throw bad("file ends inside a facet (truncated)");
+  if (mesh.triangles.empty()) throw InputError(path + ": STL file has no triangles");
+  return mesh;
+}
+
+TriMesh readWithOpenMesh(const std::string& path) {
+  using PolyMesh = OpenMesh::PolyMesh_ArrayKernelT<>;
+  PolyMesh pm;
+  OpenMesh::IO::Options opt;
+  if (!OpenMesh::IO::read_mesh(pm, path, opt))
+    throw InputError(path + ": OpenMesh cannot read this file as a mesh");
+  TriMesh mesh;
+  for (auto v : pm.vertices()) {
+    auto p = pm.point(v);
+    mesh.vertices.push_back({p[0], p[1], p[2]});
+    checkVertex(path, mesh.vertices.back(), 0);
+  }
+  for (auto f : pm.faces()) {
+    std::vector<uint32_t> ids;
+    for (auto v : pm.fv_range(f)) ids.push_back(uint32_t(v.idx()));
+    for (size_t i = 1; i + 1 < ids.size(); ++i) mesh.triangles.push_back({ids[0], ids[i], ids[i + 1]});
+  }
+  if (mesh.triangles.empty()) throw InputError(path + ": mesh has no faces");
+  return mesh;
+}
+
+}  // namespace
+
+TriMesh readMesh(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw InputError(path + ": mesh file does not exist");
+  if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not a mesh file");
+  const std::string ext = lowerExtension(path);
+  TriMesh mesh;
+  if (ext == ".stl") {
+    const std::string data = readAll(path);
+    if (data.empty()) throw InputError(path + ": mesh file is empty (0 bytes)");
+    bool binary = data.size() >= 84;
+    if (binary) {
+      uint32_t n = 0;
+      std::memcpy(&n, data.data() + 80, 4);
+      const bool size_matches = data.size() == 84 + 50ull * n;
+      const bool looks_ascii = data.compare(0, 5, "solid") == 0 &&
+                               data.find("facet", 5) != std::string::npos && !size_matches;
+      binary = !looks_ascii;
+    } else if (data.compare(0, 5, "solid") != 0) {
+      throw InputError(path + ": too short for a binary STL (" + std::to_string(data.size()) +
+                       " bytes, at least 84) and not ASCII STL");
+    }
+    mesh = binary ? readBinaryStl(path, data) : readAsciiStl(path, data);
+  } else if (ext == ".obj" || ext == ".ply" || ext == ".off") {
+    mesh = readWithOpenMesh(path);
+  } else {
+    throw InputError(path + ": unknown mesh type '" + ext + "' (allowed: .stl, .obj, .ply, .off)");
+  }
+  weldExact(mesh);
+  return mesh;
+}
+
+void writeStl(const std::string& path, const TriMesh& mesh, bool ascii) {
+  CAUSTICA_CHECK(mesh.triangles.size() < UINT32_MAX, "too many triangles for STL");
+  auto normal = [&](const std::array<uint32_t, 3>& t) {
+    const Vec3 &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
+    Vec3 n = cross(b - a, c - a);
+    double l = length(n);
+    return l > 0 ? n / l : Vec3{0, 0, 0};
+  };
+  writeFileAtomically(path, [&](std::ostream& out) {
+    if (ascii) {
+      out << "solid caustica\n" << std::setprecision(9);
+      for (const auto& t : mesh.triangles) {
+        Vec3 n = normal(t);
+        out << " facet normal " << float(n.x) << ' ' << float(n.y) << ' ' << float(n.z) << "\n  outer loop\n";
+        for (uint32_t vi : t) {
+          const Vec3& v = mesh.vertices[vi];
+          out << "   vertex " << float(v.x) << ' ' << float(v.y) << ' ' << float(v.z) << '\n';
+        }
+        out << "  endloop\n endfacet\n";
+      }
+      out << "endsolid caustica\n";
+      return;
+    }
+    char header[80] = {};
+    std::snprintf(header, sizeof header, "caustica binary STL, units: mm");
+    out.write(header, 80);
+    uint32_t n = uint32_t(mesh.triangles.size());
+    out.write(reinterpret_cast<const char*>(&n), 4);
+    for (const auto& t : mesh.triangles) {
+      Vec3 nn = normal(t);
+      float rec[12] = {float(nn.x), float(nn.y), float(nn.z)};
+      for (int c = 0; c < 3; ++c) {
+        const Vec3& v = mesh.vertices[t[c]];
+        rec[3 + 3 * c] = float(v.x);
+        rec[4 + 3 * c] = float(v.y);
+        rec[5 + 3 * c] = float(v.z);
+      }
+      out.write(reinterpret_cast<const char*>(rec), sizeof rec);
+      const uint16_t attr = 0;
+      out.write(reinterpret_cast<const char*>(&attr), 2);
+    }
+  });
+}
+
+}  // namespace caustica

@@ -1,0 +1,19 @@
+// Reading and writing meshes: STL (binary and ASCII) by caustica's own strict reader and
+// writer, OBJ and PLY through OpenMesh. Every writer is atomic.
+#pragma once
+
+#include <string>
+
+#include "core/mesh.h"
+
+namespace caustica {
+
+/// Reads STL (binary or ASCII), OBJ or PLY, chosen by extension, as one welded triangle mesh
+/// (polygons fan-triangulated). Throws InputError for missing, truncated, malformed files,
+/// non-finite vertices or a triangle count that disagrees with the file size.
+TriMesh readMesh(const std::string& path);
+
+/// Writes binary STL (float32, mm), or ASCII STL when `ascii` is true, atomically.
+void writeStl(const std::string& path, const TriMesh& mesh, bool ascii = false);
+
+}  // namespace caustica

@@ -1,0 +1,173 @@
+// caustica design: scene -> targets -> joint-pmf directions -> facets -> closed solid -> STL,
+// with every stage re-traced by the Embree tracer and measured against the targets.
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "examples/examples.h"
+#include "geometry/facets.h"
+#include "meshio/mesh_io.h"
+#include "optics/optics.h"
+#include "pipeline/jobs.h"
+#include "solver/candidates.h"
+#include "solver/fast_model.h"
+#include "solver/joint_pmf.h"
+
+namespace fs = std::filesystem;
+
+namespace caustica {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+nlohmann::json meshJson(const MeshCheck& m) {
+  return {{"closed", m.closed},
+          {"manifold", m.manifold && m.polygon_mesh},
+          {"outward", m.outward},
+          {"self_intersections", m.self_intersections},
+          {"degenerate_faces", m.degenerate_faces},
+          {"components", m.components},
+          {"volume_mm3", m.volume_mm3},
+          {"area_mm2", m.area_mm2},
+          {"vertices", m.vertices},
+          {"triangles", m.triangles}};
+}
+
+}  // namespace
+
+DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
+  const auto t_start = Clock::now();
+  DesignResult res;
+  if (opts.solver != "joint-pmf")
+    throw InputError("--solver: '" + opts.solver + "' is not allowed: joint-pmf");
+
+  std::string scene_path = opts.scene;
+  res.out_dir = opts.out_dir;
+  if (res.out_dir.empty())
+    res.out_dir = scene_path.empty() ? "out/default" : "out/" + fs::path(scene_path).stem().string();
+  ensureDirectory(res.out_dir);
+  if (scene_path.empty()) {
+    scene_path = writeExample("default", res.out_dir + "/scene");
+    log << "scene: bundled default, written to " << scene_path << "\n";
+  }
+  Scene scene = loadScene(scene_path);
+  if (opts.seed) scene.solver.seed = *opts.seed;
+  if (opts.mode) {
+    if (*opts.mode != "sample" && *opts.mode != "mode")
+      throw InputError("--mode: '" + *opts.mode + "' is not allowed: sample or mode");
+    scene.solver.mode = *opts.mode;
+  }
+  const std::vector<Target> targets = loadTargets(scene);
+  std::vector<Receiver> receivers;
+  for (const Target& t : targets) receivers.push_back(t.receiver);
+  const ObjectSpec& obj = scene.object;
+  log << "object " << obj.width << " x " << obj.height << " mm, " << obj.nx << " x " << obj.ny
+      << " cells, " << targets.size() << " patterns\n";
+
+  // Solve.
+  auto t0 = Clock::now();
+  log << "[solve] joint-pmf (" << scene.solver.mode << ", seed " << scene.solver.seed << ")\n";
+  const DirectionGrid grid = buildCandidates(scene, receivers);
+  JointPmfOptions jo;
+  jo.sample = scene.solver.mode == "sample";
+  jo.seed = scene.solver.seed;
+  const DirectionField dirs = solveJointPmf(scene, targets, grid, jo);
+  res.missing_cells = dirs.missing;
+  res.unreachable_cells = dirs.unreachable;
+  FacetField facets = facetsFromDirections(obj, grid.d_in, dirs.dirs, scene.referenceZ());
+  const double solve_seconds = since(t0);
+  log << "        " << grid.nu * size_t(grid.nv) << " candidate directions, " << dirs.missing
+      << " missing cells (" << dirs.unreachable << " unreachable), " << solve_seconds << " s\n";
+  if (facets.minCornerZ() < obj.min_thickness) {
+    const double need = scene.referenceZ() - facets.minCornerZ() + obj.min_thickness;
+    throw InputError(scene.path + ": object.thickness: " + std::to_string(obj.thickness) +
+                     " mm is too thin: the steepest facets dip to " +
+                     std::to_string(facets.minCornerZ()) + " mm, under object.min_thickness (" +
+                     std::to_string(obj.min_thickness) + " mm); use at least " +
+                     std::to_string(need) + " mm, or a smaller max_tilt_deg or cells");
+  }
+
+  StageResult model = evaluateModel("model", fastModel(facets, dirs.dirs, grid.d_in, obj.ior, receivers), targets);
+  model.seconds = solve_seconds;
+  res.stages.push_back(std::move(model));
+
+  // Facets alone, lit from inside the glass.
+  t0 = Clock::now();
+  log << "[facets] tracing the open facet sheet\n";
+  {
+    const TriMesh sheet = facetSheet(facets);
+    Tracer tracer(sheet);
+    StageResult s = evaluateTrace("facets", tracer.trace(receivers, traceOptionsFor(scene, true)), targets);
+    s.seconds = since(t0);
+    res.stages.push_back(std::move(s));
+  }
+
+  // The closed solid, rounded to the float32 an STL stores, checked by CGAL before writing.
+  t0 = Clock::now();
+  log << "[closed] building walls, checking with CGAL\n";
+  TriMesh solid = buildSolid(facets, {}, &res.solid);
+  roundToFloat(solid);
+  weldExact(solid);
+  res.mesh = checkMesh(solid);
+  if (!res.mesh.validSolid())
+    throw InternalError("the closed solid failed its CGAL check (" + res.mesh.problem() +
+                        "); nothing was written");
+  {
+    Tracer tracer(solid);
+    StageResult s = evaluateTrace("closed", tracer.trace(receivers, traceOptionsFor(scene, false)), targets);
+    s.seconds = since(t0);
+    res.stages.push_back(std::move(s));
+  }
+
+  // The STL as written, read back and re-traced.
+  t0 = Clock::now();
+  const std::string stl_path = res.out_dir + "/object.stl";
+  log << "[stl] writing " << stl_path << " and re-tracing it\n";
+  writeStl(stl_path, solid, opts.ascii_stl);
+  {
+    const TriMesh back = readMesh(stl_path);
+    Tracer tracer(back);
+    StageResult s = evaluateTrace("stl", tracer.trace(receivers, traceOptionsFor(scene, false)), targets);
+    s.seconds = since(t0);
+    res.stages.push_back(std::move(s));
+  }
+
+  // Images and metrics.
+  writeTargetImages(res.out_dir + "/targets", targets);
+  for (const StageResult& s : res.stages) writeStageImages(res.out_dir + "/" + s.name, s, targets);
+  res.seconds_total = since(t_start);
+
+  nlohmann::json j;
+  j["solver"] = opts.solver;
+  j["solver_mode"] = scene.solver.mode;
+  j["seed"] = scene.solver.seed;
+  j["cells"] = {obj.nx, obj.ny};
+  j["seconds_total"] = res.seconds_total;
+  j["missing_cells"] = res.missing_cells;
+  j["unreachable_cells"] = res.unreachable_cells;
+  j["candidates"] = grid.nu * size_t(grid.nv);
+  j["stages"] = nlohmann::json::array();
+  for (const StageResult& s : res.stages) j["stages"].push_back(stageJson(s, targets));
+  j["mesh"] = meshJson(res.mesh);
+  j["geometry"] = {{"max_tilt_deg", maxTiltDeg(facets)},
+                   {"min_corner_z_mm", facets.minCornerZ()},
+                   {"wall_area_mm2", res.solid.wall_area},
+                   {"side_area_mm2", res.solid.side_area},
+                   {"max_step_mm", res.solid.max_step},
+                   {"mean_step_mm", res.solid.mean_step},
+                   {"crossings", res.solid.crossings},
+                   {"notches", res.solid.notches}};
+  j["scene"] = nlohmann::json::parse(sceneToJson(scene, fs::absolute(scene_path).parent_path().string()));
+  writeJson(res.out_dir + "/metrics.json", j);
+
+  log << "\n" << formatStageTable(res.stages, targets);
+  log << "mesh: " << res.mesh.triangles << " triangles, closed, 2-manifold, outward, no self-intersections, "
+      << "volume " << res.mesh.volume_mm3 << " mm^3\n";
+  log << "wrote " << stl_path << " and " << res.out_dir << "/metrics.json in " << res.seconds_total << " s\n";
+  return res;
+}
+
+}  // namespace caustica

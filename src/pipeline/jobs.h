@@ -1,0 +1,52 @@
+// The commands' work, callable from the CLI and from tests: trace a mesh, design an object.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "geometry/solid.h"
+#include "geometry/validate.h"
+#include "pipeline/outputs.h"
+
+namespace caustica {
+
+struct TraceJobOptions {
+  std::string mesh;     ///< STL, OBJ or PLY
+  std::string scene;    ///< scene file: frame, light, receivers, tracing settings
+  std::string out_dir;  ///< images and metrics.json go here
+};
+
+struct TraceJobResult {
+  StageResult stage;
+  bool flipped = false;  ///< the mesh was inward-oriented and has been flipped for tracing
+};
+
+/// `caustica trace`: traces any mesh in the scene's frame and writes renders and metrics.
+TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log);
+
+struct DesignOptions {
+  std::string scene;             ///< empty: the bundled default scene
+  std::string out_dir;           ///< empty: out/default, or out/<scene file's stem>
+  std::string solver = "joint-pmf";
+  std::optional<uint64_t> seed;  ///< overrides solver.seed
+  std::optional<std::string> mode;  ///< overrides solver.mode ("sample" or "mode")
+  bool ascii_stl = false;
+};
+
+struct DesignResult {
+  std::string out_dir;
+  std::vector<StageResult> stages;
+  MeshCheck mesh;
+  SolidStats solid;
+  size_t missing_cells = 0, unreachable_cells = 0;
+  double seconds_total = 0;
+};
+
+/// `caustica design`: solve, build the facets and the closed solid, validate, write the STL,
+/// re-trace every stage, write metrics.json and images.
+DesignResult runDesign(const DesignOptions& opts, std::ostream& log);
+
+}  // namespace caustica

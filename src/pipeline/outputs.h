@@ -1,0 +1,53 @@
+// What every command writes and prints about a traced stage: metrics per pattern, the flux
+// budget, images (render, error, context), and the metrics JSON.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "image/targets.h"
+#include "metrics/metrics.h"
+#include "scene/scene.h"
+#include "trace/tracer.h"
+
+namespace caustica {
+
+struct StageResult {
+  std::string name;
+  double seconds = 0;        ///< building this stage's mesh plus tracing it
+  double trace_seconds = 0;
+  bool traced = true;        ///< false for the fast model's prediction
+  std::vector<PatternMetrics> patterns;
+  FluxBudget budget;
+  uint64_t paths = 0, segments = 0, self_hits = 0;
+  std::vector<Image> renders, context;
+};
+
+/// Tracing settings from the scene; `start_inside` for an open sheet of facets.
+TraceOptions traceOptionsFor(const Scene& scene, bool start_inside);
+
+/// Metrics of a traced stage against the targets.
+StageResult evaluateTrace(const std::string& name, TraceResult tr, const std::vector<Target>& targets);
+
+/// Metrics of the fast model's images (flux as a fraction of the light inside the glass).
+StageResult evaluateModel(const std::string& name, std::vector<Image> renders,
+                          const std::vector<Target>& targets);
+
+/// DIR/<pattern>_target.png for every pattern.
+void writeTargetImages(const std::string& dir, const std::vector<Target>& targets);
+
+/// DIR/<pattern>_render.exr (linear flux), _render.png, _error.png and _context.png.
+void writeStageImages(const std::string& dir, const StageResult& stage,
+                      const std::vector<Target>& targets);
+
+nlohmann::json stageJson(const StageResult& stage, const std::vector<Target>& targets);
+
+/// Writes JSON to `path` atomically, pretty-printed.
+void writeJson(const std::string& path, const nlohmann::json& j);
+
+/// A fixed-width table: stage, seconds, then rel_l2 / ssim / efficiency per pattern.
+std::string formatStageTable(const std::vector<StageResult>& stages,
+                             const std::vector<Target>& targets);
+
+}  // namespace caustica

@@ -1,0 +1,37 @@
+#include <chrono>
+
+#include "core/atomic_file.h"
+#include "meshio/mesh_io.h"
+#include "pipeline/jobs.h"
+
+namespace caustica {
+
+TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
+  const Scene scene = loadScene(opts.scene);
+  const std::vector<Target> targets = loadTargets(scene);
+  TriMesh mesh = readMesh(opts.mesh);
+  TraceJobResult res;
+  if (signedVolume(mesh) < 0) {
+    flipOrientation(mesh);
+    res.flipped = true;
+    log << "note: " << opts.mesh << " is oriented inward; traced with its triangles flipped\n";
+  }
+  ensureDirectory(opts.out_dir);
+  std::vector<Receiver> receivers;
+  for (const Target& t : targets) receivers.push_back(t.receiver);
+  Tracer tracer(mesh);
+  res.stage = evaluateTrace("trace", tracer.trace(receivers, traceOptionsFor(scene, false)), targets);
+  writeTargetImages(opts.out_dir, targets);
+  writeStageImages(opts.out_dir, res.stage, targets);
+  nlohmann::json j;
+  j["mesh"] = opts.mesh;
+  j["scene"] = opts.scene;
+  j["triangles"] = mesh.triangles.size();
+  j["flipped"] = res.flipped;
+  j["stages"] = nlohmann::json::array({stageJson(res.stage, targets)});
+  writeJson(opts.out_dir + "/metrics.json", j);
+  log << formatStageTable({res.stage}, targets);
+  return res;
+}
+
+}  // namespace caustica

@@ -1,0 +1,313 @@
+#include "scene/scene.h"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <optional>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "core/error.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace caustica {
+namespace {
+
+constexpr int kMaxCellsPerAxis = 4096;
+constexpr int kMaxPatterns = 64;
+
+std::string show(const json& v) {
+  std::string s = v.dump();
+  if (s.size() > 60) s = s.substr(0, 57) + "...";
+  return s;
+}
+
+/// Reads the fields of one JSON object, naming each by its full path in every message, and
+/// rejects any field it was not asked about (unknown fields are usually typos).
+class FieldReader {
+ public:
+  FieldReader(const json& obj, std::string path, const std::string& file)
+      : obj_(obj), path_(std::move(path)), file_(file) {
+    if (!obj_.is_object()) fail(path_, obj_, "must be a JSON object");
+  }
+
+  [[noreturn]] void fail(const std::string& field, const json& value,
+                         const std::string& allowed) const {
+    throw InputError(file_ + ": " + field + ": " + show(value) + " is not allowed: " + allowed);
+  }
+  [[noreturn]] void missing(const std::string& key, const std::string& allowed) const {
+    throw InputError(file_ + ": " + full(key) + " is missing: " + allowed);
+  }
+
+  std::string full(const std::string& key) const {
+    return path_.empty() ? key : path_ + "." + key;
+  }
+  bool has(const std::string& key) const { return obj_.contains(key); }
+  const json& raw(const std::string& key) {
+    seen_.insert(key);
+    return obj_.at(key);
+  }
+
+  double number(const std::string& key, double lo, double hi, bool lo_open, const char* allowed,
+                std::optional<double> def) {
+    if (!has(key)) {
+      if (def) return *def;
+      missing(key, allowed);
+    }
+    const json& v = raw(key);
+    if (!v.is_number()) fail(full(key), v, allowed);
+    double d = v.get<double>();
+    if (!std::isfinite(d) || d > hi || d < lo || (lo_open && d == lo)) fail(full(key), v, allowed);
+    return d;
+  }
+
+  int integer(const json& v, const std::string& field, int lo, int hi, const char* allowed) {
+    if (!v.is_number_integer() && !(v.is_number_float() && std::floor(v.get<double>()) == v.get<double>()))
+      fail(field, v, allowed);
+    double d = v.get<double>();
+    if (!std::isfinite(d) || d < lo || d > hi) fail(field, v, allowed);
+    return static_cast<int>(d);
+  }
+
+  int integer(const std::string& key, int lo, int hi, const char* allowed, std::optional<int> def) {
+    if (!has(key)) {
+      if (def) return *def;
+      missing(key, allowed);
+    }
+    return integer(raw(key), full(key), lo, hi, allowed);
+  }
+
+  std::string string(const std::string& key, const char* allowed,
+                     std::optional<std::string> def) {
+    if (!has(key)) {
+      if (def) return *def;
+      missing(key, allowed);
+    }
+    const json& v = raw(key);
+    if (!v.is_string() || v.get<std::string>().empty()) fail(full(key), v, allowed);
+    return v.get<std::string>();
+  }
+
+  /// A fixed-length array of finite numbers.
+  std::vector<double> numbers(const std::string& key, size_t n, const char* allowed) {
+    const json& v = raw(key);
+    if (!v.is_array() || v.size() != n) fail(full(key), v, allowed);
+    std::vector<double> out;
+    for (size_t i = 0; i < n; ++i) {
+      if (!v[i].is_number() || !std::isfinite(v[i].get<double>()))
+        fail(full(key) + "[" + std::to_string(i) + "]", v[i], allowed);
+      out.push_back(v[i].get<double>());
+    }
+    return out;
+  }
+
+  /// Throws on the first field that was never read.
+  void rejectUnknown(const char* known) const {
+    for (auto it = obj_.begin(); it != obj_.end(); ++it)
+      if (!seen_.count(it.key()))
+        throw InputError(file_ + ": " + full(it.key()) + ": unknown field (allowed here: " +
+                         known + ")");
+  }
+
+ private:
+  const json& obj_;
+  std::string path_;
+  const std::string& file_;
+  std::set<std::string> seen_;
+};
+
+void parseObject(FieldReader& r, ObjectSpec& o) {
+  o.width = r.number("width", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
+  o.height = r.number("height", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
+  if (!r.has("cells")) r.missing("cells", "[nx, ny], integers in [1, 4096]");
+  const json& cells = r.raw("cells");
+  const char* cells_allowed = "[nx, ny], integers in [1, 4096]";
+  if (!cells.is_array() || cells.size() != 2) r.fail(r.full("cells"), cells, cells_allowed);
+  o.nx = r.integer(cells[0], r.full("cells") + "[0]", 1, kMaxCellsPerAxis, cells_allowed);
+  o.ny = r.integer(cells[1], r.full("cells") + "[1]", 1, kMaxCellsPerAxis, cells_allowed);
+  o.thickness =
+      r.number("thickness", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
+  o.ior = r.number("ior", 1, 4, true, "a refractive index in (1, 4]", 1.49);
+  o.max_tilt_deg = r.number("max_tilt_deg", 0, 89, true, "degrees in (0, 89]", 30.0);
+  o.min_thickness = r.number("min_thickness", 0, 1e5, true, "a number of mm in (0, 100000]", 1.0);
+  if (o.min_thickness >= o.thickness)
+    r.fail(r.full("min_thickness"), o.min_thickness,
+           "must be less than object.thickness (" + std::to_string(o.thickness) + " mm)");
+  r.rejectUnknown("width, height, cells, thickness, ior, max_tilt_deg, min_thickness");
+}
+
+void parseLight(FieldReader& r, LightSpec& l) {
+  l.type = r.string("type", "\"directional\"", std::string("directional"));
+  if (l.type != "directional") r.fail(r.full("type"), l.type, "\"directional\"");
+  if (r.has("direction")) {
+    const char* allowed = "[x, y, z] with z > 0 (the light travels towards +z), not all zero";
+    auto d = r.numbers("direction", 3, allowed);
+    Vec3 v{d[0], d[1], d[2]};
+    double len = length(v);
+    if (!(len > 0) || !(v.z / len > 0.05)) r.fail(r.full("direction"), r.raw("direction"), allowed);
+    l.direction = v / len;
+  }
+  r.rejectUnknown("type, direction");
+}
+
+bool isSafeName(const std::string& s) {
+  if (s.empty() || s.size() > 64) return false;
+  for (char c : s)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-')) return false;
+  return true;
+}
+
+void parsePattern(FieldReader& r, PatternSpec& p, const std::string& base_dir) {
+  p.name = r.string("name", "letters, digits, '_' or '-', at most 64", std::nullopt);
+  if (!isSafeName(p.name))
+    r.fail(r.full("name"), p.name, "letters, digits, '_' or '-', at most 64 (it names files)");
+  p.image = r.string("image", "a path to an image file, relative to the scene file", std::nullopt);
+  fs::path ip(p.image);
+  if (ip.is_relative()) ip = fs::path(base_dir) / ip;
+  p.image = ip.lexically_normal().string();
+  p.distance = r.number("distance", 0, 1e6, true, "a number of mm in (0, 1000000]", std::nullopt);
+  if (!r.has("size")) r.missing("size", "[w, h] in mm, each in (0, 100000]");
+  auto sz = r.numbers("size", 2, "[w, h] in mm, each in (0, 100000]");
+  if (!(sz[0] > 0 && sz[1] > 0 && sz[0] <= 1e5 && sz[1] <= 1e5))
+    r.fail(r.full("size"), r.raw("size"), "[w, h] in mm, each in (0, 100000]");
+  p.size_w = sz[0];
+  p.size_h = sz[1];
+  if (r.has("center")) {
+    auto c = r.numbers("center", 2, "[x, y] in mm, each in [-1000000, 1000000]");
+    if (std::abs(c[0]) > 1e6 || std::abs(c[1]) > 1e6)
+      r.fail(r.full("center"), r.raw("center"), "[x, y] in mm, each in [-1000000, 1000000]");
+    p.center_x = c[0];
+    p.center_y = c[1];
+  }
+  p.weight = r.number("weight", 0, 1000, true, "a number in (0, 1000]", 1.0);
+  if (r.has("resolution")) {
+    const char* allowed = "[w, h], integers in [1, 4096]";
+    const json& v = r.raw("resolution");
+    if (!v.is_array() || v.size() != 2) r.fail(r.full("resolution"), v, allowed);
+    p.res_x = r.integer(v[0], r.full("resolution") + "[0]", 1, 4096, allowed);
+    p.res_y = r.integer(v[1], r.full("resolution") + "[1]", 1, 4096, allowed);
+  }
+  r.rejectUnknown("name, image, distance, size, center, weight, resolution");
+}
+
+void parseTrace(FieldReader& r, TraceSpec& t) {
+  t.rays_per_cell =
+      r.integer("rays_per_cell", 1, 65536, "an integer in [1, 65536]", t.rays_per_cell);
+  t.max_depth = r.integer("max_depth", 1, 1000, "an integer in [1, 1000]", t.max_depth);
+  if (r.has("seed")) {
+    const json& v = r.raw("seed");
+    if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<int64_t>() >= 0))
+      r.fail(r.full("seed"), v, "a non-negative integer");
+    t.seed = v.get<uint64_t>();
+  }
+  t.min_flux = r.number("min_flux", 0, 0.1, false, "a fraction in [0, 0.1]", t.min_flux);
+  r.rejectUnknown("rays_per_cell, max_depth, seed, min_flux");
+}
+
+void parseSolver(FieldReader& r, SolverSpec& s) {
+  s.name = r.string("name", "\"joint-pmf\"", s.name);
+  if (s.name != "joint-pmf") r.fail(r.full("name"), s.name, "\"joint-pmf\"");
+  s.mode = r.string("mode", "\"sample\" or \"mode\"", s.mode);
+  if (s.mode != "sample" && s.mode != "mode") r.fail(r.full("mode"), s.mode, "\"sample\" or \"mode\"");
+  if (r.has("seed")) {
+    const json& v = r.raw("seed");
+    if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<int64_t>() >= 0))
+      r.fail(r.full("seed"), v, "a non-negative integer");
+    s.seed = v.get<uint64_t>();
+  }
+  r.rejectUnknown("name, mode, seed");
+}
+
+}  // namespace
+
+Scene parseScene(const std::string& text, const std::string& source, const std::string& base_dir) {
+  json root;
+  try {
+    root = json::parse(text);
+  } catch (const json::parse_error& e) {
+    throw InputError(source + ": not valid JSON: " + e.what());
+  }
+  Scene scene;
+  scene.path = source;
+  FieldReader top(root, "", source);
+  if (!top.has("object")) top.missing("object", "the object's size, cells and material");
+  {
+    FieldReader r(top.raw("object"), "object", source);
+    parseObject(r, scene.object);
+  }
+  if (top.has("light")) {
+    FieldReader r(top.raw("light"), "light", source);
+    parseLight(r, scene.light);
+  }
+  if (!top.has("patterns")) top.missing("patterns", "a list of 1 to 64 patterns");
+  const json& pats = top.raw("patterns");
+  if (!pats.is_array() || pats.empty() || pats.size() > kMaxPatterns)
+    top.fail("patterns", pats, "a list of 1 to 64 patterns");
+  std::set<std::string> names;
+  for (size_t i = 0; i < pats.size(); ++i) {
+    FieldReader r(pats[i], "patterns[" + std::to_string(i) + "]", source);
+    PatternSpec p;
+    parsePattern(r, p, base_dir);
+    if (!names.insert(p.name).second)
+      r.fail(r.full("name"), p.name, "a name not used by another pattern");
+    scene.patterns.push_back(p);
+  }
+  if (top.has("trace")) {
+    FieldReader r(top.raw("trace"), "trace", source);
+    parseTrace(r, scene.trace);
+  }
+  if (top.has("solver")) {
+    FieldReader r(top.raw("solver"), "solver", source);
+    parseSolver(r, scene.solver);
+  }
+  top.rejectUnknown("object, light, patterns, trace, solver");
+  return scene;
+}
+
+Scene loadScene(const std::string& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw InputError(path + ": scene file does not exist");
+  if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not a scene file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw IoError(path + ": cannot read the scene file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (ss.str().size() > (64u << 20)) throw InputError(path + ": scene file is larger than 64 MiB");
+  fs::path base = fs::absolute(fs::path(path)).parent_path();
+  return parseScene(ss.str(), path, base.string());
+}
+
+std::string sceneToJson(const Scene& s, const std::string& base_dir) {
+  json j;
+  const ObjectSpec& o = s.object;
+  j["object"] = {{"width", o.width},         {"height", o.height},
+                 {"cells", {o.nx, o.ny}},    {"thickness", o.thickness},
+                 {"ior", o.ior},             {"max_tilt_deg", o.max_tilt_deg},
+                 {"min_thickness", o.min_thickness}};
+  j["light"] = {{"type", s.light.type},
+                {"direction", {s.light.direction.x, s.light.direction.y, s.light.direction.z}}};
+  j["patterns"] = json::array();
+  for (const PatternSpec& p : s.patterns) {
+    std::string img = p.image;
+    std::error_code ec;
+    fs::path rel = fs::relative(p.image, base_dir, ec);
+    if (!ec && !rel.empty()) img = rel.string();
+    json pj = {{"name", p.name},         {"image", img},
+               {"distance", p.distance}, {"size", {p.size_w, p.size_h}},
+               {"center", {p.center_x, p.center_y}}, {"weight", p.weight}};
+    if (p.res_x > 0) pj["resolution"] = {p.res_x, p.res_y};
+    j["patterns"].push_back(pj);
+  }
+  j["trace"] = {{"rays_per_cell", s.trace.rays_per_cell},
+                {"max_depth", s.trace.max_depth},
+                {"seed", s.trace.seed},
+                {"min_flux", s.trace.min_flux}};
+  j["solver"] = {{"name", s.solver.name}, {"mode", s.solver.mode}, {"seed", s.solver.seed}};
+  return j.dump(2) + "\n";
+}
+
+}  // namespace caustica

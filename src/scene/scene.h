@@ -1,0 +1,80 @@
+// The scene: what the user asks for (targets, receivers, light, object, tracing settings).
+// Parsed from JSON (mm) with every field checked; see docs/scene.md.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/vec.h"
+
+namespace caustica {
+
+struct ObjectSpec {
+  double width = 0;          ///< mm, along x
+  double height = 0;         ///< mm, along y
+  int nx = 0, ny = 0;        ///< cell grid
+  double thickness = 0;      ///< mm, flat back face (z = 0) to the facets' reference plane
+  double ior = 1.49;         ///< refractive index (PMMA)
+  double max_tilt_deg = 30;  ///< largest facet tilt from the z axis, degrees
+  double min_thickness = 1;  ///< mm, thinnest the solid may be anywhere
+
+  double cellWidth() const { return width / nx; }
+  double cellHeight() const { return height / ny; }
+};
+
+struct LightSpec {
+  std::string type = "directional";
+  Vec3 direction{0, 0, 1};  ///< unit, travelling towards +z
+};
+
+struct PatternSpec {
+  std::string name;
+  std::string image;               ///< absolute path (resolved against the scene file)
+  double distance = 0;             ///< mm, facets' reference plane to the receiver plane
+  double size_w = 0, size_h = 0;   ///< mm, the target rectangle on the receiver
+  double center_x = 0, center_y = 0;
+  double weight = 1;
+  int res_x = 0, res_y = 0;        ///< working grid; 0 = the cell grid's resolution
+};
+
+struct TraceSpec {
+  int rays_per_cell = 16;   ///< stratified samples per cell area
+  int max_depth = 12;       ///< interfaces a path may cross before it counts as trapped
+  uint64_t seed = 1;
+  double min_flux = 1e-6;   ///< a branch carrying less than this fraction of its ray stops
+};
+
+struct SolverSpec {
+  std::string name = "joint-pmf";
+  std::string mode = "sample";  ///< "sample" (seeded, the seed paper's) or "mode" (argmax)
+  uint64_t seed = 1;
+};
+
+struct Scene {
+  std::string path;  ///< the scene file, for messages
+  ObjectSpec object;
+  LightSpec light;
+  std::vector<PatternSpec> patterns;
+  TraceSpec trace;
+  SolverSpec solver;
+
+  /// z of the facets' reference plane (= object.thickness).
+  double referenceZ() const { return object.thickness; }
+  /// z of pattern k's receiver plane.
+  double receiverZ(size_t k) const { return object.thickness + patterns[k].distance; }
+};
+
+/// Reads and checks a scene file. Throws InputError naming the file and field on bad input,
+/// IoError when the file cannot be read.
+Scene loadScene(const std::string& path);
+
+/// Parses scene JSON text; relative image paths are resolved against `base_dir`.
+Scene parseScene(const std::string& json_text, const std::string& source_name,
+                 const std::string& base_dir);
+
+/// The scene as JSON (image paths as given, made relative to `base_dir` when possible).
+std::string sceneToJson(const Scene& scene, const std::string& base_dir);
+
+}  // namespace caustica

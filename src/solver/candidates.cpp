@@ -1,0 +1,76 @@
+#include "solver/candidates.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/error.h"
+#include "optics/optics.h"
+
+namespace caustica {
+
+double requiredTiltDeg(const Vec3& d_in, const Vec3& d_out, double ior, double* transmission) {
+  const Vec3 n = facetNormalFor(d_in, d_out, ior, 1.0);  // points out of the glass
+  if (!(n.z > 0) || dot(d_in, n) <= 0 || dot(d_out, n) <= 0) return -1;
+  // Check the refraction really produces d_out (it does unless the exit is past critical).
+  auto t = refract(d_in, -n, ior, 1.0);
+  if (!t) return -1;
+  if (transmission) *transmission = 1.0 - fresnelReflectance(d_in, -n, ior, 1.0);
+  return std::acos(std::clamp(n.z, -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+DirectionGrid buildCandidates(const Scene& scene, const std::vector<Receiver>& receivers,
+                              size_t max_candidates) {
+  const ObjectSpec& o = scene.object;
+  DirectionGrid g;
+  g.d_in = directionInGlass(scene.light.direction, o.ior);
+  double step = 1e300;
+  double ulo = 1e300, uhi = -1e300, vlo = 1e300, vhi = -1e300;
+  for (const Receiver& r : receivers) {
+    const double dist = r.z - scene.referenceZ();
+    step = std::min(step, std::min(r.pixelWidth(), r.pixelHeight()) / dist);
+    ulo = std::min(ulo, (r.cx - 0.5 * r.w - 0.5 * o.width) / dist);
+    uhi = std::max(uhi, (r.cx + 0.5 * r.w + 0.5 * o.width) / dist);
+    vlo = std::min(vlo, (r.cy - 0.5 * r.h - 0.5 * o.height) / dist);
+    vhi = std::max(vhi, (r.cy + 0.5 * r.h + 0.5 * o.height) / dist);
+  }
+  // Never wider than the steepest deflection any facet allows.
+  const double tilt = o.max_tilt_deg * M_PI / 180.0;
+  const double sin_out = std::min(1.0, o.ior * std::sin(tilt));
+  const double max_angle = std::asin(std::hypot(g.d_in.x, g.d_in.y)) + std::asin(sin_out) - tilt;
+  const double reach = std::tan(std::min(max_angle, 89.0 * M_PI / 180.0));
+  ulo = std::max(ulo, -reach);
+  uhi = std::min(uhi, reach);
+  vlo = std::max(vlo, -reach);
+  vhi = std::min(vhi, reach);
+  g.step = 0.9 * step;  // strictly less than a pixel apart on the farthest receiver
+  if (!(uhi > ulo) || !(vhi > vlo)) {
+    g.nu = g.nv = 0;
+    return g;
+  }
+  g.u0 = std::floor(ulo / g.step) * g.step;
+  g.v0 = std::floor(vlo / g.step) * g.step;
+  const double nu = std::ceil((uhi - g.u0) / g.step) + 1, nv = std::ceil((vhi - g.v0) / g.step) + 1;
+  if (nu * nv > double(max_candidates))
+    throw InputError(scene.path + ": patterns: the receivers' pixels are so fine for their distance that " +
+                     std::to_string(size_t(nu * nv)) + " candidate directions would be needed (at most " +
+                     std::to_string(max_candidates) + "); use a coarser pattern resolution");
+  g.nu = int(nu);
+  g.nv = int(nv);
+  g.feasible.assign(size_t(g.nu) * g.nv, 0);
+  g.transmission.assign(size_t(g.nu) * g.nv, 0.f);
+  tbb::parallel_for(0, g.nv, [&](int j) {
+    for (int i = 0; i < g.nu; ++i) {
+      double t = 0;
+      const double tilt_deg = requiredTiltDeg(g.d_in, g.direction(i, j), o.ior, &t);
+      if (tilt_deg >= 0 && tilt_deg <= o.max_tilt_deg) {
+        g.feasible[g.index(i, j)] = 1;
+        g.transmission[g.index(i, j)] = float(t);
+      }
+    }
+  });
+  return g;
+}
+
+}  // namespace caustica

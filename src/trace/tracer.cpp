@@ -1,0 +1,363 @@
+#include "trace/tracer.h"
+
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "optics/optics.h"
+
+namespace caustica {
+namespace {
+
+void embreeError(void*, RTCError code, const char* str) {
+  throw InternalError(std::string("Embree error ") + std::to_string(int(code)) + ": " +
+                      (str ? str : ""));
+}
+
+/// Flux is carried as integer quanta: splits are exact (T + R = the parent) and sums do not
+/// depend on the order of accumulation, so images are identical whatever the thread count.
+using Quanta = int64_t;
+constexpr double kTotalQuanta = 0x1.0p52;
+
+// Float rounding unit and pbrt's gamma(n) bound for n float operations.
+constexpr double kFloatEps = 0x1.0p-24;
+constexpr double gammaF(int n) { return n * kFloatEps / (1 - n * kFloatEps); }
+
+struct Branch {
+  Vec3 o, d;
+  Quanta q;
+  int depth;
+  bool inside;  ///< the medium of this segment is the glass
+  uint32_t from_prim;
+};
+
+struct Accum {
+  std::vector<std::vector<Quanta>> render, context;
+  Quanta missed = 0, reflected_back = 0, forward = 0, trapped = 0, negligible = 0, lost = 0;
+  std::vector<Quanta> landed;
+  uint64_t segments = 0, self_hits = 0;
+  std::vector<Branch> stack;
+};
+
+}  // namespace
+
+struct Tracer::Impl {
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  std::vector<Vec3> verts;
+  std::vector<std::array<uint32_t, 3>> tris;
+  std::vector<Vec3> normals;  ///< unit, from the winding (outward for an outward mesh)
+  std::vector<double> err;    ///< per triangle: bound on a hit point's float rounding, mm
+
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+};
+
+Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
+  if (mesh.triangles.empty()) throw InputError("mesh has no triangles to trace");
+  Impl& m = *impl_;
+  m.device = rtcNewDevice(nullptr);
+  if (!m.device) throw InternalError("Embree device could not be created");
+  rtcSetDeviceErrorFunction(m.device, embreeError, nullptr);
+  m.scene = rtcNewScene(m.device);
+  RTCGeometry geom = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+  auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(
+      geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), mesh.vertices.size()));
+  auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
+      geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), mesh.triangles.size()));
+  m.verts.resize(mesh.vertices.size());
+  for (size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const Vec3& v = mesh.vertices[i];
+    if (!isFinite(v)) throw InputError("mesh vertex " + std::to_string(i) + " is not finite");
+    float f[3] = {float(v.x), float(v.y), float(v.z)};
+    std::copy(f, f + 3, vb + 3 * i);
+    m.verts[i] = {f[0], f[1], f[2]};  // trace the geometry Embree sees
+    bounds_.extend(m.verts[i]);
+  }
+  m.tris = mesh.triangles;
+  m.normals.resize(m.tris.size());
+  m.err.resize(m.tris.size());
+  for (size_t t = 0; t < m.tris.size(); ++t) {
+    const auto& tri = m.tris[t];
+    for (int c = 0; c < 3; ++c) {
+      if (tri[c] >= m.verts.size())
+        throw InputError("mesh triangle " + std::to_string(t) + " names a missing vertex");
+      ib[3 * t + c] = tri[c];
+    }
+    const Vec3 &a = m.verts[tri[0]], &b = m.verts[tri[1]], &c = m.verts[tri[2]];
+    Vec3 n = cross(b - a, c - a);
+    double len = length(n);
+    m.normals[t] = len > 0 ? n / len : Vec3{0, 0, 1};
+    double mag = 0;
+    for (int i = 0; i < 3; ++i) mag = std::max({mag, std::abs(a[i]), std::abs(b[i]), std::abs(c[i])});
+    // The origin handed to Embree is rounded to float and Embree intersects in float: offset
+    // continuing rays by a bound on both (pbrt's gamma(7) for the hit, plus the rounding).
+    m.err[t] = (gammaF(7) + 2 * kFloatEps) * mag * 3.0;
+  }
+  rtcCommitGeometry(geom);
+  rtcAttachGeometry(m.scene, geom);
+  rtcReleaseGeometry(geom);
+  rtcSetSceneBuildQuality(m.scene, RTC_BUILD_QUALITY_HIGH);
+  rtcCommitScene(m.scene);
+}
+
+Tracer::~Tracer() = default;
+
+namespace {
+
+inline void setRay(RTCRayHit& rh, const Vec3& o, const Vec3& d) {
+  rh.ray.org_x = float(o.x);
+  rh.ray.org_y = float(o.y);
+  rh.ray.org_z = float(o.z);
+  rh.ray.dir_x = float(d.x);
+  rh.ray.dir_y = float(d.y);
+  rh.ray.dir_z = float(d.z);
+  rh.ray.tnear = 0.f;
+  rh.ray.tfar = std::numeric_limits<float>::infinity();
+  rh.ray.mask = 0xFFFFFFFFu;  // Debian's Embree is built with ray masks: -1 or rays miss
+  rh.ray.flags = 0;
+  rh.ray.time = 0.f;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+}
+
+/// Stratified points in the unit square: a jittered m x m grid when n = m^2, otherwise a
+/// Latin hypercube (stratified in x and in y).
+void stratified(int n, Rng& rng, std::vector<Vec2>& out) {
+  out.resize(n);
+  int m = static_cast<int>(std::lround(std::sqrt(double(n))));
+  if (m * m == n) {
+    for (int j = 0; j < m; ++j)
+      for (int i = 0; i < m; ++i)
+        out[j * m + i] = {(i + rng.uniform()) / m, (j + rng.uniform()) / m};
+    return;
+  }
+  std::vector<int> perm(n);
+  std::iota(perm.begin(), perm.end(), 0);
+  for (int i = n - 1; i > 0; --i) std::swap(perm[i], perm[rng.below(i + 1)]);
+  for (int i = 0; i < n; ++i) out[i] = {(i + rng.uniform()) / n, (perm[i] + rng.uniform()) / n};
+}
+
+}  // namespace
+
+double Tracer::intersect(const Vec3& o, const Vec3& d, uint32_t* prim) const {
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRayHit rh;
+  setRay(rh, o, d);
+  rtcIntersect1(impl_->scene, &ctx, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return -1.0;
+  if (prim) *prim = rh.hit.primID;
+  return rh.ray.tfar;
+}
+
+TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOptions& opts) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Impl& m = *impl_;
+  const size_t nrec = receivers.size();
+  const double zmax = bounds_.hi.z;
+  for (const Receiver& r : receivers)
+    if (!(r.z > zmax))
+      throw InputError("receiver '" + r.name + "' at z = " + std::to_string(r.z) +
+                       " mm lies inside the mesh's bounding box (top at z = " +
+                       std::to_string(zmax) + " mm): its distance must be larger");
+  std::vector<Receiver> wide(nrec);
+  for (size_t k = 0; k < nrec; ++k) wide[k] = receivers[k].widened(3.0);
+
+  const int64_t ncells = int64_t(opts.nx) * opts.ny;
+  const int spp = opts.rays_per_cell;
+  const uint64_t nrays = uint64_t(ncells) * spp;
+  CAUSTICA_CHECK(nrays > 0, "no rays to trace");
+  const Quanta q0 = static_cast<Quanta>(kTotalQuanta / double(nrays));
+  CAUSTICA_CHECK(q0 > 0, "too many rays for the flux quantum");
+  const Quanta qmin = static_cast<Quanta>(std::ceil(opts.min_flux * double(q0)));
+  const double ior = opts.ior;
+  const Vec3 d_launch = opts.start_inside ? directionInGlass(opts.light_dir, ior) : opts.light_dir;
+  // Start every ray on a plane just below the mesh, on the line through its aperture point.
+  const double margin = std::max(1e-3, 1e-4 * std::max(1.0, bounds_.magnitude()));
+  const double z_start = bounds_.lo.z - margin;
+  const double cw = opts.width / opts.nx, ch = opts.height / opts.ny;
+
+  auto make_accum = [&] {
+    Accum a;
+    a.render.assign(nrec, {});
+    a.context.assign(nrec, {});
+    for (size_t k = 0; k < nrec; ++k) {
+      a.render[k].assign(size_t(receivers[k].res_x) * receivers[k].res_y, 0);
+      if (opts.context) a.context[k].assign(size_t(receivers[k].res_x) * receivers[k].res_y, 0);
+    }
+    a.landed.assign(nrec, 0);
+    return a;
+  };
+  tbb::enumerable_thread_specific<Accum> accums(make_accum);
+
+  auto deposit = [&](Accum& acc, const Vec3& o, const Vec3& d, Quanta q) {
+    for (size_t k = 0; k < nrec; ++k) {
+      const double s = (receivers[k].z - o.z) / d.z;
+      const double x = o.x + s * d.x, y = o.y + s * d.y;
+      int col, row;
+      if (receivers[k].pixelOf(x, y, col, row)) {
+        acc.render[k][size_t(row) * receivers[k].res_x + col] += q;
+        acc.landed[k] += q;
+      }
+      if (opts.context && wide[k].pixelOf(x, y, col, row))
+        acc.context[k][size_t(row) * wide[k].res_x + col] += q;
+    }
+  };
+
+  auto trace_path = [&](Accum& acc, RTCIntersectContext& ctx, const Branch& start) {
+    acc.stack.clear();
+    acc.stack.push_back(start);
+    RTCRayHit rh;
+    while (!acc.stack.empty()) {
+      Branch b = acc.stack.back();
+      acc.stack.pop_back();
+      setRay(rh, b.o, b.d);
+      rtcIntersect1(m.scene, &ctx, &rh);
+      ++acc.segments;
+      if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
+        if (b.inside) acc.lost += b.q;
+        else if (b.depth == 0) acc.missed += b.q;
+        else if (b.d.z > 0) {
+          acc.forward += b.q;
+          deposit(acc, b.o, b.d, b.q);
+        } else {
+          acc.reflected_back += b.q;
+        }
+        continue;
+      }
+      const uint32_t prim = rh.hit.primID;
+      if (prim == b.from_prim && rh.ray.tfar < 1e3f * float(m.err[prim])) ++acc.self_hits;
+      if (b.depth >= opts.max_depth) {
+        acc.trapped += b.q;
+        continue;
+      }
+      const auto& tri = m.tris[prim];
+      const double u = rh.hit.u, v = rh.hit.v;
+      const Vec3 p = m.verts[tri[0]] * (1 - u - v) + m.verts[tri[1]] * u + m.verts[tri[2]] * v;
+      const Vec3& n = m.normals[prim];
+      const bool entering = dot(b.d, n) < 0;
+      const Vec3 nf = entering ? n : -n;  // faces the incoming side
+      const double n1 = entering ? 1.0 : ior, n2 = entering ? ior : 1.0;
+      const auto t = refract(b.d, nf, n1, n2);
+      double refl = 1.0;
+      if (t) refl = fresnelReflectance(-dot(b.d, nf), -dot(*t, nf), n1, n2);
+      const Quanta qt = t ? static_cast<Quanta>(std::llround(double(b.q) * (1.0 - refl))) : 0;
+      const Quanta qr = b.q - qt;
+      const double off = m.err[prim];
+      auto push = [&](const Vec3& dir, Quanta q, bool same_side, bool inside) {
+        if (q <= 0) return;
+        if (q < qmin) {
+          acc.negligible += q;
+          return;
+        }
+        const Vec3 o = p + nf * (same_side ? off : -off);
+        acc.stack.push_back({o, normalize(dir), q, b.depth + 1, inside, prim});
+      };
+      push(reflect(b.d, nf), qr, true, !entering);
+      if (t) push(*t, qt, false, entering);
+    }
+  };
+
+  const int64_t grain = std::max<int64_t>(16, ncells / 512);
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, ncells, grain), [&](const tbb::blocked_range<int64_t>& r) {
+    Accum& acc = accums.local();
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    std::vector<Vec2> pts;
+    for (int64_t c = r.begin(); c < r.end(); ++c) {
+      const int ix = int(c % opts.nx), iy = int(c / opts.nx);
+      Rng rng(opts.seed, uint64_t(c));
+      stratified(spp, rng, pts);
+      for (const Vec2& s : pts) {
+        // Aperture point on z = 0; cell (0, 0) at (-width/2, -height/2).
+        const double x = -0.5 * opts.width + (ix + s.x) * cw;
+        const double y = -0.5 * opts.height + (iy + s.y) * ch;
+        const double back = (z_start - 0.0) / d_launch.z;
+        const Vec3 o{x + back * d_launch.x, y + back * d_launch.y, z_start};
+        trace_path(acc, ctx, {o, d_launch, q0, 0, opts.start_inside, UINT32_MAX});
+      }
+    }
+  });
+
+  // Integer sums: the same totals in any order.
+  Accum total = make_accum();
+  for (Accum& a : accums) {
+    for (size_t k = 0; k < nrec; ++k) {
+      for (size_t i = 0; i < a.render[k].size(); ++i) total.render[k][i] += a.render[k][i];
+      for (size_t i = 0; i < a.context[k].size(); ++i) total.context[k][i] += a.context[k][i];
+      total.landed[k] += a.landed[k];
+    }
+    total.missed += a.missed;
+    total.reflected_back += a.reflected_back;
+    total.forward += a.forward;
+    total.trapped += a.trapped;
+    total.negligible += a.negligible;
+    total.lost += a.lost;
+    total.segments += a.segments;
+    total.self_hits += a.self_hits;
+  }
+
+  const double qtot = double(q0) * double(nrays);
+  TraceResult res;
+  for (size_t k = 0; k < nrec; ++k) {
+    Image img(receivers[k].res_x, receivers[k].res_y);
+    for (size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = float(double(total.render[k][i]) / qtot);
+    res.renders.push_back(std::move(img));
+    if (opts.context) {
+      Image ctxi(wide[k].res_x, wide[k].res_y);
+      for (size_t i = 0; i < ctxi.pixels.size(); ++i) ctxi.pixels[i] = float(double(total.context[k][i]) / qtot);
+      res.context.push_back(std::move(ctxi));
+    }
+    res.budget.landed.push_back(double(total.landed[k]) / qtot);
+  }
+  FluxBudget& fb = res.budget;
+  fb.incident = 1.0;
+  fb.missed = double(total.missed) / qtot;
+  fb.entered = double(Quanta(q0) * Quanta(nrays) - total.missed) / qtot;
+  fb.reflected_back = double(total.reflected_back) / qtot;
+  fb.forward = double(total.forward) / qtot;
+  fb.trapped = double(total.trapped) / qtot;
+  fb.negligible = double(total.negligible) / qtot;
+  fb.lost_in_glass = double(total.lost) / qtot;
+  res.paths = nrays;
+  res.segments = total.segments;
+  res.self_hits = total.self_hits;
+  res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+uint64_t rawEmbreeUpRays(const Tracer& tracer, double width, double height, int n_side) {
+  std::atomic<uint64_t> hits{0};
+  const double z0 = tracer.bounds().lo.z - 1.0;
+  RTCScene scene = tracer.impl_->scene;
+  tbb::parallel_for(tbb::blocked_range<int>(0, n_side), [&](const tbb::blocked_range<int>& r) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    RTCRayHit rh;
+    uint64_t local = 0;
+    for (int j = r.begin(); j < r.end(); ++j)
+      for (int i = 0; i < n_side; ++i) {
+        Vec3 o{-0.5 * width + (i + 0.5) * width / n_side, -0.5 * height + (j + 0.5) * height / n_side, z0};
+        setRay(rh, o, {0, 0, 1});
+        rtcIntersect1(scene, &ctx, &rh);
+        local += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+      }
+    hits += local;
+  });
+  return hits;
+}
+
+}  // namespace caustica

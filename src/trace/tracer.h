@@ -1,0 +1,83 @@
+// Forward light tracing through a triangle mesh with Embree: a directional light over the
+// object's aperture, exact Snell refraction and unpolarised Fresnel splitting at every
+// interface, flux gathered on each receiver plane. Embree types never leave trace/.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/mesh.h"
+#include "image/image.h"
+#include "scene/receiver.h"
+
+namespace caustica {
+
+struct TraceOptions {
+  int rays_per_cell = 16;    ///< stratified samples per aperture cell
+  int max_depth = 12;        ///< interfaces a path may cross before its flux counts as trapped
+  uint64_t seed = 1;         ///< jitter seed; results do not depend on the thread count
+  double min_flux = 1e-6;    ///< branches below this fraction of a ray's flux stop (negligible)
+  double ior = 1.49;         ///< the mesh's refractive index (outside is air, 1.0)
+  Vec3 light_dir{0, 0, 1};   ///< unit, travelling towards +z
+  double width = 0, height = 0;  ///< mm, the aperture, centred on the z axis
+  int nx = 1, ny = 1;            ///< aperture cells
+  /// Rays start inside the glass (travelling along the light refracted by the flat back face),
+  /// just below the mesh: for tracing an open sheet of facets on its own.
+  bool start_inside = false;
+  bool context = true;           ///< also gather a wider image (3x) around every rectangle
+};
+
+/// Where the light went, as fractions of the flux sent into the aperture.
+struct FluxBudget {
+  double incident = 0;        ///< sent (1 by definition)
+  double missed = 0;          ///< never met the mesh
+  double entered = 0;         ///< met the mesh (incident - missed)
+  double reflected_back = 0;  ///< left the mesh travelling away from the receivers (z <= 0)
+  double forward = 0;         ///< left the mesh towards the receivers (z > 0)
+  double trapped = 0;         ///< still bouncing at max_depth
+  double negligible = 0;      ///< branches dropped under min_flux
+  double lost_in_glass = 0;   ///< left an open mesh from the inside (facet-only tracing)
+  std::vector<double> landed; ///< per receiver: landed inside its rectangle
+};
+
+struct TraceResult {
+  std::vector<Image> renders;  ///< per receiver: flux (fraction of incident) per pixel
+  std::vector<Image> context;  ///< per receiver: the 3x wider view, same pixel count
+  FluxBudget budget;
+  uint64_t paths = 0;          ///< rays sent
+  uint64_t segments = 0;       ///< rays traced by Embree (all branches)
+  uint64_t self_hits = 0;      ///< continuing rays that re-hit their own triangle at t ~ 0
+  double seconds = 0;
+};
+
+/// An Embree device and scene over one mesh. Non-copyable; released in the destructor.
+class Tracer {
+ public:
+  /// `mesh` is taken as closed and outward-oriented where that matters (entering/leaving is
+  /// decided by the side of each hit triangle).
+  explicit Tracer(const TriMesh& mesh);
+  ~Tracer();
+  Tracer(const Tracer&) = delete;
+  Tracer& operator=(const Tracer&) = delete;
+
+  TraceResult trace(const std::vector<Receiver>& receivers, const TraceOptions& opts) const;
+
+  /// Traces one ray (origin, unit direction) and returns the hit distance, or a negative value
+  /// on a miss; for tests and the throughput benchmark.
+  double intersect(const Vec3& origin, const Vec3& dir, uint32_t* prim = nullptr) const;
+
+  const Box3& bounds() const { return bounds_; }
+
+ private:
+  friend uint64_t rawEmbreeUpRays(const Tracer&, double, double, int);
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  Box3 bounds_;
+};
+
+/// The raw Embree throughput on the same scene: `n` coherent rays straight up through the
+/// aperture with rtcIntersect1, in parallel. Returns rays hit; for the benchmark.
+uint64_t rawEmbreeUpRays(const Tracer& tracer, double width, double height, int n_side);
+
+}  // namespace caustica
