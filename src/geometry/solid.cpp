@@ -7,7 +7,7 @@
 //  - profile: a cell's height along one of its sides, piecewise linear in t (distance from the
 //    side's first grid point), with knots at the corners and at notch points.
 // Every decision (equal, above, crossing) compares heights with one tolerance scaled by the
-// object's size; vertices closer than it are one vertex, so rounding to float32 for STL cannot
+// object's size (64 float32 steps); vertices closer than it are one vertex, so rounding to float32 for STL cannot
 // merge or fold anything.
 #include "geometry/solid.h"
 
@@ -43,9 +43,10 @@ class SolidBuilder {
  public:
   SolidBuilder(const FacetField& f, const SolidOptions& o) : f_(f), opts_(o) {
     const double scale = std::max({f.width, f.height, maxAbsHeight()});
-    tol_ = std::ldexp(scale, -16);  // ~1.5e-5 of the size: 256 float32 steps
-    delta_ = opts_.notch_fraction * std::min(f.dx(), f.dy());
-    CAUSTICA_CHECK(delta_ > 8 * tol_, "cells too small for this object size");
+    tol_ = std::ldexp(scale, -18);  // 64 float32 steps at the largest coordinate
+    const double cell = std::min(f.dx(), f.dy());
+    delta_ = std::max(opts_.notch_fraction * cell, 16 * tol_);
+    CAUSTICA_CHECK(delta_ <= 0.25 * cell, "cells too small for float32 at this object size");
   }
 
   TriMesh build(SolidStats* stats) {
@@ -359,7 +360,7 @@ class SolidBuilder {
       if (k == 0)
         for (uint32_t v : columnBetween(gi0, gj0, zB0, zA0)) loop.push_back({v, Kind::Inserted});
       const size_t before = mesh_.triangles.size();
-      emitPolygon(loop, out, true);
+      emitPolygon(loop, out, ca >= 0 && cb >= 0);
       for (size_t t = before; t < mesh_.triangles.size(); ++t) {
         const auto& tri = mesh_.triangles[t];
         const double area = 0.5 * length(cross(mesh_.vertices[tri[1]] - mesh_.vertices[tri[0]],

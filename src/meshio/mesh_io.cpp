@@ -91,7 +91,8 @@ TriMesh readAsciiStl(const std::string& path, const std::string& data) {
       Vec3 v;
       try {
         size_t a, b, c;
-        v = {std::stod(sx, &a), std::stod(sy, &b), std::stod(sz, &c)};
+        // STL stores float32: parse, then round as a binary STL would.
+        v = {float(std::stod(sx, &a)), float(std::stod(sy, &b)), float(std::stod(sz, &c))};
         if (a != sx.size() || b != sy.size() || c != sz.size()) throw std::invalid_argument("");
       } catch (const std::exception&) {
         throw bad("vertex coordinates '" + sx + " " + sy + " " + sz + "' are not numbers");
@@ -181,6 +182,8 @@ void writeStl(const std::string& path, const TriMesh& mesh, bool ascii) {
     return l > 0 ? n / l : Vec3{0, 0, 0};
   };
   writeFileAtomically(path, [&](std::ostream& out) {
+    for (const auto& t : mesh.triangles)
+      for (uint32_t v : t) CAUSTICA_CHECK(v < mesh.vertices.size(), "triangle names a missing vertex");
     if (ascii) {
       out << "solid caustica\n" << std::setprecision(9);
       for (const auto& t : mesh.triangles) {

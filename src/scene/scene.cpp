@@ -228,7 +228,7 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
   json root;
   try {
     root = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     throw InputError(source + ": not valid JSON: " + e.what());
   }
   Scene scene;

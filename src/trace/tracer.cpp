@@ -239,7 +239,7 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
         continue;
       }
       const uint32_t prim = rh.hit.primID;
-      if (prim == b.from_prim && rh.ray.tfar < 1e3f * float(m.err[prim])) ++acc.self_hits;
+      if (prim == b.from_prim) ++acc.self_hits;  // a planar triangle cannot be met twice
       if (b.depth >= opts.max_depth) {
         acc.trapped += b.q;
         continue;

@@ -47,7 +47,7 @@ struct TraceResult {
   FluxBudget budget;
   uint64_t paths = 0;          ///< rays sent
   uint64_t segments = 0;       ///< rays traced by Embree (all branches)
-  uint64_t self_hits = 0;      ///< continuing rays that re-hit their own triangle at t ~ 0
+  uint64_t self_hits = 0;      ///< continuing rays that met the triangle they left (must be 0)
   double seconds = 0;
 };
 

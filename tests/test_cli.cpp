@@ -1,0 +1,117 @@
+// End to end through the caustica binary: design on a small scene, trace, bad input.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "geometry/validate.h"
+#include "meshio/mesh_io.h"
+#include "test_util.h"
+
+namespace caustica {
+namespace {
+
+using testing::causticaBinary;
+using testing::runCommand;
+using testing::TempDir;
+
+nlohmann::json readJson(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+TEST(Cli, DesignWritesAValidStlWhoseTraceMatchesTheTarget) {
+  TempDir dir;
+  std::string out;
+  ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("scene"), &out), 0) << out;
+  // A smaller, faster copy of the bundled single-pattern scene.
+  auto scene = readJson(dir.file("scene/scene.json"));
+  scene["object"]["cells"] = {32, 32};
+  scene["patterns"][0]["resolution"] = {16, 16};  // 4 cells per pixel tames the sampling noise
+  std::ofstream(dir.file("scene/small.json")) << scene.dump(2);
+  ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("scene/small.json") + " -o " +
+                           dir.file("out") + " --threads 2", &out), 0) << out;
+  const TriMesh stl = readMesh(dir.file("out/object.stl"));
+  const MeshCheck c = checkMesh(stl);
+  EXPECT_TRUE(c.validSolid()) << c.problem();
+  const auto m = readJson(dir.file("out/metrics.json"));
+  EXPECT_EQ(m["solver"], "joint-pmf");
+  EXPECT_EQ(m["cells"][0], 32);
+  EXPECT_TRUE(m["mesh"]["closed"].get<bool>());
+  EXPECT_TRUE(m["mesh"]["manifold"].get<bool>());
+  EXPECT_EQ(m["mesh"]["self_intersections"], 0);
+  std::vector<std::string> names;
+  for (const auto& s : m["stages"]) names.push_back(s["name"]);
+  EXPECT_EQ(names, (std::vector<std::string>{"model", "facets", "closed", "stl"}));
+  const auto& stl_stage = m["stages"][3];
+  EXPECT_LT(stl_stage["patterns"][0]["rel_l2"].get<double>(), 0.45);
+  EXPECT_GT(stl_stage["patterns"][0]["efficiency"].get<double>(), 0.8);
+  // The STL stage equals the closed stage within the tracer's noise (the same rays here).
+  EXPECT_NEAR(stl_stage["patterns"][0]["rel_l2"].get<double>(),
+              m["stages"][2]["patterns"][0]["rel_l2"].get<double>(), 1e-3);
+  for (const char* f : {"out/targets/star_target.png", "out/stl/star_render.png",
+                        "out/stl/star_error.png", "out/stl/star_render.exr", "out/closed/star_context.png"})
+    EXPECT_TRUE(std::filesystem::exists(dir.file(f))) << f;
+}
+
+TEST(Cli, DesignIsDeterministicAcrossThreadCounts) {
+  TempDir dir;
+  ASSERT_EQ(runCommand(causticaBinary() + " example default -o " + dir.file("s")), 0);
+  auto scene = readJson(dir.file("s/scene.json"));
+  scene["object"]["cells"] = {24, 24};
+  std::ofstream(dir.file("s/small.json")) << scene.dump(2);
+  for (int t : {1, 2})
+    ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/small.json") + " -o " +
+                         dir.file("o" + std::to_string(t)) + " --threads " + std::to_string(t)), 0);
+  std::ifstream a(dir.file("o1/object.stl"), std::ios::binary), b(dir.file("o2/object.stl"), std::ios::binary);
+  const std::string sa((std::istreambuf_iterator<char>(a)), {}), sb((std::istreambuf_iterator<char>(b)), {});
+  EXPECT_FALSE(sa.empty());
+  EXPECT_EQ(sa, sb);
+}
+
+TEST(Cli, TraceWritesRendersAndMetrics) {
+  TempDir dir;
+  std::string out;
+  ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("s")), 0);
+  ASSERT_EQ(runCommand(causticaBinary() + " trace " CAUSTICA_SOURCE_DIR "/meshes/slab_40mm.stl --scene " +
+                           dir.file("s/scene.json") + " -o " + dir.file("t"), &out), 0) << out;
+  const auto m = readJson(dir.file("t/metrics.json"));
+  EXPECT_GT(m["stages"][0]["flux"]["forward"].get<double>(), 0.9);
+  EXPECT_TRUE(std::filesystem::exists(dir.file("t/star_render.exr")));
+  EXPECT_TRUE(std::filesystem::exists(dir.file("t/star_error.png")));
+}
+
+TEST(Cli, BadInputExitsTwoAndWritesNothing) {
+  TempDir dir;
+  std::string out;
+  ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("s")), 0);
+  auto scene = readJson(dir.file("s/scene.json"));
+  scene["object"]["ior"] = 0.9;
+  std::ofstream(dir.file("s/bad.json")) << scene.dump(2);
+  EXPECT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/bad.json") + " -o " + dir.file("o"), &out), 2);
+  EXPECT_NE(out.find("object.ior: 0.9 is not allowed"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("o/object.stl")));
+  EXPECT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/none.json") + " -o " + dir.file("o"), &out), 2);
+  EXPECT_NE(out.find("does not exist"), std::string::npos) << out;
+  EXPECT_EQ(runCommand(causticaBinary() + " design --frobnicate", &out), 2);
+  EXPECT_EQ(runCommand(causticaBinary() + " trace " + dir.file("s/scene.json") + " --scene " +
+                       dir.file("s/scene.json") + " -o " + dir.file("t"), &out), 2);
+  EXPECT_NE(out.find("unknown mesh type"), std::string::npos) << out;
+  // A too-thin object is refused before any file is written.
+  scene["object"]["ior"] = 1.49;
+  scene["object"]["thickness"] = 2.05;
+  scene["object"]["min_thickness"] = 2.0;
+  std::ofstream(dir.file("s/thin.json")) << scene.dump(2);
+  EXPECT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/thin.json") + " -o " + dir.file("thin"), &out), 2);
+  EXPECT_NE(out.find("object.thickness"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("thin/object.stl")));
+}
+
+TEST(Cli, UnwritableOutputIsAnIoError) {
+  std::string out;
+  EXPECT_EQ(runCommand(causticaBinary() + " example single -o /proc/caustica-cannot-write", &out), 3) << out;
+}
+
+}  // namespace
+}  // namespace caustica

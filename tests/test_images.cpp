@@ -1,0 +1,123 @@
+// Target images: formats, linearisation, alpha, resampling, and the errors for bad files.
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <fstream>
+
+#include "core/error.h"
+#include "image/image.h"
+#include "image/targets.h"
+#include "scene/scene.h"
+#include "test_util.h"
+
+namespace caustica {
+namespace {
+
+using testing::TempDir;
+
+void writeRaw(const std::string& path, int w, int h, int nc, OIIO::TypeDesc type,
+              const std::vector<float>& data) {
+  auto out = OIIO::ImageOutput::create(path);
+  ASSERT_TRUE(out);
+  OIIO::ImageSpec spec(w, h, nc, type);
+  ASSERT_TRUE(out->open(path, spec));
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, data.data()));
+  out->close();
+}
+
+TEST(Images, EightBitPngIsLinearised) {
+  TempDir dir;
+  writeRaw(dir.file("g.png"), 2, 1, 1, OIIO::TypeDesc::UINT8, {0.5f, 1.0f});
+  const Image img = loadLuminance(dir.file("g.png"));
+  EXPECT_NEAR(img.at(0, 0), srgbToLinear(128.f / 255.f), 1e-6);  // 0.5 stored as 128
+  EXPECT_NEAR(img.at(1, 0), 1.0, 1e-6);
+}
+
+TEST(Images, ColourBecomesLuminanceAndAlphaMultiplies) {
+  TempDir dir;
+  writeRaw(dir.file("c.exr"), 2, 1, 4, OIIO::TypeDesc::FLOAT,
+           {1, 0, 0, 1, /**/ 0, 1, 0, 0.5f});
+  const Image img = loadLuminance(dir.file("c.exr"));
+  EXPECT_NEAR(img.at(0, 0), 0.2126, 1e-6);  // EXR is linear: no transfer function
+  EXPECT_NEAR(img.at(1, 0), 0.7152 * 0.5, 1e-6);
+}
+
+TEST(Images, SixteenBitPngReads) {
+  TempDir dir;
+  writeRaw(dir.file("g16.png"), 1, 1, 1, OIIO::TypeDesc::UINT16, {1.0f});
+  EXPECT_NEAR(loadLuminance(dir.file("g16.png")).at(0, 0), 1.0, 1e-6);
+}
+
+TEST(Images, TiffAndJpegRead) {
+  TempDir dir;
+  writeRaw(dir.file("t.tif"), 4, 4, 1, OIIO::TypeDesc::UINT8, std::vector<float>(16, 1.f));
+  writeRaw(dir.file("j.jpg"), 4, 4, 3, OIIO::TypeDesc::UINT8, std::vector<float>(48, 1.f));
+  EXPECT_NEAR(loadLuminance(dir.file("t.tif")).sum(), 16, 1e-3);
+  EXPECT_NEAR(loadLuminance(dir.file("j.jpg")).sum(), 16, 0.2);
+}
+
+TEST(Images, ResamplingKeepsFluxWhereItWas) {
+  Image src(8, 8, 0.f);
+  src.at(6, 1) = 1.f;
+  src.at(7, 1) = 1.f;
+  Image dst = resample(src, 4, 4);
+  float best = 0;
+  int bx = -1, by = -1;
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 4; ++x)
+      if (dst.at(x, y) > best) best = dst.at(x, y), bx = x, by = y;
+  EXPECT_EQ(bx, 3);
+  EXPECT_EQ(by, 0);
+  for (float v : dst.pixels) EXPECT_GE(v, 0.f);
+}
+
+TEST(Images, BadFilesAreClearErrors) {
+  TempDir dir;
+  EXPECT_THROW(loadLuminance(dir.file("missing.png")), InputError);
+  { std::ofstream(dir.file("empty.png")); }
+  EXPECT_THROW(loadLuminance(dir.file("empty.png")), InputError);
+  { std::ofstream(dir.file("text.png")) << "this is not an image at all"; }
+  EXPECT_THROW(loadLuminance(dir.file("text.png")), InputError);
+  writeRaw(dir.file("nan.exr"), 2, 1, 1, OIIO::TypeDesc::FLOAT, {1.f, NAN});
+  try {
+    loadLuminance(dir.file("nan.exr"));
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("not finite"), std::string::npos);
+  }
+  writeRaw(dir.file("big.exr"), 64, 64, 1, OIIO::TypeDesc::FLOAT, std::vector<float>(64 * 64, 1.f));
+  ImageLoadOptions small;
+  small.max_pixels = 1000;
+  EXPECT_THROW(loadLuminance(dir.file("big.exr"), small), InputError);
+}
+
+TEST(Targets, AllBlackImageNamesThePattern) {
+  TempDir dir;
+  writeRaw(dir.file("black.png"), 4, 4, 1, OIIO::TypeDesc::UINT8, std::vector<float>(16, 0.f));
+  const Scene s = parseScene(R"({"object": {"width": 10, "height": 10, "cells": [4, 4], "thickness": 3},
+     "patterns": [{"name": "dark", "image": "black.png", "distance": 50, "size": [10, 10]}]})",
+                             "s.json", dir.path());
+  try {
+    loadTargets(s);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("patterns[0].image"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("black everywhere"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Targets, NormalisedOnTheWorkingGrid) {
+  TempDir dir;
+  writeRaw(dir.file("w.png"), 30, 20, 1, OIIO::TypeDesc::UINT8, std::vector<float>(600, 1.f));
+  const Scene s = parseScene(R"({"object": {"width": 10, "height": 10, "cells": [8, 6], "thickness": 3},
+     "patterns": [{"name": "w", "image": "w.png", "distance": 50, "size": [10, 10]}]})",
+                             "s.json", dir.path());
+  const auto t = loadTargets(s);
+  EXPECT_EQ(t[0].pmf.width, 8);
+  EXPECT_EQ(t[0].pmf.height, 6);
+  EXPECT_NEAR(t[0].pmf.sum(), 1.0, 1e-5);
+}
+
+}  // namespace
+}  // namespace caustica

@@ -1,0 +1,100 @@
+// Mesh files: STL round trips and the errors for broken files.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <fstream>
+
+#include "core/error.h"
+#include "meshio/mesh_io.h"
+#include "test_util.h"
+
+namespace caustica {
+namespace {
+
+using testing::makeBox;
+using testing::TempDir;
+
+void expectSameMesh(const TriMesh& a, const TriMesh& b) {
+  ASSERT_EQ(a.triangles.size(), b.triangles.size());
+  ASSERT_EQ(a.vertices.size(), b.vertices.size());
+  for (size_t t = 0; t < a.triangles.size(); ++t)
+    for (int c = 0; c < 3; ++c) {
+      const Vec3 &p = a.vertices[a.triangles[t][c]], &q = b.vertices[b.triangles[t][c]];
+      EXPECT_EQ(p, q);  // float32 values survive both encodings exactly
+    }
+}
+
+TEST(MeshIo, BinaryAndAsciiStlRoundTrip) {
+  TempDir dir;
+  TriMesh box = makeBox(10.5, 3.25, 2.125, 0.1);
+  roundToFloat(box);
+  for (bool ascii : {false, true}) {
+    const std::string p = dir.file(ascii ? "a.stl" : "b.stl");
+    writeStl(p, box, ascii);
+    const TriMesh back = readMesh(p);
+    expectSameMesh(box, back);
+    EXPECT_EQ(signedVolume(back), signedVolume(box));
+  }
+}
+
+TEST(MeshIo, BrokenStlIsABadInput) {
+  TempDir dir;
+  writeStl(dir.file("ok.stl"), makeBox(1, 1, 1));
+  std::string data;
+  {
+    std::ifstream in(dir.file("ok.stl"), std::ios::binary);
+    data.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  {  // truncated
+    std::ofstream(dir.file("trunc.stl"), std::ios::binary) << data.substr(0, data.size() - 7);
+  }
+  EXPECT_THROW(readMesh(dir.file("trunc.stl")), InputError);
+  {  // a wrong triangle count
+    std::string bad = data;
+    bad[80] = 99;
+    std::ofstream(dir.file("count.stl"), std::ios::binary) << bad;
+  }
+  EXPECT_THROW(readMesh(dir.file("count.stl")), InputError);
+  {  // NaN vertex
+    std::string bad = data;
+    const float nan = NAN;
+    std::memcpy(&bad[84 + 12], &nan, 4);
+    std::ofstream(dir.file("nan.stl"), std::ios::binary) << bad;
+  }
+  EXPECT_THROW(readMesh(dir.file("nan.stl")), InputError);
+  { std::ofstream(dir.file("garbage.stl")) << "solid x\n facet normal 0 0 1\n outer loop\n vertex 1 2 banana\n"; }
+  EXPECT_THROW(readMesh(dir.file("garbage.stl")), InputError);
+  { std::ofstream(dir.file("empty.stl")); }
+  EXPECT_THROW(readMesh(dir.file("empty.stl")), InputError);
+  EXPECT_THROW(readMesh(dir.file("none.stl")), InputError);
+  { std::ofstream(dir.file("x.xyz")) << "1 2 3"; }
+  EXPECT_THROW(readMesh(dir.file("x.xyz")), InputError);
+}
+
+TEST(MeshIo, ObjReadsThroughOpenMesh) {
+  TempDir dir;
+  {
+    std::ofstream o(dir.file("quad.obj"));
+    o << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n";
+  }
+  const TriMesh m = readMesh(dir.file("quad.obj"));
+  EXPECT_EQ(m.triangles.size(), 2u);
+  EXPECT_EQ(m.vertices.size(), 4u);
+}
+
+TEST(MeshIo, FailedWriteLeavesNoFileAndKeepsTheOldOne) {
+  TempDir dir;
+  const std::string p = dir.file("keep.stl");
+  writeStl(p, makeBox(1, 1, 1));
+  const auto before = std::filesystem::file_size(p);
+  TriMesh bad = makeBox(2, 2, 2);
+  bad.triangles.push_back({0, 1, 99});  // the writer trips on the missing vertex
+  EXPECT_ANY_THROW(writeStl(p, bad));
+  EXPECT_EQ(std::filesystem::file_size(p), before);
+  size_t files = 0;
+  for (auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
+  EXPECT_EQ(files, 1u);  // no temporary left behind
+}
+
+}  // namespace
+}  // namespace caustica

@@ -1,0 +1,146 @@
+// Scene parsing: defaults, the frame, and one message per bad field.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "scene/receiver.h"
+#include "scene/scene.h"
+
+namespace caustica {
+namespace {
+
+nlohmann::json goodScene() {
+  return nlohmann::json::parse(R"({
+    "object": {"width": 40, "height": 30, "cells": [32, 24], "thickness": 6},
+    "patterns": [{"name": "a", "image": "a.png", "distance": 100, "size": [40, 40]}]
+  })");
+}
+
+Scene parse(const nlohmann::json& j) { return parseScene(j.dump(), "scene.json", "/base"); }
+
+TEST(Scene, DefaultsAndFrame) {
+  const Scene s = parse(goodScene());
+  EXPECT_DOUBLE_EQ(s.object.ior, 1.49);
+  EXPECT_EQ(s.light.direction, (Vec3{0, 0, 1}));
+  EXPECT_EQ(s.patterns[0].image, "/base/a.png");  // relative to the scene file
+  EXPECT_DOUBLE_EQ(s.receiverZ(0), 106.0);        // thickness + distance
+  const Receiver r = receiverFor(s, 0);
+  EXPECT_EQ(r.res_x, 32);  // the working grid defaults to the cell grid
+  EXPECT_EQ(r.res_y, 24);
+  EXPECT_EQ(s.trace.rays_per_cell, 16);
+}
+
+TEST(Scene, LightDirectionIsNormalised) {
+  auto j = goodScene();
+  j["light"] = {{"type", "directional"}, {"direction", {0, 0.3, 2}}};
+  const Scene s = parse(j);
+  EXPECT_NEAR(length(s.light.direction), 1.0, 1e-15);
+}
+
+TEST(Scene, ReceiverMappingShowsTheImageUprightToAViewerFacingIt) {
+  // Facing +z with +y up, the viewer's right is -x: column 0 is at +x, row 0 at +y.
+  Receiver r;
+  r.w = r.h = 10;
+  r.res_x = r.res_y = 10;
+  int col, row;
+  ASSERT_TRUE(r.pixelOf(4.9, 4.9, col, row));
+  EXPECT_EQ(col, 0);
+  EXPECT_EQ(row, 0);
+  ASSERT_TRUE(r.pixelOf(-4.9, -4.9, col, row));
+  EXPECT_EQ(col, 9);
+  EXPECT_EQ(row, 9);
+  EXPECT_FALSE(r.pixelOf(5.1, 0, col, row));
+}
+
+struct BadCase {
+  std::string what;
+  std::function<void(nlohmann::json&)> edit;
+  std::string message;  // a part of the expected message
+};
+
+class SceneValidation : public ::testing::TestWithParam<BadCase> {};
+
+TEST_P(SceneValidation, NamesTheFieldAndWhatIsAllowed) {
+  auto j = goodScene();
+  GetParam().edit(j);
+  try {
+    parse(j);
+    FAIL() << "accepted: " << GetParam().what;
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(GetParam().message), std::string::npos)
+        << GetParam().what << ": " << e.what();
+    EXPECT_NE(std::string(e.what()).find("scene.json"), std::string::npos) << e.what();
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Fields, SceneValidation,
+    ::testing::Values(
+        BadCase{"negative width", [](auto& j) { j["object"]["width"] = -1; }, "object.width: -1 is not allowed"},
+        BadCase{"zero height", [](auto& j) { j["object"]["height"] = 0; }, "object.height: 0 is not allowed"},
+        BadCase{"width as string", [](auto& j) { j["object"]["width"] = "40"; }, "object.width: \"40\""},
+        BadCase{"zero cells", [](auto& j) { j["object"]["cells"] = {0, 4}; }, "object.cells[0]: 0 is not allowed"},
+        BadCase{"fractional cells", [](auto& j) { j["object"]["cells"] = {4, 2.5}; }, "object.cells[1]: 2.5"},
+        BadCase{"cells not a pair", [](auto& j) { j["object"]["cells"] = 4; }, "object.cells: 4"},
+        BadCase{"too many cells", [](auto& j) { j["object"]["cells"] = {5000, 4}; }, "integers in [1, 4096]"},
+        BadCase{"ior 1", [](auto& j) { j["object"]["ior"] = 1.0; }, "object.ior: 1.0 is not allowed: a refractive index in (1, 4]"},
+        BadCase{"ior below 1", [](auto& j) { j["object"]["ior"] = 0.5; }, "object.ior"},
+        BadCase{"tilt 90", [](auto& j) { j["object"]["max_tilt_deg"] = 90; }, "object.max_tilt_deg: 90"},
+        BadCase{"min thickness above thickness", [](auto& j) { j["object"]["min_thickness"] = 7; }, "object.min_thickness: 7"},
+        BadCase{"missing thickness", [](auto& j) { j["object"].erase("thickness"); }, "object.thickness is missing"},
+        BadCase{"unknown object field", [](auto& j) { j["object"]["thicknes"] = 3; }, "object.thicknes: unknown field"},
+        BadCase{"unknown top field", [](auto& j) { j["pattern"] = 1; }, "pattern: unknown field"},
+        BadCase{"light type", [](auto& j) { j["light"] = {{"type", "point"}}; }, "light.type: \"point\""},
+        BadCase{"light backwards", [](auto& j) { j["light"] = {{"direction", {0, 0, -1}}}; }, "light.direction"},
+        BadCase{"light zero", [](auto& j) { j["light"] = {{"direction", {0, 0, 0}}}; }, "light.direction"},
+        BadCase{"no patterns", [](auto& j) { j["patterns"] = nlohmann::json::array(); }, "patterns: [] is not allowed"},
+        BadCase{"patterns missing", [](auto& j) { j.erase("patterns"); }, "patterns is missing"},
+        BadCase{"zero distance", [](auto& j) { j["patterns"][0]["distance"] = 0; }, "patterns[0].distance: 0 is not allowed"},
+        BadCase{"negative size", [](auto& j) { j["patterns"][0]["size"] = {40, -2}; }, "patterns[0].size"},
+        BadCase{"size of three", [](auto& j) { j["patterns"][0]["size"] = {1, 2, 3}; }, "patterns[0].size"},
+        BadCase{"bad name", [](auto& j) { j["patterns"][0]["name"] = "a/b"; }, "patterns[0].name: \"a/b\""},
+        BadCase{"duplicate name", [](auto& j) { j["patterns"].push_back(j["patterns"][0]); }, "patterns[1].name: \"a\" is not allowed: a name not used"},
+        BadCase{"zero weight", [](auto& j) { j["patterns"][0]["weight"] = 0; }, "patterns[0].weight: 0"},
+        BadCase{"unknown pattern field", [](auto& j) { j["patterns"][0]["distnce"] = 3; }, "patterns[0].distnce: unknown field"},
+        BadCase{"missing image", [](auto& j) { j["patterns"][0].erase("image"); }, "patterns[0].image is missing"},
+        BadCase{"zero rays", [](auto& j) { j["trace"] = {{"rays_per_cell", 0}}; }, "trace.rays_per_cell: 0"},
+        BadCase{"negative seed", [](auto& j) { j["trace"] = {{"seed", -3}}; }, "trace.seed: -3"},
+        BadCase{"depth zero", [](auto& j) { j["trace"] = {{"max_depth", 0}}; }, "trace.max_depth: 0"},
+        BadCase{"solver name", [](auto& j) { j["solver"] = {{"name", "magic"}}; }, "solver.name: \"magic\""},
+        BadCase{"solver mode", [](auto& j) { j["solver"] = {{"mode", "best"}}; }, "solver.mode: \"best\""}),
+    [](const ::testing::TestParamInfo<BadCase>& info) {
+      std::string n = info.param.what;
+      for (char& c : n)
+        if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+      return n;
+    });
+
+TEST(Scene, MalformedJsonIsABadInput) {
+  EXPECT_THROW(parseScene("{\"object\": ", "s.json", "/"), InputError);
+  EXPECT_THROW(parseScene("[1, 2]", "s.json", "/"), InputError);
+}
+
+TEST(Scene, NaNAndInfinityAreRejected) {
+  // JSON has no NaN literal; a huge exponent overflows to infinity in the parser.
+  EXPECT_THROW(parseScene(R"({"object": {"width": 1e999, "height": 3, "cells": [2,2], "thickness": 4},
+      "patterns": [{"name": "a", "image": "a.png", "distance": 1, "size": [1, 1]}]})", "s.json", "/"),
+               InputError);
+}
+
+TEST(Scene, MissingFileIsABadInput) {
+  EXPECT_THROW(loadScene("/nonexistent/scene.json"), InputError);
+}
+
+TEST(Scene, RoundTripsThroughJson) {
+  auto j = goodScene();
+  j["patterns"][0]["weight"] = 2.5;
+  const Scene a = parse(j);
+  const Scene b = parseScene(sceneToJson(a, "/base"), "again.json", "/base");
+  EXPECT_EQ(b.patterns[0].image, a.patterns[0].image);
+  EXPECT_EQ(b.patterns[0].weight, 2.5);
+  EXPECT_EQ(b.object.nx, 32);
+}
+
+}  // namespace
+}  // namespace caustica

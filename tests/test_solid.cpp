@@ -1,0 +1,180 @@
+// The closed solid: every invariant on thousands of seeded random facet fields, and the named
+// hard cases (crossing facet edges, zero-height walls, saddle corners, tilt limit, thin grids,
+// tiny cells, a metre-sized object, a 512 x 512 grid).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "core/rng.h"
+#include "geometry/facets.h"
+#include "geometry/solid.h"
+#include "geometry/validate.h"
+
+namespace caustica {
+namespace {
+
+FacetField field(int nx, int ny, double w, double h) {
+  FacetField f;
+  f.nx = nx;
+  f.ny = ny;
+  f.width = w;
+  f.height = h;
+  f.z0.assign(f.cells(), 5.0);
+  f.a.assign(f.cells(), 0.0);
+  f.b.assign(f.cells(), 0.0);
+  return f;
+}
+
+/// The analytic volume under the facets (each plane through its cell centre: z0 * area).
+double plannedVolume(const FacetField& f) {
+  double v = 0;
+  for (size_t c = 0; c < f.cells(); ++c) v += f.z0[c] * f.dx() * f.dy();
+  return v;
+}
+
+/// Builds, rounds to float32 (as written to STL) and checks every invariant.
+MeshCheck expectValid(const FacetField& f, const std::string& what, SolidStats* stats = nullptr) {
+  TriMesh m = buildSolid(f, {}, stats);
+  roundToFloat(m);
+  weldExact(m);
+  const MeshCheck c = checkMesh(m);
+  EXPECT_TRUE(c.validSolid()) << what << ": " << c.problem();
+  EXPECT_EQ(c.components, 1u) << what;
+  EXPECT_NEAR(c.volume_mm3, plannedVolume(f), 2e-3 * plannedVolume(f)) << what;
+  EXPECT_NEAR(signedVolume(m), c.volume_mm3, 1e-6 * c.volume_mm3) << what;
+  return c;
+}
+
+TEST(Solid, PropertyThousandsOfRandomFacetFields) {
+  size_t crossings = 0, notches = 0;
+  for (uint64_t seed = 0; seed < 2000; ++seed) {
+    Rng rng(seed, 77);
+    const int nx = 1 + int(rng.below(6)), ny = 1 + int(rng.below(6));
+    FacetField f = field(nx, ny, 1 + 40 * rng.uniform(), 1 + 40 * rng.uniform());
+    const double max_slope = std::tan((5 + 40 * rng.uniform()) * M_PI / 180);
+    const int style = int(seed % 4);
+    const double base = 1 + max_slope * (f.dx() + f.dy());  // every corner stays above z = 0
+    for (size_t c = 0; c < f.cells(); ++c) {
+      // Styles: free heights; equal heights (the seed's); heights on a few levels (exact ties);
+      // flat facets on a few levels (zero-height walls and pure steps).
+      f.z0[c] = base + (style == 1 ? 0.0 : style >= 2 ? 0.5 * double(rng.below(3)) : 2 * rng.uniform());
+      if (style == 3 && rng.below(2)) continue;
+      f.a[c] = max_slope * (2 * rng.uniform() - 1);
+      f.b[c] = max_slope * (2 * rng.uniform() - 1);
+    }
+    SolidStats st;
+    expectValid(f, "seed " + std::to_string(seed), &st);
+    crossings += st.crossings;
+    notches += st.notches;
+    if (::testing::Test::HasFailure()) break;
+  }
+  // The generator does reach the hard configurations.
+  EXPECT_GT(crossings, 100u);
+  EXPECT_GT(notches, 100u);
+}
+
+TEST(Solid, FacetEdgesCrossingInsideAWall) {
+  FacetField f = field(2, 1, 10, 10);
+  f.b[0] = 0.3;   // left facet rises to +y
+  f.b[1] = -0.3;  // right facet falls: their shared edge crosses at y = 0
+  SolidStats st;
+  expectValid(f, "crossing", &st);
+  EXPECT_EQ(st.crossings, 1u);
+}
+
+TEST(Solid, ZeroHeightWallsAddNoWallTriangles) {
+  FacetField f = field(3, 3, 9, 9);
+  SolidStats st;
+  const MeshCheck c = expectValid(f, "flat", &st);
+  EXPECT_EQ(st.walls_triangles, 0u);
+  EXPECT_EQ(st.wall_area, 0.0);
+  // Coplanar tilted neighbours also meet exactly.
+  FacetField g = field(4, 1, 8, 2);
+  for (int i = 0; i < 4; ++i) {
+    g.a[i] = 0.2;
+    g.z0[i] = 5 + 0.2 * g.xCenter(i);
+  }
+  expectValid(g, "one plane", &st);
+  EXPECT_EQ(st.wall_area, 0.0);
+  (void)c;
+}
+
+TEST(Solid, FourFacetsAtACornerAllAtDifferentHeights) {
+  // Every ordering of four distinct corner heights around a grid point, saddles included.
+  const double levels[4] = {5.0, 5.3, 5.7, 6.2};
+  int perm[4] = {0, 1, 2, 3};
+  size_t notches = 0;
+  do {
+    FacetField f = field(2, 2, 4, 4);
+    const int corner_of_cell[4] = {2, 3, 1, 0};  // corners at the centre: SW, SE, NW, NE cells
+    (void)corner_of_cell;
+    // Flat facets at the given levels make the corner heights exactly those levels.
+    for (int c = 0; c < 4; ++c) f.z0[c] = levels[perm[c]];
+    SolidStats st;
+    expectValid(f, "permutation", &st);
+    notches += st.notches;
+  } while (std::next_permutation(perm, perm + 4));
+  EXPECT_GT(notches, 0u);  // the diagonal orders are saddles
+}
+
+TEST(Solid, FacetsAtTheTiltLimit) {
+  const double slope = std::tan(41.0 * M_PI / 180);  // just under PMMA's critical angle
+  FacetField f = field(6, 6, 12, 12);
+  for (size_t c = 0; c < f.cells(); ++c) {
+    f.z0[c] = 8;
+    f.a[c] = (c % 2 ? 1 : -1) * slope;
+    f.b[c] = (c % 3 ? -1 : 1) * slope * 0.3;
+  }
+  expectValid(f, "tilt limit");
+}
+
+TEST(Solid, OneByOneAndOneByNGrids) {
+  FacetField one = field(1, 1, 5, 5);
+  one.a[0] = 0.3;
+  expectValid(one, "1x1");
+  for (auto [nx, ny] : {std::pair{1, 7}, std::pair{9, 1}}) {
+    FacetField f = field(nx, ny, 10, 6);
+    Rng rng(uint64_t(nx * 31 + ny));
+    for (size_t c = 0; c < f.cells(); ++c) f.a[c] = 0.4 * rng.uniform() - 0.2, f.b[c] = 0.4 * rng.uniform() - 0.2;
+    expectValid(f, "1xN");
+  }
+}
+
+TEST(Solid, TinyCellsAndAMetreSizedObject) {
+  FacetField tiny = field(40, 40, 2, 2);  // 0.05 mm cells
+  FacetField big = field(8, 8, 1000, 1000);
+  Rng rng(9);
+  for (size_t c = 0; c < tiny.cells(); ++c) tiny.z0[c] = 1.0, tiny.a[c] = 0.5 * rng.uniform() - 0.25, tiny.b[c] = 0.5 * rng.uniform() - 0.25;
+  for (size_t c = 0; c < big.cells(); ++c) big.z0[c] = 200.0, big.a[c] = 0.5 * rng.uniform() - 0.25, big.b[c] = 0.5 * rng.uniform() - 0.25;
+  expectValid(tiny, "0.05 mm cells");
+  expectValid(big, "1 m object");
+}
+
+TEST(Solid, Grid512x512) {
+  FacetField f = field(512, 512, 100, 100);
+  Rng rng(512);
+  for (size_t c = 0; c < f.cells(); ++c) f.a[c] = 0.6 * rng.uniform() - 0.3, f.b[c] = 0.6 * rng.uniform() - 0.3;
+  const MeshCheck m = expectValid(f, "512x512");
+  EXPECT_GT(m.triangles, 2u * 512 * 512);
+}
+
+TEST(Validate, DetectsBrokenMeshes) {
+  FacetField f = field(2, 2, 4, 4);
+  TriMesh good = buildSolid(f);
+  EXPECT_TRUE(checkMesh(good).validSolid());
+  TriMesh open = good;
+  open.triangles.pop_back();
+  EXPECT_FALSE(checkMesh(open).closed);
+  TriMesh flipped = good;
+  flipOrientation(flipped);
+  const MeshCheck fc = checkMesh(flipped);
+  EXPECT_TRUE(fc.closed);
+  EXPECT_FALSE(fc.outward);
+  TriMesh degenerate = good;
+  degenerate.vertices.push_back(good.vertices[0]);
+  degenerate.triangles.push_back({0, 1, uint32_t(degenerate.vertices.size() - 1)});
+  EXPECT_GT(checkMesh(degenerate).degenerate_faces, 0u);
+}
+
+}  // namespace
+}  // namespace caustica

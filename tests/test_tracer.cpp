@@ -1,0 +1,191 @@
+// The tracer against known physics: slab transmission, prism deflection, total internal
+// reflection, flux conservation, no self-intersections, noise, determinism.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "geometry/facets.h"
+#include "metrics/metrics.h"
+#include "optics/optics.h"
+#include "test_util.h"
+#include "trace/tracer.h"
+
+namespace caustica {
+namespace {
+
+using testing::makeBox;
+
+Receiver square(const std::string& name, double z, double size, int res) {
+  Receiver r;
+  r.name = name;
+  r.z = z;
+  r.w = r.h = size;
+  r.res_x = r.res_y = res;
+  return r;
+}
+
+TraceOptions options(double w, double h, int n, int spp) {
+  TraceOptions o;
+  o.width = w;
+  o.height = h;
+  o.nx = o.ny = n;
+  o.rays_per_cell = spp;
+  o.ior = 1.49;
+  return o;
+}
+
+double budgetGap(const FluxBudget& b) {
+  return b.entered - (b.reflected_back + b.forward + b.trapped + b.negligible + b.lost_in_glass);
+}
+
+TEST(Tracer, FlatSlabTransmitsTheTwoInterfaceFresnelFraction) {
+  for (double ior : {1.33, 1.49, 1.8}) {
+    Tracer tracer(makeBox(20, 20, 5));
+    TraceOptions o = options(20, 20, 16, 4);
+    o.ior = ior;
+    o.min_flux = 1e-9;
+    o.max_depth = 40;
+    // The receiver shows a uniform square of the slab's size, in place.
+    const Receiver r = square("slab", 30, 20, 16);
+    TraceResult res = tracer.trace({r}, o);
+    EXPECT_NEAR(res.budget.forward, slabTransmission(ior), 1e-3) << "ior " << ior;
+    EXPECT_NEAR(res.budget.landed[0], slabTransmission(ior), 1e-3);
+    EXPECT_NEAR(res.budget.reflected_back, 1 - slabTransmission(ior), 1e-3);
+    const Image uniform(16, 16, 1.f);
+    EXPECT_LT(compareImages(res.renders[0], uniform, res.budget.entered).rel_l2, 1e-3);
+    EXPECT_EQ(res.self_hits, 0u);
+  }
+}
+
+TEST(Tracer, PrismSpotLandsWhereSnellsLawPutsIt) {
+  for (double ior : {1.33, 1.49, 1.7})
+    for (double alpha_deg : {5.0, 12.0, 20.0}) {
+      const double alpha = alpha_deg * M_PI / 180;
+      if (ior * std::sin(alpha) >= 1) continue;
+      const double t = 10, dist = 200;
+      Tracer tracer(makeBox(20, 20, t, std::tan(alpha)));
+      TraceOptions o = options(20, 20, 32, 4);
+      o.ior = ior;
+      o.max_depth = 2;  // back face and top face only: the first-order spot
+      const double phi = std::asin(ior * std::sin(alpha));
+      const double expected_x = dist * std::tan(phi - alpha);  // mean exit x is 0
+      Receiver r = square("spot", t + dist, 200, 1000);
+      TraceResult res = tracer.trace({r}, o);
+      const Image& img = res.renders[0];
+      double sum = 0, sx = 0;
+      for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) {
+          double wx, wy;
+          r.toWorld(x + 0.5, y + 0.5, wx, wy);
+          sum += img.at(x, y);
+          sx += img.at(x, y) * wx;
+        }
+      ASSERT_GT(sum, 0.5);
+      EXPECT_NEAR(sx / sum, expected_x, 1e-3 * dist) << "ior " << ior << " alpha " << alpha_deg;
+    }
+}
+
+TEST(Tracer, NoLightLeavesTheTopPastTheCriticalAngle) {
+  const double ior = 1.49;
+  const double critical = std::asin(1 / ior);
+  for (double alpha : {critical + 0.02, critical + 0.2}) {
+    Tracer tracer(makeBox(20, 20, 20, std::tan(alpha)));
+    TraceOptions o = options(20, 20, 16, 4);
+    o.max_depth = 2;  // enter through the back, then meet the top
+    TraceResult res = tracer.trace({square("top", 60, 400, 64)}, o);
+    EXPECT_EQ(res.budget.forward, 0.0) << "alpha " << alpha;
+    EXPECT_GT(res.budget.trapped, 0.9);
+  }
+  // Just below it, light does get out.
+  Tracer tracer(makeBox(20, 20, 20, std::tan(critical - 0.02)));
+  TraceOptions o = options(20, 20, 16, 4);
+  o.max_depth = 2;
+  EXPECT_GT(tracer.trace({square("top", 60, 400, 64)}, o).budget.forward, 0.1);
+}
+
+/// A faceted open sheet with random tilts up to `max_slope`.
+FacetField randomFacets(uint64_t seed, int n, double size, double max_slope) {
+  FacetField f;
+  f.nx = f.ny = n;
+  f.width = f.height = size;
+  Rng rng(seed);
+  for (int c = 0; c < n * n; ++c) {
+    f.z0.push_back(5 + 0.2 * rng.uniform());
+    f.a.push_back(max_slope * (2 * rng.uniform() - 1));
+    f.b.push_back(max_slope * (2 * rng.uniform() - 1));
+  }
+  return f;
+}
+
+TEST(Tracer, FluxBudgetSumsToTheEnteredFlux) {
+  for (uint64_t seed = 1; seed <= 8; ++seed) {
+    const FacetField f = randomFacets(seed, 12, 30, 0.6);
+    for (bool inside : {false, true}) {
+      const TriMesh sheet = facetSheet(f);
+      Tracer tracer(inside ? sheet : makeBox(30, 30, 5, 0.3));
+      TraceOptions o = options(30, 30, 12, 5);
+      o.start_inside = inside;
+      o.max_depth = 3 + int(seed % 4);
+      o.min_flux = 1e-3;
+      TraceResult res = tracer.trace({square("a", 50, 60, 32), square("b", 90, 30, 16)}, o);
+      const FluxBudget& b = res.budget;
+      EXPECT_NEAR(b.incident, b.missed + b.entered, 1e-12);
+      EXPECT_NEAR(budgetGap(b), 0.0, 1e-6 * b.entered) << "seed " << seed;
+      EXPECT_LE(b.landed[0], b.forward + 1e-12);
+    }
+  }
+}
+
+TEST(Tracer, RestartedRaysNeverReHitTheirOwnTriangle) {
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    const FacetField f = randomFacets(100 + seed, 24, 10 + 200 * (seed % 3), 0.8);
+    Tracer tracer(facetSheet(f));
+    TraceOptions o = options(f.width, f.height, 24, 4);
+    o.start_inside = true;
+    o.seed = seed;
+    TraceResult res = tracer.trace({square("r", 400, 2000, 8)}, o);
+    EXPECT_EQ(res.self_hits, 0u) << "seed " << seed;
+    EXPECT_GT(res.segments, res.paths);
+  }
+}
+
+TEST(Tracer, NoiseFallsWithMoreRaysPerCell) {
+  Tracer tracer(makeBox(20, 20, 5));
+  const Image uniform(29, 29, 1.f);
+  double previous = 1e9;
+  for (int spp : {1, 4, 16, 64}) {
+    // 8x8 cells over 29x29 pixels: strata never align with pixels, so jitter shows as noise.
+    TraceOptions o = options(20, 20, 8, spp);
+    TraceResult res = tracer.trace({square("u", 30, 20, 29)}, o);
+    const double e = compareImages(res.renders[0], uniform, res.budget.entered).rel_l2;
+    EXPECT_LT(e, previous) << spp << " rays per cell";
+    previous = e;
+  }
+}
+
+TEST(Tracer, OneAndTwoThreadsGiveIdenticalImages) {
+  const FacetField f = randomFacets(5, 32, 20, 0.5);
+  Tracer tracer(facetSheet(f));
+  TraceOptions o = options(20, 20, 32, 9);
+  o.start_inside = true;
+  auto run = [&](int threads) {
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+    return tracer.trace({square("a", 80, 40, 64)}, o);
+  };
+  const TraceResult a = run(1), b = run(2);
+  EXPECT_EQ(a.renders[0].pixels, b.renders[0].pixels);
+  EXPECT_EQ(a.context[0].pixels, b.context[0].pixels);
+  EXPECT_EQ(a.budget.forward, b.budget.forward);
+  EXPECT_EQ(a.segments, b.segments);
+}
+
+TEST(Tracer, ReceiverInsideTheMeshIsABadInput) {
+  Tracer tracer(makeBox(20, 20, 5));
+  EXPECT_THROW(tracer.trace({square("low", 4, 20, 8)}, options(20, 20, 4, 1)), InputError);
+}
+
+}  // namespace
+}  // namespace caustica
