@@ -1,6 +1,7 @@
 // caustica: the command line. Parses arguments, calls the library, prints; no algorithm here.
 // Exit codes: 0 success, 1 internal error, 2 bad input, 3 I/O failure.
 #include <tbb/global_control.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <iostream>
@@ -63,10 +64,12 @@ int run(int argc, char** argv) {
     limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
 
   if (*cmd_design) {
+    design.progress = ::isatty(STDOUT_FILENO);
     if (*seed_opt) design.seed = seed;
     if (*mode_opt) design.mode = mode;
     caustica::runDesign(design, std::cout);
   } else if (*cmd_trace) {
+    trace.progress = ::isatty(STDOUT_FILENO);
     caustica::runTraceJob(trace, std::cout);
     std::cout << "wrote " << trace.out_dir << "/metrics.json\n";
   } else if (*cmd_example) {

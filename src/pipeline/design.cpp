@@ -100,7 +100,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   {
     const TriMesh sheet = facetSheet(facets);
     Tracer tracer(sheet);
-    StageResult s = evaluateTrace("facets", tracer.trace(receivers, traceOptionsFor(scene, true)), targets);
+    StageResult s = evaluateTrace("facets", tracer.trace(receivers, traceOptionsFor(scene, true, opts.progress ? &log : nullptr)), targets);
     s.seconds = since(t0);
     res.stages.push_back(std::move(s));
   }
@@ -117,7 +117,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
                         "); nothing was written");
   {
     Tracer tracer(solid);
-    StageResult s = evaluateTrace("closed", tracer.trace(receivers, traceOptionsFor(scene, false)), targets);
+    StageResult s = evaluateTrace("closed", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
     s.seconds = since(t0);
     res.stages.push_back(std::move(s));
   }
@@ -130,7 +130,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   {
     const TriMesh back = readMesh(stl_path);
     Tracer tracer(back);
-    StageResult s = evaluateTrace("stl", tracer.trace(receivers, traceOptionsFor(scene, false)), targets);
+    StageResult s = evaluateTrace("stl", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
     s.seconds = since(t0);
     res.stages.push_back(std::move(s));
   }

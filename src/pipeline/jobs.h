@@ -17,6 +17,7 @@ struct TraceJobOptions {
   std::string mesh;     ///< STL, OBJ or PLY
   std::string scene;    ///< scene file: frame, light, receivers, tracing settings
   std::string out_dir;  ///< images and metrics.json go here
+  bool progress = false;  ///< show tracing progress on the log (for a terminal)
 };
 
 struct TraceJobResult {
@@ -34,6 +35,7 @@ struct DesignOptions {
   std::optional<uint64_t> seed;  ///< overrides solver.seed
   std::optional<std::string> mode;  ///< overrides solver.mode ("sample" or "mode")
   bool ascii_stl = false;
+  bool progress = false;         ///< show tracing progress on the log (for a terminal)
 };
 
 struct DesignResult {

@@ -1,14 +1,31 @@
 #include "pipeline/outputs.h"
 
+#include <chrono>
 #include <cstdio>
+#include <memory>
 #include <sstream>
 
 #include "core/atomic_file.h"
 
 namespace caustica {
 
-TraceOptions traceOptionsFor(const Scene& scene, bool start_inside) {
+TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream* log) {
   TraceOptions t;
+  if (log) {
+    using Clock = std::chrono::steady_clock;
+    auto last = std::make_shared<Clock::time_point>(Clock::now());
+    auto shown = std::make_shared<bool>(false);
+    t.progress = [log, last, shown](double f) {
+      const auto now = Clock::now();
+      if (f < 1.0 && now - *last < std::chrono::milliseconds(500)) return;
+      if (f >= 1.0 && !*shown) return;  // short traces print nothing
+      *last = now;
+      *shown = true;
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "\r        tracing %5.1f%%%s", 100.0 * f, f >= 1.0 ? "\n" : "");
+      *log << buf << std::flush;
+    };
+  }
   t.rays_per_cell = scene.trace.rays_per_cell;
   t.max_depth = scene.trace.max_depth;
   t.seed = scene.trace.seed;

@@ -24,8 +24,9 @@ struct StageResult {
   std::vector<Image> renders, context;
 };
 
-/// Tracing settings from the scene; `start_inside` for an open sheet of facets.
-TraceOptions traceOptionsFor(const Scene& scene, bool start_inside);
+/// Tracing settings from the scene; `start_inside` for an open sheet of facets. With `log`,
+/// progress is shown there (a percentage, at most every half second, for long traces).
+TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream* log = nullptr);
 
 /// Metrics of a traced stage against the targets.
 StageResult evaluateTrace(const std::string& name, TraceResult tr, const std::vector<Target>& targets);

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <numeric>
 
 #include "core/error.h"
@@ -272,6 +273,8 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
   };
 
   const int64_t grain = std::max<int64_t>(16, ncells / 512);
+  std::atomic<int64_t> cells_done{0};
+  std::mutex progress_mutex;
   tbb::parallel_for(tbb::blocked_range<int64_t>(0, ncells, grain), [&](const tbb::blocked_range<int64_t>& r) {
     Accum& acc = accums.local();
     RTCIntersectContext ctx;
@@ -289,6 +292,11 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
         const Vec3 o{x + back * d_launch.x, y + back * d_launch.y, z_start};
         trace_path(acc, ctx, {o, d_launch, q0, 0, opts.start_inside, UINT32_MAX});
       }
+    }
+    const int64_t done = cells_done += r.size();
+    if (opts.progress) {
+      std::lock_guard<std::mutex> lock(progress_mutex);
+      opts.progress(double(done) / double(ncells));
     }
   });
 

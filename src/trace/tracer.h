@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -26,6 +27,8 @@ struct TraceOptions {
   /// just below the mesh: for tracing an open sheet of facets on its own.
   bool start_inside = false;
   bool context = true;           ///< also gather a wider image (3x) around every rectangle
+  /// Called now and then with the fraction of cells done (from any thread, one call at a time).
+  std::function<void(double)> progress;
 };
 
 /// Where the light went, as fractions of the flux sent into the aperture.
