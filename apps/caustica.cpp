@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "core/error.h"
+#include "core/interrupt.h"
 #include "examples/examples.h"
 #include "geometry/validate.h"
 #include "meshio/mesh_io.h"
@@ -91,6 +92,7 @@ int run(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  caustica::installInterruptHandlers();
   try {
     return run(argc, argv);
   } catch (const caustica::InputError& e) {

@@ -3,6 +3,7 @@
 add_library(caustica_core STATIC
   core/mesh.cpp
   core/atomic_file.cpp
+  core/interrupt.cpp
   scene/scene.cpp
   image/image_io.cpp
   image/targets.cpp

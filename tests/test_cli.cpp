@@ -115,3 +115,62 @@ TEST(Cli, UnwritableOutputIsAnIoError) {
 
 }  // namespace
 }  // namespace caustica
+
+namespace caustica {
+namespace {
+
+/// A default-scene copy big enough to take several seconds.
+std::string slowScene(const testing::TempDir& dir) {
+  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " example default -o " + dir.file("s")), 0);
+  std::ifstream in(dir.file("s/scene.json"));
+  auto scene = nlohmann::json::parse(in);
+  scene["object"]["cells"] = {192, 192};
+  std::ofstream(dir.file("s/slow.json")) << scene.dump(2);
+  return dir.file("s/slow.json");
+}
+
+size_t temporaries(const std::string& dir) {
+  size_t n = 0;
+  if (!std::filesystem::exists(dir)) return 0;
+  for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
+    n += e.path().filename().string().rfind(".tmp-", 0) == 0;
+  return n;
+}
+
+TEST(Cli, SigintAndSigtermStopCleanly) {
+  testing::TempDir dir;
+  const std::string scene = slowScene(dir);
+  for (auto [sig, code] : {std::pair{"INT", 130}, std::pair{"TERM", 143}}) {
+    const std::string out = dir.file(std::string("o") + sig);
+    std::string text;
+    // Start, interrupt after a second, and time the stop.
+    const std::string cmd = testing::causticaBinary() + " design " + scene + " -o " + out +
+                            " & pid=$!; sleep 1; t0=$(date +%s%N); kill -" + sig +
+                            " $pid; wait $pid; rc=$?; t1=$(date +%s%N); echo \"rc=$rc ms=$(( (t1 - t0) / 1000000 ))\"";
+    ASSERT_EQ(testing::runCommand("bash -c '" + cmd + "'", &text), 0) << text;
+    EXPECT_NE(text.find("rc=" + std::to_string(code)), std::string::npos) << text;
+    const auto ms = std::stol(text.substr(text.find("ms=") + 3));
+    EXPECT_LT(ms, 2000) << text;
+    EXPECT_EQ(temporaries(out), 0u);
+    EXPECT_FALSE(std::filesystem::exists(out + "/object.stl")) << "stopped before the STL";
+  }
+}
+
+TEST(Cli, FullDiskIsAnIoErrorAndKeepsEarlierOutputs) {
+  testing::TempDir dir;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design -o " + dir.file("o")), 0);
+  std::ifstream a(dir.file("o/object.stl"), std::ios::binary);
+  const std::string before((std::istreambuf_iterator<char>(a)), {});
+  std::string text;
+  // A 64 KiB file-size limit stands in for a full disk: writes fail with EFBIG.
+  const int code = testing::runCommand("bash -c 'ulimit -f 64; " + testing::causticaBinary() +
+                                           " design -o " + dir.file("o") + "'", &text);
+  EXPECT_EQ(code, 3) << text;
+  EXPECT_NE(text.find("object.stl: write failed"), std::string::npos) << text;
+  std::ifstream b(dir.file("o/object.stl"), std::ios::binary);
+  EXPECT_EQ(std::string((std::istreambuf_iterator<char>(b)), {}), before);
+  EXPECT_EQ(temporaries(dir.file("o")), 0u);
+}
+
+}  // namespace
+}  // namespace caustica

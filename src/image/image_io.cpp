@@ -129,17 +129,12 @@ Image resample(const Image& src, int w, int h) {
 namespace {
 void writeWithOiio(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type,
                    const void* data) {
-  const std::string tmp = temporarySibling(path);
+  TemporaryFile tmp(path);
   auto out = OIIO::ImageOutput::create(path);
   if (!out) throw IoError(path + ": no image writer for this file type");
-  bool ok = out->open(tmp, spec) && out->write_image(type, data) && out->close();
-  if (!ok) {
-    std::string err = out->geterror();
-    std::error_code ec;
-    std::filesystem::remove(tmp, ec);
-    throw IoError(path + ": cannot write image (" + err + ")");
-  }
-  commitTemporary(tmp, path);
+  const bool ok = out->open(tmp.path(), spec) && out->write_image(type, data) && out->close();
+  if (!ok) throw IoError(path + ": cannot write image (" + out->geterror() + ")");
+  tmp.commit();
 }
 }  // namespace
 

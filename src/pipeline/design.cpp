@@ -1,5 +1,7 @@
 // caustica design: scene -> targets -> joint-pmf directions -> facets -> closed solid -> STL,
 // with every stage re-traced by the Embree tracer and measured against the targets.
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -36,6 +38,29 @@ nlohmann::json meshJson(const MeshCheck& m) {
           {"triangles", m.triangles}};
 }
 
+/// Refuses a design that would not fit in memory, before allocating anything big. The
+/// estimate is per cell (solid, CGAL's copy, Embree's BVH, traced images), measured on the
+/// 256 x 256 default scene (~10 KB per cell peak) with a margin.
+void checkMemory(const Scene& scene) {
+  constexpr double kBytesPerCell = 12e3, kBytesPerPixel = 64;
+  const ObjectSpec& o = scene.object;
+  double bytes = double(o.nx) * o.ny * kBytesPerCell;
+  for (size_t k = 0; k < scene.patterns.size(); ++k) {
+    const Receiver r = receiverFor(scene, k);
+    bytes += double(r.res_x) * r.res_y * kBytesPerPixel;
+  }
+  const double physical = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGE_SIZE));
+  const double allowed = 0.8 * physical;
+  if (bytes > allowed) {
+    char msg[256];
+    std::snprintf(msg, sizeof msg,
+                  ": object.cells: [%d, %d] needs an estimated %.1f GiB, more than the %.1f GiB "
+                  "allowed (80%% of this machine's memory); use fewer cells",
+                  o.nx, o.ny, bytes / 1073741824.0, allowed / 1073741824.0);
+    throw InputError(scene.path + msg);
+  }
+}
+
 }  // namespace
 
 DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
@@ -60,6 +85,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
       throw InputError("--mode: '" + *opts.mode + "' is not allowed: sample or mode");
     scene.solver.mode = *opts.mode;
   }
+  checkMemory(scene);
   const std::vector<Target> targets = loadTargets(scene);
   std::vector<Receiver> receivers;
   for (const Target& t : targets) receivers.push_back(t.receiver);
