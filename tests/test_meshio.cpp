@@ -82,6 +82,24 @@ TEST(MeshIo, ObjReadsThroughOpenMesh) {
   EXPECT_EQ(m.vertices.size(), 4u);
 }
 
+// Regressions from fuzz_mesh: OpenMesh 9's PLY reader never returned on these headers.
+TEST(MeshIo, PlyHeadersThatHungOpenMeshAreBadInputs) {
+  TempDir dir;
+  const char* headers[] = {
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\x01\x02\n0 0\n",
+      "ply\nformat ascii 1.0\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n",
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n0\n1\n2\n",
+  };
+  for (const char* h : headers) {
+    { std::ofstream(dir.file("h.ply"), std::ios::binary) << h; }
+    EXPECT_THROW(readMesh(dir.file("h.ply")), InputError) << h;
+  }
+  { std::ofstream(dir.file("ok.ply")) << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                          "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                          "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"; }
+  EXPECT_EQ(readMesh(dir.file("ok.ply")).triangles.size(), 1u);
+}
+
 TEST(MeshIo, FailedWriteLeavesNoFileAndKeepsTheOldOne) {
   TempDir dir;
   const std::string p = dir.file("keep.stl");

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <set>
 #include <sstream>
 
 #include "core/atomic_file.h"
@@ -119,8 +120,89 @@ TriMesh readAsciiStl(const std::string& path, const std::string& data) {
   return mesh;
 }
 
+/// Checks a PLY or OFF header before OpenMesh sees the file: OpenMesh 9's PLY reader loops
+/// forever on an unknown header keyword (found by fuzzing), and both readers allocate whatever
+/// counts a header claims. Element counts must fit in the file (at least 2 bytes each).
+void preflightHeader(const std::string& path, const std::string& ext) {
+  const std::string data = readAll(path);
+  if (data.empty()) throw InputError(path + ": mesh file is empty (0 bytes)");
+  std::istringstream in(data.substr(0, std::min<size_t>(data.size(), 1 << 16)));
+  auto bad = [&](const std::string& what) { return InputError(path + ": malformed " + ext.substr(1) + " header: " + what); };
+  double claimed = 0;
+  std::string line;
+  if (ext == ".ply") {
+    // A strict subset of PLY: 'ply', a format line, elements each followed by their
+    // properties, a vertex element with x, y, z and a face element with a list property.
+    std::getline(in, line);
+    if (line != "ply" && line != "ply\r") throw bad("first line must be 'ply'");
+    std::getline(in, line);
+    if (line.rfind("format ascii 1.0", 0) != 0 && line.rfind("format binary_little_endian 1.0", 0) != 0 &&
+        line.rfind("format binary_big_endian 1.0", 0) != 0)
+      throw bad("second line must be 'format ascii|binary_little_endian|binary_big_endian 1.0'");
+    bool ended = false, face_list = false;
+    std::string element;
+    std::set<std::string> vertex_props, elements;
+    while (std::getline(in, line)) {
+      if (!line.empty() && line.back() == '\r') line.pop_back();
+      std::istringstream ls(line);
+      std::string key;
+      ls >> key;
+      if (key == "end_header") {
+        ended = true;
+        break;
+      }
+      if (key == "element") {
+        double n = -1;
+        ls >> element >> n;
+        if (!ls || n < 0 || !elements.insert(element).second) throw bad("'" + line.substr(0, 60) + "'");
+        claimed += n;
+      } else if (key == "property") {
+        if (element.empty()) throw bad("a property before any element");
+        std::string type, name;
+        ls >> type;
+        if (type == "list") {
+          std::string count_type, item_type;
+          ls >> count_type >> item_type >> name;
+          if (element == "face") face_list = true;
+        } else {
+          ls >> name;
+        }
+        if (!ls) throw bad("'" + line.substr(0, 60) + "'");
+        if (element == "vertex") vertex_props.insert(name);
+      } else if (key != "comment" && key != "obj_info" && !key.empty()) {
+        throw bad("unknown keyword '" + key.substr(0, 40) + "'");
+      }
+    }
+    if (!ended) throw bad("no 'end_header' in the first 64 KiB");
+    if (!elements.count("vertex") || !vertex_props.count("x") || !vertex_props.count("y") || !vertex_props.count("z"))
+      throw bad("needs a vertex element with x, y and z");
+    if (!elements.count("face") || !face_list) throw bad("needs a face element with a list of vertex indices");
+  } else {  // .off
+    std::string magic;
+    in >> magic;
+    if (magic.find("OFF") == std::string::npos) throw bad("first word must be OFF");
+    double nv = -1, nf = -1;
+    in >> nv >> nf;
+    if (!in || nv < 0 || nf < 0) throw bad("expected vertex and face counts");
+    claimed = nv + nf;
+  }
+  if (claimed * 2 > double(data.size()))
+    throw InputError(path + ": header claims " + std::to_string(size_t(claimed)) +
+                     " elements but the file has only " + std::to_string(data.size()) + " bytes");
+}
+
 TriMesh readWithOpenMesh(const std::string& path) {
   using PolyMesh = OpenMesh::PolyMesh_ArrayKernelT<>;
+  // OpenMesh reports on its own streams; caustica reports through its errors instead.
+  static const bool quiet = [] {
+    omerr().disable();
+    omlog().disable();
+    omout().disable();
+    return true;
+  }();
+  (void)quiet;
+  const std::string ext = lowerExtension(path);
+  if (ext == ".ply" || ext == ".off") preflightHeader(path, ext);
   PolyMesh pm;
   OpenMesh::IO::Options opt;
   if (!OpenMesh::IO::read_mesh(pm, path, opt))

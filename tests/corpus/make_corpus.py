@@ -81,3 +81,8 @@ write("meshes/wrong_count.stl", b"\0" * 80 + struct.pack("<I", 7) + tri * 4)
 write("meshes/nan_vertex.stl", b"\0" * 80 + struct.pack("<I", 1) + struct.pack("<12fH", 0, 0, 1, float("nan"), 0, 0, 1, 0, 0, 0, 1, 0, 0))
 write("meshes/garbage_ascii.stl", "solid junk\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 1 zero 0\n")
 write("meshes/zero_byte.stl", b"")
+# Found by fuzz_mesh: OpenMesh's PLY reader looped forever on this header (unknown keyword).
+write("meshes/ply_unknown_keyword.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y"
+      + b"\x00" * 8 + b"\n1 0 0\n0 1 0\n3 0 1 2\n")
+write("meshes/ply_huge_count.ply", "ply\nformat ascii 1.0\nelement vertex 2000000000\nproperty float x\nend_header\n0\n")
+write("meshes/off_huge_count.off", "OFF\n900000000 900000000 0\n0 0 0\n")
