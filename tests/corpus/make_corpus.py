@@ -84,5 +84,6 @@ write("meshes/zero_byte.stl", b"")
 # Found by fuzz_mesh: OpenMesh's PLY reader looped forever on this header (unknown keyword).
 write("meshes/ply_unknown_keyword.ply", b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y"
       + b"\x00" * 8 + b"\n1 0 0\n0 1 0\n3 0 1 2\n")
-write("meshes/ply_huge_count.ply", "ply\nformat ascii 1.0\nelement vertex 2000000000\nproperty float x\nend_header\n0\n")
+write("meshes/ply_huge_count.ply", "ply\nformat ascii 1.0\nelement vertex 2000000000\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n")
 write("meshes/off_huge_count.off", "OFF\n900000000 900000000 0\n0 0 0\n")
