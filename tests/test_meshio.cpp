@@ -71,7 +71,19 @@ TEST(MeshIo, BrokenStlIsABadInput) {
   EXPECT_THROW(readMesh(dir.file("x.xyz")), InputError);
 }
 
-TEST(MeshIo, ObjReadsThroughOpenMesh) {
+// Regression from fuzz_mesh: OpenMesh's OBJ reader aborted (assert) on this face line.
+TEST(MeshIo, MalformedObjIsABadInput) {
+  TempDir dir;
+  for (const char* text : {"v 0 0 0\nv 1 1 0\nv 0 0 0\nf /1 2 3\n", "v 0 0 0\nf 1 2 3\n",
+                           "v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "v 0 0\n", "f 1 2\n", "# nothing\n"}) {
+    { std::ofstream(dir.file("bad.obj")) << text; }
+    EXPECT_THROW(readMesh(dir.file("bad.obj")), InputError) << text;
+  }
+  { std::ofstream(dir.file("rel.obj")) << "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf -3//1 -2//1 -1//1\n"; }
+  EXPECT_EQ(readMesh(dir.file("rel.obj")).triangles.size(), 1u);
+}
+
+TEST(MeshIo, ObjQuadIsTriangulated) {
   TempDir dir;
   {
     std::ofstream o(dir.file("quad.obj"));

@@ -120,6 +120,63 @@ TriMesh readAsciiStl(const std::string& path, const std::string& data) {
   return mesh;
 }
 
+/// Wavefront OBJ, read by caustica itself: OpenMesh 9's OBJ reader aborts on malformed face
+/// lines (found by fuzzing). Reads 'v' and 'f' statements (indices 'i', 'i/t', 'i//n', 'i/t/n',
+/// negative = relative); other statements (vt, vn, g, o, s, usemtl, ...) are ignored.
+TriMesh readObj(const std::string& path) {
+  std::istringstream in(readAll(path));
+  TriMesh mesh;
+  std::string line;
+  size_t line_no = 0;
+  auto bad = [&](const std::string& what) {
+    return InputError(path + ": line " + std::to_string(line_no) + ": " + what);
+  };
+  std::vector<uint32_t> face;
+  while (std::getline(in, line)) {
+    ++line_no;
+    std::istringstream ls(line);
+    std::string key;
+    ls >> key;
+    if (key == "v") {
+      std::string sx, sy, sz;
+      if (!(ls >> sx >> sy >> sz)) throw bad("a vertex needs three coordinates");
+      Vec3 v;
+      try {
+        size_t a, b, c;
+        v = {std::stod(sx, &a), std::stod(sy, &b), std::stod(sz, &c)};
+        if (a != sx.size() || b != sy.size() || c != sz.size()) throw std::invalid_argument("");
+      } catch (const std::exception&) {
+        throw bad("vertex coordinates '" + sx.substr(0, 20) + " " + sy.substr(0, 20) + " " + sz.substr(0, 20) + "' are not numbers");
+      }
+      if (!isFinite(v)) throw bad("a vertex that is not finite (NaN or Inf)");
+      mesh.vertices.push_back(v);
+    } else if (key == "f") {
+      face.clear();
+      std::string tok;
+      while (ls >> tok) {
+        const std::string idx = tok.substr(0, tok.find('/'));
+        long i = 0;
+        try {
+          size_t used;
+          i = std::stol(idx, &used);
+          if (used != idx.size()) throw std::invalid_argument("");
+        } catch (const std::exception&) {
+          throw bad("face index '" + tok.substr(0, 20) + "' is not an integer");
+        }
+        const long n = long(mesh.vertices.size());
+        const long resolved = i > 0 ? i - 1 : n + i;
+        if (i == 0 || resolved < 0 || resolved >= n)
+          throw bad("face index " + std::to_string(i) + " names no vertex (" + std::to_string(n) + " so far)");
+        face.push_back(uint32_t(resolved));
+      }
+      if (face.size() < 3) throw bad("a face needs at least 3 vertices");
+      for (size_t k = 1; k + 1 < face.size(); ++k) mesh.triangles.push_back({face[0], face[k], face[k + 1]});
+    }
+  }
+  if (mesh.triangles.empty()) throw InputError(path + ": OBJ file has no faces");
+  return mesh;
+}
+
 /// Checks a PLY or OFF header before OpenMesh sees the file: OpenMesh 9's PLY reader loops
 /// forever on an unknown header keyword (found by fuzzing), and both readers allocate whatever
 /// counts a header claims. Element counts must fit in the file (at least 2 bytes each).
@@ -246,7 +303,9 @@ TriMesh readMesh(const std::string& path) {
                        " bytes, at least 84) and not ASCII STL");
     }
     mesh = binary ? readBinaryStl(path, data) : readAsciiStl(path, data);
-  } else if (ext == ".obj" || ext == ".ply" || ext == ".off") {
+  } else if (ext == ".obj") {
+    mesh = readObj(path);
+  } else if (ext == ".ply" || ext == ".off") {
     mesh = readWithOpenMesh(path);
   } else {
     throw InputError(path + ": unknown mesh type '" + ext + "' (allowed: .stl, .obj, .ply, .off)");

@@ -1,5 +1,6 @@
-// Reading and writing meshes: STL (binary and ASCII) by caustica's own strict reader and
-// writer, OBJ and PLY through OpenMesh. Every writer is atomic.
+// Reading and writing meshes: STL (binary and ASCII) and OBJ by caustica's own strict readers
+// (OpenMesh 9's OBJ reader aborts on malformed input), PLY and OFF through OpenMesh after a
+// strict header check. Every writer is atomic.
 #pragma once
 
 #include <string>
