@@ -15,6 +15,7 @@ add_library(caustica_core STATIC
   solver/fast_model.cpp
   geometry/facets.cpp
   geometry/solid.cpp
+  geometry/heights.cpp
   pipeline/outputs.cpp
   pipeline/trace_job.cpp
   pipeline/design.cpp

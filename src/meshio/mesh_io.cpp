@@ -1,8 +1,5 @@
 #include "meshio/mesh_io.h"
 
-#include <OpenMesh/Core/IO/MeshIO.hh>
-#include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -177,104 +174,201 @@ TriMesh readObj(const std::string& path) {
   return mesh;
 }
 
-/// Checks a PLY or OFF header before OpenMesh sees the file: OpenMesh 9's PLY reader loops
-/// forever on an unknown header keyword (found by fuzzing), and both readers allocate whatever
-/// counts a header claims. Element counts must fit in the file (at least 2 bytes each).
-void preflightHeader(const std::string& path, const std::string& ext) {
+/// OFF, read by caustica itself: OpenMesh 9's OFF reader never returns on some truncated files
+/// (found by fuzzing). "OFF", then counts "nv nf ne", nv vertices, nf faces "n i0 ... i(n-1)".
+TriMesh readOff(const std::string& path) {
   const std::string data = readAll(path);
-  if (data.empty()) throw InputError(path + ": mesh file is empty (0 bytes)");
-  std::istringstream in(data.substr(0, std::min<size_t>(data.size(), 1 << 16)));
-  auto bad = [&](const std::string& what) { return InputError(path + ": malformed " + ext.substr(1) + " header: " + what); };
-  double claimed = 0;
-  std::string line;
-  if (ext == ".ply") {
-    // A strict subset of PLY: 'ply', a format line, elements each followed by their
-    // properties, a vertex element with x, y, z and a face element with a list property.
-    std::getline(in, line);
-    if (line != "ply" && line != "ply\r") throw bad("first line must be 'ply'");
-    std::getline(in, line);
-    if (line.rfind("format ascii 1.0", 0) != 0 && line.rfind("format binary_little_endian 1.0", 0) != 0 &&
-        line.rfind("format binary_big_endian 1.0", 0) != 0)
-      throw bad("second line must be 'format ascii|binary_little_endian|binary_big_endian 1.0'");
-    bool ended = false, face_list = false;
-    std::string element;
-    std::set<std::string> vertex_props, elements;
-    while (std::getline(in, line)) {
-      if (!line.empty() && line.back() == '\r') line.pop_back();
-      std::istringstream ls(line);
-      std::string key;
-      ls >> key;
-      if (key == "end_header") {
-        ended = true;
-        break;
-      }
-      if (key == "element") {
-        double n = -1;
-        ls >> element >> n;
-        if (!ls || n < 0 || !elements.insert(element).second) throw bad("'" + line.substr(0, 60) + "'");
-        claimed += n;
-      } else if (key == "property") {
-        if (element.empty()) throw bad("a property before any element");
-        std::string type, name;
-        ls >> type;
-        if (type == "list") {
-          std::string count_type, item_type;
-          ls >> count_type >> item_type >> name;
-          if (element == "face") face_list = true;
-        } else {
-          ls >> name;
-        }
-        if (!ls) throw bad("'" + line.substr(0, 60) + "'");
-        if (element == "vertex") vertex_props.insert(name);
-      } else if (key != "comment" && key != "obj_info" && !key.empty()) {
-        throw bad("unknown keyword '" + key.substr(0, 40) + "'");
-      }
-    }
-    if (!ended) throw bad("no 'end_header' in the first 64 KiB");
-    if (!elements.count("vertex") || !vertex_props.count("x") || !vertex_props.count("y") || !vertex_props.count("z"))
-      throw bad("needs a vertex element with x, y and z");
-    if (!elements.count("face") || !face_list) throw bad("needs a face element with a list of vertex indices");
-  } else {  // .off
-    std::string magic;
-    in >> magic;
-    if (magic.find("OFF") == std::string::npos) throw bad("first word must be OFF");
-    double nv = -1, nf = -1;
-    in >> nv >> nf;
-    if (!in || nv < 0 || nf < 0) throw bad("expected vertex and face counts");
-    claimed = nv + nf;
+  // Comments run from '#' to the end of the line.
+  std::string text;
+  text.reserve(data.size());
+  bool comment = false;
+  for (char ch : data) {
+    if (ch == '#') comment = true;
+    if (ch == '\n') comment = false;
+    text.push_back(comment ? ' ' : ch);
   }
-  if (claimed * 2 > double(data.size()))
-    throw InputError(path + ": header claims " + std::to_string(size_t(claimed)) +
+  std::istringstream in(text);
+  auto bad = [&](const std::string& what) { return InputError(path + ": malformed OFF: " + what); };
+  std::string magic;
+  in >> magic;
+  if (magic != "OFF") throw bad("first word must be OFF");
+  double nv = -1, nf = -1, ne = -1;
+  in >> nv >> nf >> ne;
+  if (!in || nv < 0 || nf < 0 || nv != std::floor(nv) || nf != std::floor(nf)) throw bad("expected vertex, face and edge counts");
+  if ((nv + nf) * 2 > double(data.size()))
+    throw InputError(path + ": header claims " + std::to_string(size_t(nv + nf)) +
                      " elements but the file has only " + std::to_string(data.size()) + " bytes");
+  TriMesh mesh;
+  for (size_t i = 0; i < size_t(nv); ++i) {
+    Vec3 v;
+    if (!(in >> v.x >> v.y >> v.z)) throw bad("vertex " + std::to_string(i) + " is missing or not numbers");
+    checkVertex(path, v, 0);
+    mesh.vertices.push_back(v);
+  }
+  std::vector<uint32_t> face;
+  for (size_t f = 0; f < size_t(nf); ++f) {
+    long n = 0;
+    if (!(in >> n) || n < 3 || n > 1000000) throw bad("face " + std::to_string(f) + " needs a vertex count of at least 3");
+    face.clear();
+    for (long k = 0; k < n; ++k) {
+      long i = -1;
+      if (!(in >> i) || i < 0 || i >= long(nv)) throw bad("face " + std::to_string(f) + " names a missing vertex");
+      face.push_back(uint32_t(i));
+    }
+    std::string rest;
+    std::getline(in, rest);  // optional colour
+    for (size_t k = 1; k + 1 < face.size(); ++k) mesh.triangles.push_back({face[0], face[k], face[k + 1]});
+  }
+  if (mesh.triangles.empty()) throw InputError(path + ": mesh has no faces");
+  return mesh;
 }
 
-TriMesh readWithOpenMesh(const std::string& path) {
-  using PolyMesh = OpenMesh::PolyMesh_ArrayKernelT<>;
-  // OpenMesh reports on its own streams; caustica reports through its errors instead.
-  static const bool quiet = [] {
-    omerr().disable();
-    omlog().disable();
-    omout().disable();
-    return true;
-  }();
-  (void)quiet;
-  const std::string ext = lowerExtension(path);
-  if (ext == ".ply" || ext == ".off") preflightHeader(path, ext);
-  PolyMesh pm;
-  OpenMesh::IO::Options opt;
-  if (!OpenMesh::IO::read_mesh(pm, path, opt))
-    throw InputError(path + ": OpenMesh cannot read this file as a mesh");
+/// PLY (ASCII and binary, either byte order), read by caustica itself: OpenMesh 9's PLY reader
+/// loops forever on some malformed headers (found by fuzzing). Reads the vertex element's
+/// x, y, z and the face element's vertex index list; other elements and properties are skipped.
+TriMesh readPly(const std::string& path) {
+  const std::string data = readAll(path);
+  auto bad = [&](const std::string& what) { return InputError(path + ": malformed PLY: " + what); };
+  const size_t end = data.find("end_header");
+  if (data.rfind("ply", 0) != 0 || end == std::string::npos) throw bad("needs 'ply' first and an 'end_header'");
+  size_t body = data.find('\n', end);
+  if (body == std::string::npos) throw bad("nothing after end_header");
+  ++body;
+  struct Property {
+    std::string name, type, count_type;  // count_type set for lists
+  };
+  struct Element {
+    std::string name;
+    double count = 0;
+    std::vector<Property> props;
+  };
+  std::vector<Element> elements;
+  std::string format;
+  std::istringstream header(data.substr(0, end));
+  std::string line;
+  std::getline(header, line);
+  static const std::set<std::string> kTypes = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double",
+                                               "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
+  double claimed = 0;
+  while (std::getline(header, line)) {
+    std::istringstream ls(line);
+    std::string key;
+    ls >> key;
+    if (key == "format") {
+      std::string version;
+      ls >> format >> version;
+      if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian") throw bad("unknown format '" + format.substr(0, 30) + "'");
+    } else if (key == "element") {
+      Element e;
+      ls >> e.name >> e.count;
+      if (!ls || e.count < 0 || e.count != std::floor(e.count)) throw bad("'" + line.substr(0, 60) + "'");
+      claimed += e.count;
+      elements.push_back(e);
+    } else if (key == "property") {
+      if (elements.empty()) throw bad("a property before any element");
+      Property p;
+      ls >> p.type;
+      if (p.type == "list") {
+        ls >> p.count_type >> p.type;
+        if (!kTypes.count(p.count_type)) throw bad("unknown type '" + p.count_type.substr(0, 20) + "'");
+      }
+      ls >> p.name;
+      if (!ls || !kTypes.count(p.type)) throw bad("'" + line.substr(0, 60) + "'");
+      elements.back().props.push_back(p);
+    } else if (key != "comment" && key != "obj_info" && !key.empty()) {
+      throw bad("unknown keyword '" + key.substr(0, 40) + "'");
+    }
+  }
+  if (format.empty()) throw bad("no format line");
+  if (claimed > double(data.size() - body) + 1)
+    throw InputError(path + ": header claims " + std::to_string(size_t(claimed)) +
+                     " elements but the file has only " + std::to_string(data.size()) + " bytes");
+  const bool ascii = format == "ascii";
+  const bool swap = format == "binary_big_endian";
+  size_t pos = body;
+  std::istringstream text(ascii ? data.substr(body) : std::string());
+  auto size_of = [](const std::string& t) -> size_t {
+    if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+    if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+    if (t == "double" || t == "float64") return 8;
+    return 4;
+  };
+  auto read_value = [&](const std::string& t) -> double {
+    if (ascii) {
+      double v;
+      if (!(text >> v)) throw bad("data ends early or is not numbers");
+      return v;
+    }
+    const size_t n = size_of(t);
+    if (pos + n > data.size()) throw bad("data ends early (truncated)");
+    unsigned char b[8];
+    std::memcpy(b, data.data() + pos, n);
+    pos += n;
+    if (swap) std::reverse(b, b + n);
+    if (t == "char" || t == "int8") return double(int8_t(b[0]));
+    if (t == "uchar" || t == "uint8") return double(b[0]);
+    if (t == "short" || t == "int16") { int16_t v; std::memcpy(&v, b, 2); return v; }
+    if (t == "ushort" || t == "uint16") { uint16_t v; std::memcpy(&v, b, 2); return v; }
+    if (t == "int" || t == "int32") { int32_t v; std::memcpy(&v, b, 4); return v; }
+    if (t == "uint" || t == "uint32") { uint32_t v; std::memcpy(&v, b, 4); return v; }
+    if (t == "float" || t == "float32") { float v; std::memcpy(&v, b, 4); return v; }
+    double v;
+    std::memcpy(&v, b, 8);
+    return v;
+  };
   TriMesh mesh;
-  for (auto v : pm.vertices()) {
-    auto p = pm.point(v);
-    mesh.vertices.push_back({p[0], p[1], p[2]});
-    checkVertex(path, mesh.vertices.back(), 0);
+  bool have_vertices = false, have_faces = false;
+  for (const Element& e : elements) {
+    const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
+    int ix = -1, iy = -1, iz = -1, ilist = -1;
+    for (size_t k = 0; k < e.props.size(); ++k) {
+      const Property& p = e.props[k];
+      if (is_vertex && p.count_type.empty()) {
+        if (p.name == "x") ix = int(k);
+        if (p.name == "y") iy = int(k);
+        if (p.name == "z") iz = int(k);
+      }
+      if (is_face && !p.count_type.empty() && (p.name == "vertex_indices" || p.name == "vertex_index")) ilist = int(k);
+    }
+    if (is_vertex && (ix < 0 || iy < 0 || iz < 0)) throw bad("the vertex element needs x, y and z");
+    if (is_face && ilist < 0) throw bad("the face element needs a vertex_indices list");
+    have_vertices |= is_vertex;
+    have_faces |= is_face;
+    std::vector<uint32_t> face;
+    for (size_t item = 0; item < size_t(e.count); ++item) {
+      Vec3 v;
+      for (size_t k = 0; k < e.props.size(); ++k) {
+        const Property& p = e.props[k];
+        if (!p.count_type.empty()) {
+          const double n = read_value(p.count_type);
+          if (n < 0 || n > 1e6 || n != std::floor(n)) throw bad("a list length of " + std::to_string(n));
+          face.clear();
+          for (size_t m = 0; m < size_t(n); ++m) {
+            const double idx = read_value(p.type);
+            if (int(k) == ilist) {
+              if (idx < 0 || idx >= double(mesh.vertices.size()) || idx != std::floor(idx))
+                throw bad("face " + std::to_string(item) + " names a missing vertex");
+              face.push_back(uint32_t(idx));
+            }
+          }
+          if (int(k) == ilist) {
+            if (face.size() < 3) throw bad("face " + std::to_string(item) + " has fewer than 3 vertices");
+            for (size_t m = 1; m + 1 < face.size(); ++m) mesh.triangles.push_back({face[0], face[m], face[m + 1]});
+          }
+        } else {
+          const double val = read_value(p.type);
+          if (int(k) == ix) v.x = val;
+          if (int(k) == iy) v.y = val;
+          if (int(k) == iz) v.z = val;
+        }
+      }
+      if (is_vertex) {
+        checkVertex(path, v, 0);
+        mesh.vertices.push_back(v);
+      }
+    }
   }
-  for (auto f : pm.faces()) {
-    std::vector<uint32_t> ids;
-    for (auto v : pm.fv_range(f)) ids.push_back(uint32_t(v.idx()));
-    for (size_t i = 1; i + 1 < ids.size(); ++i) mesh.triangles.push_back({ids[0], ids[i], ids[i + 1]});
-  }
+  if (!have_vertices || !have_faces) throw bad("needs a vertex and a face element");
   if (mesh.triangles.empty()) throw InputError(path + ": mesh has no faces");
   return mesh;
 }
@@ -305,8 +399,10 @@ TriMesh readMesh(const std::string& path) {
     mesh = binary ? readBinaryStl(path, data) : readAsciiStl(path, data);
   } else if (ext == ".obj") {
     mesh = readObj(path);
-  } else if (ext == ".ply" || ext == ".off") {
-    mesh = readWithOpenMesh(path);
+  } else if (ext == ".ply") {
+    mesh = readPly(path);
+  } else if (ext == ".off") {
+    mesh = readOff(path);
   } else {
     throw InputError(path + ": unknown mesh type '" + ext + "' (allowed: .stl, .obj, .ply, .off)");
   }

@@ -1,6 +1,6 @@
-// Reading and writing meshes: STL (binary and ASCII) and OBJ by caustica's own strict readers
-// (OpenMesh 9's OBJ reader aborts on malformed input), PLY and OFF through OpenMesh after a
-// strict header check. Every writer is atomic.
+// Reading and writing meshes. Readers are caustica's own and strict (STL binary and ASCII, OBJ,
+// PLY ASCII and binary, OFF): OpenMesh 9's readers abort or never return on some malformed
+// files (found by fuzzing), and a broken file must give a clear error. Every writer is atomic.
 #pragma once
 
 #include <string>

@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "examples/examples.h"
 #include "geometry/facets.h"
+#include "geometry/heights.h"
 #include "meshio/mesh_io.h"
 #include "optics/optics.h"
 #include "pipeline/jobs.h"
@@ -61,6 +62,31 @@ void checkMemory(const Scene& scene) {
   }
 }
 
+/// The closed solid over `facets`, rounded to float32 (what the STL stores) and checked by CGAL.
+TriMesh closedSolid(const FacetField& facets, SolidStats& stats, MeshCheck& check) {
+  TriMesh solid = buildSolid(facets, {}, &stats);
+  roundToFloat(solid);
+  weldExact(solid);
+  check = checkMesh(solid);
+  if (!check.validSolid())
+    throw InternalError("the closed solid failed its CGAL check (" + check.problem() +
+                        "); nothing was written");
+  return solid;
+}
+
+FacetField facetsForMode(const std::string& mode, const Scene& scene, const DirectionGrid& grid,
+                         std::vector<Vec3> dirs, const std::vector<Receiver>& receivers) {
+  const ObjectSpec& obj = scene.object;
+  FacetField f = facetsFromDirections(obj, grid.d_in, dirs, scene.referenceZ());
+  if (mode == "integrated") {
+    HeightOptions ho;
+    ho.min_thickness = obj.min_thickness;
+    ho.max_tilt_deg = obj.max_tilt_deg;
+    integrateAndReaim(f, dirs, grid.d_in, obj.ior, scene.referenceZ(), receivers, ho);
+  }
+  return f;
+}
+
 }  // namespace
 
 DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
@@ -103,7 +129,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   const DirectionField dirs = solveJointPmf(scene, targets, grid, jo);
   res.missing_cells = dirs.missing;
   res.unreachable_cells = dirs.unreachable;
-  FacetField facets = facetsFromDirections(obj, grid.d_in, dirs.dirs, scene.referenceZ());
+  FacetField facets = facetsForMode(obj.heights, scene, grid, dirs.dirs, receivers);
   const double solve_seconds = since(t0);
   log << "        " << grid.nu * size_t(grid.nv) << " candidate directions, " << dirs.missing
       << " missing cells (" << dirs.unreachable << " unreachable), " << solve_seconds << " s\n";
@@ -116,7 +142,12 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
                      std::to_string(need) + " mm, or a smaller max_tilt_deg or cells");
   }
 
-  StageResult model = evaluateModel("model", fastModel(facets, dirs.dirs, grid.d_in, obj.ior, receivers), targets);
+  std::vector<Vec3> facet_dirs(facets.cells());  // the directions the facets now produce
+  for (size_t c = 0; c < facets.cells(); ++c) {
+    const Vec3 n = normalize(Vec3{-facets.a[c], -facets.b[c], 1.0});
+    facet_dirs[c] = refract(grid.d_in, -n, obj.ior, 1.0).value_or(grid.d_in);
+  }
+  StageResult model = evaluateModel("model", fastModel(facets, facet_dirs, grid.d_in, obj.ior, receivers), targets);
   model.seconds = solve_seconds;
   res.stages.push_back(std::move(model));
 
@@ -134,13 +165,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   // The closed solid, rounded to the float32 an STL stores, checked by CGAL before writing.
   t0 = Clock::now();
   log << "[closed] building walls, checking with CGAL\n";
-  TriMesh solid = buildSolid(facets, {}, &res.solid);
-  roundToFloat(solid);
-  weldExact(solid);
-  res.mesh = checkMesh(solid);
-  if (!res.mesh.validSolid())
-    throw InternalError("the closed solid failed its CGAL check (" + res.mesh.problem() +
-                        "); nothing was written");
+  const TriMesh solid = closedSolid(facets, res.solid, res.mesh);
   {
     Tracer tracer(solid);
     StageResult s = evaluateTrace("closed", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
@@ -159,6 +184,31 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     StageResult s = evaluateTrace("stl", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
     s.seconds = since(t0);
     res.stages.push_back(std::move(s));
+  }
+
+  // The other height mode, closed and traced, for the comparison in metrics.json.
+  nlohmann::json heights_json;
+  {
+    const std::string other = obj.heights == "equal" ? "integrated" : "equal";
+    log << "[heights] comparing with '" << other << "' heights\n";
+    SolidStats other_stats;
+    MeshCheck other_check;
+    const FacetField other_facets = facetsForMode(other, scene, grid, dirs.dirs, receivers);
+    const TriMesh other_solid = closedSolid(other_facets, other_stats, other_check);
+    Tracer tracer(other_solid);
+    const StageResult other_stage =
+        evaluateTrace("closed", tracer.trace(receivers, traceOptionsFor(scene, false)), targets);
+    auto mode_json = [&](const SolidStats& st, const StageResult& stage, const FacetField& f) {
+      nlohmann::json pats = nlohmann::json::object();
+      for (size_t k = 0; k < targets.size(); ++k) pats[targets[k].receiver.name] = stage.patterns[k].rel_l2;
+      return nlohmann::json{{"wall_area_mm2", st.wall_area},   {"max_step_mm", st.max_step},
+                            {"mean_step_mm", st.mean_step},    {"flux_hitting_walls", stage.budget.wall_hits},
+                            {"notches", st.notches},           {"min_corner_z_mm", f.minCornerZ()},
+                            {"closed_rel_l2", pats}};
+    };
+    heights_json["used"] = obj.heights;
+    heights_json[obj.heights] = mode_json(res.solid, res.stages[2], facets);
+    heights_json[other] = mode_json(other_stats, other_stage, other_facets);
   }
 
   // Images and metrics.
@@ -186,6 +236,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
                    {"mean_step_mm", res.solid.mean_step},
                    {"crossings", res.solid.crossings},
                    {"notches", res.solid.notches}};
+  j["heights"] = heights_json;
   j["scene"] = nlohmann::json::parse(sceneToJson(scene, fs::absolute(scene_path).parent_path().string()));
   writeJson(res.out_dir + "/metrics.json", j);
 

@@ -127,6 +127,7 @@ nlohmann::json stageJson(const StageResult& s, const std::vector<Target>& target
                  {"entered", b.entered},          {"reflected_back", b.reflected_back},
                  {"forward", b.forward},          {"trapped", b.trapped},
                  {"negligible", b.negligible},    {"lost_in_glass", b.lost_in_glass},
+                 {"wall_hits", b.wall_hits},
                  {"landed", landed}};
   }
   return j;

@@ -137,7 +137,10 @@ void parseObject(FieldReader& r, ObjectSpec& o) {
   if (o.min_thickness >= o.thickness)
     r.fail(r.full("min_thickness"), o.min_thickness,
            "must be less than object.thickness (" + std::to_string(o.thickness) + " mm)");
-  r.rejectUnknown("width, height, cells, thickness, ior, max_tilt_deg, min_thickness");
+  o.heights = r.string("heights", "\"equal\" or \"integrated\"", o.heights);
+  if (o.heights != "equal" && o.heights != "integrated")
+    r.fail(r.full("heights"), o.heights, "\"equal\" or \"integrated\"");
+  r.rejectUnknown("width, height, cells, thickness, ior, max_tilt_deg, min_thickness, heights");
 }
 
 void parseLight(FieldReader& r, LightSpec& l) {
@@ -287,7 +290,7 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
   j["object"] = {{"width", o.width},         {"height", o.height},
                  {"cells", {o.nx, o.ny}},    {"thickness", o.thickness},
                  {"ior", o.ior},             {"max_tilt_deg", o.max_tilt_deg},
-                 {"min_thickness", o.min_thickness}};
+                 {"min_thickness", o.min_thickness}, {"heights", o.heights}};
   j["light"] = {{"type", s.light.type},
                 {"direction", {s.light.direction.x, s.light.direction.y, s.light.direction.z}}};
   j["patterns"] = json::array();

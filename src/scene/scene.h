@@ -19,6 +19,7 @@ struct ObjectSpec {
   double ior = 1.49;         ///< refractive index (PMMA)
   double max_tilt_deg = 30;  ///< largest facet tilt from the z axis, degrees
   double min_thickness = 1;  ///< mm, thinnest the solid may be anywhere
+  std::string heights = "integrated";  ///< facet heights: "equal" (the seed's) or "integrated"
 
   double cellWidth() const { return width / nx; }
   double cellHeight() const { return height / ny; }

@@ -45,6 +45,7 @@ struct Branch {
 struct Accum {
   std::vector<std::vector<Quanta>> render, context;
   Quanta missed = 0, reflected_back = 0, forward = 0, trapped = 0, negligible = 0, lost = 0;
+  Quanta wall_hits = 0;
   std::vector<Quanta> landed;
   uint64_t segments = 0, self_hits = 0;
   std::vector<Branch> stack;
@@ -59,6 +60,7 @@ struct Tracer::Impl {
   std::vector<std::array<uint32_t, 3>> tris;
   std::vector<Vec3> normals;  ///< unit, from the winding (outward for an outward mesh)
   std::vector<double> err;    ///< per triangle: bound on a hit point's float rounding, mm
+  std::vector<uint8_t> wall;  ///< per triangle: an interior vertical wall
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -106,6 +108,16 @@ Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
     // The origin handed to Embree is rounded to float and Embree intersects in float: offset
     // continuing rays by a bound on both (pbrt's gamma(7) for the hit, plus the rounding).
     m.err[t] = (gammaF(7) + 2 * kFloatEps) * mag * 3.0;
+  }
+  // Interior walls: vertical triangles whose centre is inside the mesh's footprint (the outer
+  // side walls lie on its bounding box).
+  m.wall.assign(m.tris.size(), 0);
+  const double tol = 1e-6 * std::max(1.0, bounds_.magnitude());
+  for (size_t t = 0; t < m.tris.size(); ++t) {
+    if (std::abs(m.normals[t].z) > 1e-6) continue;
+    const Vec3 c = (m.verts[m.tris[t][0]] + m.verts[m.tris[t][1]] + m.verts[m.tris[t][2]]) / 3.0;
+    m.wall[t] = c.x > bounds_.lo.x + tol && c.x < bounds_.hi.x - tol && c.y > bounds_.lo.y + tol &&
+                c.y < bounds_.hi.y - tol;
   }
   rtcCommitGeometry(geom);
   rtcAttachGeometry(m.scene, geom);
@@ -241,6 +253,7 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
       }
       const uint32_t prim = rh.hit.primID;
       if (prim == b.from_prim) ++acc.self_hits;  // a planar triangle cannot be met twice
+      if (m.wall[prim]) acc.wall_hits += b.q;
       if (b.depth >= opts.max_depth) {
         acc.trapped += b.q;
         continue;
@@ -314,6 +327,7 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
     total.trapped += a.trapped;
     total.negligible += a.negligible;
     total.lost += a.lost;
+    total.wall_hits += a.wall_hits;
     total.segments += a.segments;
     total.self_hits += a.self_hits;
   }
@@ -340,6 +354,7 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
   fb.trapped = double(total.trapped) / qtot;
   fb.negligible = double(total.negligible) / qtot;
   fb.lost_in_glass = double(total.lost) / qtot;
+  fb.wall_hits = double(total.wall_hits) / qtot;
   res.paths = nrays;
   res.segments = total.segments;
   res.self_hits = total.self_hits;

@@ -41,6 +41,9 @@ struct FluxBudget {
   double trapped = 0;         ///< still bouncing at max_depth
   double negligible = 0;      ///< branches dropped under min_flux
   double lost_in_glass = 0;   ///< left an open mesh from the inside (facet-only tracing)
+  /// Flux of the branches that met an interior wall: a vertical triangle not on the mesh's
+  /// outer sides (each meeting counts; a measure of the light the walls disturb).
+  double wall_hits = 0;
   std::vector<double> landed; ///< per receiver: landed inside its rectangle
 };
 

@@ -1,0 +1,32 @@
+// Facet heights. "equal" keeps every facet centre on the reference plane (the seed's choice);
+// "integrated" chooses the heights by least squares so that neighbouring facets meet as closely
+// as possible (smaller walls), then re-aims each facet for its new height.
+#pragma once
+
+#include <vector>
+
+#include "geometry/facets.h"
+#include "scene/receiver.h"
+
+namespace caustica {
+
+struct HeightOptions {
+  int iterations = 3;            ///< integrate, re-aim, integrate again...
+  double min_thickness = 1.0;    ///< mm: the lowest facet corner is kept at least this high
+  double max_tilt_deg = 90.0;    ///< a re-aim that would need a steeper facet is not made
+};
+
+/// Least-squares heights for the facets' current slopes: for every interior edge the two
+/// planes' mean mismatch along the edge is driven to zero (weighted by the edge's length), the
+/// mean height kept at `z_mean`, then everything raised if a corner would dip under
+/// min_thickness. Solved with Eigen's sparse Cholesky (SimplicialLDLT).
+void integrateHeights(FacetField& facets, double z_mean, double min_thickness);
+
+/// Integrates heights and re-aims every facet so that its beam still lands where the solver
+/// aimed it (`dirs`, chosen for centres at `z_ref`), best over all receivers (weighted least
+/// squares); repeats `iterations` times. Updates `facets` and `dirs`.
+void integrateAndReaim(FacetField& facets, std::vector<Vec3>& dirs, const Vec3& d_in, double ior,
+                       double z_ref, const std::vector<Receiver>& receivers,
+                       const HeightOptions& opts);
+
+}  // namespace caustica
