@@ -11,6 +11,10 @@ find_package(embree 3 REQUIRED)
 # OpenImageIO's CMake config needs openimageio-tools and opencv; pkg-config does not.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 
+# lib3mf 1.8 (3MF export), through pkg-config. Its .pc file asks for -lzip: libzip-dev is needed
+# though Debian does not make lib3mf-dev depend on it.
+pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
+
 # CGAL is header-only here; keep it inside a few translation units (src/geometry/cgal_*.cpp).
 find_package(CGAL REQUIRED)
 include(CGAL_TBB_support)

@@ -16,6 +16,7 @@ add_library(caustica_core STATIC
   geometry/facets.cpp
   geometry/solid.cpp
   geometry/heights.cpp
+  export/export.cpp
   pipeline/outputs.cpp
   pipeline/trace_job.cpp
   pipeline/design.cpp
@@ -25,7 +26,7 @@ target_include_directories(caustica_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(caustica_core
   PUBLIC TBB::tbb nlohmann_json::nlohmann_json
   PRIVATE caustica_warnings caustica_cgal embree PkgConfig::OIIO OpenMeshCore Eigen3::Eigen
-          Threads::Threads)
+          PkgConfig::LIB3MF Threads::Threads)
 
 # CGAL (and its -frounding-math) stays in its own small library, away from the hot code.
 add_library(caustica_cgal STATIC geometry/cgal_validate.cpp)

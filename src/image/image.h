@@ -45,6 +45,9 @@ void writeExr(const std::string& path, const Image& img);
 /// display-encoded.
 void writePngRgb(const std::string& path, int width, int height, const std::vector<float>& rgb);
 
+/// Writes a 16-bit grey PNG of values in [0, 1] (stored as they are, no transfer function).
+void writePngGrey16(const std::string& path, int width, int height, const std::vector<float>& grey);
+
 /// Tone-maps linear flux for display: scaled so the 99.5th percentile of non-zero pixels is
 /// white (or by `white` when > 0), sRGB-encoded, grey.
 std::vector<float> toneMap(const Image& img, float white = 0.f);

@@ -152,6 +152,13 @@ void writePngRgb(const std::string& path, int width, int height, const std::vect
   writeWithOiio(path, spec, OIIO::TypeDesc::FLOAT, rgb.data());
 }
 
+void writePngGrey16(const std::string& path, int width, int height, const std::vector<float>& grey) {
+  OIIO::ImageSpec spec(width, height, 1, OIIO::TypeDesc::UINT16);
+  spec.attribute("Software", "caustica");
+  spec.attribute("oiio:ColorSpace", "Linear");
+  writeWithOiio(path, spec, OIIO::TypeDesc::FLOAT, grey.data());
+}
+
 std::vector<float> toneMap(const Image& img, float white) {
   if (!(white > 0)) {
     std::vector<float> nz;

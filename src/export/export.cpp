@@ -1,0 +1,202 @@
+#include "export/export.h"
+
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
+#include <lib3mf/Model/COM/NMR_DLLInterfaces.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "image/image.h"
+
+namespace caustica {
+namespace {
+
+using namespace NMR;  // lib3mf 1.x's C-style API lives in namespace NMR
+using OMesh = OpenMesh::TriMesh_ArrayKernelT<>;
+
+OMesh toOpenMesh(const TriMesh& m) {
+  OMesh om;
+  std::vector<OMesh::VertexHandle> vh;
+  vh.reserve(m.vertices.size());
+  for (const Vec3& v : m.vertices) vh.push_back(om.add_vertex(OMesh::Point(float(v.x), float(v.y), float(v.z))));
+  for (const auto& t : m.triangles) {
+    if (!om.add_face(vh[t[0]], vh[t[1]], vh[t[2]]).is_valid())
+      throw InternalError("OpenMesh rejected a triangle (the mesh is not 2-manifold)");
+  }
+  return om;
+}
+
+std::string slurp(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+/// Writes with OpenMesh into a temporary file, lets `edit` change the bytes (to state units),
+/// then writes the result atomically.
+void writeWithOpenMesh(const std::string& path, const TriMesh& mesh, OpenMesh::IO::Options opt,
+                       const std::function<std::string(std::string)>& edit) {
+  static const bool quiet = [] {
+    omerr().disable();
+    omlog().disable();
+    return true;
+  }();
+  (void)quiet;
+  const OMesh om = toOpenMesh(mesh);
+  std::string bytes;
+  {
+    TemporaryFile tmp(path);
+    if (!OpenMesh::IO::write_mesh(om, tmp.path(), opt, 9))
+      throw IoError(path + ": OpenMesh could not write the file");
+    bytes = slurp(tmp.path());
+  }
+  const std::string out = edit(std::move(bytes));
+  writeFileAtomically(path, [&](std::ostream& o) { o.write(out.data(), std::streamsize(out.size())); });
+}
+
+void check3mf(LIB3MFRESULT r, PLib3MFBase* obj, const std::string& what) {
+  if (r == LIB3MF_OK) return;
+  DWORD code = 0;
+  LPCSTR msg = nullptr;
+  if (obj) lib3mf_getlasterror(obj, &code, &msg);
+  throw IoError(what + " (lib3mf error " + std::to_string(r) + (msg ? std::string(": ") + msg : "") + ")");
+}
+
+/// Releases a lib3mf object at scope exit.
+struct Release {
+  PLib3MFBase* p = nullptr;
+  ~Release() {
+    if (p) lib3mf_release(p);
+  }
+};
+
+}  // namespace
+
+void writeObj(const std::string& path, const TriMesh& mesh) {
+  writeWithOpenMesh(path, mesh, OpenMesh::IO::Options::Default, [](std::string s) {
+    return "# caustica caustic object, units: mm\n" + s;
+  });
+}
+
+void writePly(const std::string& path, const TriMesh& mesh) {
+  OpenMesh::IO::Options opt = OpenMesh::IO::Options::Binary | OpenMesh::IO::Options::LSB;
+  writeWithOpenMesh(path, mesh, opt, [&](std::string s) {
+    const size_t fmt = s.find('\n', s.find("format"));
+    if (fmt == std::string::npos) throw IoError(path + ": OpenMesh wrote no PLY header");
+    s.insert(fmt + 1, "comment caustica caustic object, units: mm\n");
+    return s;
+  });
+}
+
+void write3mf(const std::string& path, const TriMesh& mesh, const std::string& name) {
+  Release model, obj, item, writer;
+  PLib3MFModel* m = nullptr;
+  check3mf(lib3mf_createmodel(&m), nullptr, path + ": cannot create a 3MF model");
+  model.p = m;
+  check3mf(lib3mf_model_setunit(m, MODELUNIT_MILLIMETER), m, path + ": cannot set the unit");
+  PLib3MFModelMeshObject* mo = nullptr;
+  check3mf(lib3mf_model_addmeshobject(m, &mo), m, path + ": cannot add a mesh");
+  obj.p = mo;
+  check3mf(lib3mf_object_setnameutf8(mo, name.c_str()), mo, path + ": cannot name the mesh");
+  std::vector<MODELMESHVERTEX> verts(mesh.vertices.size());
+  for (size_t i = 0; i < verts.size(); ++i)
+    for (int c = 0; c < 3; ++c) verts[i].m_fPosition[c] = float(mesh.vertices[i][c]);
+  std::vector<MODELMESHTRIANGLE> tris(mesh.triangles.size());
+  for (size_t i = 0; i < tris.size(); ++i)
+    for (int c = 0; c < 3; ++c) tris[i].m_nIndices[c] = mesh.triangles[i][c];
+  check3mf(lib3mf_meshobject_setgeometry(mo, verts.data(), DWORD(verts.size()), tris.data(), DWORD(tris.size())), mo,
+           path + ": cannot set the mesh geometry");
+  PLib3MFModelBuildItem* bi = nullptr;
+  check3mf(lib3mf_model_addbuilditem(m, mo, nullptr, &bi), m, path + ": cannot add the build item");
+  item.p = bi;
+  PLib3MFModelWriter* w = nullptr;
+  check3mf(lib3mf_model_querywriter(m, "3mf", &w), m, path + ": no 3MF writer");
+  writer.p = w;
+  TemporaryFile tmp(path);
+  check3mf(lib3mf_writer_writetofileutf8(w, tmp.path().c_str()), w, path + ": cannot write the 3MF file");
+  tmp.commit();
+}
+
+TriMesh read3mf(const std::string& path) {
+  Release model, reader, it;
+  PLib3MFModel* m = nullptr;
+  check3mf(lib3mf_createmodel(&m), nullptr, path + ": cannot create a 3MF model");
+  model.p = m;
+  PLib3MFModelReader* r = nullptr;
+  check3mf(lib3mf_model_queryreader(m, "3mf", &r), m, path + ": no 3MF reader");
+  reader.p = r;
+  if (lib3mf_reader_readfromfileutf8(r, path.c_str()) != LIB3MF_OK)
+    throw InputError(path + ": not a readable 3MF file");
+  PLib3MFModelResourceIterator* iter = nullptr;
+  check3mf(lib3mf_model_getmeshobjects(m, &iter), m, path + ": cannot list the meshes");
+  it.p = iter;
+  TriMesh out;
+  BOOL more = false;
+  while (lib3mf_resourceiterator_movenext(iter, &more) == LIB3MF_OK && more) {
+    PLib3MFModelResource* res = nullptr;
+    check3mf(lib3mf_resourceiterator_getcurrent(iter, &res), iter, path + ": cannot read a mesh");
+    Release hold{res};
+    DWORD nv = 0, nt = 0;
+    lib3mf_meshobject_getvertexcount(res, &nv);
+    lib3mf_meshobject_gettrianglecount(res, &nt);
+    std::vector<MODELMESHVERTEX> verts(nv);
+    std::vector<MODELMESHTRIANGLE> tris(nt);
+    if (nv) lib3mf_meshobject_getvertices(res, verts.data(), nv, nullptr);
+    if (nt) lib3mf_meshobject_gettriangleindices(res, tris.data(), nt, nullptr);
+    const uint32_t base = uint32_t(out.vertices.size());
+    for (const auto& v : verts) out.vertices.push_back({v.m_fPosition[0], v.m_fPosition[1], v.m_fPosition[2]});
+    for (const auto& t : tris) out.triangles.push_back({base + t.m_nIndices[0], base + t.m_nIndices[1], base + t.m_nIndices[2]});
+  }
+  if (out.triangles.empty()) throw InputError(path + ": 3MF file has no triangles");
+  return out;
+}
+
+HeightmapInfo writeHeightmap(const std::string& base, const FacetField& f, int spc) {
+  HeightmapInfo info;
+  const double pitch = std::min(f.dx(), f.dy()) / spc;
+  info.width = std::max(1, int(std::lround(f.width / pitch)));
+  info.height = std::max(1, int(std::lround(f.height / pitch)));
+  info.pixel_mm = pitch;
+  Image z(info.width, info.height);
+  info.z_min_mm = 1e300;
+  info.z_max_mm = -1e300;
+  for (int r = 0; r < info.height; ++r)
+    for (int c = 0; c < info.width; ++c) {
+      // Seen from above: column towards +x, row 0 at +y.
+      const double x = -0.5 * f.width + (c + 0.5) * f.width / info.width;
+      const double y = 0.5 * f.height - (r + 0.5) * f.height / info.height;
+      const int i = std::clamp(int((x + 0.5 * f.width) / f.dx()), 0, f.nx - 1);
+      const int j = std::clamp(int((y + 0.5 * f.height) / f.dy()), 0, f.ny - 1);
+      const double h = f.zAt(size_t(j) * f.nx + i, x, y);
+      z.at(c, r) = float(h);
+      info.z_min_mm = std::min(info.z_min_mm, h);
+      info.z_max_mm = std::max(info.z_max_mm, h);
+    }
+  writeExr(base + ".exr", z);
+  const double span = std::max(info.z_max_mm - info.z_min_mm, 1e-12);
+  std::vector<float> grey(z.pixels.size());
+  for (size_t k = 0; k < grey.size(); ++k) grey[k] = float((z.pixels[k] - info.z_min_mm) / span);
+  writePngGrey16(base + ".png", info.width, info.height, grey);
+  const nlohmann::json j = {
+      {"units", "mm"},
+      {"png", "16-bit grey: z = z_min_mm + value / 65535 * (z_max_mm - z_min_mm)"},
+      {"exr", "float: z in mm"},
+      {"z_min_mm", info.z_min_mm},
+      {"z_max_mm", info.z_max_mm},
+      {"pixel_mm", info.pixel_mm},
+      {"size_px", {info.width, info.height}},
+      {"size_mm", {f.width, f.height}},
+      {"view", "from above (+z looking down): columns run towards +x, row 0 at +y"},
+      {"origin", "pixel (0, 0) covers the corner x = -width/2, y = +height/2; z is the height above the flat back face"}};
+  writeFileAtomically(base + ".json", [&](std::ostream& o) { o << j.dump(2) << '\n'; });
+  return info;
+}
+
+}  // namespace caustica

@@ -1,0 +1,112 @@
+// Every export re-reads to the same mesh (same float32 vertices, same triangles), states mm,
+// and the heightmap's scale reproduces the surface.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "core/error.h"
+#include "core/rng.h"
+#include "export/export.h"
+#include "geometry/solid.h"
+#include "image/image.h"
+#include "meshio/mesh_io.h"
+#include "test_util.h"
+
+namespace caustica {
+namespace {
+
+using testing::TempDir;
+
+TriMesh sampleSolid(FacetField* out = nullptr) {
+  FacetField f;
+  f.nx = 5;
+  f.ny = 4;
+  f.width = 10;
+  f.height = 8;
+  Rng rng(4);
+  for (size_t c = 0; c < f.cells(); ++c) {
+    f.z0.push_back(4 + rng.uniform());
+    f.a.push_back(0.4 * rng.uniform() - 0.2);
+    f.b.push_back(0.4 * rng.uniform() - 0.2);
+  }
+  if (out) *out = f;
+  TriMesh m = buildSolid(f);
+  roundToFloat(m);
+  weldExact(m);
+  return m;
+}
+
+/// Same triangles over the same vertices: exactly, or within `tol_mm` (lib3mf 1.8 writes six
+/// decimals: coordinates come back within 1e-6 mm, a nanometre).
+void expectSame(const TriMesh& a, const TriMesh& b, const std::string& what, double tol_mm = 0) {
+  ASSERT_EQ(a.vertices.size(), b.vertices.size()) << what;
+  ASSERT_EQ(a.triangles.size(), b.triangles.size()) << what;
+  for (size_t t = 0; t < a.triangles.size(); ++t)
+    for (int c = 0; c < 3; ++c) {
+      const Vec3 &p = a.vertices[a.triangles[t][c]], &q = b.vertices[b.triangles[t][c]];
+      for (int k = 0; k < 3; ++k)
+        ASSERT_LE(std::abs(p[k] - q[k]), tol_mm)
+            << what << " triangle " << t;
+    }
+}
+
+std::string slurp(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+TEST(Export, EveryFormatReReadsToTheSameMesh) {
+  TempDir dir;
+  const TriMesh m = sampleSolid();
+  writeStl(dir.file("b.stl"), m, false);
+  writeStl(dir.file("a.stl"), m, true);
+  writeObj(dir.file("m.obj"), m);
+  writePly(dir.file("m.ply"), m);
+  write3mf(dir.file("m.3mf"), m, "caustic");
+  expectSame(m, readMesh(dir.file("b.stl")), "binary STL");
+  expectSame(m, readMesh(dir.file("a.stl")), "ASCII STL");
+  TriMesh obj = readMesh(dir.file("m.obj"));  // decimal text, read as double: round like the rest
+  roundToFloat(obj);
+  expectSame(m, obj, "OBJ");
+  expectSame(m, readMesh(dir.file("m.ply")), "PLY");
+  TriMesh t = read3mf(dir.file("m.3mf"));
+  weldExact(t);
+  expectSame(m, t, "3MF", 1e-6);
+  EXPECT_NE(slurp(dir.file("m.obj")).find("units: mm"), std::string::npos);
+  EXPECT_NE(slurp(dir.file("m.ply")).find("comment caustica caustic object, units: mm"), std::string::npos);
+  EXPECT_NE(slurp(dir.file("b.stl")).find("units: mm"), std::string::npos);
+}
+
+TEST(Export, HeightmapScaleReproducesTheSurface) {
+  TempDir dir;
+  FacetField f;
+  sampleSolid(&f);
+  const HeightmapInfo info = writeHeightmap(dir.file("hm"), f, 4);
+  EXPECT_EQ(info.width, 20);
+  EXPECT_EQ(info.height, 16);
+  const Image png = loadLuminance(dir.file("hm.png"));  // 16-bit: read as stored
+  const Image exr = loadLuminance(dir.file("hm.exr"));
+  std::ifstream js(dir.file("hm.json"));
+  const auto j = nlohmann::json::parse(js);
+  EXPECT_EQ(j["units"], "mm");
+  const double zmin = j["z_min_mm"], zmax = j["z_max_mm"];
+  for (int r = 0; r < info.height; ++r)
+    for (int c = 0; c < info.width; ++c) {
+      const double from_png = zmin + png.at(c, r) * (zmax - zmin);
+      EXPECT_NEAR(from_png, exr.at(c, r), (zmax - zmin) / 65535.0 + 1e-6);
+    }
+  // Row 0 is at +y, column 0 at -x: pixel (0, 0) samples the cell at the top-left seen from above.
+  const double x = -0.5 * f.width + 0.5 * info.pixel_mm, y = 0.5 * f.height - 0.5 * info.pixel_mm;
+  EXPECT_NEAR(exr.at(0, 0), f.zAt(size_t(f.ny - 1) * f.nx, x, y), 1e-5);
+}
+
+TEST(Export, UnwritableFolderIsAnIoError) {
+  const TriMesh m = sampleSolid();
+  EXPECT_THROW(writeObj("/proc/nonexistent/m.obj", m), IoError);
+  EXPECT_THROW(write3mf("/proc/nonexistent/m.3mf", m, "x"), IoError);
+}
+
+}  // namespace
+}  // namespace caustica
