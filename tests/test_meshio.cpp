@@ -112,6 +112,15 @@ TEST(MeshIo, PlyHeadersThatHungOpenMeshAreBadInputs) {
   EXPECT_EQ(readMesh(dir.file("ok.ply")).triangles.size(), 1u);
 }
 
+// Regression from fuzz_mesh (UBSan): a count beyond any integer type in an OFF header.
+TEST(MeshIo, AstronomicalHeaderCountsAreBadInputs) {
+  TempDir dir;
+  { std::ofstream(dir.file("big.off")) << "OFF\n4" << std::string(120, '2') << " 1 0\n0 0 0\n"; }
+  EXPECT_THROW(readMesh(dir.file("big.off")), InputError);
+  { std::ofstream(dir.file("big.ply")) << "ply\nformat ascii 1.0\nelement vertex 1e300\nproperty float x\nend_header\n"; }
+  EXPECT_THROW(readMesh(dir.file("big.ply")), InputError);
+}
+
 TEST(MeshIo, FailedWriteLeavesNoFileAndKeepsTheOldOne) {
   TempDir dir;
   const std::string p = dir.file("keep.stl");

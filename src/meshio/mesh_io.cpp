@@ -23,6 +23,13 @@ std::string lowerExtension(const std::string& path) {
   return ext;
 }
 
+/// A count from a file header, for messages (it may be far beyond any integer type).
+std::string countText(double n) {
+  std::ostringstream os;
+  os << std::setprecision(n < 1e15 ? 15 : 3) << n;
+  return os.str();
+}
+
 std::string readAll(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw IoError(path + ": cannot read the mesh file");
@@ -196,7 +203,7 @@ TriMesh readOff(const std::string& path) {
   in >> nv >> nf >> ne;
   if (!in || nv < 0 || nf < 0 || nv != std::floor(nv) || nf != std::floor(nf)) throw bad("expected vertex, face and edge counts");
   if ((nv + nf) * 2 > double(data.size()))
-    throw InputError(path + ": header claims " + std::to_string(size_t(nv + nf)) +
+    throw InputError(path + ": header claims " + countText(nv + nf) +
                      " elements but the file has only " + std::to_string(data.size()) + " bytes");
   TriMesh mesh;
   for (size_t i = 0; i < size_t(nv); ++i) {
@@ -281,7 +288,7 @@ TriMesh readPly(const std::string& path) {
   }
   if (format.empty()) throw bad("no format line");
   if (claimed > double(data.size() - body) + 1)
-    throw InputError(path + ": header claims " + std::to_string(size_t(claimed)) +
+    throw InputError(path + ": header claims " + countText(claimed) +
                      " elements but the file has only " + std::to_string(data.size()) + " bytes");
   const bool ascii = format == "ascii";
   const bool swap = format == "binary_big_endian";

@@ -9,6 +9,7 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "examples/examples.h"
+#include "export/export.h"
 #include "geometry/facets.h"
 #include "geometry/heights.h"
 #include "meshio/mesh_io.h"
@@ -186,6 +187,13 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     res.stages.push_back(std::move(s));
   }
 
+  // Fabrication exports of the same solid, and the front surface as a heightmap.
+  log << "[export] OBJ, PLY, 3MF, heightmap\n";
+  writeObj(res.out_dir + "/object.obj", solid);
+  writePly(res.out_dir + "/object.ply", solid);
+  write3mf(res.out_dir + "/object.3mf", solid, "caustica caustic object");
+  const HeightmapInfo hm = writeHeightmap(res.out_dir + "/heightmap", facets, 4);
+
   // The other height mode, closed and traced, for the comparison in metrics.json.
   nlohmann::json heights_json;
   {
@@ -237,6 +245,9 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
                    {"crossings", res.solid.crossings},
                    {"notches", res.solid.notches}};
   j["heights"] = heights_json;
+  j["exports"] = {{"stl", "object.stl"}, {"obj", "object.obj"}, {"ply", "object.ply"}, {"3mf", "object.3mf"},
+                  {"heightmap", {{"png", "heightmap.png"}, {"exr", "heightmap.exr"}, {"scale", "heightmap.json"},
+                                 {"size_px", {hm.width, hm.height}}, {"pixel_mm", hm.pixel_mm}}}};
   j["scene"] = nlohmann::json::parse(sceneToJson(scene, fs::absolute(scene_path).parent_path().string()));
   writeJson(res.out_dir + "/metrics.json", j);
 
