@@ -49,6 +49,17 @@ int run(int argc, char** argv) {
   cmd_example->add_option("name", example_name, "scene name")->required();
   cmd_example->add_option("-o,--out", example_dir, "output folder")->required();
 
+  caustica::ReportJobOptions report;
+  auto* cmd_report = app.add_subcommand("report", "mesh quality report: validity, fabrication, fidelity");
+  cmd_report->add_option("mesh", report.mesh, "mesh file (STL, OBJ, PLY, OFF)")->required();
+  cmd_report->add_option("--scene", report.scene, "scene file: also trace and measure the patterns");
+  cmd_report->add_option("-o,--out", report.out_dir, "output folder")->default_val("out/report");
+  cmd_report->add_option("--tool-radius", report.tool_radius_mm, "ball-end tool radius for the milling check, mm")
+      ->check(CLI::Range(0.001, 1000.0));
+  cmd_report->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, 1024));
+  cmd_design->add_option("--tool-radius", design.tool_radius_mm, "ball-end tool radius for the report's milling check, mm")
+      ->check(CLI::Range(0.001, 1000.0));
+
   std::string check_path;
   auto* cmd_check = app.add_subcommand("check", "check a mesh with CGAL: closed, manifold, outward, ...");
   cmd_check->add_option("mesh", check_path, "mesh file (STL, OBJ, PLY)")->required();
@@ -73,6 +84,8 @@ int run(int argc, char** argv) {
     trace.progress = ::isatty(STDOUT_FILENO);
     caustica::runTraceJob(trace, std::cout);
     std::cout << "wrote " << trace.out_dir << "/metrics.json\n";
+  } else if (*cmd_report) {
+    caustica::runReportJob(report, std::cout);
   } else if (*cmd_example) {
     std::cout << caustica::writeExample(example_name, example_dir) << '\n';
   } else if (*cmd_check) {

@@ -17,8 +17,10 @@ add_library(caustica_core STATIC
   geometry/solid.cpp
   geometry/heights.cpp
   export/export.cpp
+  report/report.cpp
   pipeline/outputs.cpp
   pipeline/trace_job.cpp
+  pipeline/report_job.cpp
   pipeline/design.cpp
   examples/examples.cpp
 )

@@ -6,11 +6,6 @@
 
 namespace caustica {
 
-void Box3::extend(const Vec3& p) {
-  lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
-  hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
-}
-
 double Box3::magnitude() const {
   if (empty()) return 0.0;
   double m = 0.0;

@@ -1,6 +1,7 @@
 // The plain triangle mesh at every boundary between pipeline stages (mm).
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -17,7 +18,10 @@ struct TriMesh {
 struct Box3 {
   Vec3 lo{1e300, 1e300, 1e300};
   Vec3 hi{-1e300, -1e300, -1e300};
-  void extend(const Vec3& p);
+  void extend(const Vec3& p) {
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
   bool empty() const { return lo.x > hi.x; }
   /// Largest absolute coordinate: the scale that floating-point tolerances are taken from.
   double magnitude() const;

@@ -3,6 +3,7 @@
 #include <CGAL/Polygon_mesh_processing/connected_components.h>
 #include <CGAL/Polygon_mesh_processing/manifoldness.h>
 #include <CGAL/Polygon_mesh_processing/measure.h>
+#include <CGAL/Polygon_mesh_processing/orient_polygon_soup.h>
 #include <CGAL/Polygon_mesh_processing/orientation.h>
 #include <CGAL/Polygon_mesh_processing/polygon_soup_to_polygon_mesh.h>
 #include <CGAL/Polygon_mesh_processing/repair_polygon_soup.h>
@@ -13,6 +14,7 @@
 
 #include <array>
 #include <iterator>
+#include <map>
 #include <sstream>
 #include <vector>
 
@@ -44,12 +46,13 @@ struct CappedCounter {
 
 std::string MeshCheck::problem() const {
   std::ostringstream os;
-  if (!polygon_mesh) os << "not a 2-manifold polygon mesh (edges shared by more than two triangles, or inconsistent orientation)";
+  if (!polygon_mesh) os << "not a 2-manifold polygon mesh (" << non_manifold_edges << " edges shared by more than two triangles, or inconsistent orientation)";
   else if (!closed) os << "not closed (" << border_edges << " border edges)";
   else if (non_manifold_vertices) os << non_manifold_vertices << " non-manifold vertices";
   else if (!outward) os << "not oriented outward";
   else if (self_intersections) os << self_intersections << (self_intersection_capped ? "+" : "") << " pairs of self-intersecting triangles";
   else if (degenerate_faces) os << degenerate_faces << " zero-area triangles";
+  else if (components != 1) os << components << " separate parts";
   else if (!(volume_mm3 > 0)) os << "volume " << volume_mm3 << " mm^3 is not positive";
   return os.str();
 }
@@ -71,8 +74,27 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
         CGAL::collinear(points[t[0]], points[t[1]], points[t[2]]))
       ++r.degenerate_faces;
 
+  for (const Vec3& v : mesh.vertices) r.bounds.extend(v);
+  std::map<std::pair<size_t, size_t>, int> edge_faces;
+  for (const auto& t : polygons)
+    for (int e = 0; e < 3; ++e) {
+      size_t a = t[e], b = t[(e + 1) % 3];
+      if (a > b) std::swap(a, b);
+      ++edge_faces[{a, b}];
+    }
+  for (const auto& [edge, n] : edge_faces) r.non_manifold_edges += n > 2;
+
   r.polygon_mesh = PMP::is_polygon_soup_a_polygon_mesh(polygons);
-  if (!r.polygon_mesh) return r;
+  if (!r.polygon_mesh) {
+    // Let CGAL make it a polygon mesh (it duplicates what is non-manifold), then measure that.
+    std::vector<std::array<size_t, 3>> kept;
+    for (const auto& t : polygons)
+      if (t[0] != t[1] && t[1] != t[2] && t[0] != t[2]) kept.push_back(t);
+    polygons = kept;
+    PMP::orient_polygon_soup(points, polygons);
+    if (!PMP::is_polygon_soup_a_polygon_mesh(polygons)) return r;
+    r.analysed_after_orienting = true;
+  }
 
   SurfaceMesh sm;
   PMP::polygon_soup_to_polygon_mesh(points, polygons, sm);
@@ -82,7 +104,7 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
   std::vector<SurfaceMesh::Halfedge_index> nm;
   PMP::non_manifold_vertices(sm, std::back_inserter(nm));
   r.non_manifold_vertices = nm.size();
-  r.manifold = r.non_manifold_vertices == 0;
+  r.manifold = r.non_manifold_vertices == 0 && r.non_manifold_edges == 0 && !r.analysed_after_orienting;
 
   auto fcc = sm.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:cc", 0).first;
   r.components = PMP::connected_components(sm, fcc);

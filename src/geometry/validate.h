@@ -11,6 +11,11 @@ namespace caustica {
 struct MeshCheck {
   size_t vertices = 0, triangles = 0;
   bool polygon_mesh = false;       ///< the triangles form a combinatorial 2-manifold (CGAL soup test)
+  size_t non_manifold_edges = 0;   ///< edges shared by more than two triangles
+  /// The soup was not a polygon mesh: CGAL's orient_polygon_soup made it one (duplicating
+  /// non-manifold edges and vertices) before the counts below were taken.
+  bool analysed_after_orienting = false;
+  Box3 bounds;
   bool closed = false;             ///< no border edges
   size_t border_edges = 0;
   size_t non_manifold_vertices = 0;
@@ -23,11 +28,11 @@ struct MeshCheck {
   double volume_mm3 = 0;           ///< signed, when closed
   double area_mm2 = 0;
 
-  /// True when the mesh is a valid solid: closed, manifold, outward, no self-intersection,
-  /// no degenerate face, volume > 0.
+  /// True when the mesh is one valid solid: closed, manifold, outward, no self-intersection,
+  /// no degenerate face, one connected part, volume > 0.
   bool validSolid() const {
     return polygon_mesh && closed && manifold && outward && self_intersections == 0 &&
-           degenerate_faces == 0 && volume_mm3 > 0;
+           degenerate_faces == 0 && components == 1 && volume_mm3 > 0;
   }
   /// The first problem in words, or "" when validSolid().
   std::string problem() const;

@@ -15,6 +15,7 @@
 #include "meshio/mesh_io.h"
 #include "optics/optics.h"
 #include "pipeline/jobs.h"
+#include "report/report.h"
 #include "solver/candidates.h"
 #include "solver/fast_model.h"
 #include "solver/joint_pmf.h"
@@ -250,6 +251,22 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
                                  {"size_px", {hm.width, hm.height}}, {"pixel_mm", hm.pixel_mm}}}};
   j["scene"] = nlohmann::json::parse(sceneToJson(scene, fs::absolute(scene_path).parent_path().string()));
   writeJson(res.out_dir + "/metrics.json", j);
+
+  // The quality report of what was written, with every stage's fidelity.
+  {
+    ReportOptions ro;
+    ro.ior = obj.ior;
+    ro.tool_radius_mm = opts.tool_radius_mm;
+    std::vector<FidelityStage> fidelity;
+    for (const StageResult& s : res.stages) {
+      FidelityStage fs{stageJson(s, targets), {}};
+      for (const Target& t : targets)
+        fs.images.push_back({"targets/" + t.receiver.name + "_target.png", s.name + "/" + t.receiver.name + "_render.png",
+                             s.name + "/" + t.receiver.name + "_error.png"});
+      fidelity.push_back(fs);
+    }
+    writeReport(res.out_dir, "caustica design: " + scene_path, analyseMesh(solid, ro), fidelity);
+  }
 
   log << "\n" << formatStageTable(res.stages, targets);
   log << "mesh: " << res.mesh.triangles << " triangles, closed, 2-manifold, outward, no self-intersections, "

@@ -36,6 +36,7 @@ struct DesignOptions {
   std::optional<std::string> mode;  ///< overrides solver.mode ("sample" or "mode")
   bool ascii_stl = false;
   bool progress = false;         ///< show tracing progress on the log (for a terminal)
+  double tool_radius_mm = 1.0;   ///< the report's milling check
 };
 
 struct DesignResult {
@@ -50,5 +51,19 @@ struct DesignResult {
 /// `caustica design`: solve, build the facets and the closed solid, validate, write the STL,
 /// re-trace every stage, write metrics.json and images.
 DesignResult runDesign(const DesignOptions& opts, std::ostream& log);
+
+}  // namespace caustica
+
+namespace caustica {
+
+struct ReportJobOptions {
+  std::string mesh;            ///< any STL, OBJ, PLY or OFF, broken ones too
+  std::string scene;           ///< optional: trace the mesh and add the fidelity section
+  std::string out_dir;
+  double tool_radius_mm = 1.0;
+};
+
+/// `caustica report`: report.json, report.html and report.md for any mesh.
+nlohmann::json runReportJob(const ReportJobOptions& opts, std::ostream& log);
 
 }  // namespace caustica

@@ -176,6 +176,24 @@ double Tracer::intersect(const Vec3& o, const Vec3& d, uint32_t* prim) const {
   return rh.ray.tfar;
 }
 
+void Tracer::hitsAlong(const Vec3& o, const Vec3& d, std::vector<double>& ts, size_t max_hits) const {
+  ts.clear();
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRayHit rh;
+  double t0 = 0;
+  while (ts.size() < max_hits) {
+    setRay(rh, o, d);
+    rh.ray.tnear = float(t0);
+    rtcIntersect1(impl_->scene, &ctx, &rh);
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return;
+    const double t = rh.ray.tfar;
+    ts.push_back(t);
+    // Step past this surface by its rounding bound (relative to the ray's scale).
+    t0 = t + 4 * impl_->err[rh.hit.primID] + 1e-6 * t;
+  }
+}
+
 TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOptions& opts) const {
   const auto t0 = std::chrono::steady_clock::now();
   const Impl& m = *impl_;

@@ -73,6 +73,10 @@ class Tracer {
   /// on a miss; for tests and the throughput benchmark.
   double intersect(const Vec3& origin, const Vec3& dir, uint32_t* prim = nullptr) const;
 
+  /// Every hit along a ray, nearest first (distances), for probing a mesh's shape (thickness,
+  /// heightfield tests). Stops after `max_hits`.
+  void hitsAlong(const Vec3& origin, const Vec3& dir, std::vector<double>& ts, size_t max_hits = 64) const;
+
   const Box3& bounds() const { return bounds_; }
 
  private:

@@ -1,0 +1,92 @@
+// The quality report: counts on the broken meshes in meshes/broken agree with CGAL (checkMesh),
+// nothing crashes, and the HTML report is one file that carries its images.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "geometry/validate.h"
+#include "meshio/mesh_io.h"
+#include "report/report.h"
+#include "test_util.h"
+
+namespace caustica {
+namespace {
+
+using testing::causticaBinary;
+using testing::runCommand;
+using testing::TempDir;
+
+const std::string kBroken = CAUSTICA_SOURCE_DIR "/meshes/broken/";
+
+nlohmann::json reportOf(const std::string& name) {
+  ReportOptions ro;
+  ro.probe_grid = 32;
+  return analyseMesh(readMesh(kBroken + name), ro);
+}
+
+TEST(Report, CountsOnBrokenMeshesAgreeWithCgal) {
+  for (const char* name : {"good_cube.stl", "open_box.stl", "flipped.stl", "two_parts.stl", "self_intersecting.obj",
+                           "degenerate.stl", "non_manifold.ply"}) {
+    const TriMesh m = readMesh(kBroken + name);
+    const MeshCheck c = checkMesh(m);
+    const auto r = reportOf(name)["mesh"];
+    EXPECT_EQ(r["closed"].get<bool>(), c.closed) << name;
+    EXPECT_EQ(r["border_edges"].get<size_t>(), c.border_edges) << name;
+    EXPECT_EQ(r["components"].get<size_t>(), c.components) << name;
+    EXPECT_EQ(r["self_intersections"].get<size_t>(), c.self_intersections) << name;
+    EXPECT_EQ(r["degenerate_faces"].get<size_t>(), c.degenerate_faces) << name;
+    EXPECT_EQ(r["non_manifold_edges"].get<size_t>(), c.non_manifold_edges) << name;
+  }
+  // And the defects are the ones each file was made with.
+  EXPECT_TRUE(reportOf("good_cube.stl")["mesh"]["valid_solid"].get<bool>());
+  EXPECT_NEAR(reportOf("good_cube.stl")["mesh"]["volume_mm3"].get<double>(), 1000.0, 1e-9);
+  EXPECT_EQ(reportOf("open_box.stl")["mesh"]["border_edges"], 3);
+  EXPECT_EQ(reportOf("flipped.stl")["mesh"]["orientation"], "inward");
+  EXPECT_EQ(reportOf("two_parts.stl")["mesh"]["components"], 2);
+  EXPECT_GT(reportOf("self_intersecting.obj")["mesh"]["self_intersections"].get<size_t>(), 0u);
+  EXPECT_EQ(reportOf("degenerate.stl")["mesh"]["degenerate_faces"], 1);
+  EXPECT_EQ(reportOf("non_manifold.ply")["mesh"]["non_manifold_edges"], 1);
+  for (const char* name : {"open_box.stl", "flipped.stl", "two_parts.stl", "self_intersecting.obj", "degenerate.stl", "non_manifold.ply"})
+    EXPECT_FALSE(reportOf(name)["mesh"]["valid_solid"].get<bool>()) << name;
+}
+
+TEST(Report, FabricationOfACube) {
+  const auto f = reportOf("good_cube.stl")["fabrication"];
+  EXPECT_TRUE(f["heightfield"].get<bool>());
+  EXPECT_NEAR(f["min_thickness_mm"].get<double>(), 10.0, 1e-4);
+  EXPECT_EQ(f["max_step_mm"].get<double>(), 0.0);  // the cube's sides are outer sides, not walls
+  EXPECT_NEAR(f["min_triangle_angle_deg"].get<double>(), 45.0, 1e-9);
+  EXPECT_EQ(f["tilt_histogram"].size(), 1u);  // the flat top: all in [0, 2) degrees
+  EXPECT_NEAR(f["milling"]["uncut_area_fraction"].get<double>(), 0.0, 1e-12);
+}
+
+TEST(Report, CliOnEveryBrokenMeshWritesOneSelfContainedHtml) {
+  TempDir dir;
+  ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("s")), 0);
+  for (const char* name : {"open_box.stl", "flipped.stl", "two_parts.stl", "self_intersecting.obj", "degenerate.stl", "non_manifold.ply"}) {
+    std::string out;
+    const std::string o = dir.file(std::string("r-") + name);
+    EXPECT_EQ(runCommand(causticaBinary() + " report " + kBroken + name + " -o " + o, &out), 0) << out;
+    EXPECT_NE(out.find("not a valid solid"), std::string::npos) << out;
+    for (const char* f : {"report.json", "report.html", "report.md"}) EXPECT_TRUE(std::filesystem::exists(o + "/" + f)) << name << f;
+  }
+  // With a scene: traced, and the HTML embeds the images instead of linking them.
+  std::string out;
+  const std::string o = dir.file("r-slab");
+  ASSERT_EQ(runCommand(causticaBinary() + " report " CAUSTICA_SOURCE_DIR "/meshes/slab_40mm.stl --scene " +
+                           dir.file("s/scene.json") + " -o " + o, &out), 0) << out;
+  std::ifstream in(o + "/report.html");
+  const std::string html((std::istreambuf_iterator<char>(in)), {});
+  EXPECT_NE(html.find("data:image/png;base64,"), std::string::npos);
+  EXPECT_EQ(html.find("src=\"trace/"), std::string::npos);
+  EXPECT_EQ(html.find("src=\"targets/"), std::string::npos);
+  std::ifstream js(o + "/report.json");
+  const auto j = nlohmann::json::parse(js);
+  EXPECT_EQ(j["fidelity"].size(), 1u);
+  EXPECT_TRUE(j["mesh"]["valid_solid"].get<bool>());
+}
+
+}  // namespace
+}  // namespace caustica
