@@ -102,6 +102,7 @@ TEST(Cli, BadInputExitsTwoAndWritesNothing) {
   scene["object"]["ior"] = 1.49;
   scene["object"]["thickness"] = 2.05;
   scene["object"]["min_thickness"] = 2.0;
+  scene["object"]["heights"] = "equal";  // integrated heights would lift the facets instead
   std::ofstream(dir.file("s/thin.json")) << scene.dump(2);
   EXPECT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/thin.json") + " -o " + dir.file("thin"), &out), 2);
   EXPECT_NE(out.find("object.thickness"), std::string::npos) << out;

@@ -135,6 +135,13 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   const double solve_seconds = since(t0);
   log << "        " << grid.nu * size_t(grid.nv) << " candidate directions, " << dirs.missing
       << " missing cells (" << dirs.unreachable << " unreachable), " << solve_seconds << " s\n";
+  if (obj.heights == "integrated" && facets.minCornerZ() > 0) {
+    double mean = 0;
+    for (double z : facets.z0) mean += z / double(facets.cells());
+    if (mean > scene.referenceZ() + 1e-9)
+      log << "        integrated heights: facets lifted by " << mean - scene.referenceZ()
+          << " mm on average to keep object.min_thickness\n";
+  }
   if (facets.minCornerZ() < obj.min_thickness) {
     const double need = scene.referenceZ() - facets.minCornerZ() + obj.min_thickness;
     throw InputError(scene.path + ": object.thickness: " + std::to_string(obj.thickness) +
@@ -237,7 +244,11 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   j["stages"] = nlohmann::json::array();
   for (const StageResult& s : res.stages) j["stages"].push_back(stageJson(s, targets));
   j["mesh"] = meshJson(res.mesh);
+  double mean_height = 0;
+  for (double z : facets.z0) mean_height += z / double(facets.cells());
   j["geometry"] = {{"max_tilt_deg", maxTiltDeg(facets)},
+                   {"heights", obj.heights},
+                   {"mean_facet_height_mm", mean_height},
                    {"min_corner_z_mm", facets.minCornerZ()},
                    {"wall_area_mm2", res.solid.wall_area},
                    {"side_area_mm2", res.solid.side_area},
