@@ -35,6 +35,7 @@ int run(int argc, char** argv) {
   auto* mode_opt = cmd_design->add_option("--mode", mode, "joint-pmf: sample (seeded) or mode (argmax)")
                        ->check(CLI::IsMember({"sample", "mode"}));
   cmd_design->add_flag("--ascii", design.ascii_stl, "write ASCII STL instead of binary");
+  cmd_design->add_flag("--smooth", design.smooth, "also build the smoothed stage (OpenSubdiv) under the fidelity tolerance");
   cmd_design->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, 1024));
 
   caustica::TraceJobOptions trace;

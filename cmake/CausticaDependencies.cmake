@@ -21,3 +21,7 @@ include(CGAL_TBB_support)
 
 # After CGAL, a plain find_package(OpenMesh) would pick CGAL's find module: ask for the config.
 find_package(OpenMesh CONFIG REQUIRED)
+
+# OpenSubdiv: its CMake config names static libraries Debian does not ship; find the shared one.
+find_library(OSD_CPU osdCPU REQUIRED)
+find_path(OSD_INCLUDE opensubdiv/far/topologyRefiner.h REQUIRED)

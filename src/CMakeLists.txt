@@ -18,6 +18,7 @@ add_library(caustica_core STATIC
   geometry/heights.cpp
   export/export.cpp
   report/report.cpp
+  smooth/smooth.cpp
   pipeline/outputs.cpp
   pipeline/trace_job.cpp
   pipeline/report_job.cpp
@@ -28,7 +29,8 @@ target_include_directories(caustica_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(caustica_core
   PUBLIC TBB::tbb nlohmann_json::nlohmann_json
   PRIVATE caustica_warnings caustica_cgal embree PkgConfig::OIIO OpenMeshCore Eigen3::Eigen
-          PkgConfig::LIB3MF Threads::Threads)
+          PkgConfig::LIB3MF ${OSD_CPU} Threads::Threads)
+target_include_directories(caustica_core PRIVATE ${OSD_INCLUDE})
 
 # CGAL (and its -frounding-math) stays in its own small library, away from the hot code.
 add_library(caustica_cgal STATIC geometry/cgal_validate.cpp)

@@ -37,6 +37,7 @@ struct DesignOptions {
   bool ascii_stl = false;
   bool progress = false;         ///< show tracing progress on the log (for a terminal)
   double tool_radius_mm = 1.0;   ///< the report's milling check
+  bool smooth = false;           ///< also build the smoothed stage (or mesh.smooth in the scene)
 };
 
 struct DesignResult {

@@ -297,6 +297,17 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
         md << "\n\n";
       }
   }
+  if (mf.contains("smoothing")) {
+    const auto& sm = mf["smoothing"];
+    md << "\n## Smoothing\n\nTolerance: +" << fmt(100 * sm["tolerance"].get<double>(), 3) << "% rel_l2 over the faceted STL; chosen amount: "
+       << (sm["chosen_amount"].is_null() ? std::string("none") : fmt(sm["chosen_amount"].get<double>())) << "\n\n"
+       << "| amount | crease sharpness | rel_l2 | ssim | max slope (deg) | triangles | within tolerance |\n| --- | --- | --- | --- | --- | --- | --- |\n";
+    for (const auto& r : sm["table"])
+      md << "| " << fmt(r["amount"].get<double>()) << " | " << fmt(r["crease_sharpness"].get<double>()) << " | " << r["rel_l2"].dump()
+         << " | " << r["ssim"].dump() << " | " << fmt(r["max_slope_deg"].get<double>()) << " | " << r["triangles"] << " | "
+         << (r["within_tolerance"].get<bool>() ? "yes" : "no") << " |\n";
+    md << "\n![smoothing trade-off](" << sm["plot"].get<std::string>() << ")\n";
+  }
   const std::string md_text = md.str();
   writeFileAtomically(dir + "/report.md", [&](std::ostream& o) { o << md_text; });
 
@@ -351,6 +362,17 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
         h << "</div>";
       }
     }
+  }
+  if (mf.contains("smoothing")) {
+    const auto& sm = mf["smoothing"];
+    h << "<h2>Smoothing</h2><p>Tolerance +" << fmt(100 * sm["tolerance"].get<double>(), 3) << "% rel_l2; chosen amount: "
+      << (sm["chosen_amount"].is_null() ? std::string("none") : fmt(sm["chosen_amount"].get<double>()))
+      << "</p><table><tr><th>amount</th><th>crease sharpness</th><th>rel_l2</th><th>ssim</th><th>max slope (deg)</th><th>triangles</th><th>within tolerance</th></tr>";
+    for (const auto& r : sm["table"])
+      h << "<tr><td>" << fmt(r["amount"].get<double>()) << "</td><td>" << fmt(r["crease_sharpness"].get<double>()) << "</td><td>"
+        << esc(r["rel_l2"].dump()) << "</td><td>" << esc(r["ssim"].dump()) << "</td><td>" << fmt(r["max_slope_deg"].get<double>())
+        << "</td><td>" << r["triangles"] << "</td><td>" << (r["within_tolerance"].get<bool>() ? "yes" : "no") << "</td></tr>";
+    h << "</table>" << slurp(dir + "/" + sm["plot"].get<std::string>()) << "\n";
   }
   h << "</body></html>\n";
   const std::string html = h.str();

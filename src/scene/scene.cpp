@@ -225,6 +225,16 @@ void parseSolver(FieldReader& r, SolverSpec& s) {
   r.rejectUnknown("name, mode, seed");
 }
 
+void parseMesh(FieldReader& r, MeshSpec& m) {
+  if (r.has("smooth")) {
+    const json& v = r.raw("smooth");
+    if (!v.is_boolean()) r.fail(r.full("smooth"), v, "true or false");
+    m.smooth = v.get<bool>();
+  }
+  m.smooth_tolerance = r.number("smooth_tolerance", 0, 10, false, "a fraction in [0, 10]", m.smooth_tolerance);
+  r.rejectUnknown("smooth, smooth_tolerance");
+}
+
 }  // namespace
 
 Scene parseScene(const std::string& text, const std::string& source, const std::string& base_dir) {
@@ -267,7 +277,11 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
     FieldReader r(top.raw("solver"), "solver", source);
     parseSolver(r, scene.solver);
   }
-  top.rejectUnknown("object, light, patterns, trace, solver");
+  if (top.has("mesh")) {
+    FieldReader r(top.raw("mesh"), "mesh", source);
+    parseMesh(r, scene.mesh);
+  }
+  top.rejectUnknown("object, light, patterns, trace, solver, mesh");
   return scene;
 }
 
@@ -310,6 +324,7 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                 {"seed", s.trace.seed},
                 {"min_flux", s.trace.min_flux}};
   j["solver"] = {{"name", s.solver.name}, {"mode", s.solver.mode}, {"seed", s.solver.seed}};
+  j["mesh"] = {{"smooth", s.mesh.smooth}, {"smooth_tolerance", s.mesh.smooth_tolerance}};
   return j.dump(2) + "\n";
 }
 

@@ -53,6 +53,11 @@ struct SolverSpec {
   uint64_t seed = 1;
 };
 
+struct MeshSpec {
+  bool smooth = false;            ///< also build the smoothed stage
+  double smooth_tolerance = 0.1;  ///< smoothed rel_l2 may exceed the faceted one by this fraction
+};
+
 struct Scene {
   std::string path;  ///< the scene file, for messages
   ObjectSpec object;
@@ -60,6 +65,7 @@ struct Scene {
   std::vector<PatternSpec> patterns;
   TraceSpec trace;
   SolverSpec solver;
+  MeshSpec mesh;
 
   /// z of the facets' reference plane (= object.thickness).
   double referenceZ() const { return object.thickness; }
