@@ -23,6 +23,7 @@ add_library(caustica_core STATIC
   pipeline/trace_job.cpp
   pipeline/report_job.cpp
   pipeline/design.cpp
+  pipeline/smoothing.cpp
   examples/examples.cpp
 )
 target_include_directories(caustica_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

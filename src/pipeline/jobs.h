@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/facets.h"
 #include "geometry/solid.h"
 #include "geometry/validate.h"
 #include "pipeline/outputs.h"
@@ -66,5 +67,21 @@ struct ReportJobOptions {
 
 /// `caustica report`: report.json, report.html and report.md for any mesh.
 nlohmann::json runReportJob(const ReportJobOptions& opts, std::ostream& log);
+
+}  // namespace caustica
+
+namespace caustica {
+
+struct SmoothingResult {
+  nlohmann::json json;               ///< tolerance, the trade-off table, chosen amount, plot
+  std::optional<StageResult> stage;  ///< the `smoothed` stage, when an amount was kept
+};
+
+/// Builds smooth fronts over `facets` at amounts 1 to 0, traces each, and keeps the strongest
+/// whose rel_l2 is within scene.mesh.smooth_tolerance of `faceted` (per pattern): CGAL-checked,
+/// written to out_dir/object_smooth.stl, read back and traced. Also writes out_dir/smoothing.svg.
+SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene, const std::vector<Target>& targets,
+                             const std::vector<double>& faceted, const std::string& out_dir, bool ascii,
+                             std::ostream& log);
 
 }  // namespace caustica

@@ -101,6 +101,19 @@ void writeStageImages(const std::string& dir, const StageResult& stage,
   }
 }
 
+nlohmann::json meshJson(const MeshCheck& m) {
+  return {{"closed", m.closed},
+          {"manifold", m.manifold && m.polygon_mesh},
+          {"outward", m.outward},
+          {"self_intersections", m.self_intersections},
+          {"degenerate_faces", m.degenerate_faces},
+          {"components", m.components},
+          {"volume_mm3", m.volume_mm3},
+          {"area_mm2", m.area_mm2},
+          {"vertices", m.vertices},
+          {"triangles", m.triangles}};
+}
+
 nlohmann::json stageJson(const StageResult& s, const std::vector<Target>& targets) {
   nlohmann::json j;
   j["name"] = s.name;

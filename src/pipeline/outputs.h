@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/validate.h"
 #include "image/targets.h"
 #include "metrics/metrics.h"
 #include "scene/scene.h"
@@ -41,6 +42,9 @@ void writeTargetImages(const std::string& dir, const std::vector<Target>& target
 /// DIR/<pattern>_render.exr (linear flux), _render.png, _error.png and _context.png.
 void writeStageImages(const std::string& dir, const StageResult& stage,
                       const std::vector<Target>& targets);
+
+/// The CGAL mesh check as metrics.json holds it.
+nlohmann::json meshJson(const MeshCheck& m);
 
 nlohmann::json stageJson(const StageResult& stage, const std::vector<Target>& targets);
 
