@@ -65,12 +65,12 @@ TEST(Smooth, DesignKeepsTheStrongestSmoothingWithinTolerance) {
   const auto m = nlohmann::json::parse(mj);
   const auto& sm = m["smoothing"];
   ASSERT_EQ(sm["table"].size(), 5u);
-  double faceted = 0;
+  double faceted = 0, faceted_ssim = 0;
   for (const auto& s : m["stages"])
-    if (s["name"] == "stl") faceted = s["patterns"][0]["rel_l2"];
+    if (s["name"] == "stl") faceted = s["patterns"][0]["rel_l2"], faceted_ssim = s["patterns"][0]["ssim"];
   bool any = false;
   for (const auto& row : sm["table"]) {
-    const bool ok = row["rel_l2"]["star"].get<double>() <= 1.1 * faceted;
+    const bool ok = row["rel_l2"]["star"].get<double>() <= 1.1 * faceted && row["ssim"]["star"].get<double>() >= 0.9 * faceted_ssim;
     EXPECT_EQ(row["within_tolerance"].get<bool>(), ok);
     any = any || ok;
   }
@@ -89,6 +89,26 @@ TEST(Smooth, DesignKeepsTheStrongestSmoothingWithinTolerance) {
   }
   EXPECT_TRUE(std::filesystem::exists(dir.file("o/object.stl")));  // the faceted object is kept
   EXPECT_TRUE(std::filesystem::exists(dir.file("o/smoothing.svg")));
+}
+
+TEST(Smooth, AFlatDesignIsKeptAtFullSmoothing) {
+  // A uniform target over the unrefracted aperture, solved for the mode: flat facets, which
+  // smoothing cannot change, so the strongest amount passes and the smoothed stage is written.
+  testing::TempDir dir;
+  const std::string path = testing::writeTestScene(dir.path(), 20, 20, 12, 12, 5, {{"flat", 100, 20, 20, {}}}, 16, 20);
+  std::ifstream in(path);
+  auto scene = nlohmann::json::parse(in);
+  scene["solver"] = {{"mode", "mode"}};
+  scene["mesh"] = {{"smooth", true}};
+  std::ofstream(dir.file("flat.json")) << scene.dump(2);
+  std::string out;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + dir.file("flat.json") + " -o " + dir.file("o"), &out), 0) << out;
+  std::ifstream mj(dir.file("o/metrics.json"));
+  const auto m = nlohmann::json::parse(mj);
+  EXPECT_EQ(m["smoothing"]["chosen_amount"].get<double>(), 1.0);
+  EXPECT_TRUE(std::filesystem::exists(dir.file("o/object_smooth.stl")));
+  EXPECT_EQ(m["stages"].back()["name"], "smoothed");
+  EXPECT_TRUE(m["smoothing"]["mesh"]["closed"].get<bool>());
 }
 
 }  // namespace

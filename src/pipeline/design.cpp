@@ -186,8 +186,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   // Smoothing under the fidelity constraint (on request).
   nlohmann::json smoothing_json;
   if (opts.smooth || scene.mesh.smooth) {
-    std::vector<double> faceted;  // the STL stage's rel_l2 per pattern
-    for (const PatternMetrics& pm : res.stages.back().patterns) faceted.push_back(pm.rel_l2);
+    const std::vector<PatternMetrics> faceted = res.stages.back().patterns;  // the STL stage
     SmoothingResult sr = runSmoothing(facets, scene, targets, faceted, res.out_dir, opts.ascii_stl, log);
     smoothing_json = std::move(sr.json);
     if (sr.stage) res.stages.push_back(std::move(*sr.stage));

@@ -78,10 +78,11 @@ struct SmoothingResult {
 };
 
 /// Builds smooth fronts over `facets` at amounts 1 to 0, traces each, and keeps the strongest
-/// whose rel_l2 is within scene.mesh.smooth_tolerance of `faceted` (per pattern): CGAL-checked,
-/// written to out_dir/object_smooth.stl, read back and traced. Also writes out_dir/smoothing.svg.
+/// whose rel_l2 is at most (1 + scene.mesh.smooth_tolerance) times the faceted stage's and whose
+/// SSIM is at least (1 - tolerance) times it, for every pattern: CGAL-checked, written to
+/// out_dir/object_smooth.stl, read back and traced. Also writes out_dir/smoothing.svg.
 SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene, const std::vector<Target>& targets,
-                             const std::vector<double>& faceted, const std::string& out_dir, bool ascii,
+                             const std::vector<PatternMetrics>& faceted, const std::string& out_dir, bool ascii,
                              std::ostream& log);
 
 }  // namespace caustica

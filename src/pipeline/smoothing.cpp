@@ -17,7 +17,7 @@ double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 }  // namespace
 
 SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene, const std::vector<Target>& targets,
-                             const std::vector<double>& faceted, const std::string& out_dir, bool ascii,
+                             const std::vector<PatternMetrics>& faceted, const std::string& out_dir, bool ascii,
                              std::ostream& log) {
   std::vector<Receiver> receivers;
   for (const Target& t : targets) receivers.push_back(t.receiver);
@@ -44,7 +44,10 @@ SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene, const
       for (size_t k = 0; k < targets.size(); ++k) {
         pats[targets[k].receiver.name] = st.patterns[k].rel_l2;
         ssims[targets[k].receiver.name] = st.patterns[k].ssim;
-        ok = ok && st.patterns[k].rel_l2 <= (1 + scene.mesh.smooth_tolerance) * faceted[k];
+        // rel_l2 as the tolerance says, and the structure too: a blur can lower rel_l2 while the
+        // pattern's shape is gone, so SSIM may not fall by more than the same fraction.
+        ok = ok && st.patterns[k].rel_l2 <= (1 + scene.mesh.smooth_tolerance) * faceted[k].rel_l2 &&
+             st.patterns[k].ssim >= (1 - scene.mesh.smooth_tolerance) * faceted[k].ssim;
       }
       smoothing_json["table"].push_back({{"amount", amount}, {"crease_sharpness", creaseSharpness(amount, so.level)},
                                          {"rel_l2", pats}, {"ssim", ssims}, {"max_slope_deg", smoothMaxSlopeDeg(sm)},
@@ -91,7 +94,7 @@ SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene, const
         const double y = (H - B) - row["rel_l2"][targets[k].receiver.name].get<double>() / ymax * (H - B - 20);
         pts += std::to_string(x) + "," + std::to_string(y) + " ";
       }
-      const double limit = (1 + scene.mesh.smooth_tolerance) * faceted[k];
+      const double limit = (1 + scene.mesh.smooth_tolerance) * faceted[k].rel_l2;
       const double ly = (H - B) - limit / ymax * (H - B - 20);
       svg << "<polyline fill=\"none\" stroke=\"" << colours[k % 5] << "\" stroke-width=\"2\" points=\"" << pts << "\"/>"
           << "<line x1=\"" << L << "\" x2=\"" << W - 20 << "\" y1=\"" << ly << "\" y2=\"" << ly << "\" stroke=\"" << colours[k % 5]
