@@ -34,6 +34,11 @@ int run(int argc, char** argv) {
   auto* seed_opt = cmd_design->add_option("--seed", seed, "solver seed (overrides solver.seed)");
   auto* mode_opt = cmd_design->add_option("--mode", mode, "joint-pmf: sample (seeded) or mode (argmax)")
                        ->check(CLI::IsMember({"sample", "mode"}));
+  std::string optimize;
+  auto* optimize_opt = cmd_design->add_option("--optimize", optimize,
+                                              "the seed's two-step optimisation: none, placement, shape or both "
+                                              "(overrides optimize.*.enabled)")
+                           ->check(CLI::IsMember({"none", "placement", "shape", "both"}));
   cmd_design->add_flag("--ascii", design.ascii_stl, "write ASCII STL instead of binary");
   cmd_design->add_flag("--smooth", design.smooth, "also build the smoothed stage (OpenSubdiv) under the fidelity tolerance");
   cmd_design->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, 1024));
@@ -80,6 +85,7 @@ int run(int argc, char** argv) {
     design.progress = ::isatty(STDOUT_FILENO);
     if (*seed_opt) design.seed = seed;
     if (*mode_opt) design.mode = mode;
+    if (*optimize_opt) design.optimize = optimize;
     caustica::runDesign(design, std::cout);
   } else if (*cmd_trace) {
     trace.progress = ::isatty(STDOUT_FILENO);

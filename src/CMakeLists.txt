@@ -13,6 +13,7 @@ add_library(caustica_core STATIC
   solver/candidates.cpp
   solver/joint_pmf.cpp
   solver/fast_model.cpp
+  solver/optimize.cpp
   geometry/facets.cpp
   geometry/solid.cpp
   geometry/heights.cpp
@@ -24,6 +25,7 @@ add_library(caustica_core STATIC
   pipeline/report_job.cpp
   pipeline/design.cpp
   pipeline/smoothing.cpp
+  pipeline/optimization.cpp
   examples/examples.cpp
 )
 target_include_directories(caustica_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

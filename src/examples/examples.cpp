@@ -37,6 +37,33 @@ std::function<bool(double, double)> star(int points, double ro, double ri, doubl
   return [poly](double x, double y) { return insidePolygon(poly, x, y); };
 }
 
+/// A bar of half-length `hl` and half-width `hw` through the centre, turned by `turn` radians
+/// from horizontal.
+std::function<bool(double, double)> bar(double hl, double hw, double turn) {
+  const double c = std::cos(turn), s = std::sin(turn);
+  return [=](double x, double y) {
+    const double u = c * x + s * y, v = -s * x + c * y;
+    return std::abs(u) < hl && std::abs(v) < hw;
+  };
+}
+
+/// A regular polygon with `sides` corners on radius `r`, one corner turned `turn` from +x.
+std::function<bool(double, double)> polygon(int sides, double r, double turn) {
+  std::vector<std::pair<double, double>> poly;
+  for (int k = 0; k < sides; ++k) {
+    const double a = turn + 2 * M_PI * k / sides;
+    poly.push_back({r * std::cos(a), r * std::sin(a)});
+  }
+  return [poly](double x, double y) { return insidePolygon(poly, x, y); };
+}
+
+/// A square of half-side `h` with corners rounded to radius `rc`.
+bool roundedSquare(double x, double y) {
+  constexpr double h = 0.65, rc = 0.25;
+  const double qx = std::max(std::abs(x) - (h - rc), 0.0), qy = std::max(std::abs(y) - (h - rc), 0.0);
+  return std::abs(x) < h && std::abs(y) < h && std::hypot(qx, qy) < rc;
+}
+
 struct PatternDef {
   std::string name;
   std::function<bool(double, double)> shape;
@@ -93,7 +120,9 @@ void writeGreyPng(const std::string& path, const Image& img) {
   writePngRgb(path, img.width, img.height, rgb);
 }
 
-std::vector<std::string> exampleNames() { return {"default", "single"}; }
+std::vector<std::string> exampleNames() {
+  return {"default", "single", "four-bars", "rotating-star", "similar"};
+}
 
 std::string writeExample(const std::string& name, const std::string& dir) {
   const nlohmann::json object = {{"width", 40},     {"height", 40},       {"cells", {64, 64}},
@@ -106,6 +135,33 @@ std::string writeExample(const std::string& name, const std::string& dir) {
                       trace);
   if (name == "single")
     return writeScene(dir, object, {{"star", star(5, 0.9, 0.4, 0.0), 200.0}}, 40.0, 128, trace);
+  // The seed's hard cases (slides 28-30), at 128 x 128 cells.
+  nlohmann::json hard = object;
+  hard["cells"] = {128, 128};
+  if (name == "four-bars") {
+    // Four bars at very different orientations: the hardest case in the paper.
+    std::vector<PatternDef> pats;
+    for (int k = 0; k < 4; ++k)
+      pats.push_back({"bar" + std::to_string(45 * k), bar(0.8, 0.16, k * M_PI / 4), 150.0 + 50.0 * k});
+    return writeScene(dir, hard, pats, 40.0, 128, trace);
+  }
+  if (name == "rotating-star") {
+    // Nine patterns of a star turning 4 degrees from one distance to the next.
+    std::vector<PatternDef> pats;
+    for (int k = 0; k < 9; ++k)
+      pats.push_back({"star" + std::to_string(k), star(5, 0.9, 0.4, k * 4.0 * M_PI / 180), 150.0 + 20.0 * k});
+    return writeScene(dir, hard, pats, 40.0, 128, trace);
+  }
+  if (name == "similar") {
+    // Four similar convex shapes.
+    auto disc = [](double x, double y) { return std::hypot(x, y) < 0.7; };
+    return writeScene(dir, hard,
+                      {{"disc", disc, 150.0},
+                       {"hexagon", polygon(6, 0.75, 0.0), 200.0},
+                       {"octagon", polygon(8, 0.72, M_PI / 8), 250.0},
+                       {"rounded", roundedSquare, 300.0}},
+                      40.0, 128, trace);
+  }
   std::string names;
   for (const std::string& n : exampleNames()) names += (names.empty() ? "" : ", ") + n;
   throw InputError("example '" + name + "' is not allowed: one of " + names);

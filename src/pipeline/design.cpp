@@ -101,22 +101,41 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
       throw InputError("--mode: '" + *opts.mode + "' is not allowed: sample or mode");
     scene.solver.mode = *opts.mode;
   }
+  if (opts.optimize) {
+    const std::string& o = *opts.optimize;
+    if (o != "none" && o != "placement" && o != "shape" && o != "both")
+      throw InputError("--optimize: '" + o + "' is not allowed: none, placement, shape or both");
+    scene.optimize.placement.enabled = o == "placement" || o == "both";
+    scene.optimize.shape.enabled = o == "shape" || o == "both";
+  }
   checkMemory(scene);
-  const std::vector<Target> targets = loadTargets(scene);
-  std::vector<Receiver> receivers;
-  for (const Target& t : targets) receivers.push_back(t.receiver);
+  std::vector<Target> targets = loadTargets(scene);
   const ObjectSpec& obj = scene.object;
   log << "object " << obj.width << " x " << obj.height << " mm, " << obj.nx << " x " << obj.ny
       << " cells, " << targets.size() << " patterns\n";
-
-  // Solve.
-  auto t0 = Clock::now();
-  log << "[solve] joint-pmf (" << scene.solver.mode << ", seed " << scene.solver.seed << ")\n";
-  const DirectionGrid grid = buildCandidates(scene, receivers);
   JointPmfOptions jo;
   jo.sample = scene.solver.mode == "sample";
   jo.seed = scene.solver.seed;
-  const DirectionField dirs = solveJointPmf(scene, targets, grid, jo);
+
+  // The seed's two-step optimisation (on request): moves the receivers, extends the regions.
+  auto t0 = Clock::now();
+  std::optional<DirectionField> optimized;
+  nlohmann::json optimization_json;
+  if (scene.optimize.placement.enabled || scene.optimize.shape.enabled) {
+    OptimizationResult opt = runOptimization(scene, targets, jo, res.out_dir, log);
+    scene = std::move(opt.scene);
+    targets = std::move(opt.targets);
+    optimized = std::move(opt.field);
+    optimization_json = std::move(opt.json);
+    optimization_json["seconds"] = since(t0);
+  }
+  std::vector<Receiver> receivers;
+  for (const Target& t : targets) receivers.push_back(t.receiver);
+
+  // Solve.
+  log << "[solve] joint-pmf (" << scene.solver.mode << ", seed " << scene.solver.seed << ")\n";
+  const DirectionGrid grid = buildCandidates(scene, receivers);
+  const DirectionField dirs = optimized ? *optimized : solveJointPmf(scene, targets, grid, jo);
   res.missing_cells = dirs.missing;
   res.unreachable_cells = dirs.unreachable;
   FacetField facets = facetsForMode(obj.heights, scene, grid, dirs.dirs, receivers);
@@ -254,6 +273,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
                    {"crossings", res.solid.crossings},
                    {"notches", res.solid.notches}};
   j["heights"] = heights_json;
+  if (!optimization_json.is_null()) j["optimization"] = optimization_json;
   if (!smoothing_json.is_null()) j["smoothing"] = smoothing_json;
   j["exports"] = {{"stl", "object.stl"}, {"obj", "object.obj"}, {"ply", "object.ply"}, {"3mf", "object.3mf"},
                   {"heightmap", {{"png", "heightmap.png"}, {"exr", "heightmap.exr"}, {"scale", "heightmap.json"},
@@ -276,6 +296,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     }
     nlohmann::json mf = analyseMesh(solid, ro);
     if (!smoothing_json.is_null()) mf["smoothing"] = smoothing_json;
+    if (!optimization_json.is_null()) mf["optimization"] = optimization_json;
     writeReport(res.out_dir, "caustica design: " + scene_path, mf, fidelity);
   }
 

@@ -11,6 +11,8 @@
 #include "geometry/solid.h"
 #include "geometry/validate.h"
 #include "pipeline/outputs.h"
+#include "solver/joint_pmf.h"
+#include "solver/optimize.h"
 
 namespace caustica {
 
@@ -39,6 +41,8 @@ struct DesignOptions {
   bool progress = false;         ///< show tracing progress on the log (for a terminal)
   double tool_radius_mm = 1.0;   ///< the report's milling check
   bool smooth = false;           ///< also build the smoothed stage (or mesh.smooth in the scene)
+  /// Overrides the scene's optimize.*.enabled: "none", "placement", "shape" or "both".
+  std::optional<std::string> optimize;
 };
 
 struct DesignResult {
@@ -71,6 +75,19 @@ nlohmann::json runReportJob(const ReportJobOptions& opts, std::ostream& log);
 }  // namespace caustica
 
 namespace caustica {
+
+struct OptimizationResult {
+  Scene scene;                  ///< with the adjusted receivers (step 1)
+  std::vector<Target> targets;  ///< on those receivers
+  DirectionField field;         ///< the directions the optimisation settled on
+  double miss_floor = 0;        ///< step 2's miss floor (0 when it did not run or change)
+  nlohmann::json json;          ///< costs, placements, shape settings, map files
+};
+
+/// The seed's two-step optimisation as scene.optimize asks: writes out_dir/optimize/<step>/
+/// cell maps and, after step 1, out_dir/scene_adjusted.json (where the screens must go).
+OptimizationResult runOptimization(const Scene& scene, const std::vector<Target>& targets,
+                                   const JointPmfOptions& solver, const std::string& out_dir, std::ostream& log);
 
 struct SmoothingResult {
   nlohmann::json json;               ///< tolerance, the trade-off table, chosen amount, plot

@@ -308,6 +308,26 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
          << (r["within_tolerance"].get<bool>() ? "yes" : "no") << " |\n";
     md << "\n![smoothing trade-off](" << sm["plot"].get<std::string>() << ")\n";
   }
+  if (mf.contains("optimization")) {
+    const auto& op = mf["optimization"];
+    md << "\n## The seed's two-step optimisation\n\nCost (fast model, L2 against the targets) and the Embree-traced "
+          "rel_l2 of each step's facets. Maps: grey |error|, green target pixels that cannot be reconstructed, blue "
+          "pixels added by shape extension.\n\n| step | cost | missing pixels | seconds | traced rel_l2 per pattern |\n"
+          "| --- | --- | --- | --- | --- |\n";
+    for (const auto& st : op["steps"]) {
+      std::string per;
+      for (const auto& p : st["patterns"])
+        per += (per.empty() ? "" : ", ") + p["name"].get<std::string>() + " " + fmt(p["traced_rel_l2"].get<double>());
+      md << "| " << st["name"].get<std::string>() << " | " << fmt(st["cost"].get<double>()) << " | " << st["missing_pixels"]
+         << " | " << fmt(st["seconds"].get<double>(), 3) << " | " << per << " |\n";
+    }
+    md << "\n";
+    for (const auto& st : op["steps"]) {
+      md << "**" << st["name"].get<std::string>() << "**:";
+      for (const auto& p : st["patterns"]) md << " ![" << p["map"].get<std::string>() << "](" << p["map"].get<std::string>() << ")";
+      md << "\n\n";
+    }
+  }
   const std::string md_text = md.str();
   writeFileAtomically(dir + "/report.md", [&](std::ostream& o) { o << md_text; });
 
@@ -373,6 +393,29 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
         << esc(r["rel_l2"].dump()) << "</td><td>" << esc(r["ssim"].dump()) << "</td><td>" << fmt(r["max_slope_deg"].get<double>())
         << "</td><td>" << r["triangles"] << "</td><td>" << (r["within_tolerance"].get<bool>() ? "yes" : "no") << "</td></tr>";
     h << "</table>" << slurp(dir + "/" + sm["plot"].get<std::string>()) << "\n";
+  }
+  if (mf.contains("optimization")) {
+    const auto& op = mf["optimization"];
+    h << "<h2>The seed's two-step optimisation</h2><p>Cost (fast model, L2 against the targets) and the Embree-traced "
+         "rel_l2 of each step's facets. Maps: grey |error|, <span style=\"color:#0a0\">green</span> target pixels that "
+         "cannot be reconstructed, <span style=\"color:#25f\">blue</span> pixels added by shape extension.</p>"
+         "<table><tr><th>step</th><th>cost</th><th>missing pixels</th><th>seconds</th><th>traced rel_l2</th></tr>";
+    for (const auto& st : op["steps"]) {
+      std::string per;
+      for (const auto& p : st["patterns"])
+        per += (per.empty() ? "" : ", ") + p["name"].get<std::string>() + " " + fmt(p["traced_rel_l2"].get<double>());
+      h << "<tr><td>" << esc(st["name"].get<std::string>()) << "</td><td>" << fmt(st["cost"].get<double>()) << "</td><td>"
+        << st["missing_pixels"] << "</td><td>" << fmt(st["seconds"].get<double>(), 3) << "</td><td>" << esc(per) << "</td></tr>";
+    }
+    h << "</table>\n";
+    for (const auto& st : op["steps"]) {
+      h << "<div>" << esc(st["name"].get<std::string>()) << "<br>";
+      for (const auto& p : st["patterns"]) {
+        const std::string bytes = slurp(dir + "/" + p["map"].get<std::string>());
+        if (!bytes.empty()) h << "<img alt=\"" << esc(p["map"].get<std::string>()) << "\" src=\"data:image/png;base64," << base64(bytes) << "\">";
+      }
+      h << "</div>";
+    }
   }
   h << "</body></html>\n";
   const std::string html = h.str();

@@ -235,6 +235,60 @@ void parseMesh(FieldReader& r, MeshSpec& m) {
   r.rejectUnknown("smooth, smooth_tolerance");
 }
 
+bool boolean(FieldReader& r, const std::string& key, bool def) {
+  if (!r.has(key)) return def;
+  const json& v = r.raw(key);
+  if (!v.is_boolean()) r.fail(r.full(key), v, "true or false");
+  return v.get<bool>();
+}
+
+uint64_t seedField(FieldReader& r, const std::string& key, uint64_t def) {
+  if (!r.has(key)) return def;
+  const json& v = r.raw(key);
+  if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<int64_t>() >= 0))
+    r.fail(r.full(key), v, "a non-negative integer");
+  return v.get<uint64_t>();
+}
+
+void parsePlacement(FieldReader& r, PlacementSpec& p) {
+  p.enabled = boolean(r, "enabled", true);
+  p.iterations = r.integer("iterations", 1, 1000000, "an integer in [1, 1000000]", p.iterations);
+  p.max_shift = r.number("max_shift", 0, 1, false, "a fraction of the pattern's size in [0, 1]", p.max_shift);
+  p.max_distance_change = r.number("max_distance_change", 0, 0.9, false,
+                                   "a fraction of the pattern's distance in [0, 0.9]", p.max_distance_change);
+  if (r.has("scale")) {
+    const char* allowed = "[min, max] with 0.1 <= min <= 1 <= max <= 10";
+    auto sc = r.numbers("scale", 2, allowed);
+    if (!(sc[0] >= 0.1 && sc[0] <= 1 && sc[1] >= 1 && sc[1] <= 10)) r.fail(r.full("scale"), r.raw("scale"), allowed);
+    p.min_scale = sc[0];
+    p.max_scale = sc[1];
+  }
+  p.t_start = r.number("t_start", 0, 10, true, "a temperature in (0, 10]", p.t_start);
+  p.t_end = r.number("t_end", 0, p.t_start, true, "a temperature in (0, t_start]", p.t_end);
+  p.resolution = r.integer("resolution", 4, 4096, "an integer in [4, 4096]", p.resolution);
+  p.seed = seedField(r, "seed", p.seed);
+  r.rejectUnknown("enabled, iterations, max_shift, max_distance_change, scale, t_start, t_end, resolution, seed");
+}
+
+void parseShape(FieldReader& r, ShapeSpec& s) {
+  s.enabled = boolean(r, "enabled", true);
+  s.max_miss_fraction = r.number("max_miss_fraction", 0, 1, false, "a fraction in [0, 1]", s.max_miss_fraction);
+  s.iterations = r.integer("iterations", 1, 1000, "an integer in [1, 1000]", s.iterations);
+  r.rejectUnknown("enabled, max_miss_fraction, iterations");
+}
+
+void parseOptimize(FieldReader& r, OptimizeSpec& o, const std::string& source) {
+  if (r.has("placement")) {
+    FieldReader pr(r.raw("placement"), r.full("placement"), source);
+    parsePlacement(pr, o.placement);
+  }
+  if (r.has("shape")) {
+    FieldReader sr(r.raw("shape"), r.full("shape"), source);
+    parseShape(sr, o.shape);
+  }
+  r.rejectUnknown("placement, shape");
+}
+
 }  // namespace
 
 Scene parseScene(const std::string& text, const std::string& source, const std::string& base_dir) {
@@ -281,7 +335,11 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
     FieldReader r(top.raw("mesh"), "mesh", source);
     parseMesh(r, scene.mesh);
   }
-  top.rejectUnknown("object, light, patterns, trace, solver, mesh");
+  if (top.has("optimize")) {
+    FieldReader r(top.raw("optimize"), "optimize", source);
+    parseOptimize(r, scene.optimize, source);
+  }
+  top.rejectUnknown("object, light, patterns, trace, solver, mesh, optimize");
   return scene;
 }
 
@@ -325,6 +383,14 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                 {"min_flux", s.trace.min_flux}};
   j["solver"] = {{"name", s.solver.name}, {"mode", s.solver.mode}, {"seed", s.solver.seed}};
   j["mesh"] = {{"smooth", s.mesh.smooth}, {"smooth_tolerance", s.mesh.smooth_tolerance}};
+  const PlacementSpec& pl = s.optimize.placement;
+  const ShapeSpec& sh = s.optimize.shape;
+  j["optimize"] = {{"placement", {{"enabled", pl.enabled}, {"iterations", pl.iterations}, {"max_shift", pl.max_shift},
+                                  {"max_distance_change", pl.max_distance_change},
+                                  {"scale", {pl.min_scale, pl.max_scale}}, {"t_start", pl.t_start},
+                                  {"t_end", pl.t_end}, {"resolution", pl.resolution}, {"seed", pl.seed}}},
+                   {"shape", {{"enabled", sh.enabled}, {"max_miss_fraction", sh.max_miss_fraction},
+                              {"iterations", sh.iterations}}}};
   return j.dump(2) + "\n";
 }
 

@@ -58,6 +58,31 @@ struct MeshSpec {
   double smooth_tolerance = 0.1;  ///< smoothed rel_l2 may exceed the faceted one by this fraction
 };
 
+/// Step 1 of the seed's optimisation: simulated annealing over every pattern's placement.
+struct PlacementSpec {
+  bool enabled = false;
+  int iterations = 600;              ///< annealing moves
+  double max_shift = 0.15;           ///< |dx|, |dy| at most this fraction of the pattern's size
+  double max_distance_change = 0.2;  ///< |dz| at most this fraction of the pattern's distance
+  double min_scale = 0.75, max_scale = 1.25;
+  double t_start = 0.02, t_end = 1e-4;  ///< temperatures, geometric schedule, in cost units
+  int resolution = 32;               ///< the annealing works on a grid of at most this many cells per axis
+  uint64_t seed = 1;
+};
+
+/// Step 2: extend the patterns' regions so that missing cells become reachable, and let some
+/// light miss some patterns.
+struct ShapeSpec {
+  bool enabled = false;
+  double max_miss_fraction = 0.1;  ///< light that may miss any one pattern (beyond the unoptimised design)
+  int iterations = 12;             ///< evaluations of the search for a good amount
+};
+
+struct OptimizeSpec {
+  PlacementSpec placement;
+  ShapeSpec shape;
+};
+
 struct Scene {
   std::string path;  ///< the scene file, for messages
   ObjectSpec object;
@@ -66,6 +91,7 @@ struct Scene {
   TraceSpec trace;
   SolverSpec solver;
   MeshSpec mesh;
+  OptimizeSpec optimize;
 
   /// z of the facets' reference plane (= object.thickness).
   double referenceZ() const { return object.thickness; }
