@@ -30,7 +30,9 @@ int run(int argc, char** argv) {
   auto* cmd_design = app.add_subcommand("design", "solve, build, validate and export a caustic object");
   cmd_design->add_option("scene", design.scene, "scene file (JSON); default: the bundled scene");
   cmd_design->add_option("-o,--out", design.out_dir, "output folder (default out/default or out/<scene>)");
-  cmd_design->add_option("--solver", design.solver, "solver")->check(CLI::IsMember({"joint-pmf"}));
+  std::string solver;
+  auto* solver_opt = cmd_design->add_option("--solver", solver, "joint-pmf (the seed's) or lbfgs (overrides solver.name)")
+                         ->check(CLI::IsMember({"joint-pmf", "lbfgs"}));
   auto* seed_opt = cmd_design->add_option("--seed", seed, "solver seed (overrides solver.seed)");
   auto* mode_opt = cmd_design->add_option("--mode", mode, "joint-pmf: sample (seeded) or mode (argmax)")
                        ->check(CLI::IsMember({"sample", "mode"}));
@@ -39,6 +41,8 @@ int run(int argc, char** argv) {
                                               "the seed's two-step optimisation: none, placement, shape or both "
                                               "(overrides optimize.*.enabled)")
                            ->check(CLI::IsMember({"none", "placement", "shape", "both"}));
+  cmd_design->add_flag("--compare-heights", design.compare_heights,
+                       "compare both facet-height modes above 128 x 128 cells too (a second solid, check and trace)");
   cmd_design->add_flag("--ascii", design.ascii_stl, "write ASCII STL instead of binary");
   cmd_design->add_flag("--smooth", design.smooth, "also build the smoothed stage (OpenSubdiv) under the fidelity tolerance");
   cmd_design->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, 1024));
@@ -86,6 +90,7 @@ int run(int argc, char** argv) {
     if (*seed_opt) design.seed = seed;
     if (*mode_opt) design.mode = mode;
     if (*optimize_opt) design.optimize = optimize;
+    if (*solver_opt) design.solver = solver;
     caustica::runDesign(design, std::cout);
   } else if (*cmd_trace) {
     trace.progress = ::isatty(STDOUT_FILENO);

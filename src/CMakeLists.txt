@@ -14,6 +14,7 @@ add_library(caustica_core STATIC
   solver/joint_pmf.cpp
   solver/fast_model.cpp
   solver/optimize.cpp
+  solver/lbfgs_solver.cpp
   geometry/facets.cpp
   geometry/solid.cpp
   geometry/heights.cpp

@@ -1,4 +1,5 @@
 // The only translation unit that includes CGAL's Polygon Mesh Processing (slow to compile).
+#include <algorithm>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Polygon_mesh_processing/connected_components.h>
 #include <CGAL/Polygon_mesh_processing/manifoldness.h>
@@ -75,14 +76,18 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
       ++r.degenerate_faces;
 
   for (const Vec3& v : mesh.vertices) r.bounds.extend(v);
-  std::map<std::pair<size_t, size_t>, int> edge_faces;
+  // Edges used by more than two triangles: sort the undirected edges, count the runs.
+  std::vector<std::pair<size_t, size_t>> edges;
+  edges.reserve(3 * polygons.size());
   for (const auto& t : polygons)
-    for (int e = 0; e < 3; ++e) {
-      size_t a = t[e], b = t[(e + 1) % 3];
-      if (a > b) std::swap(a, b);
-      ++edge_faces[{a, b}];
-    }
-  for (const auto& [edge, n] : edge_faces) r.non_manifold_edges += n > 2;
+    for (int e = 0; e < 3; ++e) edges.push_back(std::minmax(t[e], t[(e + 1) % 3]));
+  std::sort(edges.begin(), edges.end());
+  for (size_t i = 0; i < edges.size();) {
+    size_t j = i + 1;
+    while (j < edges.size() && edges[j] == edges[i]) ++j;
+    r.non_manifold_edges += j - i > 2;
+    i = j;
+  }
 
   r.polygon_mesh = PMP::is_polygon_soup_a_polygon_mesh(polygons);
   if (!r.polygon_mesh) {

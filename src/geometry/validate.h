@@ -9,6 +9,7 @@
 namespace caustica {
 
 struct MeshCheck {
+  double seconds = 0;  ///< time the check took (set by callers that time it)
   size_t vertices = 0, triangles = 0;
   bool polygon_mesh = false;       ///< the triangles form a combinatorial 2-manifold (CGAL soup test)
   size_t non_manifold_edges = 0;   ///< edges shared by more than two triangles

@@ -20,6 +20,7 @@
 #include "solver/candidates.h"
 #include "solver/fast_model.h"
 #include "solver/joint_pmf.h"
+#include "solver/lbfgs_solver.h"
 
 namespace fs = std::filesystem;
 
@@ -57,7 +58,9 @@ TriMesh closedSolid(const FacetField& facets, SolidStats& stats, MeshCheck& chec
   TriMesh solid = buildSolid(facets, {}, &stats);
   roundToFloat(solid);
   weldExact(solid);
+  const auto t0 = Clock::now();
   check = checkMesh(solid);
+  check.seconds = since(t0);
   if (!check.validSolid())
     throw InternalError("the closed solid failed its CGAL check (" + check.problem() +
                         "); nothing was written");
@@ -77,13 +80,27 @@ FacetField facetsForMode(const std::string& mode, const Scene& scene, const Dire
   return f;
 }
 
+/// Whether two meshes hold the same triangles, corner for corner, bit for bit.
+bool sameTriangles(const TriMesh& a, const TriMesh& b) {
+  if (a.triangles.size() != b.triangles.size()) return false;
+  for (size_t t = 0; t < a.triangles.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      const Vec3& p = a.vertices[a.triangles[t][k]];
+      const Vec3& q = b.vertices[b.triangles[t][k]];
+      if (p.x != q.x || p.y != q.y || p.z != q.z) return false;
+    }
+  return true;
+}
+
+/// Above this many cells the comparison of the two height modes (a second solid, CGAL check
+/// and trace) is left out unless asked for.
+constexpr size_t kCompareHeightsCells = 128 * 128;
+
 }  // namespace
 
 DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   const auto t_start = Clock::now();
   DesignResult res;
-  if (opts.solver != "joint-pmf")
-    throw InputError("--solver: '" + opts.solver + "' is not allowed: joint-pmf");
 
   std::string scene_path = opts.scene;
   res.out_dir = opts.out_dir;
@@ -95,6 +112,9 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     log << "scene: bundled default, written to " << scene_path << "\n";
   }
   Scene scene = loadScene(scene_path);
+  if (opts.solver) scene.solver.name = *opts.solver;
+  if (scene.solver.name != "joint-pmf" && scene.solver.name != "lbfgs")
+    throw InputError("--solver: '" + scene.solver.name + "' is not allowed: joint-pmf or lbfgs");
   if (opts.seed) scene.solver.seed = *opts.seed;
   if (opts.mode) {
     if (*opts.mode != "sample" && *opts.mode != "mode")
@@ -121,7 +141,11 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   auto t0 = Clock::now();
   std::optional<DirectionField> optimized;
   nlohmann::json optimization_json;
-  if (scene.optimize.placement.enabled || scene.optimize.shape.enabled) {
+  const bool optimizing = scene.optimize.placement.enabled || scene.optimize.shape.enabled;
+  if (optimizing && scene.solver.name != "joint-pmf")
+    throw InputError(scene.path + ": optimize: the seed's two-step optimisation works with the joint-pmf solver, not '" +
+                     scene.solver.name + "'; use --optimize none or --solver joint-pmf");
+  if (optimizing) {
     OptimizationResult opt = runOptimization(scene, targets, jo, res.out_dir, log);
     scene = std::move(opt.scene);
     targets = std::move(opt.targets);
@@ -133,13 +157,29 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   for (const Target& t : targets) receivers.push_back(t.receiver);
 
   // Solve.
-  log << "[solve] joint-pmf (" << scene.solver.mode << ", seed " << scene.solver.seed << ")\n";
   const DirectionGrid grid = buildCandidates(scene, receivers);
-  const DirectionField dirs = optimized ? *optimized : solveJointPmf(scene, targets, grid, jo);
+  DirectionField dirs;
+  nlohmann::json solver_json;
+  if (scene.solver.name == "lbfgs") {
+    log << "[solve] lbfgs (coarse to fine, " << scene.solver.iterations << " iterations per level)\n";
+    LbfgsOptions lo;
+    lo.iterations = scene.solver.iterations;
+    lo.smoothness = scene.solver.smoothness;
+    LbfgsReport rep;
+    dirs = solveLbfgs(scene, targets, lo, &rep);
+    log << "        " << rep.evaluations << " loss evaluations, " << since(t0) << " s\n";
+    solver_json = {{"loss_per_level", rep.loss_per_level}, {"evaluations", rep.evaluations},
+                   {"max_deflection_tan", rep.max_deflection_tan}};
+  } else {
+    log << "[solve] joint-pmf (" << scene.solver.mode << ", seed " << scene.solver.seed << ")\n";
+    dirs = optimized ? *optimized : solveJointPmf(scene, targets, grid, jo);
+  }
   res.missing_cells = dirs.missing;
   res.unreachable_cells = dirs.unreachable;
+  const double direction_seconds = since(t0);
   FacetField facets = facetsForMode(obj.heights, scene, grid, dirs.dirs, receivers);
   const double solve_seconds = since(t0);
+  log << "        facet heights (" << obj.heights << "): " << solve_seconds - direction_seconds << " s\n";
   log << "        " << grid.nu * size_t(grid.nv) << " candidate directions, " << dirs.missing
       << " missing cells (" << dirs.unreachable << " unreachable), " << solve_seconds << " s\n";
   if (obj.heights == "integrated" && facets.minCornerZ() > 0) {
@@ -182,6 +222,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   t0 = Clock::now();
   log << "[closed] building walls, checking with CGAL\n";
   const TriMesh solid = closedSolid(facets, res.solid, res.mesh);
+  log << "        " << solid.triangles.size() << " triangles, built and checked in " << since(t0) << " s\n";
   {
     Tracer tracer(solid);
     StageResult s = evaluateTrace("closed", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
@@ -196,10 +237,20 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   writeStl(stl_path, solid, opts.ascii_stl);
   {
     const TriMesh back = readMesh(stl_path);
-    Tracer tracer(back);
-    StageResult s = evaluateTrace("stl", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
-    s.seconds = since(t0);
-    res.stages.push_back(std::move(s));
+    if (sameTriangles(back, solid)) {
+      // The file holds exactly the triangles just traced (the solid is already in float32):
+      // the closed stage's trace is the STL's.
+      StageResult s = res.stages.back();
+      s.name = "stl";
+      s.seconds = since(t0);
+      s.trace_reused = true;
+      res.stages.push_back(std::move(s));
+    } else {
+      Tracer tracer(back);
+      StageResult s = evaluateTrace("stl", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
+      s.seconds = since(t0);
+      res.stages.push_back(std::move(s));
+    }
   }
 
   // Smoothing under the fidelity constraint (on request).
@@ -220,7 +271,11 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
 
   // The other height mode, closed and traced, for the comparison in metrics.json.
   nlohmann::json heights_json;
-  {
+  heights_json["used"] = obj.heights;
+  if (facets.cells() > kCompareHeightsCells && !opts.compare_heights) {
+    heights_json["compared"] = false;
+    log << "[heights] not comparing height modes above " << kCompareHeightsCells << " cells (--compare-heights does)\n";
+  } else {
     const std::string other = obj.heights == "equal" ? "integrated" : "equal";
     log << "[heights] comparing with '" << other << "' heights\n";
     SolidStats other_stats;
@@ -238,7 +293,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
                             {"notches", st.notches},           {"min_corner_z_mm", f.minCornerZ()},
                             {"closed_rel_l2", pats}};
     };
-    heights_json["used"] = obj.heights;
+    heights_json["compared"] = true;
     heights_json[obj.heights] = mode_json(res.solid, res.stages[2], facets);
     heights_json[other] = mode_json(other_stats, other_stage, other_facets);
   }
@@ -249,7 +304,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   res.seconds_total = since(t_start);
 
   nlohmann::json j;
-  j["solver"] = opts.solver;
+  j["solver"] = scene.solver.name;
+  if (!solver_json.is_null()) j["solver_details"] = solver_json;
   j["solver_mode"] = scene.solver.mode;
   j["seed"] = scene.solver.seed;
   j["cells"] = {obj.nx, obj.ny};
@@ -286,6 +342,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     ReportOptions ro;
     ro.ior = obj.ior;
     ro.tool_radius_mm = opts.tool_radius_mm;
+    ro.check = &res.mesh;  // the check closedSolid made of this solid
     std::vector<FidelityStage> fidelity;
     for (const StageResult& s : res.stages) {
       FidelityStage fs{stageJson(s, targets), {}};

@@ -34,13 +34,14 @@ TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log);
 struct DesignOptions {
   std::string scene;             ///< empty: the bundled default scene
   std::string out_dir;           ///< empty: out/default, or out/<scene file's stem>
-  std::string solver = "joint-pmf";
+  std::optional<std::string> solver;  ///< overrides solver.name: "joint-pmf" or "lbfgs"
   std::optional<uint64_t> seed;  ///< overrides solver.seed
   std::optional<std::string> mode;  ///< overrides solver.mode ("sample" or "mode")
   bool ascii_stl = false;
   bool progress = false;         ///< show tracing progress on the log (for a terminal)
   double tool_radius_mm = 1.0;   ///< the report's milling check
   bool smooth = false;           ///< also build the smoothed stage (or mesh.smooth in the scene)
+  bool compare_heights = false;  ///< compare the height modes above 128 x 128 cells too
   /// Overrides the scene's optimize.*.enabled: "none", "placement", "shape" or "both".
   std::optional<std::string> optimize;
 };

@@ -119,6 +119,7 @@ nlohmann::json stageJson(const StageResult& s, const std::vector<Target>& target
   j["name"] = s.name;
   j["seconds"] = s.seconds;
   j["traced"] = s.traced;
+  if (s.trace_reused) j["trace_reused"] = true;
   j["patterns"] = nlohmann::json::array();
   for (size_t k = 0; k < s.patterns.size(); ++k) {
     const PatternMetrics& m = s.patterns[k];

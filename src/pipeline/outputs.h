@@ -19,6 +19,7 @@ struct StageResult {
   double seconds = 0;        ///< building this stage's mesh plus tracing it
   double trace_seconds = 0;
   bool traced = true;        ///< false for the fast model's prediction
+  bool trace_reused = false; ///< the mesh was identical to the previous stage's, whose trace this is
   std::vector<PatternMetrics> patterns;
   FluxBudget budget;
   uint64_t paths = 0, segments = 0, self_hits = 0;

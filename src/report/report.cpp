@@ -107,7 +107,7 @@ std::string esc(const std::string& s) {
 
 nlohmann::json analyseMesh(const TriMesh& mesh, const ReportOptions& opts) {
   nlohmann::json out;
-  const MeshCheck c = checkMesh(mesh);
+  const MeshCheck c = opts.check ? *opts.check : checkMesh(mesh);
   const Box3& b = c.bounds;
   std::string orientation = "unknown (not closed)";
   if (c.closed) orientation = c.outward ? "outward" : "inward";

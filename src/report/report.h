@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/mesh.h"
+#include "geometry/validate.h"
 
 namespace caustica {
 
@@ -16,6 +17,9 @@ struct ReportOptions {
   double tool_radius_mm = 1.0;  ///< ball-end tool for the 3-axis milling check
   double ior = 1.49;            ///< for the total-internal-reflection limit of facet tilts
   int probe_grid = 256;         ///< vertical probe rays per side for thickness and heightfield
+  /// The CGAL check of this very mesh when the caller has just made it (the design has); null:
+  /// the report checks the mesh itself.
+  const MeshCheck* check = nullptr;
 };
 
 /// Mesh and fabrication sections of the report (CGAL checks, probes with Embree).

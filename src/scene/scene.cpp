@@ -212,8 +212,8 @@ void parseTrace(FieldReader& r, TraceSpec& t) {
 }
 
 void parseSolver(FieldReader& r, SolverSpec& s) {
-  s.name = r.string("name", "\"joint-pmf\"", s.name);
-  if (s.name != "joint-pmf") r.fail(r.full("name"), s.name, "\"joint-pmf\"");
+  s.name = r.string("name", "\"joint-pmf\" or \"lbfgs\"", s.name);
+  if (s.name != "joint-pmf" && s.name != "lbfgs") r.fail(r.full("name"), s.name, "\"joint-pmf\" or \"lbfgs\"");
   s.mode = r.string("mode", "\"sample\" or \"mode\"", s.mode);
   if (s.mode != "sample" && s.mode != "mode") r.fail(r.full("mode"), s.mode, "\"sample\" or \"mode\"");
   if (r.has("seed")) {
@@ -222,7 +222,9 @@ void parseSolver(FieldReader& r, SolverSpec& s) {
       r.fail(r.full("seed"), v, "a non-negative integer");
     s.seed = v.get<uint64_t>();
   }
-  r.rejectUnknown("name, mode, seed");
+  s.iterations = r.integer("iterations", 1, 100000, "an integer in [1, 100000]", s.iterations);
+  s.smoothness = r.number("smoothness", 0, 1e6, false, "a weight in [0, 1000000]", s.smoothness);
+  r.rejectUnknown("name, mode, seed, iterations, smoothness");
 }
 
 void parseMesh(FieldReader& r, MeshSpec& m) {
@@ -381,7 +383,8 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                 {"max_depth", s.trace.max_depth},
                 {"seed", s.trace.seed},
                 {"min_flux", s.trace.min_flux}};
-  j["solver"] = {{"name", s.solver.name}, {"mode", s.solver.mode}, {"seed", s.solver.seed}};
+  j["solver"] = {{"name", s.solver.name}, {"mode", s.solver.mode}, {"seed", s.solver.seed},
+                 {"iterations", s.solver.iterations}, {"smoothness", s.solver.smoothness}};
   j["mesh"] = {{"smooth", s.mesh.smooth}, {"smooth_tolerance", s.mesh.smooth_tolerance}};
   const PlacementSpec& pl = s.optimize.placement;
   const ShapeSpec& sh = s.optimize.shape;

@@ -48,9 +48,11 @@ struct TraceSpec {
 };
 
 struct SolverSpec {
-  std::string name = "joint-pmf";
-  std::string mode = "sample";  ///< "sample" (seeded, the seed paper's) or "mode" (argmax)
+  std::string name = "joint-pmf";  ///< "joint-pmf" (the seed's) or "lbfgs"
+  std::string mode = "sample";  ///< joint-pmf: "sample" (seeded, the seed paper's) or "mode" (argmax)
   uint64_t seed = 1;
+  int iterations = 60;          ///< lbfgs: iterations per pyramid level
+  double smoothness = 0;        ///< lbfgs: weight of the neighbour term (smaller walls)
 };
 
 struct MeshSpec {

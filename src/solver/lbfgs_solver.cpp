@@ -1,0 +1,486 @@
+#include "solver/lbfgs_solver.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+
+#include <tbb/blocked_range.h>
+
+#include "core/error.h"
+#include "optics/optics.h"
+#include "solver/candidates.h"
+
+namespace caustica {
+namespace {
+
+/// One pattern at one pyramid level.
+struct LevelImage {
+  int w = 0, h = 0;
+  double pw = 0, ph = 0;         // pixel size, mm
+  double x_left = 0, y_top = 0;  // world x of column 0's outer edge (+x side), y of row 0's (+y)
+  double dist = 0;               // reference plane to receiver, mm
+  double weight = 1, inv_norm = 1;
+  double len_x = 1, len_y = 1;   // footprint size in pixels (at least one pixel)
+  std::vector<double> target;    // unit sum
+};
+
+/// Overlaps of [lo, lo + len] (len >= 1) with the unit intervals [p, p + 1], p in [0, n), as
+/// fractions of len, and their derivatives with respect to lo.
+constexpr int kMaxFootprint = 64;  // pixels per axis; wider footprints are clamped (LevelImage)
+
+struct Overlap {
+  int first = 0;
+  int count = 0;
+  double w[kMaxFootprint + 2], dw[kMaxFootprint + 2];
+};
+
+void overlap(double lo, double len, int n, Overlap& o) {
+  const double hi = lo + len;
+  const int p0 = std::max(0, int(std::floor(lo)));
+  const int p1 = std::min(n - 1, int(std::ceil(hi)) - 1);
+  o.first = p0;
+  o.count = 0;
+  for (int p = p0; p <= p1 && o.count < kMaxFootprint + 2; ++p) {
+    const double a = std::max(lo, double(p)), b = std::min(hi, p + 1.0);
+    if (!(b > a)) continue;
+    if (o.count == 0) o.first = p;
+    o.w[o.count] = (b - a) / len;
+    o.dw[o.count] = ((hi < p + 1.0 ? 1.0 : 0.0) - (lo > p ? 1.0 : 0.0)) / len;
+    ++o.count;
+  }
+}
+
+/// The largest radius r such that every direction t_in + r (cos a, sin a) is feasible (tilt
+/// within the limit, no total internal reflection), over 64 angles.
+double feasibleRadius(const Vec3& d_in, double ior, double max_tilt_deg) {
+  const double tx = d_in.x / d_in.z, ty = d_in.y / d_in.z;
+  auto ok = [&](double r, double a) {
+    const Vec3 d = normalize(Vec3{tx + r * std::cos(a), ty + r * std::sin(a), 1.0});
+    const double tilt = requiredTiltDeg(d_in, d, ior, nullptr);
+    return tilt >= 0 && tilt <= max_tilt_deg;
+  };
+  double radius = 1e300;
+  for (int i = 0; i < 64; ++i) {
+    const double a = 2 * M_PI * i / 64;
+    double lo = 0, hi = 4;
+    for (int it = 0; it < 50; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (ok(mid, a) ? lo : hi) = mid;
+    }
+    radius = std::min(radius, lo);
+  }
+  return 0.995 * radius;
+}
+
+/// Area-weighted resampling of `src` to w x h (every output pixel the mean of the input area it
+/// covers), separable.
+std::vector<double> areaResample(const Image& src, int w, int h) {
+  auto weights = [](int n_in, int n_out) {
+    // Per output pixel: (input pixel, weight) pairs, weights summing to 1.
+    std::vector<std::vector<std::pair<int, double>>> wt(n_out);
+    const double scale = double(n_in) / n_out;
+    for (int o = 0; o < n_out; ++o) {
+      const double lo = o * scale, hi = (o + 1) * scale;
+      for (int i = int(std::floor(lo)); i < int(std::ceil(hi)) && i < n_in; ++i) {
+        const double a = std::max(lo, double(i)), b = std::min(hi, i + 1.0);
+        if (b > a) wt[o].push_back({i, (b - a) / scale});
+      }
+    }
+    return wt;
+  };
+  const auto wx = weights(src.width, w), wy = weights(src.height, h);
+  std::vector<double> rows(size_t(src.height) * w, 0.0), out(size_t(w) * h, 0.0);
+  for (int y = 0; y < src.height; ++y)
+    for (int x = 0; x < w; ++x)
+      for (const auto& [i, a] : wx[x]) rows[size_t(y) * w + x] += a * src.at(i, y);
+  for (int y = 0; y < h; ++y)
+    for (const auto& [j, b] : wy[y])
+      for (int x = 0; x < w; ++x) out[size_t(y) * w + x] += b * rows[size_t(j) * w + x];
+  return out;
+}
+
+void blurTarget(std::vector<double>& img, int w, int h, double bx, double by) {
+  if (bx > 0) {
+    const double side = bx / 8, mid = 1 - bx / 4;
+    std::vector<double> row(w);
+    for (int y = 0; y < h; ++y) {
+      double* p = &img[size_t(y) * w];
+      for (int x = 0; x < w; ++x) row[x] = mid * p[x] + side * ((x > 0 ? p[x - 1] : 0) + (x + 1 < w ? p[x + 1] : 0));
+      std::copy(row.begin(), row.end(), p);
+    }
+  }
+  if (by > 0) {
+    const double side = by / 8, mid = 1 - by / 4;
+    std::vector<double> col(h);
+    for (int x = 0; x < w; ++x) {
+      for (int y = 0; y < h; ++y)
+        col[y] = mid * img[size_t(y) * w + x] +
+                 side * ((y > 0 ? img[size_t(y - 1) * w + x] : 0) + (y + 1 < h ? img[size_t(y + 1) * w + x] : 0));
+      for (int y = 0; y < h; ++y) img[size_t(y) * w + x] = col[y];
+    }
+  }
+}
+
+/// t of cell c from the variables s (2 per cell): t = t_in + R s / sqrt(1 + |s|^2), inside the
+/// feasible disc of radius R whatever s is.
+void directionOf(const std::vector<double>& s, size_t c, double t_x, double t_y, double radius, double& tx,
+                 double& ty) {
+  const double sx = s[2 * c], sy = s[2 * c + 1];
+  const double q = radius / std::sqrt(1.0 + sx * sx + sy * sy);
+  tx = t_x + q * sx;
+  ty = t_y + q * sy;
+}
+
+class Problem {
+ public:
+  Problem(const Scene& scene, const std::vector<LevelImage>& images, double t_x, double t_y, double radius,
+          double smoothness)
+      : o_(scene.object), images_(images), tx_(t_x), ty_(t_y), radius_(radius), smooth_(smoothness) {
+    n_ = size_t(o_.nx) * o_.ny;
+    residual_.resize(images.size());
+  }
+
+  size_t cells() const { return n_; }
+
+
+  double evaluate(const std::vector<double>& s, std::vector<double>& grad) {
+    std::vector<double> t(2 * n_);
+    for (size_t c = 0; c < n_; ++c) directionOf(s, c, tx_, ty_, radius_, t[2 * c], t[2 * c + 1]);
+    // Images and residuals, one pattern per task (cells in order: the same sums on any thread count).
+    std::vector<double> loss(images_.size(), 0.0);
+    tbb::parallel_for(size_t(0), images_.size(), [&](size_t k) {
+      const LevelImage& L = images_[k];
+      std::vector<double> e(size_t(L.w) * L.h, 0.0);
+      Overlap ox, oy;
+      const double share = 1.0 / double(n_);
+      for (size_t c = 0; c < n_; ++c) {
+        double lx, ly;
+        boxOf(L, c, t[2 * c], t[2 * c + 1], lx, ly);
+        overlap(lx, L.len_x, L.w, ox);
+        overlap(ly, L.len_y, L.h, oy);
+        for (int b = 0; b < oy.count; ++b)
+          for (int a = 0; a < ox.count; ++a)
+            e[size_t(oy.first + b) * L.w + ox.first + a] += share * ox.w[a] * oy.w[b];
+      }
+      std::vector<double>& r = residual_[k];
+      r.resize(e.size());
+      double sum = 0;
+      for (size_t i = 0; i < e.size(); ++i) {
+        const double d = e[i] - L.target[i];
+        sum += d * d;
+        r[i] = 2.0 * L.weight * L.inv_norm * d;
+      }
+      loss[k] = L.weight * L.inv_norm * sum;
+    });
+    double f = 0;
+    for (double v : loss) f += v;
+    // Gradient per cell: with respect to its box's corner, then t, then s.
+    grad.assign(2 * n_, 0.0);
+    std::vector<double> off(n_, 0.0);
+    double smooth_f = 0;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 256), [&](const tbb::blocked_range<size_t>& br) {
+      Overlap ox, oy;
+      for (size_t c = br.begin(); c < br.end(); ++c) {
+        double gx = 0, gy = 0;
+        const double share = 1.0 / double(n_);
+        for (size_t k = 0; k < images_.size(); ++k) {
+          const LevelImage& L = images_[k];
+          const std::vector<double>& r = residual_[k];
+          double lx, ly;
+          boxOf(L, c, t[2 * c], t[2 * c + 1], lx, ly);
+          overlap(lx, L.len_x, L.w, ox);
+          overlap(ly, L.len_y, L.h, oy);
+          double dlx = 0, dly = 0;
+          for (int b = 0; b < oy.count; ++b)
+            for (int a = 0; a < ox.count; ++a) {
+              const double rv = r[size_t(oy.first + b) * L.w + ox.first + a];
+              dlx += rv * ox.dw[a] * oy.w[b];
+              dly += rv * ox.w[a] * oy.dw[b];
+            }
+          // Columns run towards -x and rows towards -y: d(lo)/dt = -dist / pixel.
+          gx += share * dlx * (-L.dist / L.pw);
+          gy += share * dly * (-L.dist / L.ph);
+          // Off the canvas the images see nothing: a quadratic pull back to its edge.
+          const double mu = L.weight * L.inv_norm * share * share;
+          const double cxp = lx + 0.5 * L.len_x, cyp = ly + 0.5 * L.len_y;
+          const double ex = cxp < 0 ? cxp : (cxp > L.w ? cxp - L.w : 0.0);
+          const double ey = cyp < 0 ? cyp : (cyp > L.h ? cyp - L.h : 0.0);
+          if (ex != 0 || ey != 0) {
+            off[c] += mu * (ex * ex + ey * ey);
+            gx += 2 * mu * ex * (-L.dist / L.pw);
+            gy += 2 * mu * ey * (-L.dist / L.ph);
+          }
+        }
+        if (smooth_ > 0) {
+          const int i = int(c % o_.nx), j = int(c / o_.nx);
+          auto pull = [&](size_t other) {
+            gx += 2 * smooth_ * (t[2 * c] - t[2 * other]);
+            gy += 2 * smooth_ * (t[2 * c + 1] - t[2 * other + 1]);
+          };
+          if (i > 0) pull(c - 1);
+          if (i + 1 < o_.nx) pull(c + 1);
+          if (j > 0) pull(c - o_.nx);
+          if (j + 1 < o_.ny) pull(c + o_.nx);
+        }
+        // Chain rule through t = t_in + R s / sqrt(1 + |s|^2).
+        const double sx = s[2 * c], sy = s[2 * c + 1];
+        const double q2 = 1.0 + sx * sx + sy * sy;
+        const double k3 = radius_ / (q2 * std::sqrt(q2));
+        grad[2 * c] = k3 * ((q2 - sx * sx) * gx - sx * sy * gy);
+        grad[2 * c + 1] = k3 * (-sx * sy * gx + (q2 - sy * sy) * gy);
+      }
+    });
+    if (smooth_ > 0) {
+      for (int j = 0; j < o_.ny; ++j)
+        for (int i = 0; i < o_.nx; ++i) {
+          const size_t c = size_t(j) * o_.nx + i;
+          if (i + 1 < o_.nx) smooth_f += std::pow(t[2 * c] - t[2 * c + 2], 2) + std::pow(t[2 * c + 1] - t[2 * c + 3], 2);
+          if (j + 1 < o_.ny) {
+            const size_t u = c + o_.nx;
+            smooth_f += std::pow(t[2 * c] - t[2 * u], 2) + std::pow(t[2 * c + 1] - t[2 * u + 1], 2);
+          }
+        }
+    }
+    for (double v : off) f += v;
+    return f + smooth_ * smooth_f;
+  }
+
+ private:
+  /// The low corner (in continuous pixel coordinates) of cell c's footprint box on image L.
+  void boxOf(const LevelImage& L, size_t c, double tx, double ty, double& lx, double& ly) const {
+    const int i = int(c % o_.nx), j = int(c / o_.nx);
+    const double px = -0.5 * o_.width + (i + 0.5) * o_.cellWidth() + L.dist * tx;
+    const double py = -0.5 * o_.height + (j + 0.5) * o_.cellHeight() + L.dist * ty;
+    lx = (L.x_left - px) / L.pw - 0.5 * L.len_x;
+    ly = (L.y_top - py) / L.ph - 0.5 * L.len_y;
+  }
+
+  const ObjectSpec& o_;
+  const std::vector<LevelImage>& images_;
+  double tx_, ty_, radius_, smooth_;
+  size_t n_ = 0;
+  std::vector<std::vector<double>> residual_;
+};
+
+/// Limited-memory BFGS with a backtracking (Armijo) line search; returns the final loss.
+double minimise(Problem& p, std::vector<double>& x, int iterations, int history, int& evaluations) {
+  const size_t n = x.size();
+  std::vector<double> g, g_new, d(n), x_new(n);
+  double f = p.evaluate(x, g);
+  ++evaluations;
+  std::deque<std::vector<double>> S, Y;
+  std::deque<double> rho;
+  auto dotp = [&](const std::vector<double>& a, const std::vector<double>& b) {
+    double s = 0;
+    for (size_t i = 0; i < n; ++i) s += a[i] * b[i];
+    return s;
+  };
+  for (int it = 0; it < iterations; ++it) {
+    // Two-loop recursion: d = -H g.
+    for (size_t i = 0; i < n; ++i) d[i] = -g[i];
+    std::vector<double> alpha(S.size());
+    for (size_t m = S.size(); m-- > 0;) {
+      alpha[m] = rho[m] * dotp(S[m], d);
+      for (size_t i = 0; i < n; ++i) d[i] -= alpha[m] * Y[m][i];
+    }
+    double gamma = 1.0;
+    if (!S.empty()) gamma = dotp(S.back(), Y.back()) / dotp(Y.back(), Y.back());
+    else {
+      double gmax = 0;
+      for (double v : g) gmax = std::max(gmax, std::abs(v));
+      gamma = gmax > 0 ? 0.5 / gmax : 1.0;  // first step moves a variable by at most 0.5
+    }
+    for (size_t i = 0; i < n; ++i) d[i] *= gamma;
+    for (size_t m = 0; m < S.size(); ++m) {
+      const double beta = rho[m] * dotp(Y[m], d);
+      for (size_t i = 0; i < n; ++i) d[i] += S[m][i] * (alpha[m] - beta);
+    }
+    double slope = dotp(g, d);
+    if (!(slope < 0)) {  // not a descent direction: restart from steepest descent
+      S.clear();
+      Y.clear();
+      rho.clear();
+      double gmax = 0;
+      for (double v : g) gmax = std::max(gmax, std::abs(v));
+      if (gmax == 0) break;
+      for (size_t i = 0; i < n; ++i) d[i] = -g[i] * 0.5 / gmax;
+      slope = dotp(g, d);
+    }
+    double step = 1.0, f_new = f;
+    bool accepted = false;
+    for (int ls = 0; ls < 30; ++ls) {
+      for (size_t i = 0; i < n; ++i) x_new[i] = x[i] + step * d[i];
+      f_new = p.evaluate(x_new, g_new);
+      ++evaluations;
+      if (f_new <= f + 1e-4 * step * slope) {
+        accepted = true;
+        break;
+      }
+      step *= 0.5;
+    }
+    if (!accepted) break;
+    std::vector<double> s(n), y(n);
+    for (size_t i = 0; i < n; ++i) {
+      s[i] = x_new[i] - x[i];
+      y[i] = g_new[i] - g[i];
+    }
+    const double sy = dotp(s, y);
+    if (sy > 1e-300) {
+      S.push_back(std::move(s));
+      Y.push_back(std::move(y));
+      rho.push_back(1.0 / sy);
+      if (int(S.size()) > history) {
+        S.pop_front();
+        Y.pop_front();
+        rho.pop_front();
+      }
+    }
+    const double rel = (f - f_new) / std::max(std::abs(f), 1e-300);
+    x.swap(x_new);
+    g.swap(g_new);
+    f = f_new;
+    if (rel < 1e-7) break;
+  }
+  return f;
+}
+
+
+/// Inverse of directionOf for one cell: the variables giving direction (tx, ty).
+void variablesOf(double tx, double ty, double t_x, double t_y, double radius, double& sx, double& sy) {
+  double ux = (tx - t_x) / radius, uy = (ty - t_y) / radius;
+  const double u2 = ux * ux + uy * uy;
+  if (u2 > 0.998) {  // keep inside the open disc
+    const double k = std::sqrt(0.998 / u2);
+    ux *= k;
+    uy *= k;
+  }
+  const double q = 1.0 / std::sqrt(1.0 - (ux * ux + uy * uy));
+  sx = ux * q;
+  sy = uy * q;
+}
+
+/// The variables of every cell of `scene`'s grid. Grids larger than kBaseCells per side are
+/// first solved at half the cells (recursively), interpolated, and refined on the finest
+/// opts.refine_levels levels of the image pyramid only.
+std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
+                                   double t_x, double t_y, double radius, LbfgsReport* report, int& evaluations) {
+  constexpr int kBaseCells = 64;
+  const ObjectSpec& o = scene.object;
+  const size_t n = size_t(o.nx) * o.ny;
+
+  // Pyramid depth: the coarsest level's smaller image side has about opts.coarsest_pixels.
+  int min_side = 1 << 30;
+  for (const Target& t : targets) min_side = std::min({min_side, t.receiver.res_x, t.receiver.res_y});
+  // Levels shrink the images by sqrt(2) each: gentle steps keep the layout found on the
+  // coarser level while the finer one adds detail.
+  auto shrink = [](int l) { return std::pow(2.0, 0.5 * l); };
+  int levels = 1;
+  while (min_side / shrink(levels) >= opts.coarsest_pixels) ++levels;
+
+  // Images much finer than the cells add cost, not detail: the finest level used has at most
+  // twice as many pixels per side as the grid has cells.
+  int finest = 0;
+  while (finest + 1 < levels && min_side / shrink(finest) > 2.0 * std::min(o.nx, o.ny)) ++finest;
+  std::vector<double> s(2 * n, 0.0);  // straight through
+  int iterations = opts.iterations;
+  if (o.nx > kBaseCells || o.ny > kBaseCells) {
+    Scene half = scene;
+    half.object.nx = std::max(1, (o.nx + 1) / 2);
+    half.object.ny = std::max(1, (o.ny + 1) / 2);
+    const std::vector<double> sc = solveVariables(half, targets, opts, t_x, t_y, radius, report, evaluations);
+    const ObjectSpec& h = half.object;
+    // Bilinear interpolation of the half grid's directions at this grid's cell centres.
+    std::vector<double> tc(sc.size());
+    for (size_t c = 0; c < size_t(h.nx) * h.ny; ++c) directionOf(sc, c, t_x, t_y, radius, tc[2 * c], tc[2 * c + 1]);
+    for (int j = 0; j < o.ny; ++j)
+      for (int i = 0; i < o.nx; ++i) {
+        const double fx = std::clamp((i + 0.5) * h.nx / double(o.nx) - 0.5, 0.0, h.nx - 1.0);
+        const double fy = std::clamp((j + 0.5) * h.ny / double(o.ny) - 0.5, 0.0, h.ny - 1.0);
+        const int x0 = std::min(int(fx), h.nx - 1), y0 = std::min(int(fy), h.ny - 1);
+        const int x1 = std::min(x0 + 1, h.nx - 1), y1 = std::min(y0 + 1, h.ny - 1);
+        const double ax = fx - x0, ay = fy - y0;
+        double t[2];
+        for (int d = 0; d < 2; ++d) {
+          auto at = [&](int x, int y) { return tc[2 * (size_t(y) * h.nx + x) + d]; };
+          t[d] = (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x1, y0)) + ay * ((1 - ax) * at(x0, y1) + ax * at(x1, y1));
+        }
+        const size_t c = size_t(j) * o.nx + i;
+        variablesOf(t[0], t[1], t_x, t_y, radius, s[2 * c], s[2 * c + 1]);
+      }
+    levels = std::min(levels, finest + opts.refine_levels);
+    iterations = opts.refine_iterations;
+  }
+  // The pyramid: every pattern at every level, each with a dark margin of opts.margin of its
+  // size on every side, so that light thrown off the pattern still feels the loss.
+  std::vector<std::vector<LevelImage>> pyramid(levels);
+  for (int l = finest; l < levels; ++l)
+    for (const Target& t : targets) {
+      const Receiver& r = t.receiver;
+      const int w0 = std::max(1, int(std::lround(r.res_x / shrink(l))));
+      const int h0 = std::max(1, int(std::lround(r.res_y / shrink(l))));
+      const int mx = int(std::ceil(opts.margin * w0)), my = int(std::ceil(opts.margin * h0));
+      LevelImage L;
+      L.w = w0 + 2 * mx;
+      L.h = h0 + 2 * my;
+      L.pw = r.w / w0;
+      L.ph = r.h / h0;
+      L.x_left = r.cx + 0.5 * r.w + mx * L.pw;
+      L.y_top = r.cy + 0.5 * r.h + my * L.ph;
+      L.dist = r.z - scene.referenceZ();
+      L.weight = r.weight;
+      L.len_x = std::clamp(o.cellWidth() / L.pw, 1.0, double(kMaxFootprint));
+      L.len_y = std::clamp(o.cellHeight() / L.ph, 1.0, double(kMaxFootprint));
+      std::vector<double> img = areaResample(t.pmf, w0, h0);
+      double total = 0;
+      for (double v : img) total += v;
+      L.target.assign(size_t(L.w) * L.h, 0.0);
+      for (int y = 0; y < h0; ++y)
+        for (int x = 0; x < w0; ++x) L.target[size_t(y + my) * L.w + x + mx] = img[size_t(y) * w0 + x] / total;
+      // A footprint narrower than a pixel is widened to one (so that it always has a gradient);
+      // the target gets the blur that widening gives a uniform spread of light, [b/8, 1 - b/4,
+      // b/8] per axis for a widening of b pixels, so that the widened model can still match it.
+      blurTarget(L.target, L.w, L.h, L.len_x - o.cellWidth() / L.pw, L.len_y - o.cellHeight() / L.ph);
+      double norm = 0;
+      for (double v : L.target) norm += v * v;
+      L.inv_norm = norm > 0 ? 1.0 / norm : 0.0;
+      pyramid[l].push_back(std::move(L));
+    }
+  for (int l = levels - 1; l >= finest; --l) {
+    const std::vector<LevelImage>& images = pyramid[l];
+    // Smoothness is weighed against the data term at the finest level only.
+    Problem p(scene, images, t_x, t_y, radius, l == 0 ? opts.smoothness : 0.0);
+    const double f = minimise(p, s, iterations, opts.history, evaluations);
+    if (report) report->loss_per_level.push_back(f);
+  }
+  return s;
+}
+
+}  // namespace
+
+DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
+                          LbfgsReport* report) {
+  const ObjectSpec& o = scene.object;
+  const Vec3 d_in = directionInGlass(scene.light.direction, o.ior);
+  const double t_x = d_in.x / d_in.z, t_y = d_in.y / d_in.z;
+  const double radius = feasibleRadius(d_in, o.ior, o.max_tilt_deg);
+  if (report) report->max_deflection_tan = radius;
+  int evaluations = 0;
+  const std::vector<double> s = solveVariables(scene, targets, opts, t_x, t_y, radius, report, evaluations);
+  if (report) report->evaluations = evaluations;
+  const size_t n = size_t(o.nx) * o.ny;
+  DirectionField field;
+  field.nx = o.nx;
+  field.ny = o.ny;
+  field.dirs.resize(n);
+  field.missing_mask.assign(n, 0);
+  for (size_t c = 0; c < n; ++c) {
+    double tx, ty;
+    directionOf(s, c, t_x, t_y, radius, tx, ty);
+    field.dirs[c] = normalize(Vec3{tx, ty, 1.0});
+  }
+  return field;
+}
+
+}  // namespace caustica

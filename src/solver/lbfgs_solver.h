@@ -1,0 +1,40 @@
+// The `lbfgs` solver: every cell's direction optimised at once against every pattern, by
+// L-BFGS on the footprint model, coarse to fine over an image pyramid (docs/solvers.md).
+//
+// Cell c's beam lands on receiver k as a box of the cell's size centred at x_c + d_k t_c, with
+// t_c = (d_x/d_z, d_y/d_z) its direction in air; the images are the boxes' exact overlaps with
+// the pixels, so the loss sum_k w_k ||E_k - T_k||^2 / ||T_k||^2 is piecewise quadratic in the
+// landing points and its gradient is exact and cheap. Directions are kept inside the cone the
+// tilt limit allows by a smooth change of variables. Deterministic for any thread count.
+#pragma once
+
+#include <vector>
+
+#include "image/targets.h"
+#include "scene/scene.h"
+#include "solver/joint_pmf.h"
+
+namespace caustica {
+
+struct LbfgsOptions {
+  int iterations = 60;       ///< L-BFGS iterations per pyramid level
+  int history = 8;           ///< correction pairs kept
+  int coarsest_pixels = 4;   ///< the pyramid starts where the smaller image side has this many pixels
+  double smoothness = 0.0;   ///< weight of sum over neighbours |t_c - t_c'|^2 (walls), see docs
+  double margin = 0.5;       ///< dark margin around every image, a fraction of its size per side
+  int refine_levels = 5;     ///< grids above 64 cells per side: pyramid levels run after interpolation
+  int refine_iterations = 20;  ///< L-BFGS iterations per level on those grids
+};
+
+struct LbfgsReport {
+  std::vector<double> loss_per_level;  ///< loss at the end of every level, coarse to fine
+  int evaluations = 0;                 ///< loss and gradient evaluations in all
+  double max_deflection_tan = 0;       ///< radius of the feasible disc of t used
+};
+
+/// Solves the refraction direction of every cell. `targets` on their receivers, the light and
+/// the tilt limit from `scene`.
+DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
+                          LbfgsReport* report = nullptr);
+
+}  // namespace caustica
