@@ -9,6 +9,7 @@
 
 #include "core/error.h"
 #include "core/interrupt.h"
+#include "bench/bench.h"
 #include "examples/examples.h"
 #include "geometry/validate.h"
 #include "meshio/mesh_io.h"
@@ -54,6 +55,13 @@ int run(int argc, char** argv) {
   cmd_trace->add_option("-o,--out", trace.out_dir, "output folder")->default_val("out/trace");
   cmd_trace->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, 1024));
 
+  caustica::BenchOptions bench;
+  auto* cmd_bench = app.add_subcommand("bench", "run the benchmark suite: speed against error, scaling, tracer throughput");
+  cmd_bench->add_option("--suite", bench.suite, "smoke (seconds), quick (minutes) or full")
+      ->check(CLI::IsMember({"smoke", "quick", "full"}));
+  cmd_bench->add_option("-o,--out", bench.out_dir, "output folder")->default_val("out/bench");
+  cmd_bench->add_option("--doc", bench.doc, "also write this markdown summary (docs/benchmarks.md)");
+
   std::string example_name, example_dir;
   auto* cmd_example = app.add_subcommand("example", "write a bundled scene and its images");
   cmd_example->add_option("name", example_name, "scene name")->required();
@@ -98,6 +106,8 @@ int run(int argc, char** argv) {
     std::cout << "wrote " << trace.out_dir << "/metrics.json\n";
   } else if (*cmd_report) {
     caustica::runReportJob(report, std::cout);
+  } else if (*cmd_bench) {
+    return caustica::runBench(bench, std::cout) == 0 ? 0 : 1;
   } else if (*cmd_example) {
     std::cout << caustica::writeExample(example_name, example_dir) << '\n';
   } else if (*cmd_check) {

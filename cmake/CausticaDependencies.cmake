@@ -14,6 +14,8 @@ pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 # lib3mf 1.8 (3MF export), through pkg-config. Its .pc file asks for -lzip: libzip-dev is needed
 # though Debian does not make lib3mf-dev depend on it.
 pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
+# QR codes for the bundled information-encoding scene (the seed's application).
+pkg_check_modules(QRENCODE REQUIRED IMPORTED_TARGET libqrencode)
 
 # CGAL is header-only here; keep it inside a few translation units (src/geometry/cgal_*.cpp).
 find_package(CGAL REQUIRED)

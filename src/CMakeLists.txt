@@ -7,6 +7,7 @@ add_library(caustica_core STATIC
   scene/scene.cpp
   image/image_io.cpp
   image/targets.cpp
+  image/plot.cpp
   metrics/metrics.cpp
   meshio/mesh_io.cpp
   trace/tracer.cpp
@@ -28,12 +29,13 @@ add_library(caustica_core STATIC
   pipeline/smoothing.cpp
   pipeline/optimization.cpp
   examples/examples.cpp
+  bench/bench.cpp
 )
 target_include_directories(caustica_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(caustica_core
   PUBLIC TBB::tbb nlohmann_json::nlohmann_json
   PRIVATE caustica_warnings caustica_cgal embree PkgConfig::OIIO OpenMeshCore Eigen3::Eigen
-          PkgConfig::LIB3MF ${OSD_CPU} Threads::Threads)
+          PkgConfig::LIB3MF PkgConfig::QRENCODE ${OSD_CPU} Threads::Threads)
 target_include_directories(caustica_core PRIVATE ${OSD_INCLUDE})
 
 # CGAL (and its -frounding-math) stays in its own small library, away from the hot code.

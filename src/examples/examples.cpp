@@ -3,7 +3,10 @@
 #include <cmath>
 #include <nlohmann/json.hpp>
 
+#include <qrencode.h>
+
 #include "core/atomic_file.h"
+#include "image/plot.h"
 #include "core/error.h"
 
 namespace caustica {
@@ -64,10 +67,43 @@ bool roundedSquare(double x, double y) {
   return std::abs(x) < h && std::abs(y) < h && std::hypot(qx, qy) < rc;
 }
 
+/// An image of `text` lines in the built-in 5x7 font, centred, `size` x `size` pixels.
+Image textImage(const std::vector<std::string>& lines, int size) {
+  size_t longest = 0;
+  for (const std::string& l : lines) longest = std::max(longest, l.size());
+  const int scale = std::max(1, int(size / (6.0 * longest + 2)));
+  const int line_h = 9 * scale;
+  Image img(size, size, 0.f);
+  int y = (size - line_h * int(lines.size())) / 2 + scale;
+  for (const std::string& l : lines) {
+    const int x = (size - int(l.size()) * 6 * scale + scale) / 2;
+    drawText(img, x, y, l, scale, 1.f);
+    y += line_h;
+  }
+  return img;
+}
+
+/// A QR code of `text` (libqrencode, level M), light where the code's modules are dark,
+/// with a two-module quiet zone, `px` pixels per module.
+Image qrImage(const std::string& text, int px) {
+  QRcode* code = QRcode_encodeString(text.c_str(), 0, QR_ECLEVEL_M, QR_MODE_8, 1);
+  if (!code) throw InternalError("libqrencode could not encode '" + text + "'");
+  const int n = code->width, quiet = 2, side = (n + 2 * quiet) * px;
+  Image img(side, side, 0.f);
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x)
+      if (code->data[y * n + x] & 1)
+        for (int sy = 0; sy < px; ++sy)
+          for (int sx = 0; sx < px; ++sx) img.at((x + quiet) * px + sx, (y + quiet) * px + sy) = 1.f;
+  QRcode_free(code);
+  return img;
+}
+
 struct PatternDef {
   std::string name;
-  std::function<bool(double, double)> shape;
+  std::function<bool(double, double)> shape;  ///< drawn at image_px, unless `image` is given
   double distance;
+  Image image = {};
 };
 
 std::string writeScene(const std::string& dir, const nlohmann::json& object,
@@ -79,7 +115,7 @@ std::string writeScene(const std::string& dir, const nlohmann::json& object,
   j["light"] = {{"type", "directional"}, {"direction", {0, 0, 1}}};
   j["patterns"] = nlohmann::json::array();
   for (const PatternDef& p : pats) {
-    writeGreyPng(dir + "/" + p.name + ".png", drawShape(image_px, p.shape));
+    writeGreyPng(dir + "/" + p.name + ".png", p.image.width > 0 ? p.image : drawShape(image_px, p.shape));
     j["patterns"].push_back({{"name", p.name},
                              {"image", p.name + ".png"},
                              {"distance", p.distance},
@@ -121,7 +157,7 @@ void writeGreyPng(const std::string& path, const Image& img) {
 }
 
 std::vector<std::string> exampleNames() {
-  return {"default", "single", "four-bars", "rotating-star", "similar"};
+  return {"default", "single", "four-bars", "rotating-star", "similar", "text", "qr"};
 }
 
 std::string writeExample(const std::string& name, const std::string& dir) {
@@ -162,6 +198,13 @@ std::string writeExample(const std::string& name, const std::string& dir) {
                        {"rounded", roundedSquare, 300.0}},
                       40.0, 128, trace);
   }
+  if (name == "text")
+    return writeScene(dir, object, {{"text", nullptr, 200.0, textImage({"CAUS", "TICA"}, 128)}}, 40.0, 128, trace);
+  if (name == "qr")
+    // The seed's information encoding: two QR codes at two distances.
+    return writeScene(dir, object,
+                      {{"qr_caustica", nullptr, 150.0, qrImage("caustica", 4)}, {"qr_2026", nullptr, 300.0, qrImage("2026", 4)}},
+                      40.0, 128, trace);
   std::string names;
   for (const std::string& n : exampleNames()) names += (names.empty() ? "" : ", ") + n;
   throw InputError("example '" + name + "' is not allowed: one of " + names);

@@ -347,6 +347,47 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
 }
 
 
+/// Every pattern at one pyramid level (images shrunk by `factor`), each with a dark margin of
+/// opts.margin of its size on every side, so that light thrown off the pattern still feels
+/// the loss.
+std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
+                                  double factor) {
+  const ObjectSpec& o = scene.object;
+  std::vector<LevelImage> out;
+  for (const Target& t : targets) {
+    const Receiver& r = t.receiver;
+    const int w0 = std::max(1, int(std::lround(r.res_x / factor)));
+    const int h0 = std::max(1, int(std::lround(r.res_y / factor)));
+    const int mx = int(std::ceil(opts.margin * w0)), my = int(std::ceil(opts.margin * h0));
+    LevelImage L;
+    L.w = w0 + 2 * mx;
+    L.h = h0 + 2 * my;
+    L.pw = r.w / w0;
+    L.ph = r.h / h0;
+    L.x_left = r.cx + 0.5 * r.w + mx * L.pw;
+    L.y_top = r.cy + 0.5 * r.h + my * L.ph;
+    L.dist = r.z - scene.referenceZ();
+    L.weight = r.weight;
+    L.len_x = std::clamp(o.cellWidth() / L.pw, 1.0, double(kMaxFootprint));
+    L.len_y = std::clamp(o.cellHeight() / L.ph, 1.0, double(kMaxFootprint));
+    std::vector<double> img = areaResample(t.pmf, w0, h0);
+    double total = 0;
+    for (double v : img) total += v;
+    L.target.assign(size_t(L.w) * L.h, 0.0);
+    for (int y = 0; y < h0; ++y)
+      for (int x = 0; x < w0; ++x) L.target[size_t(y + my) * L.w + x + mx] = img[size_t(y) * w0 + x] / total;
+    // A footprint narrower than a pixel is widened to one (so that it always has a gradient);
+    // the target gets the blur that widening gives a uniform spread of light, [b/8, 1 - b/4,
+    // b/8] per axis for a widening of b pixels, so that the widened model can still match it.
+    blurTarget(L.target, L.w, L.h, L.len_x - o.cellWidth() / L.pw, L.len_y - o.cellHeight() / L.ph);
+    double norm = 0;
+    for (double v : L.target) norm += v * v;
+    L.inv_norm = norm > 0 ? 1.0 / norm : 0.0;
+    out.push_back(std::move(L));
+  }
+  return out;
+}
+
 /// Inverse of directionOf for one cell: the variables giving direction (tx, ty).
 void variablesOf(double tx, double ty, double t_x, double t_y, double radius, double& sx, double& sy) {
   double ux = (tx - t_x) / radius, uy = (ty - t_y) / radius;
@@ -412,41 +453,9 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
     levels = std::min(levels, finest + opts.refine_levels);
     iterations = opts.refine_iterations;
   }
-  // The pyramid: every pattern at every level, each with a dark margin of opts.margin of its
-  // size on every side, so that light thrown off the pattern still feels the loss.
+  // The pyramid: every pattern at every level used.
   std::vector<std::vector<LevelImage>> pyramid(levels);
-  for (int l = finest; l < levels; ++l)
-    for (const Target& t : targets) {
-      const Receiver& r = t.receiver;
-      const int w0 = std::max(1, int(std::lround(r.res_x / shrink(l))));
-      const int h0 = std::max(1, int(std::lround(r.res_y / shrink(l))));
-      const int mx = int(std::ceil(opts.margin * w0)), my = int(std::ceil(opts.margin * h0));
-      LevelImage L;
-      L.w = w0 + 2 * mx;
-      L.h = h0 + 2 * my;
-      L.pw = r.w / w0;
-      L.ph = r.h / h0;
-      L.x_left = r.cx + 0.5 * r.w + mx * L.pw;
-      L.y_top = r.cy + 0.5 * r.h + my * L.ph;
-      L.dist = r.z - scene.referenceZ();
-      L.weight = r.weight;
-      L.len_x = std::clamp(o.cellWidth() / L.pw, 1.0, double(kMaxFootprint));
-      L.len_y = std::clamp(o.cellHeight() / L.ph, 1.0, double(kMaxFootprint));
-      std::vector<double> img = areaResample(t.pmf, w0, h0);
-      double total = 0;
-      for (double v : img) total += v;
-      L.target.assign(size_t(L.w) * L.h, 0.0);
-      for (int y = 0; y < h0; ++y)
-        for (int x = 0; x < w0; ++x) L.target[size_t(y + my) * L.w + x + mx] = img[size_t(y) * w0 + x] / total;
-      // A footprint narrower than a pixel is widened to one (so that it always has a gradient);
-      // the target gets the blur that widening gives a uniform spread of light, [b/8, 1 - b/4,
-      // b/8] per axis for a widening of b pixels, so that the widened model can still match it.
-      blurTarget(L.target, L.w, L.h, L.len_x - o.cellWidth() / L.pw, L.len_y - o.cellHeight() / L.ph);
-      double norm = 0;
-      for (double v : L.target) norm += v * v;
-      L.inv_norm = norm > 0 ? 1.0 / norm : 0.0;
-      pyramid[l].push_back(std::move(L));
-    }
+  for (int l = finest; l < levels; ++l) pyramid[l] = levelImages(scene, targets, opts, shrink(l));
   for (int l = levels - 1; l >= finest; --l) {
     const std::vector<LevelImage>& images = pyramid[l];
     // Smoothness is weighed against the data term at the finest level only.
@@ -458,6 +467,15 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
 }
 
 }  // namespace
+
+double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
+                       const std::vector<double>& s, std::vector<double>& grad) {
+  const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
+  const double radius = feasibleRadius(d_in, scene.object.ior, scene.object.max_tilt_deg);
+  const std::vector<LevelImage> images = levelImages(scene, targets, opts, 1.0);
+  Problem p(scene, images, d_in.x / d_in.z, d_in.y / d_in.z, radius, opts.smoothness);
+  return p.evaluate(s, grad);
+}
 
 DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
                           LbfgsReport* report) {

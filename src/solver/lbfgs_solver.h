@@ -37,4 +37,9 @@ struct LbfgsReport {
 DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
                           LbfgsReport* report = nullptr);
 
+/// The loss the finest pyramid level minimises and its gradient with respect to the solver's
+/// variables s (two per cell; s = 0 is straight through), for tests and benchmarks.
+double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
+                       const std::vector<double>& s, std::vector<double>& grad);
+
 }  // namespace caustica

@@ -1,0 +1,490 @@
+#include "bench/bench.h"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/rng.h"
+#include "examples/examples.h"
+#include "geometry/facets.h"
+#include "image/plot.h"
+#include "pipeline/outputs.h"
+#include "trace/tracer.h"
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace caustica {
+namespace {
+
+const std::vector<std::string> kScenes = {"single", "default", "similar", "four-bars", "rotating-star", "text", "qr"};
+
+struct RunResult {
+  BenchRun run;
+  bool ok = false;
+  std::string error;
+  double wall_s = 0, peak_mb = 0;
+  json metrics;
+  // From metrics.json: the STL stage's means over patterns, and seconds.
+  double rel_l2 = NAN, ssim = NAN, efficiency = NAN, total_s = NAN, solve_s = NAN, optimize_s = 0;
+  size_t patterns = 0;
+};
+
+std::string readFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string lastLines(const std::string& text, size_t n) {
+  size_t pos = text.size();
+  for (size_t k = 0; k <= n && pos > 0; ++k) pos = text.rfind('\n', pos - 1);
+  return pos == std::string::npos ? text : text.substr(pos + 1);
+}
+
+/// The scene of one run: the bundled example with the run's grid, rays, solver and steps.
+std::string writeRunScene(const BenchRun& r, const std::string& scene_dir, const std::string& run_dir) {
+  json j = json::parse(readFile(scene_dir + "/scene.json"));
+  j["object"]["cells"] = {r.cells, r.cells};
+  j["trace"]["rays_per_cell"] = r.rays_per_cell;
+  j["solver"] = {{"name", r.solver}};
+  if (r.optimize) j["optimize"] = {{"placement", json::object()}, {"shape", json::object()}};
+  for (auto& p : j["patterns"]) p["image"] = fs::absolute(scene_dir + "/" + p["image"].get<std::string>()).string();
+  ensureDirectory(run_dir);
+  const std::string path = run_dir + "/scene.json";
+  writeFileAtomically(path, [&](std::ostream& o) { o << j.dump(2) << "\n"; });
+  return path;
+}
+
+/// Runs `caustica design` on the scene as a child process; its output goes to `log_path`.
+RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::string& run_dir) {
+  RunResult res;
+  res.run = r;
+  const std::string exe = fs::read_symlink("/proc/self/exe").string();
+  const std::string out = run_dir + "/out", log_path = run_dir + "/log.txt";
+  std::vector<std::string> args = {exe, "design", scene_path, "-o", out};
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  const auto t0 = std::chrono::steady_clock::now();
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, exe.c_str(), &fa, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) throw IoError("bench: cannot start " + exe + ": " + std::strerror(rc));
+  int status = 0;
+  struct rusage ru {};
+  while (wait4(pid, &status, 0, &ru) < 0 && errno == EINTR) {
+  }
+  res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  res.peak_mb = double(ru.ru_maxrss) / 1024.0;
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    res.error = "exit " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status)) + ": " +
+                lastLines(readFile(log_path), 2);
+    return res;
+  }
+  res.metrics = json::parse(readFile(out + "/metrics.json"));
+  res.ok = true;
+  res.total_s = res.metrics["seconds_total"].get<double>();
+  if (res.metrics.contains("optimization")) res.optimize_s = res.metrics["optimization"]["seconds"].get<double>();
+  for (const json& s : res.metrics["stages"]) {
+    if (s["name"] == "model") res.solve_s = s["seconds"].get<double>();
+    if (s["name"] != "stl") continue;
+    double e = 0, q = 0, f = 0;
+    for (const json& p : s["patterns"]) {
+      e += p["rel_l2"].get<double>();
+      q += p["ssim"].get<double>();
+      f += p["efficiency"].get<double>();
+    }
+    res.patterns = s["patterns"].size();
+    res.rel_l2 = e / res.patterns;
+    res.ssim = q / res.patterns;
+    res.efficiency = f / res.patterns;
+  }
+  return res;
+}
+
+std::string machineName() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line, model = "unknown CPU";
+  while (std::getline(in, line))
+    if (line.rfind("model name", 0) == 0) {
+      model = line.substr(line.find(':') + 2);
+      break;
+    }
+  const double mem = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGE_SIZE)) / 1073741824.0;
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%s, %u logical cores, %.0f GiB", model.c_str(), std::thread::hardware_concurrency(), mem);
+  return buf;
+}
+
+/// Least-squares slope of log(y) against log(x).
+double logLogSlope(const std::vector<double>& x, const std::vector<double>& y) {
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  const double n = double(x.size());
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double a = std::log(x[i]), b = std::log(y[i]);
+    sx += a;
+    sy += b;
+    sxx += a * a;
+    sxy += a * b;
+  }
+  const double d = n * sxx - sx * sx;
+  return d > 0 ? (n * sxy - sx * sy) / d : NAN;
+}
+
+struct Throughput {
+  double segments_per_s = 0, paths_per_s = 0, raw_rays_per_s = 0;
+};
+
+/// The tracer on a 256 x 256 faceted sheet beside raw rtcIntersect1 on the same mesh.
+Throughput measureTracer() {
+  constexpr int kCells = 256;
+  constexpr double kSize = 50.0;
+  FacetField f;
+  f.nx = f.ny = kCells;
+  f.width = f.height = kSize;
+  Rng rng(256);
+  for (int c = 0; c < kCells * kCells; ++c) {
+    f.z0.push_back(6.0);
+    f.a.push_back(0.6 * rng.uniform() - 0.3);
+    f.b.push_back(0.6 * rng.uniform() - 0.3);
+  }
+  const Tracer tracer(facetSheet(f));
+  Receiver r;
+  r.name = "r";
+  r.z = 206;
+  r.w = r.h = 100;
+  r.res_x = r.res_y = 256;
+  TraceOptions o;
+  o.width = o.height = kSize;
+  o.nx = o.ny = kCells;
+  o.rays_per_cell = 4;
+  o.start_inside = true;
+  Throughput t;
+  double trace_s = 0, raw_s = 0;
+  uint64_t segments = 0, paths = 0, raw = 0;
+  for (int rep = 0; rep < 3; ++rep) {
+    auto t0 = std::chrono::steady_clock::now();
+    const TraceResult tr = tracer.trace({r}, o);
+    trace_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    segments += tr.segments;
+    paths += tr.paths;
+    t0 = std::chrono::steady_clock::now();
+    rawEmbreeUpRays(tracer, kSize, kSize, 2 * kCells);
+    raw_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    raw += uint64_t(4) * kCells * kCells;
+  }
+  t.segments_per_s = segments / trace_s;
+  t.paths_per_s = paths / trace_s;
+  t.raw_rays_per_s = raw / raw_s;
+  return t;
+}
+
+Rgb colourOf(const std::string& config) {
+  if (config == "lbfgs") return {0.1f, 0.45f, 0.85f};
+  if (config == "joint-pmf+opt") return {0.9f, 0.5f, 0.1f};
+  return {0.75f, 0.15f, 0.15f};
+}
+
+std::string fmt(double v, int digits = 3) {
+  if (!std::isfinite(v)) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+  return buf;
+}
+
+}  // namespace
+
+std::string BenchRun::config() const { return solver == "lbfgs" ? "lbfgs" : (optimize ? "joint-pmf+opt" : "joint-pmf"); }
+
+std::string BenchRun::id() const {
+  return scene + "_" + config() + "_" + std::to_string(cells) + "_r" + std::to_string(rays_per_cell);
+}
+
+std::vector<BenchRun> benchSuite(const std::string& suite) {
+  std::vector<BenchRun> runs;
+  auto configs = [&](const std::string& scene, int cells, int rays) {
+    runs.push_back({scene, "joint-pmf", false, cells, rays});
+    runs.push_back({scene, "joint-pmf", true, cells, rays});
+    runs.push_back({scene, "lbfgs", false, cells, rays});
+  };
+  if (suite == "smoke") {
+    runs.push_back({"single", "joint-pmf", false, 16, 4});
+    runs.push_back({"single", "lbfgs", false, 16, 4});
+    runs.push_back({"default", "joint-pmf", true, 16, 4});
+    runs.push_back({"default", "lbfgs", false, 24, 4});
+    return runs;
+  }
+  if (suite == "quick") {
+    for (const std::string& s : kScenes) configs(s, 64, 16);
+    for (int cells : {128, 256}) {  // the scaling series
+      runs.push_back({"default", "joint-pmf", false, cells, 16});
+      runs.push_back({"default", "lbfgs", false, cells, 16});
+    }
+    return runs;
+  }
+  if (suite == "full") {
+    for (int cells : {64, 128, 256})
+      for (const std::string& s : kScenes) configs(s, cells, 16);
+    runs.push_back({"default", "joint-pmf", false, 512, 16});
+    runs.push_back({"default", "lbfgs", false, 512, 16});
+    for (int rays : {4, 64}) {
+      runs.push_back({"default", "joint-pmf", false, 128, rays});
+      runs.push_back({"default", "lbfgs", false, 128, rays});
+    }
+    return runs;
+  }
+  throw InputError("--suite: '" + suite + "' is not allowed: smoke, quick or full");
+}
+
+int runBench(const BenchOptions& opts, std::ostream& log) {
+  const std::vector<BenchRun> runs = benchSuite(opts.suite);
+  const std::string dir = opts.out_dir;
+  ensureDirectory(dir);
+  const std::string machine = machineName();
+  log << "bench: suite " << opts.suite << ", " << runs.size() << " runs, on " << machine << "\n";
+  const auto t_start = std::chrono::steady_clock::now();
+
+  std::map<std::string, std::string> scene_dirs;
+  std::vector<RunResult> results;
+  int failed = 0;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    const BenchRun& r = runs[i];
+    if (!scene_dirs.count(r.scene)) {
+      const std::string sd = dir + "/scenes/" + r.scene;
+      writeExample(r.scene, sd);
+      scene_dirs[r.scene] = sd;
+    }
+    const std::string run_dir = dir + "/runs/" + r.id();
+    const std::string scene_path = writeRunScene(r, scene_dirs[r.scene], run_dir);
+    RunResult res = runOne(r, scene_path, run_dir);
+    char line[256];
+    if (res.ok)
+      std::snprintf(line, sizeof line, "[%2zu/%zu] %-40s %7.2f s  rel_l2 %.3f  ssim %.3f  eff %.3f  %6.0f MB\n", i + 1,
+                    runs.size(), r.id().c_str(), res.total_s, res.rel_l2, res.ssim, res.efficiency, res.peak_mb);
+    else
+      std::snprintf(line, sizeof line, "[%2zu/%zu] %-40s FAILED (%s)\n", i + 1, runs.size(), r.id().c_str(), res.error.c_str());
+    log << line << std::flush;
+    failed += !res.ok;
+    results.push_back(std::move(res));
+  }
+  const double bench_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  const Throughput tp = measureTracer();
+
+  // bench.csv: one row per run, stage and pattern.
+  std::ostringstream csv;
+  csv << "run,scene,config,cells,rays_per_cell,ok,wall_s,total_s,peak_mb,stage,stage_s,pattern,rel_l2,ssim,efficiency\n";
+  for (const RunResult& r : results) {
+    const std::string head = r.run.id() + "," + r.run.scene + "," + r.run.config() + "," + std::to_string(r.run.cells) + "," +
+                             std::to_string(r.run.rays_per_cell) + "," + (r.ok ? "1" : "0") + "," + fmt(r.wall_s, 6) + "," +
+                             fmt(r.total_s, 6) + "," + fmt(r.peak_mb, 6);
+    if (!r.ok) {
+      csv << head << ",,,,,,\n";
+      continue;
+    }
+    for (const json& s : r.metrics["stages"])
+      for (const json& p : s["patterns"])
+        csv << head << "," << s["name"].get<std::string>() << "," << fmt(s["seconds"].get<double>(), 6) << ","
+            << p["name"].get<std::string>() << "," << fmt(p["rel_l2"].get<double>(), 6) << "," << fmt(p["ssim"].get<double>(), 6)
+            << "," << fmt(p["efficiency"].get<double>(), 6) << "\n";
+  }
+  const std::string csv_text = csv.str();
+  writeFileAtomically(dir + "/bench.csv", [&](std::ostream& o) { o << csv_text; });
+
+  // bench.json: every run with its stages, plus the fits and the tracer.
+  json bj;
+  bj["suite"] = opts.suite;
+  bj["machine"] = machine;
+  bj["seconds"] = bench_s;
+  bj["runs"] = json::array();
+  for (const RunResult& r : results) {
+    json rj = {{"id", r.run.id()},       {"scene", r.run.scene},          {"config", r.run.config()},
+               {"cells", r.run.cells},   {"rays_per_cell", r.run.rays_per_cell}, {"ok", r.ok},
+               {"wall_s", r.wall_s},     {"peak_mb", r.peak_mb}};
+    if (!r.ok) rj["error"] = r.error;
+    else {
+      rj["total_s"] = r.total_s;
+      rj["solve_s"] = r.solve_s;
+      rj["optimize_s"] = r.optimize_s;
+      rj["mean_rel_l2"] = r.rel_l2;
+      rj["mean_ssim"] = r.ssim;
+      rj["mean_efficiency"] = r.efficiency;
+      rj["stages"] = r.metrics["stages"];
+    }
+    bj["runs"].push_back(rj);
+  }
+  // Scaling: time against cells on the default scene, per solver.
+  json fits = json::object();
+  std::vector<Series> scaling;
+  for (const std::string cfg : {"joint-pmf", "lbfgs"}) {
+    Series s;
+    Series solve;
+    for (const RunResult& r : results)
+      if (r.ok && r.run.scene == "default" && r.run.config() == cfg && r.run.rays_per_cell == 16) {
+        s.x.push_back(double(r.run.cells) * r.run.cells);
+        s.y.push_back(r.total_s);
+        solve.x.push_back(double(r.run.cells) * r.run.cells);
+        solve.y.push_back(r.solve_s);
+      }
+    if (s.x.size() < 2) continue;
+    const double k = logLogSlope(s.x, s.y), ks = logLogSlope(solve.x, solve.y);
+    fits[cfg] = {{"design_exponent", k}, {"solve_exponent", ks}, {"cells", s.x}, {"design_s", s.y}, {"solve_s", solve.y}};
+    s.label = cfg + ": design M^" + fmt(k, 2);
+    s.colour = colourOf(cfg);
+    scaling.push_back(s);
+    solve.label = cfg + ": solve M^" + fmt(ks, 2);
+    solve.colour = {s.colour[0] * 0.6f + 0.4f, s.colour[1] * 0.6f + 0.4f, s.colour[2] * 0.6f + 0.4f};
+    scaling.push_back(solve);
+  }
+  bj["scaling"] = fits;
+  bj["tracer"] = {{"segments_per_s", tp.segments_per_s}, {"paths_per_s", tp.paths_per_s},
+                  {"raw_rtcIntersect1_rays_per_s", tp.raw_rays_per_s}, {"ratio", tp.segments_per_s / tp.raw_rays_per_s}};
+  // Error against time, a curve per solver; the Pareto front over every run.
+  std::vector<Series> evt;
+  std::vector<const RunResult*> ok_runs;
+  for (const RunResult& r : results)
+    if (r.ok) ok_runs.push_back(&r);
+  for (const std::string cfg : {"joint-pmf", "joint-pmf+opt", "lbfgs"}) {
+    std::vector<const RunResult*> v;
+    for (const RunResult* r : ok_runs)
+      if (r->run.config() == cfg) v.push_back(r);
+    if (v.empty()) continue;
+    std::sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->total_s < b->total_s; });
+    Series s;
+    s.label = cfg;
+    s.colour = colourOf(cfg);
+    s.line = false;
+    for (const RunResult* r : v) {
+      s.x.push_back(r->total_s);
+      s.y.push_back(r->rel_l2);
+    }
+    evt.push_back(s);
+  }
+  {
+    std::vector<const RunResult*> v = ok_runs;
+    std::sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->total_s < b->total_s; });
+    Series front;
+    front.label = "Pareto front";
+    front.colour = {0, 0, 0};
+    front.filled = true;
+    json pj = json::array();
+    double best = 1e300;
+    for (const RunResult* r : v)
+      if (r->rel_l2 < best) {
+        best = r->rel_l2;
+        front.x.push_back(r->total_s);
+        front.y.push_back(r->rel_l2);
+        pj.push_back(r->run.id());
+      }
+    evt.push_back(front);
+    bj["pareto_front"] = pj;
+  }
+  writeJson(dir + "/bench.json", bj);
+
+  PlotSpec ps;
+  ps.title = "ERROR AGAINST TIME (" + opts.suite + " SUITE, STL STAGE)";
+  ps.x_label = "design seconds";
+  ps.y_label = "mean rel_l2";
+  ps.log_x = true;
+  writePlot(dir + "/error_vs_time.png", ps, evt);
+  PlotSpec sc;
+  sc.title = "TIME AGAINST CELLS, DEFAULT SCENE";
+  sc.x_label = "cells M";
+  sc.y_label = "seconds";
+  sc.log_x = sc.log_y = true;
+  writePlot(dir + "/scaling.png", sc, scaling);
+  PlotSpec tps;
+  tps.title = "TRACER AGAINST RAW EMBREE, 256x256 FACETED SHEET";
+  tps.x_label = "million per second";
+  tps.height = 260;
+  tps.notes = {"ratio tracer segments / raw rays: " + fmt(tp.segments_per_s / tp.raw_rays_per_s, 3)};
+  writeBarChart(dir + "/tracer.png", tps, {"tracer segments", "tracer paths", "raw rtcIntersect1"},
+                {tp.segments_per_s / 1e6, tp.paths_per_s / 1e6, tp.raw_rays_per_s / 1e6},
+                {{0.1f, 0.45f, 0.85f}, {0.4f, 0.65f, 0.95f}, {0.3f, 0.3f, 0.3f}});
+  log << "bench: " << results.size() - failed << " of " << results.size() << " runs ok in " << fmt(bench_s, 4)
+      << " s; wrote " << dir << "/bench.csv, bench.json, error_vs_time.png, scaling.png, tracer.png\n";
+
+  if (!opts.doc.empty()) {
+    // The markdown summary, with the plots copied beside it.
+    const fs::path doc(opts.doc);
+    const fs::path img_dir = doc.parent_path() / "bench";
+    ensureDirectory(img_dir.string());
+    for (const char* name : {"error_vs_time.png", "scaling.png", "tracer.png"})
+      fs::copy_file(dir + "/" + name, img_dir / name, fs::copy_options::overwrite_existing);
+    std::time_t now = std::time(nullptr);
+    char date[32];
+    std::strftime(date, sizeof date, "%Y-%m-%d", std::gmtime(&now));
+    std::ostringstream md;
+    md << "# Benchmarks\n\n"
+       << "Generated by `build/bin/caustica bench --suite " << opts.suite << " --doc " << opts.doc << "` on " << date
+       << ", on " << machine << " (Release build). The suite is defined in `src/bench/bench.cpp`; every run is a separate "
+       << "`caustica design` process on a bundled scene (`caustica example NAME`) with the run's cell grid, rays per cell "
+       << "and solver; `joint-pmf+opt` is the seed's joint pmf with both optimisation steps. Errors are the means over "
+       << "the patterns at the `stl` stage (the written STL, re-traced with Embree). Seconds are the whole design "
+       << "(solve, mesh, CGAL check, traces, exports, report). The suite took " << fmt(bench_s, 4) << " s.\n\n";
+    md << "## Runs\n\n| scene | solver | cells | rays/cell | design s | solve s | rel_l2 | ssim | efficiency | peak MB |\n"
+       << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    for (const RunResult& r : results) {
+      md << "| " << r.run.scene << " | " << r.run.config() << " | " << r.run.cells << "² | " << r.run.rays_per_cell << " | ";
+      if (!r.ok) {
+        md << "failed: " << r.error << " | | | | | |\n";
+        continue;
+      }
+      md << fmt(r.total_s) << " | " << fmt(r.solve_s + r.optimize_s) << " | " << fmt(r.rel_l2) << " | " << fmt(r.ssim) << " | "
+         << fmt(r.efficiency) << " | " << fmt(r.peak_mb, 4) << " |\n";
+    }
+    // lbfgs against joint-pmf + both steps, scene by scene at the same grid (issue goals).
+    md << "\n## lbfgs against joint-pmf with both optimisation steps\n\n"
+       << "| scene | cells | rel_l2 lbfgs / joint-pmf+opt | time lbfgs / joint-pmf+opt |\n| --- | --- | --- | --- |\n";
+    for (const RunResult& a : results)
+      for (const RunResult& b : results)
+        if (a.ok && b.ok && a.run.config() == "lbfgs" && b.run.config() == "joint-pmf+opt" && a.run.scene == b.run.scene &&
+            a.run.cells == b.run.cells && a.run.rays_per_cell == b.run.rays_per_cell)
+          md << "| " << a.run.scene << " | " << a.run.cells << "² | " << fmt(a.rel_l2 / b.rel_l2) << " | "
+             << fmt(a.total_s / b.total_s) << " |\n";
+    md << "\n## Scaling\n\nLeast-squares slopes of log(seconds) against log(cells) on the default scene:\n\n"
+       << "| solver | design exponent | solve exponent |\n| --- | --- | --- |\n";
+    for (auto& [cfg, f] : fits.items())
+      md << "| " << cfg << " | " << fmt(f["design_exponent"].get<double>()) << " | " << fmt(f["solve_exponent"].get<double>())
+         << " |\n";
+    md << "\n![scaling](bench/scaling.png)\n\n## Error against time\n\nEvery run of the suite; the Pareto front "
+       << "(no run both faster and more accurate) is marked.\n\n![error against time](bench/error_vs_time.png)\n\n"
+       << "## Tracer throughput\n\nA 256 x 256-cell faceted sheet (random tilts up to 0.3), 4 rays per cell from inside "
+       << "the glass, against raw `rtcIntersect1` rays straight up through the same mesh: tracer "
+       << fmt(tp.segments_per_s / 1e6) << " M segments/s (" << fmt(tp.paths_per_s / 1e6) << " M paths/s), raw Embree "
+       << fmt(tp.raw_rays_per_s / 1e6) << " M rays/s, ratio " << fmt(tp.segments_per_s / tp.raw_rays_per_s) << ".\n\n"
+       << "![tracer](bench/tracer.png)\n\n"
+       << "## Kernels (Google Benchmark)\n\n`build/bin/bench_tracer` (tracer against raw Embree) and "
+       << "`build/bin/bench_kernels` (fast model, joint pmf, lbfgs loss and gradient, wall construction, CGAL check) "
+       << "measure the hot kernels alone; run them with `--benchmark_min_time=2`.\n";
+    const std::string text = md.str();
+    writeFileAtomically(opts.doc, [&](std::ostream& o) { o << text; });
+    log << "bench: wrote " << opts.doc << " and " << img_dir.string() << "/*.png\n";
+  }
+  return failed;
+}
+
+}  // namespace caustica

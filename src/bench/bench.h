@@ -1,0 +1,35 @@
+// `caustica bench`: the documented suite of bundled scenes run over solvers, cell grids and
+// rays per cell, each run a separate `caustica design` process (so its peak memory is its own);
+// writes bench.csv, bench.json, PNG plots and, on request, docs/benchmarks.md.
+#pragma once
+
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace caustica {
+
+struct BenchOptions {
+  std::string suite = "quick";  ///< "smoke" (seconds, for CI), "quick" (minutes) or "full"
+  std::string out_dir = "out/bench";
+  std::string doc;              ///< when set, also writes this markdown summary (docs/benchmarks.md)
+};
+
+/// One run of the suite, as the bench plans it.
+struct BenchRun {
+  std::string scene;     ///< a bundled example name
+  std::string solver;    ///< joint-pmf or lbfgs
+  bool optimize = false; ///< joint-pmf with the seed's two-step optimisation
+  int cells = 64;        ///< per side
+  int rays_per_cell = 16;
+  std::string id() const;
+  std::string config() const;  ///< "joint-pmf", "joint-pmf+opt" or "lbfgs"
+};
+
+/// The runs of a suite, in order. Throws InputError for an unknown suite.
+std::vector<BenchRun> benchSuite(const std::string& suite);
+
+/// Runs the suite; returns the number of runs that failed (their rows say why).
+int runBench(const BenchOptions& opts, std::ostream& log);
+
+}  // namespace caustica

@@ -1,0 +1,155 @@
+// The lbfgs solver: its gradient against finite differences, known answers, the tilt limit,
+// determinism across thread counts, and the margin over the seed's joint pmf it must keep.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+
+#include "geometry/facets.h"
+#include "image/targets.h"
+#include "optics/optics.h"
+#include "solver/candidates.h"
+#include "solver/fast_model.h"
+#include "solver/joint_pmf.h"
+#include "solver/lbfgs_solver.h"
+#include "solver/optimize.h"
+#include "core/rng.h"
+#include "test_util.h"
+
+namespace caustica {
+namespace {
+
+using testing::TempDir;
+using testing::writeTestScene;
+
+template <class F>
+Image mask(int n, F inside) {
+  Image img(n, n, 0.f);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      if (inside(c, r)) img.at(c, r) = 1.f;
+  return img;
+}
+
+/// rel_l2 of the fast model of `field` against every target.
+std::vector<double> modelRelL2(const Scene& scene, const std::vector<Target>& targets, const DirectionField& field) {
+  std::vector<Receiver> rs;
+  for (const Target& t : targets) rs.push_back(t.receiver);
+  const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
+  const FacetField f = facetsFromDirections(scene.object, d_in, field.dirs, scene.referenceZ());
+  const std::vector<Image> model = fastModel(f, field.dirs, d_in, scene.object.ior, rs);
+  std::vector<double> out;
+  for (size_t k = 0; k < targets.size(); ++k) {
+    double se = 0;
+    for (float v : model[k].pixels) se += v;
+    std::vector<double> one;
+    seedCost({model[k]}, se, {targets[k]}, &one);
+    out.push_back(one[0]);
+  }
+  return out;
+}
+
+TEST(Lbfgs, GradientMatchesFiniteDifferences) {
+  TempDir dir;
+  const Image ring = mask(16, [](int c, int r) {
+    const double d = std::hypot(c - 7.5, r - 7.5);
+    return d > 3 && d < 6;
+  });
+  const std::string path = writeTestScene(dir.path(), 20, 20, 12, 12, 5, {{"ring", 100, 20, 20, ring}, {"flat", 200, 24, 24, {}}});
+  const Scene scene = loadScene(path);
+  const std::vector<Target> targets = loadTargets(scene);
+  LbfgsOptions opts;
+  opts.smoothness = 1e-3;
+  Rng rng(5);
+  std::vector<double> s(2 * 144);
+  for (double& v : s) v = 0.6 * (2 * rng.uniform() - 1);
+  std::vector<double> g, scratch;
+  lbfgsFinestLoss(scene, targets, opts, s, g);
+  int checked = 0, agreeing = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const size_t i = size_t(rng.below(s.size()));
+    const double h = 1e-6;
+    std::vector<double> sp = s, sm = s;
+    sp[i] += h;
+    sm[i] -= h;
+    const double fd = (lbfgsFinestLoss(scene, targets, opts, sp, scratch) - lbfgsFinestLoss(scene, targets, opts, sm, scratch)) / (2 * h);
+    // The loss is piecewise quadratic: a kink between the two probes is rare but possible.
+    ++checked;
+    agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
+  }
+  EXPECT_GE(agreeing, checked - 2) << agreeing << " of " << checked;
+}
+
+TEST(Lbfgs, UniformTargetOverTheApertureStaysFlat) {
+  TempDir dir;
+  const std::string path = writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"flat", 100, 20, 20, {}}});
+  const Scene scene = loadScene(path);
+  const DirectionField f = solveLbfgs(scene, loadTargets(scene), {});
+  // Every landing point within a quarter pixel (pixels are 1.25 mm) of straight through.
+  for (const Vec3& d : f.dirs) {
+    EXPECT_NEAR(d.x / d.z * 100, 0.0, 0.3125);
+    EXPECT_NEAR(d.y / d.z * 100, 0.0, 0.3125);
+  }
+}
+
+TEST(Lbfgs, ShiftedSquareDeflectsEveryCellByTheShift) {
+  // The target: the aperture's own square moved 4 mm towards +x at 100 mm; columns run
+  // towards -x, so the lit block sits at the low columns of a 40 mm receiver.
+  TempDir dir;
+  const Image shifted = mask(32, [](int c, int r) { return c >= 6 && c < 22 && r >= 8 && r < 24; });  // 1.25 mm pixels
+  const std::string path = writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"shifted", 100, 40, 40, shifted}});
+  const Scene scene = loadScene(path);
+  const std::vector<Target> targets = loadTargets(scene);
+  const DirectionField f = solveLbfgs(scene, targets, {});
+  // Lit x range: 20 - 22 * 1.25 = -7.5 to 20 - 6 * 1.25 = 12.5, i.e. the aperture moved +2.5 mm.
+  double mean = 0;
+  for (const Vec3& d : f.dirs) mean += d.x / d.z / double(f.dirs.size());
+  EXPECT_NEAR(mean * 100.0, 2.5, 0.3);
+  EXPECT_LT(modelRelL2(scene, targets, f)[0], 0.15);
+}
+
+TEST(Lbfgs, NeverExceedsTheTiltLimit) {
+  // A target off to the side, farther than a 10 degree facet can throw the light.
+  TempDir dir;
+  const Image spot = mask(16, [](int c, int r) { return c < 3 && r < 3; });
+  const std::string path =
+      writeTestScene(dir.path(), 20, 20, 12, 12, 5, {{"far", 60, 200, 200, spot}}, 16, /*max_tilt=*/10.0);
+  const Scene scene = loadScene(path);
+  const DirectionField f = solveLbfgs(scene, loadTargets(scene), {});
+  const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
+  const FacetField facets = facetsFromDirections(scene.object, d_in, f.dirs, scene.referenceZ());
+  EXPECT_LE(maxTiltDeg(facets), 10.0 + 1e-9);
+  EXPECT_GT(maxTiltDeg(facets), 9.0);  // it does lean as far as allowed towards the spot
+}
+
+TEST(Lbfgs, SameDirectionsOnOneAndTwoThreads) {
+  TempDir dir;
+  const std::string scene_path = writeExample("default", dir.file("scene"));
+  const Scene scene = loadScene(scene_path);
+  const std::vector<Target> targets = loadTargets(scene);
+  auto run = [&](int threads) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    return solveLbfgs(scene, targets, {});
+  };
+  const DirectionField a = run(1), b = run(2);
+  ASSERT_EQ(a.dirs.size(), b.dirs.size());
+  for (size_t c = 0; c < a.dirs.size(); ++c) {
+    ASSERT_EQ(a.dirs[c].x, b.dirs[c].x) << c;
+    ASSERT_EQ(a.dirs[c].y, b.dirs[c].y) << c;
+  }
+}
+
+TEST(Lbfgs, HalvesTheJointPmfErrorOnTheDefaultScene) {
+  TempDir dir;
+  const Scene scene = loadScene(writeExample("default", dir.file("scene")));
+  const std::vector<Target> targets = loadTargets(scene);
+  std::vector<Receiver> rs;
+  for (const Target& t : targets) rs.push_back(t.receiver);
+  const DirectionField lb = solveLbfgs(scene, targets, {});
+  const DirectionField jp = solveJointPmf(scene, targets, buildCandidates(scene, rs), {true, 1});
+  const std::vector<double> e_lb = modelRelL2(scene, targets, lb), e_jp = modelRelL2(scene, targets, jp);
+  for (size_t k = 0; k < targets.size(); ++k) EXPECT_LT(e_lb[k], 0.5 * e_jp[k]) << targets[k].receiver.name;
+}
+
+}  // namespace
+}  // namespace caustica
