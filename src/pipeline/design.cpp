@@ -155,6 +155,27 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   }
   std::vector<Receiver> receivers;
   for (const Target& t : targets) receivers.push_back(t.receiver);
+  nlohmann::json warnings = nlohmann::json::array();
+  {
+    // Patterns the light cannot reach within the tilt limit: an error when none of the
+    // rectangle can be lit, a warning when part of it cannot.
+    const std::vector<double> reach = reachableFraction(scene, receivers);
+    for (size_t k = 0; k < reach.size(); ++k) {
+      const PatternSpec& p = scene.patterns[k];
+      const std::string who = "patterns[" + std::to_string(k) + "] ('" + p.name + "')";
+      char pct[32];
+      std::snprintf(pct, sizeof pct, "%.1f%%", 100 * reach[k]);
+      if (reach[k] == 0)
+        throw InputError(scene.path + ": " + who + ": no facet tilted at most object.max_tilt_deg (" +
+                         std::to_string(obj.max_tilt_deg) + " degrees) can throw light into its rectangle at " +
+                         std::to_string(p.distance) + " mm; use a larger max_tilt_deg, or move the pattern towards the axis");
+      if (reach[k] < 0.999) {
+        const std::string w = who + ": only " + pct + " of its rectangle can receive light within object.max_tilt_deg; the rest stays dark";
+        log << "warning: " << w << "\n";
+        warnings.push_back(w);
+      }
+    }
+  }
 
   // Solve.
   const DirectionGrid grid = buildCandidates(scene, receivers);
@@ -310,6 +331,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   j["seed"] = scene.solver.seed;
   j["cells"] = {obj.nx, obj.ny};
   j["seconds_total"] = res.seconds_total;
+  j["warnings"] = warnings;
   j["missing_cells"] = res.missing_cells;
   j["unreachable_cells"] = res.unreachable_cells;
   j["candidates"] = grid.nu * size_t(grid.nv);

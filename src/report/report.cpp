@@ -202,17 +202,29 @@ nlohmann::json analyseMesh(const TriMesh& mesh, const ReportOptions& opts) {
   nlohmann::json milling;
   if (probed && probes_hit) {
     const double r = opts.tool_radius_mm;
-    const auto cut = ballCut(top, N, pitch, r);
+    // A tool much wider than the probe pitch: mill a grid of blocks (each block's highest
+    // probe), so that the ball spans at most ~24 probes; the cost stays bounded.
+    const int block = std::max(1, int(std::ceil(r / pitch / 24.0)));
+    const int M = (N + block - 1) / block;
+    std::vector<double> coarse(size_t(M) * M, -1e300);
+    for (int j = 0; j < N; ++j)
+      for (int i = 0; i < N; ++i) {
+        double& c = coarse[size_t(j / block) * M + i / block];
+        c = std::max(c, top[size_t(j) * N + i]);
+      }
+    const auto cut = ballCut(coarse, M, pitch * block, r);
     double max_left = 0;
     size_t uncut = 0;
-    for (size_t k = 0; k < top.size(); ++k) {
-      const double left = cut[k] - top[k];
-      max_left = std::max(max_left, left);
-      uncut += left > 0.01;
-    }
+    for (int j = 0; j < N; ++j)
+      for (int i = 0; i < N; ++i) {
+        const double left = cut[size_t(j / block) * M + i / block] - top[size_t(j) * N + i];
+        max_left = std::max(max_left, left);
+        uncut += left > 0.01;
+      }
     milling = {{"tool", "ball end, 3-axis from above"},
                {"tool_radius_mm", r},
                {"probe_pitch_mm", pitch},
+               {"milling_pitch_mm", pitch * block},
                {"uncut_area_fraction", double(uncut) / double(top.size())},
                {"max_uncut_depth_mm", max_left},
                {"note", "material a ball of this radius cannot remove (more than 0.01 mm), on a " +

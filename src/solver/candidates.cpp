@@ -20,6 +20,54 @@ double requiredTiltDeg(const Vec3& d_in, const Vec3& d_out, double ior, double* 
   return std::acos(std::clamp(n.z, -1.0, 1.0)) * 180.0 / M_PI;
 }
 
+double feasibleDeflectionRadius(const Vec3& d_in, const Vec3& d_air, double ior, double max_tilt_deg) {
+  const double tx = d_air.x / d_air.z, ty = d_air.y / d_air.z;
+  auto ok = [&](double r, double a) {
+    const Vec3 d = normalize(Vec3{tx + r * std::cos(a), ty + r * std::sin(a), 1.0});
+    const double tilt = requiredTiltDeg(d_in, d, ior, nullptr);
+    return tilt >= 0 && tilt <= max_tilt_deg;
+  };
+  double radius = 1e300;
+  for (int i = 0; i < 64; ++i) {
+    const double a = 2 * M_PI * i / 64;
+    double lo = 0, hi = 4;
+    for (int it = 0; it < 50; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (ok(mid, a) ? lo : hi) = mid;
+    }
+    radius = std::min(radius, lo);
+  }
+  return 0.995 * radius;
+}
+
+std::vector<double> reachableFraction(const Scene& scene, const std::vector<Receiver>& receivers) {
+  const ObjectSpec& o = scene.object;
+  const Vec3 d_in = directionInGlass(scene.light.direction, o.ior);
+  const Vec3& d_air = scene.light.direction;  // what a flat facet lets out
+  const double radius = feasibleDeflectionRadius(d_in, d_air, o.ior, o.max_tilt_deg);
+  std::vector<double> out;
+  for (const Receiver& r : receivers) {
+    const double dist = r.z - scene.referenceZ();
+    // Straight through, the cells' centres land on this rectangle; anything within dist * R of
+    // it can be reached.
+    const double x0 = -0.5 * o.width + 0.5 * o.cellWidth() + dist * d_air.x / d_air.z;
+    const double x1 = 0.5 * o.width - 0.5 * o.cellWidth() + dist * d_air.x / d_air.z;
+    const double y0 = -0.5 * o.height + 0.5 * o.cellHeight() + dist * d_air.y / d_air.z;
+    const double y1 = 0.5 * o.height - 0.5 * o.cellHeight() + dist * d_air.y / d_air.z;
+    const double reach = dist * radius;
+    size_t ok = 0;
+    for (int row = 0; row < r.res_y; ++row)
+      for (int col = 0; col < r.res_x; ++col) {
+        double x, y;
+        r.toWorld(col + 0.5, row + 0.5, x, y);
+        const double dx = std::max({x0 - x, 0.0, x - x1}), dy = std::max({y0 - y, 0.0, y - y1});
+        ok += std::hypot(dx, dy) <= reach;
+      }
+    out.push_back(double(ok) / (double(r.res_x) * r.res_y));
+  }
+  return out;
+}
+
 DirectionGrid buildCandidates(const Scene& scene, const std::vector<Receiver>& receivers,
                               size_t max_candidates) {
   const ObjectSpec& o = scene.object;

@@ -63,7 +63,8 @@ DirectionField solveJointPmf(const Scene& scene, const std::vector<Target>& targ
   field.dirs.assign(ncells, scene.light.direction);
   field.missing_mask.assign(ncells, 0);
   const double z_ref = scene.referenceZ();
-  const double du_straight = g.d_in.x / g.d_in.z, dv_straight = g.d_in.y / g.d_in.z;
+  const Vec3& d_air = scene.light.direction;  // straight through a flat facet
+  const double du_straight = d_air.x / d_air.z, dv_straight = d_air.y / d_air.z;
   const bool floor_on = opts.miss_floor > 0;
   CAUSTICA_CHECK(!(floor_on && opts.reachable), "reachable masks need miss_floor = 0");
   // Per pattern: the value a dark pixel takes in the product when light may miss it.

@@ -52,28 +52,6 @@ void overlap(double lo, double len, int n, Overlap& o) {
   }
 }
 
-/// The largest radius r such that every direction t_in + r (cos a, sin a) is feasible (tilt
-/// within the limit, no total internal reflection), over 64 angles.
-double feasibleRadius(const Vec3& d_in, double ior, double max_tilt_deg) {
-  const double tx = d_in.x / d_in.z, ty = d_in.y / d_in.z;
-  auto ok = [&](double r, double a) {
-    const Vec3 d = normalize(Vec3{tx + r * std::cos(a), ty + r * std::sin(a), 1.0});
-    const double tilt = requiredTiltDeg(d_in, d, ior, nullptr);
-    return tilt >= 0 && tilt <= max_tilt_deg;
-  };
-  double radius = 1e300;
-  for (int i = 0; i < 64; ++i) {
-    const double a = 2 * M_PI * i / 64;
-    double lo = 0, hi = 4;
-    for (int it = 0; it < 50; ++it) {
-      const double mid = 0.5 * (lo + hi);
-      (ok(mid, a) ? lo : hi) = mid;
-    }
-    radius = std::min(radius, lo);
-  }
-  return 0.995 * radius;
-}
-
 /// Area-weighted resampling of `src` to w x h (every output pixel the mean of the input area it
 /// covers), separable.
 std::vector<double> areaResample(const Image& src, int w, int h) {
@@ -471,9 +449,10 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
 double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
                        const std::vector<double>& s, std::vector<double>& grad) {
   const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
-  const double radius = feasibleRadius(d_in, scene.object.ior, scene.object.max_tilt_deg);
+  const Vec3& d_air = scene.light.direction;
+  const double radius = feasibleDeflectionRadius(d_in, d_air, scene.object.ior, scene.object.max_tilt_deg);
   const std::vector<LevelImage> images = levelImages(scene, targets, opts, 1.0);
-  Problem p(scene, images, d_in.x / d_in.z, d_in.y / d_in.z, radius, opts.smoothness);
+  Problem p(scene, images, d_air.x / d_air.z, d_air.y / d_air.z, radius, opts.smoothness);
   return p.evaluate(s, grad);
 }
 
@@ -481,8 +460,9 @@ DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets
                           LbfgsReport* report) {
   const ObjectSpec& o = scene.object;
   const Vec3 d_in = directionInGlass(scene.light.direction, o.ior);
-  const double t_x = d_in.x / d_in.z, t_y = d_in.y / d_in.z;
-  const double radius = feasibleRadius(d_in, o.ior, o.max_tilt_deg);
+  const Vec3& d_air = scene.light.direction;  // straight through: what a flat facet lets out
+  const double t_x = d_air.x / d_air.z, t_y = d_air.y / d_air.z;
+  const double radius = feasibleDeflectionRadius(d_in, d_air, o.ior, o.max_tilt_deg);
   if (report) report->max_deflection_tan = radius;
   int evaluations = 0;
   const std::vector<double> s = solveVariables(scene, targets, opts, t_x, t_y, radius, report, evaluations);
