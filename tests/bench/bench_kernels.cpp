@@ -1,0 +1,109 @@
+// The hot kernels alone: the fast footprint model, the joint-pmf solve, the lbfgs loss and
+// gradient, wall construction and the CGAL check, on the bundled default scene at 128 x 128
+// cells (or a seeded random facet field of that size).
+#include <benchmark/benchmark.h>
+
+#include <filesystem>
+#include <memory>
+
+#include "core/rng.h"
+#include "examples/examples.h"
+#include "geometry/facets.h"
+#include "geometry/solid.h"
+#include "geometry/validate.h"
+#include "image/targets.h"
+#include "optics/optics.h"
+#include "solver/candidates.h"
+#include "solver/fast_model.h"
+#include "solver/joint_pmf.h"
+#include "solver/lbfgs_solver.h"
+
+namespace caustica {
+namespace {
+
+struct Setup {
+  Scene scene;
+  std::vector<Target> targets;
+  std::vector<Receiver> receivers;
+};
+
+const Setup& defaultScene(int cells) {
+  static std::map<int, std::unique_ptr<Setup>> cache;
+  auto& s = cache[cells];
+  if (!s) {
+    const std::string dir = (std::filesystem::temp_directory_path() / ("caustica-bench-kernels-" + std::to_string(cells))).string();
+    s = std::make_unique<Setup>();
+    s->scene = loadScene(writeExample("default", dir));
+    s->scene.object.nx = s->scene.object.ny = cells;
+    s->targets = loadTargets(s->scene);
+    for (const Target& t : s->targets) s->receivers.push_back(t.receiver);
+  }
+  return *s;
+}
+
+FacetField randomField(int cells) {
+  FacetField f;
+  f.nx = f.ny = cells;
+  f.width = f.height = 40;
+  Rng rng(7);
+  for (int c = 0; c < cells * cells; ++c) {
+    f.z0.push_back(6.0 + 0.05 * rng.uniform());
+    f.a.push_back(0.4 * rng.uniform() - 0.2);
+    f.b.push_back(0.4 * rng.uniform() - 0.2);
+  }
+  return f;
+}
+
+void BM_FastModel(benchmark::State& state) {
+  const Setup& s = defaultScene(int(state.range(0)));
+  const Vec3 d_in = directionInGlass(s.scene.light.direction, s.scene.object.ior);
+  const FacetField f = randomField(int(state.range(0)));
+  std::vector<Vec3> dirs(f.cells());
+  for (size_t c = 0; c < f.cells(); ++c)
+    dirs[c] = refract(d_in, -normalize(Vec3{-f.a[c], -f.b[c], 1.0}), s.scene.object.ior, 1.0).value_or(d_in);
+  for (auto _ : state) benchmark::DoNotOptimize(fastModel(f, dirs, d_in, s.scene.object.ior, s.receivers));
+  state.counters["cells_per_s"] = benchmark::Counter(double(f.cells()) * state.iterations(), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_FastModel)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_JointPmf(benchmark::State& state) {
+  const Setup& s = defaultScene(int(state.range(0)));
+  const DirectionGrid g = buildCandidates(s.scene, s.receivers);
+  for (auto _ : state) benchmark::DoNotOptimize(solveJointPmf(s.scene, s.targets, g, {true, 1}));
+}
+BENCHMARK(BM_JointPmf)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_LbfgsLossAndGradient(benchmark::State& state) {
+  const Setup& s = defaultScene(int(state.range(0)));
+  std::vector<double> x(2 * size_t(state.range(0)) * state.range(0), 0.1), g;
+  for (auto _ : state) benchmark::DoNotOptimize(lbfgsFinestLoss(s.scene, s.targets, {}, x, g));
+}
+BENCHMARK(BM_LbfgsLossAndGradient)->Arg(128)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_LbfgsSolve(benchmark::State& state) {
+  const Setup& s = defaultScene(int(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(solveLbfgs(s.scene, s.targets, {}));
+}
+BENCHMARK(BM_LbfgsSolve)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_BuildSolid(benchmark::State& state) {
+  const FacetField f = randomField(int(state.range(0)));
+  size_t triangles = 0;
+  for (auto _ : state) triangles = buildSolid(f, {}, nullptr).triangles.size();
+  state.counters["triangles"] = double(triangles);
+}
+BENCHMARK(BM_BuildSolid)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_CgalCheck(benchmark::State& state) {
+  TriMesh m = buildSolid(randomField(int(state.range(0))), {}, nullptr);
+  roundToFloat(m);
+  weldExact(m);
+  for (auto _ : state) benchmark::DoNotOptimize(checkMesh(m));
+  state.counters["triangles"] = double(m.triangles.size());
+}
+BENCHMARK(BM_CgalCheck)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+}  // namespace caustica
+
+BENCHMARK_MAIN();
