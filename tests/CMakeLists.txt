@@ -9,7 +9,7 @@ add_dependencies(caustica_test_util caustica)
 
 set(CAUSTICA_TESTS
   test_scene test_images test_metrics test_meshio test_tracer test_solver test_solid test_cli
-  test_corpus test_heights test_export test_report test_smooth test_optimize test_lbfgs test_stability)
+  test_corpus test_heights test_export test_report test_smooth test_optimize test_lbfgs test_stability test_bench)
 foreach(name ${CAUSTICA_TESTS})
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE caustica_test_util caustica_core caustica_cgal caustica_warnings

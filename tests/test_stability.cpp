@@ -29,6 +29,9 @@ struct Case {
   std::vector<Pat> patterns;
 };
 
+// Test logs name the case instead of dumping its bytes.
+void PrintTo(const Case& c, std::ostream* os) { *os << c.name; }
+
 Image dots(int n, int every) {
   Image img(n, n, 0.f);
   for (int r = every / 2; r < n; r += every)

@@ -186,6 +186,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     LbfgsOptions lo;
     lo.iterations = scene.solver.iterations;
     lo.smoothness = scene.solver.smoothness;
+    lo.guide_smoothness = scene.solver.guide_smoothness;
     LbfgsReport rep;
     dirs = solveLbfgs(scene, targets, lo, &rep);
     log << "        " << rep.evaluations << " loss evaluations, " << since(t0) << " s\n";

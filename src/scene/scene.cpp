@@ -224,7 +224,9 @@ void parseSolver(FieldReader& r, SolverSpec& s) {
   }
   s.iterations = r.integer("iterations", 1, 100000, "an integer in [1, 100000]", s.iterations);
   s.smoothness = r.number("smoothness", 0, 1e6, false, "a weight in [0, 1000000]", s.smoothness);
-  r.rejectUnknown("name, mode, seed, iterations, smoothness");
+  s.guide_smoothness =
+      r.number("guide_smoothness", 0, 1e6, false, "a weight in [0, 1000000]", s.guide_smoothness);
+  r.rejectUnknown("name, mode, seed, iterations, smoothness, guide_smoothness");
 }
 
 void parseMesh(FieldReader& r, MeshSpec& m) {
@@ -384,7 +386,8 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                 {"seed", s.trace.seed},
                 {"min_flux", s.trace.min_flux}};
   j["solver"] = {{"name", s.solver.name}, {"mode", s.solver.mode}, {"seed", s.solver.seed},
-                 {"iterations", s.solver.iterations}, {"smoothness", s.solver.smoothness}};
+                 {"iterations", s.solver.iterations}, {"smoothness", s.solver.smoothness},
+                 {"guide_smoothness", s.solver.guide_smoothness}};
   j["mesh"] = {{"smooth", s.mesh.smooth}, {"smooth_tolerance", s.mesh.smooth_tolerance}};
   const PlacementSpec& pl = s.optimize.placement;
   const ShapeSpec& sh = s.optimize.shape;

@@ -53,6 +53,7 @@ struct SolverSpec {
   uint64_t seed = 1;
   int iterations = 60;          ///< lbfgs: iterations per pyramid level
   double smoothness = 0;        ///< lbfgs: weight of the neighbour term (smaller walls)
+  double guide_smoothness = 0.03;  ///< lbfgs: neighbour weight of the finest level's first pass
 };
 
 struct MeshSpec {

@@ -436,9 +436,15 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
   for (int l = finest; l < levels; ++l) pyramid[l] = levelImages(scene, targets, opts, shrink(l));
   for (int l = levels - 1; l >= finest; --l) {
     const std::vector<LevelImage>& images = pyramid[l];
-    // Smoothness is weighed against the data term at the finest level only.
-    Problem p(scene, images, t_x, t_y, radius, l == 0 ? opts.smoothness : 0.0);
-    const double f = minimise(p, s, iterations, opts.history, evaluations);
+    double f = 0;
+    if (l == finest && opts.guide_smoothness > 0) {
+      // The finest level first settles with a pull towards neighbouring directions (it
+      // untangles cells that landed in each other's way), then without it.
+      Problem guided(scene, images, t_x, t_y, radius, opts.smoothness + opts.guide_smoothness);
+      minimise(guided, s, iterations, opts.history, evaluations);
+    }
+    Problem p(scene, images, t_x, t_y, radius, opts.smoothness);
+    f = minimise(p, s, iterations, opts.history, evaluations);
     if (report) report->loss_per_level.push_back(f);
   }
   return s;

@@ -1,0 +1,94 @@
+// The bench suite through the CLI at its smoke scale: every run succeeds, and the CSV, JSON,
+// plots and markdown summary agree with each other.
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "bench/bench.h"
+#include "test_util.h"
+
+namespace caustica {
+namespace {
+
+using testing::causticaBinary;
+using testing::runCommand;
+using testing::TempDir;
+
+std::string readText(const std::string& path) {
+  std::ifstream in(path);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
+  TempDir dir;
+  std::string out;
+  ASSERT_EQ(runCommand(causticaBinary() + " bench --suite smoke -o " + dir.file("b") + " --doc " +
+                           dir.file("doc/benchmarks.md"), &out), 0) << out;
+  const std::vector<BenchRun> suite = benchSuite("smoke");
+
+  const auto j = nlohmann::json::parse(readText(dir.file("b/bench.json")));
+  EXPECT_EQ(j["suite"], "smoke");
+  ASSERT_EQ(j["runs"].size(), suite.size());
+  std::set<std::string> ids;
+  for (const auto& r : j["runs"]) {
+    EXPECT_TRUE(r["ok"].get<bool>()) << r.dump();
+    const double rel = r["mean_rel_l2"], ssim = r["mean_ssim"], t = r["total_s"];
+    EXPECT_TRUE(std::isfinite(rel) && rel >= 0 && rel < 2) << r.dump();
+    EXPECT_TRUE(std::isfinite(ssim) && ssim <= 1) << r.dump();
+    EXPECT_GT(t, 0);
+    EXPECT_GT(r["peak_mb"].get<double>(), 1);
+    ids.insert(r["id"]);
+  }
+  for (const BenchRun& r : suite) EXPECT_TRUE(ids.count(r.id())) << r.id();
+  EXPECT_FALSE(j["pareto_front"].empty());
+  EXPECT_GT(j["tracer"]["raw_rtcIntersect1_rays_per_s"].get<double>(), 0);
+  EXPECT_GT(j["tracer"]["segments_per_s"].get<double>(), 0);
+
+  // The CSV has a row per run, stage and pattern, every run among them.
+  std::ifstream csv(dir.file("b/bench.csv"));
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line.rfind("run,scene,config,cells", 0), 0u) << line;
+  std::set<std::string> csv_runs;
+  int rows = 0;
+  while (std::getline(csv, line)) {
+    ++rows;
+    csv_runs.insert(line.substr(0, line.find(',')));
+  }
+  EXPECT_EQ(csv_runs, ids);
+  EXPECT_GE(rows, int(4 * suite.size()));  // four stages at least
+
+  // The plots are real images, beside the bench output and beside the doc.
+  for (const char* f : {"b/error_vs_time.png", "b/scaling.png", "b/tracer.png", "doc/bench/error_vs_time.png"}) {
+    auto in = OIIO::ImageInput::open(dir.file(f));
+    ASSERT_TRUE(in) << f;
+    EXPECT_GE(in->spec().width, 200) << f;
+    EXPECT_GE(in->spec().height, 100) << f;
+  }
+  const std::string doc = readText(dir.file("doc/benchmarks.md"));
+  for (const BenchRun& r : suite) EXPECT_NE(doc.find(r.scene), std::string::npos) << r.scene;
+  EXPECT_NE(doc.find("caustica bench"), std::string::npos);
+  EXPECT_NE(doc.find(j["machine"].get<std::string>()), std::string::npos);
+}
+
+TEST(Bench, UnknownSuiteIsAClearError) {
+  TempDir dir;
+  std::string out;
+  EXPECT_EQ(runCommand(causticaBinary() + " bench --suite huge -o " + dir.file("b"), &out), 2) << out;
+  EXPECT_NE(out.find("--suite"), std::string::npos) << out;
+  EXPECT_NE(out.find("smoke"), std::string::npos) << out;
+  EXPECT_NE(out.find("full"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("b/bench.csv")));
+}
+
+}  // namespace
+}  // namespace caustica
