@@ -176,5 +176,62 @@ TEST(Validate, DetectsBrokenMeshes) {
   EXPECT_GT(checkMesh(degenerate).degenerate_faces, 0u);
 }
 
+// checkMesh's own polygon-mesh test never says yes where CGAL's says no, and says yes on
+// every valid solid; over random corruptions of random solids (a triangle removed, repeated,
+// flipped, two vertices merged, a vertex of another part shared).
+TEST(Validate, FastPolygonMeshTestAgreesWithCgal) {
+  int fast_yes = 0, cgal_yes = 0, cases = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    Rng r(uint64_t(trial), 91);
+    auto rng = [&] { return r.below(1u << 30); };
+    const int nx = 1 + int(rng() % 4), ny = 1 + int(rng() % 4);
+    FacetField f = field(nx, ny, 2.0 * nx, 2.0 * ny);
+    for (size_t c = 0; c < f.cells(); ++c) {
+      f.z0[c] = 2 + r.uniform();
+      f.a[c] = 0.3 * (2 * r.uniform() - 1);
+      f.b[c] = 0.3 * (2 * r.uniform() - 1);
+    }
+    TriMesh m = buildSolid(f);
+    EXPECT_TRUE(soupIsPolygonMesh(m, true));
+    const int kind = trial % 6;
+    auto tri = [&] { return size_t(rng() % m.triangles.size()); };
+    auto vert = [&] { return uint32_t(rng() % m.vertices.size()); };
+    if (kind == 0) m.triangles.erase(m.triangles.begin() + long(tri()));
+    if (kind == 1) m.triangles.push_back(m.triangles[tri()]);
+    if (kind == 2) std::swap(m.triangles[tri()][0], m.triangles[tri()][1]);
+    if (kind == 3) {  // merge two vertices
+      const uint32_t a = vert(), b = vert();
+      for (auto& t : m.triangles)
+        for (uint32_t& v : t)
+          if (v == b) v = a;
+      std::vector<std::array<uint32_t, 3>> kept;
+      for (const auto& t : m.triangles)
+        if (t[0] != t[1] && t[1] != t[2] && t[0] != t[2]) kept.push_back(t);
+      m.triangles = kept;
+      if (m.triangles.empty()) continue;
+    }
+    if (kind == 4) {  // a second copy of the solid that shares one vertex with the first
+      const uint32_t n = uint32_t(m.vertices.size()), shared = vert();
+      const size_t nt = m.triangles.size();
+      m.vertices.insert(m.vertices.end(), m.vertices.begin(), m.vertices.end());
+      for (size_t k = 0; k < nt; ++k) {
+        auto t = m.triangles[k];
+        for (uint32_t& v : t) v = v == shared ? shared : v + n;
+        m.triangles.push_back(t);
+      }
+    }
+    const bool fast = soupIsPolygonMesh(m, true), cgal = soupIsPolygonMesh(m, false);
+    EXPECT_TRUE(!fast || cgal) << "trial " << trial << " kind " << kind;
+    if (kind == 5) EXPECT_TRUE(fast && cgal);
+    fast_yes += fast;
+    cgal_yes += cgal;
+    ++cases;
+  }
+  // The corruptions really produce both answers, and the fast test is not needlessly strict.
+  EXPECT_GT(cgal_yes, 50);
+  EXPECT_LT(cgal_yes, cases - 50);
+  EXPECT_EQ(fast_yes, cgal_yes);
+}
+
 }  // namespace
 }  // namespace caustica

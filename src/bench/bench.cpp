@@ -240,10 +240,10 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
   }
   if (suite == "quick") {
     for (const std::string& s : kScenes) configs(s, 64, 16);
-    for (int cells : {128, 256}) {  // the scaling series
-      runs.push_back({"default", "joint-pmf", false, cells, 16});
-      runs.push_back({"default", "lbfgs", false, cells, 16});
-    }
+    // The scaling series; joint-pmf's 256^2 run (some 45 s) is left to the full suite.
+    runs.push_back({"default", "joint-pmf", false, 128, 16});
+    runs.push_back({"default", "lbfgs", false, 128, 16});
+    runs.push_back({"default", "lbfgs", false, 256, 16});
     return runs;
   }
   if (suite == "full") {

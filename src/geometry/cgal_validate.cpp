@@ -43,7 +43,75 @@ struct CappedCounter {
   CappedCounter operator++(int) { return *this; }
 };
 
+/// True when the triangles certainly form a consistently oriented polygon mesh, the
+/// precondition of CGAL's polygon_soup_to_polygon_mesh: three distinct vertices per triangle,
+/// every directed edge used once, and every vertex's triangles one fan (the link of a vertex,
+/// the edges opposite it, is a single path or cycle). The same test as CGAL's
+/// is_polygon_soup_a_polygon_mesh, on sorted flat arrays instead of sets (ten times faster on
+/// the solids caustica builds); a false answer is handed to CGAL's own test.
+bool certainlyPolygonMesh(const std::vector<std::array<size_t, 3>>& polygons, size_t n_vertices) {
+  std::vector<std::pair<size_t, size_t>> directed;
+  directed.reserve(3 * polygons.size());
+  for (const auto& t : polygons) {
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return false;
+    for (int e = 0; e < 3; ++e) directed.push_back({t[e], t[(e + 1) % 3]});
+  }
+  std::sort(directed.begin(), directed.end());
+  if (std::adjacent_find(directed.begin(), directed.end()) != directed.end()) return false;
+  // Corners grouped by vertex (counting sort); each corner's link edge runs from the next
+  // vertex of its triangle to the previous one.
+  std::vector<size_t> start(n_vertices + 1, 0);
+  for (const auto& t : polygons)
+    for (size_t v : t) ++start[v + 1];
+  for (size_t v = 0; v < n_vertices; ++v) start[v + 1] += start[v];
+  std::vector<std::pair<size_t, size_t>> link(start.back());
+  std::vector<size_t> fill(start.begin(), start.end() - 1);
+  for (const auto& t : polygons)
+    for (int c = 0; c < 3; ++c) link[fill[t[c]]++] = {t[(c + 1) % 3], t[(c + 2) % 3]};
+  // Unique directed edges make every link a union of disjoint paths and cycles; a vertex is a
+  // fan when its link is one of them: walk from a path's start (or anywhere on a cycle) and
+  // count the edges reached.
+  std::vector<size_t> ends;
+  for (size_t v = 0; v < n_vertices; ++v) {
+    auto* first = link.data() + start[v];
+    auto* last = link.data() + start[v + 1];
+    const size_t k = size_t(last - first);
+    if (k <= 1) continue;
+    std::sort(first, last);  // by the link edge's start
+    auto from = [&](size_t a) {
+      auto it = std::lower_bound(first, last, std::pair<size_t, size_t>{a, 0});
+      return it != last && it->first == a ? it : last;
+    };
+    // A path starts at a link edge whose start no link edge ends at.
+    ends.clear();
+    for (auto e = first; e != last; ++e) ends.push_back(e->second);
+    std::sort(ends.begin(), ends.end());
+    auto begin = first;
+    for (auto e = first; e != last; ++e)
+      if (!std::binary_search(ends.begin(), ends.end(), e->first)) {
+        begin = e;
+        break;
+      }
+    size_t reached = 1;
+    for (auto e = from(begin->second); e != last && e != begin && reached <= k; e = from(e->second)) ++reached;
+    if (reached != k) return false;
+  }
+  return true;
+}
+
+std::vector<std::array<size_t, 3>> polygonsOf(const TriMesh& mesh) {
+  std::vector<std::array<size_t, 3>> polygons;
+  polygons.reserve(mesh.triangles.size());
+  for (const auto& t : mesh.triangles) polygons.push_back({t[0], t[1], t[2]});
+  return polygons;
+}
+
 }  // namespace
+
+bool soupIsPolygonMesh(const TriMesh& mesh, bool fast) {
+  const auto polygons = polygonsOf(mesh);
+  return fast ? certainlyPolygonMesh(polygons, mesh.vertices.size()) : PMP::is_polygon_soup_a_polygon_mesh(polygons);
+}
 
 std::string MeshCheck::problem() const {
   std::ostringstream os;
@@ -65,9 +133,7 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
   std::vector<Point> points;
   points.reserve(mesh.vertices.size());
   for (const Vec3& v : mesh.vertices) points.emplace_back(v.x, v.y, v.z);
-  std::vector<std::array<size_t, 3>> polygons;
-  polygons.reserve(mesh.triangles.size());
-  for (const auto& t : mesh.triangles) polygons.push_back({t[0], t[1], t[2]});
+  std::vector<std::array<size_t, 3>> polygons = polygonsOf(mesh);
 
   // Zero-area triangles, decided with exact predicates on the input coordinates.
   for (const auto& t : polygons)
@@ -89,7 +155,7 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
     i = j;
   }
 
-  r.polygon_mesh = PMP::is_polygon_soup_a_polygon_mesh(polygons);
+  r.polygon_mesh = certainlyPolygonMesh(polygons, points.size()) || PMP::is_polygon_soup_a_polygon_mesh(polygons);
   if (!r.polygon_mesh) {
     // Let CGAL make it a polygon mesh (it duplicates what is non-manifold), then measure that.
     std::vector<std::array<size_t, 3>> kept;

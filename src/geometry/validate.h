@@ -46,4 +46,10 @@ struct CheckOptions {
 /// Checks `mesh` with CGAL (exact predicates, Epick kernel).
 MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts = {});
 
+/// Whether the triangles are a consistently oriented polygon mesh (CGAL's precondition for
+/// building a Surface_mesh): `fast` is checkMesh's sorted-array test, which may say no where
+/// CGAL would say yes but never the other way round (then checkMesh asks CGAL); otherwise
+/// CGAL's is_polygon_soup_a_polygon_mesh. For tests and benchmarks.
+bool soupIsPolygonMesh(const TriMesh& mesh, bool fast);
+
 }  // namespace caustica

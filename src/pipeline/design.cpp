@@ -1,5 +1,7 @@
 // caustica design: scene -> targets -> joint-pmf directions -> facets -> closed solid -> STL,
 // with every stage re-traced by the Embree tracer and measured against the targets.
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -257,23 +259,32 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   const std::string stl_path = res.out_dir + "/object.stl";
   log << "[stl] writing " << stl_path << " and re-tracing it\n";
   writeStl(stl_path, solid, opts.ascii_stl);
-  {
-    const TriMesh back = readMesh(stl_path);
-    if (sameTriangles(back, solid)) {
-      // The file holds exactly the triangles just traced (the solid is already in float32):
-      // the closed stage's trace is the STL's.
-      StageResult s = res.stages.back();
-      s.name = "stl";
-      s.seconds = since(t0);
-      s.trace_reused = true;
-      res.stages.push_back(std::move(s));
-    } else {
-      Tracer tracer(back);
-      StageResult s = evaluateTrace("stl", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
-      s.seconds = since(t0);
-      res.stages.push_back(std::move(s));
-    }
-  }
+  // The read-back check and the fabrication exports of the same solid (OBJ, PLY, 3MF, and the
+  // front surface as a heightmap) share nothing: they run at once, each writer sequential.
+  log << "[export] OBJ, PLY, 3MF, heightmap\n";
+  HeightmapInfo hm;
+  tbb::parallel_invoke(
+      [&] {
+        const TriMesh back = readMesh(stl_path);
+        if (sameTriangles(back, solid)) {
+          // The file holds exactly the triangles just traced (the solid is already in float32):
+          // the closed stage's trace is the STL's.
+          StageResult s = res.stages.back();
+          s.name = "stl";
+          s.seconds = since(t0);
+          s.trace_reused = true;
+          res.stages.push_back(std::move(s));
+        } else {
+          Tracer tracer(back);
+          StageResult s = evaluateTrace("stl", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
+          s.seconds = since(t0);
+          res.stages.push_back(std::move(s));
+        }
+      },
+      [&] { writeObj(res.out_dir + "/object.obj", solid); },
+      [&] { writePly(res.out_dir + "/object.ply", solid); },
+      [&] { write3mf(res.out_dir + "/object.3mf", solid, "caustica caustic object"); },
+      [&] { hm = writeHeightmap(res.out_dir + "/heightmap", facets, 4); });
 
   // Smoothing under the fidelity constraint (on request).
   nlohmann::json smoothing_json;
@@ -283,13 +294,6 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     smoothing_json = std::move(sr.json);
     if (sr.stage) res.stages.push_back(std::move(*sr.stage));
   }
-
-  // Fabrication exports of the same solid, and the front surface as a heightmap.
-  log << "[export] OBJ, PLY, 3MF, heightmap\n";
-  writeObj(res.out_dir + "/object.obj", solid);
-  writePly(res.out_dir + "/object.ply", solid);
-  write3mf(res.out_dir + "/object.3mf", solid, "caustica caustic object");
-  const HeightmapInfo hm = writeHeightmap(res.out_dir + "/heightmap", facets, 4);
 
   // The other height mode, closed and traced, for the comparison in metrics.json.
   nlohmann::json heights_json;
@@ -321,8 +325,11 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   }
 
   // Images and metrics.
-  writeTargetImages(res.out_dir + "/targets", targets);
-  for (const StageResult& s : res.stages) writeStageImages(res.out_dir + "/" + s.name, s, targets);
+  // One task per folder: the PNG and EXR writers are sequential.
+  tbb::parallel_for(size_t(0), res.stages.size() + 1, [&](size_t i) {
+    if (i == res.stages.size()) writeTargetImages(res.out_dir + "/targets", targets);
+    else writeStageImages(res.out_dir + "/" + res.stages[i].name, res.stages[i], targets);
+  });
   res.seconds_total = since(t_start);
 
   nlohmann::json j;
