@@ -385,7 +385,7 @@ void variablesOf(double tx, double ty, double t_x, double t_y, double radius, do
 /// opts.refine_levels levels of the image pyramid only.
 std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
                                    double t_x, double t_y, double radius, LbfgsReport* report, int& evaluations) {
-  constexpr int kBaseCells = 64;
+  constexpr int kBaseCells = 128;
   const ObjectSpec& o = scene.object;
   const size_t n = size_t(o.nx) * o.ny;
 

@@ -23,7 +23,7 @@ struct LbfgsOptions {
   double smoothness = 0.0;   ///< weight of sum over neighbours |t_c - t_c'|^2 (walls), see docs
   double guide_smoothness = 0.03;  ///< extra neighbour weight of a first pass on the finest level
   double margin = 0.5;       ///< dark margin around every image, a fraction of its size per side
-  int refine_levels = 5;     ///< grids above 64 cells per side: pyramid levels run after interpolation
+  int refine_levels = 5;     ///< grids above 128 cells per side: pyramid levels run after interpolation
   int refine_iterations = 20;  ///< L-BFGS iterations per level on those grids
 };
 
