@@ -32,7 +32,7 @@ int run(int argc, char** argv) {
   cmd_design->add_option("scene", design.scene, "scene file (JSON); default: the bundled scene");
   cmd_design->add_option("-o,--out", design.out_dir, "output folder (default out/default or out/<scene>)");
   std::string solver;
-  auto* solver_opt = cmd_design->add_option("--solver", solver, "joint-pmf (the seed's) or lbfgs (overrides solver.name)")
+  auto* solver_opt = cmd_design->add_option("--solver", solver, "lbfgs (default) or joint-pmf (the seed's); overrides solver.name")
                          ->check(CLI::IsMember({"joint-pmf", "lbfgs"}));
   auto* seed_opt = cmd_design->add_option("--seed", seed, "solver seed (overrides solver.seed)");
   auto* mode_opt = cmd_design->add_option("--mode", mode, "joint-pmf: sample (seeded) or mode (argmax)")

@@ -36,7 +36,7 @@ TEST(Cli, DesignWritesAValidStlWhoseTraceMatchesTheTarget) {
   const MeshCheck c = checkMesh(stl);
   EXPECT_TRUE(c.validSolid()) << c.problem();
   const auto m = readJson(dir.file("out/metrics.json"));
-  EXPECT_EQ(m["solver"], "joint-pmf");
+  EXPECT_EQ(m["solver"], "lbfgs");  // the default
   EXPECT_EQ(m["cells"][0], 32);
   EXPECT_TRUE(m["mesh"]["closed"].get<bool>());
   EXPECT_TRUE(m["mesh"]["manifold"].get<bool>());

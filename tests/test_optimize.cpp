@@ -241,5 +241,41 @@ TEST(Optimize, DesignRunsBothStepsFromTheSceneAndReportsThem) {
   EXPECT_FALSE(m2.contains("optimization"));
 }
 
+// The optimisation runs on the seed's solver: chosen for it when nothing names a solver or
+// --optimize asks for it, refused (exit 2, naming both) when the scene or --solver names lbfgs.
+TEST(Optimize, PicksJointPmfUnlessASolverIsNamed) {
+  TempDir dir;
+  const std::string path = dotAndBar(dir.path());
+  nlohmann::json j;
+  std::ifstream(path) >> j;
+  j["optimize"] = {{"placement", {{"iterations", 10}, {"resolution", 8}}}};
+  j.erase("solver");
+  std::ofstream(path) << j.dump(2);
+  auto solverOf = [&](const std::string& out) {
+    nlohmann::json m;
+    std::ifstream(out + "/metrics.json") >> m;
+    return m["solver"].get<std::string>();
+  };
+  std::string log;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("a"), &log), 0) << log;
+  EXPECT_EQ(solverOf(dir.file("a")), "joint-pmf");
+  EXPECT_NE(log.find("solving with joint-pmf"), std::string::npos) << log;
+
+  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("b") + " --solver lbfgs", &log), 2);
+  EXPECT_NE(log.find("joint-pmf solver, not 'lbfgs'"), std::string::npos) << log;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("b/object.stl")));
+
+  j["solver"] = {{"name", "lbfgs"}};
+  std::ofstream(path) << j.dump(2);
+  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("c"), &log), 2);
+  EXPECT_NE(log.find("joint-pmf solver, not 'lbfgs'"), std::string::npos) << log;
+  // ... unless the command line asks for the optimisation: then it picks the solver.
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("d") + " --optimize placement", &log), 0) << log;
+  EXPECT_EQ(solverOf(dir.file("d")), "joint-pmf");
+  // Without the optimisation, the default solver is lbfgs.
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("e") + " --optimize none", &log), 0) << log;
+  EXPECT_EQ(solverOf(dir.file("e")), "lbfgs");
+}
+
 }  // namespace
 }  // namespace caustica

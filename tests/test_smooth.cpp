@@ -98,7 +98,7 @@ TEST(Smooth, AFlatDesignIsKeptAtFullSmoothing) {
   const std::string path = testing::writeTestScene(dir.path(), 20, 20, 12, 12, 5, {{"flat", 100, 20, 20, {}}}, 16, 20);
   std::ifstream in(path);
   auto scene = nlohmann::json::parse(in);
-  scene["solver"] = {{"mode", "mode"}};
+  scene["solver"] = {{"name", "joint-pmf"}, {"mode", "mode"}};
   scene["mesh"] = {{"smooth", true}};
   std::ofstream(dir.file("flat.json")) << scene.dump(2);
   std::string out;

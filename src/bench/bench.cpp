@@ -445,7 +445,8 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
        << "and solver; `joint-pmf+opt` is the seed's joint pmf with both optimisation steps. Errors are the means over "
        << "the patterns at the `stl` stage (the written STL, re-traced with Embree). Seconds are the whole design "
        << "(solve, mesh, CGAL check, traces, exports, report). The suite took " << fmt(bench_s, 4) << " s.\n\n";
-    md << "## Runs\n\n| scene | solver | cells | rays/cell | design s | solve s | rel_l2 | ssim | efficiency | peak MB |\n"
+    md << "## Runs\n\n`solve s` is the model stage: the solve (with the optimisation steps, where run) and the "
+       << "facet heights.\n\n| scene | solver | cells | rays/cell | design s | solve s | rel_l2 | ssim | efficiency | peak MB |\n"
        << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (const RunResult& r : results) {
       md << "| " << r.run.scene << " | " << r.run.config() << " | " << r.run.cells << "² | " << r.run.rays_per_cell << " | ";
@@ -453,7 +454,7 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
         md << "failed: " << r.error << " | | | | | |\n";
         continue;
       }
-      md << fmt(r.total_s) << " | " << fmt(r.solve_s + r.optimize_s) << " | " << fmt(r.rel_l2) << " | " << fmt(r.ssim) << " | "
+      md << fmt(r.total_s) << " | " << fmt(r.solve_s) << " | " << fmt(r.rel_l2) << " | " << fmt(r.ssim) << " | "
          << fmt(r.efficiency) << " | " << fmt(r.peak_mb, 4) << " |\n";
     }
     // lbfgs against joint-pmf + both steps, scene by scene at the same grid (issue goals).

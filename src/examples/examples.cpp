@@ -124,7 +124,7 @@ std::string writeScene(const std::string& dir, const nlohmann::json& object,
                              {"weight", 1}});
   }
   j["trace"] = trace;
-  j["solver"] = {{"name", "joint-pmf"}, {"mode", "sample"}, {"seed", 1}};
+  j["solver"] = {{"name", "lbfgs"}};
   const std::string path = dir + "/scene.json";
   writeFileAtomically(path, [&](std::ostream& out) { out << j.dump(2) << '\n'; });
   return path;

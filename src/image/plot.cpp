@@ -188,7 +188,12 @@ void drawText(Image& img, int x, int y, const std::string& text, int scale, floa
 
 void writePlot(const std::string& path, const PlotSpec& spec, const std::vector<Series>& series) {
   Canvas cv(spec.width, spec.height);
-  const int left = 110, right = 260, top = 50, bottom = 70;
+  // The legend sits right of the plot: room for its longest label (a swatch, then 6 px a
+  // character at kScale).
+  size_t longest = 0;
+  for (const Series& s : series) longest = std::max(longest, s.label.size());
+  const int right = std::max(260, 60 + int(longest) * 6 * kScale);
+  const int left = 110, top = 50, bottom = 70;
   const int px0 = left, px1 = spec.width - right, py0 = top, py1 = spec.height - bottom;
   double xlo = 1e300, xhi = -1e300, ylo = 1e300, yhi = -1e300;
   for (const Series& s : series)

@@ -144,6 +144,13 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   std::optional<DirectionField> optimized;
   nlohmann::json optimization_json;
   const bool optimizing = scene.optimize.placement.enabled || scene.optimize.shape.enabled;
+  if (optimizing && scene.solver.name != "joint-pmf" && !opts.solver &&
+      (opts.optimize || !scene.solver.name_given)) {
+    // The seed's optimisation asked for (on the command line, or in a scene that names no
+    // solver): it runs on the seed's solver.
+    scene.solver.name = "joint-pmf";
+    log << "[optimize] the seed's two-step optimisation: solving with joint-pmf\n";
+  }
   if (optimizing && scene.solver.name != "joint-pmf")
     throw InputError(scene.path + ": optimize: the seed's two-step optimisation works with the joint-pmf solver, not '" +
                      scene.solver.name + "'; use --optimize none or --solver joint-pmf");

@@ -212,6 +212,7 @@ void parseTrace(FieldReader& r, TraceSpec& t) {
 }
 
 void parseSolver(FieldReader& r, SolverSpec& s) {
+  s.name_given = r.has("name");
   s.name = r.string("name", "\"joint-pmf\" or \"lbfgs\"", s.name);
   if (s.name != "joint-pmf" && s.name != "lbfgs") r.fail(r.full("name"), s.name, "\"joint-pmf\" or \"lbfgs\"");
   s.mode = r.string("mode", "\"sample\" or \"mode\"", s.mode);

@@ -48,7 +48,8 @@ struct TraceSpec {
 };
 
 struct SolverSpec {
-  std::string name = "joint-pmf";  ///< "joint-pmf" (the seed's) or "lbfgs"
+  std::string name = "lbfgs";   ///< "lbfgs" (default) or "joint-pmf" (the seed's)
+  bool name_given = false;      ///< the scene names the solver
   std::string mode = "sample";  ///< joint-pmf: "sample" (seeded, the seed paper's) or "mode" (argmax)
   uint64_t seed = 1;
   int iterations = 60;          ///< lbfgs: iterations per pyramid level
