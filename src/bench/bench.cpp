@@ -479,7 +479,7 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
        << fmt(tp.raw_rays_per_s / 1e6) << " M rays/s, ratio " << fmt(tp.segments_per_s / tp.raw_rays_per_s) << ".\n\n"
        << "![tracer](bench/tracer.png)\n\n"
        << "## Kernels (Google Benchmark)\n\n`build/bin/bench_tracer` (tracer against raw Embree) and "
-       << "`build/bin/bench_kernels` (fast model, joint pmf, lbfgs loss and gradient, wall construction, CGAL check) "
+       << "`build/bin/bench_kernels` (fast model, joint pmf, lbfgs loss and gradient, wall construction, CGAL check, the polygon-mesh precondition by sorted arrays against CGAL's test) "
        << "measure the hot kernels alone; run them with `--benchmark_min_time=2`.\n";
     const std::string text = md.str();
     writeFileAtomically(opts.doc, [&](std::ostream& o) { o << text; });

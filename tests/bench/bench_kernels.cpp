@@ -103,6 +103,18 @@ void BM_CgalCheck(benchmark::State& state) {
 }
 BENCHMARK(BM_CgalCheck)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The polygon-mesh precondition alone: checkMesh's sorted-array test (arg 1) against CGAL's
+// is_polygon_soup_a_polygon_mesh (arg 0), on the same solid.
+void BM_PolygonMeshTest(benchmark::State& state) {
+  TriMesh m = buildSolid(randomField(int(state.range(0))), {}, nullptr);
+  roundToFloat(m);
+  weldExact(m);
+  const bool fast = state.range(1) != 0;
+  for (auto _ : state) benchmark::DoNotOptimize(soupIsPolygonMesh(m, fast));
+  state.counters["triangles"] = double(m.triangles.size());
+}
+BENCHMARK(BM_PolygonMeshTest)->Args({128, 0})->Args({128, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
+
 }  // namespace
 }  // namespace caustica
 
