@@ -122,6 +122,22 @@ TEST(Lbfgs, NeverExceedsTheTiltLimit) {
   EXPECT_GT(maxTiltDeg(facets), 9.0);  // it does lean as far as allowed towards the spot
 }
 
+// The bundled single star at grid sizes whose image pyramid does not halve evenly: the
+// coarsest level is rounded to four pixels (starting at 5.6 pixels, 63^2 cells ended at a
+// loss of 0.055, 40 times 64^2's).
+TEST(Lbfgs, SingleStarConvergesAtGridsThatAreNotPowersOfTwo) {
+  TempDir dir;
+  const std::string scene_path = writeExample("single", dir.file("scene"));
+  for (int cells : {63, 64, 96, 127}) {
+    Scene scene = loadScene(scene_path);
+    scene.object.nx = scene.object.ny = cells;
+    LbfgsReport rep;
+    solveLbfgs(scene, loadTargets(scene), {}, &rep);
+    ASSERT_FALSE(rep.loss_per_level.empty());
+    EXPECT_LT(rep.loss_per_level.back(), 0.01) << cells << " cells";
+  }
+}
+
 TEST(Lbfgs, SameDirectionsOnOneAndTwoThreads) {
   TempDir dir;
   const std::string scene_path = writeExample("default", dir.file("scene"));

@@ -396,7 +396,9 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
   // coarser level while the finer one adds detail.
   auto shrink = [](int l) { return std::pow(2.0, 0.5 * l); };
   int levels = 1;
-  while (min_side / shrink(levels) >= opts.coarsest_pixels) ++levels;
+  // (rounded: a 3.97-pixel level is a 4-pixel image; starting from 5.6 pixels instead
+  // left the single star at 127^2 cells in a poor minimum, rel_l2 0.20 against 0.06.)
+  while (std::lround(min_side / shrink(levels)) >= opts.coarsest_pixels) ++levels;
 
   // Images much finer than the cells add cost, not detail: the finest level used has at most
   // twice as many pixels per side as the grid has cells.
@@ -436,7 +438,6 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
   for (int l = finest; l < levels; ++l) pyramid[l] = levelImages(scene, targets, opts, shrink(l));
   for (int l = levels - 1; l >= finest; --l) {
     const std::vector<LevelImage>& images = pyramid[l];
-    double f = 0;
     if (l == finest && opts.guide_smoothness > 0) {
       // The finest level first settles with a pull towards neighbouring directions (it
       // untangles cells that landed in each other's way), then without it.
@@ -444,7 +445,7 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
       minimise(guided, s, iterations, opts.history, evaluations);
     }
     Problem p(scene, images, t_x, t_y, radius, opts.smoothness);
-    f = minimise(p, s, iterations, opts.history, evaluations);
+    const double f = minimise(p, s, iterations, opts.history, evaluations);
     if (report) report->loss_per_level.push_back(f);
   }
   return s;
