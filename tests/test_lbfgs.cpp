@@ -155,6 +155,57 @@ TEST(Lbfgs, SameDirectionsOnOneAndTwoThreads) {
   }
 }
 
+// With solver.placement the receivers' moves are variables too: their gradient is exact,
+// the solve is the same on any thread count, every move stays within its bounds, and on the
+// four bars (whose patterns no direction field serves well at their own distances) moving
+// the screens lowers the loss.
+TEST(Lbfgs, ReceiverPlacementGradientBoundsDeterminismAndGain) {
+  TempDir dir;
+  Scene scene = loadScene(writeExample("four-bars", dir.file("scene")));
+  scene.object.nx = scene.object.ny = 24;
+  const std::vector<Target> targets = loadTargets(scene);
+  LbfgsOptions opts;
+  opts.place_receivers = true;
+  const size_t n = 24 * 24, nk = targets.size();
+  Rng rng(9);
+  std::vector<double> s(2 * n + 3 * nk);
+  for (double& v : s) v = 0.4 * (2 * rng.uniform() - 1);
+  std::vector<double> g, scratch;
+  lbfgsFinestLoss(scene, targets, opts, s, g);
+  ASSERT_EQ(g.size(), s.size());
+  int agreeing = 0;
+  for (size_t i = 2 * n; i < s.size(); ++i) {
+    const double h = 1e-6;
+    std::vector<double> sp = s, sm = s;
+    sp[i] += h;
+    sm[i] -= h;
+    const double fd = (lbfgsFinestLoss(scene, targets, opts, sp, scratch) - lbfgsFinestLoss(scene, targets, opts, sm, scratch)) / (2 * h);
+    agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
+  }
+  EXPECT_GE(agreeing, int(3 * nk) - 1) << agreeing << " of " << 3 * nk;
+
+  auto run = [&](int threads, bool place, LbfgsReport& rep) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    LbfgsOptions o;
+    o.place_receivers = place;
+    return solveLbfgs(scene, targets, o, &rep);
+  };
+  LbfgsReport r1, r2, r0;
+  const DirectionField a = run(1, true, r1), b = run(2, true, r2);
+  run(2, false, r0);
+  for (size_t c = 0; c < a.dirs.size(); ++c) ASSERT_EQ(a.dirs[c].x, b.dirs[c].x) << c;
+  ASSERT_EQ(r1.receiver_moves.size(), nk);
+  for (size_t k = 0; k < nk; ++k) {
+    const Receiver& rc = targets[k].receiver;
+    for (size_t j = 0; j < 3; ++j) EXPECT_EQ(r1.receiver_moves[k][j], r2.receiver_moves[k][j]);
+    EXPECT_LE(std::abs(r1.receiver_moves[k][0]), 0.15 * rc.w);
+    EXPECT_LE(std::abs(r1.receiver_moves[k][1]), 0.15 * rc.h);
+    EXPECT_LE(std::abs(r1.receiver_moves[k][2]), 0.2 * (rc.z - scene.referenceZ()));
+  }
+  EXPECT_TRUE(r0.receiver_moves.empty());
+  EXPECT_LT(r1.loss_per_level.back(), 0.9 * r0.loss_per_level.back());
+}
+
 TEST(Lbfgs, HalvesTheJointPmfErrorOnTheDefaultScene) {
   TempDir dir;
   const Scene scene = loadScene(writeExample("default", dir.file("scene")));

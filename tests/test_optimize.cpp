@@ -277,5 +277,39 @@ TEST(Optimize, PicksJointPmfUnlessASolverIsNamed) {
   EXPECT_EQ(solverOf(dir.file("e")), "lbfgs");
 }
 
+// lbfgs with solver.placement moves the receivers itself: the adjusted scene says where they
+// went (and does not move them again), the metrics list the moves; joint-pmf refuses it.
+TEST(Optimize, LbfgsPlacementWritesTheAdjustedScene) {
+  TempDir dir;
+  const std::string path = dotAndBar(dir.path());
+  nlohmann::json j;
+  std::ifstream(path) >> j;
+  j.erase("optimize");
+  j["solver"] = {{"name", "lbfgs"}, {"placement", {{"max_shift", 0.1}, {"max_distance_change", 0.1}}}};
+  std::ofstream(path) << j.dump(2);
+  const std::string out = dir.file("out");
+  std::string log;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + out, &log), 0) << log;
+  nlohmann::json m;
+  std::ifstream(out + "/metrics.json") >> m;
+  const Scene before = loadScene(path);
+  const Scene adjusted = loadScene(out + "/scene_adjusted.json");
+  EXPECT_FALSE(adjusted.solver.place_receivers);
+  const auto& rec = m["solver_details"]["receivers"];
+  ASSERT_EQ(rec.size(), before.patterns.size());
+  for (size_t k = 0; k < before.patterns.size(); ++k) {
+    const PatternSpec& p0 = before.patterns[k];
+    const PatternSpec& p1 = adjusted.patterns[k];
+    EXPECT_DOUBLE_EQ(p1.distance, rec[k]["distance"].get<double>());
+    EXPECT_LE(std::abs(p1.distance - p0.distance), 0.1 * p0.distance + 1e-9);
+    EXPECT_LE(std::abs(p1.center_x - p0.center_x), 0.1 * p0.size_w + 1e-9);
+    EXPECT_NEAR(p1.distance - p0.distance, rec[k]["dz_mm"].get<double>(), 1e-9);
+  }
+  j["solver"]["name"] = "joint-pmf";
+  std::ofstream(path) << j.dump(2);
+  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("b"), &log), 2);
+  EXPECT_NE(log.find("solver.placement"), std::string::npos) << log;
+}
+
 }  // namespace
 }  // namespace caustica

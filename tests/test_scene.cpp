@@ -59,6 +59,9 @@ struct BadCase {
   std::string message;  // a part of the expected message
 };
 
+// Test logs name the case instead of dumping its bytes.
+void PrintTo(const BadCase& c, std::ostream* os) { *os << c.what; }
+
 class SceneValidation : public ::testing::TestWithParam<BadCase> {};
 
 TEST_P(SceneValidation, NamesTheFieldAndWhatIsAllowed) {
@@ -98,6 +101,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"shape miss fraction", [](auto& j) { j["optimize"]["shape"]["max_miss_fraction"] = 2; },
                 "optimize.shape.max_miss_fraction: 2 is not allowed: a fraction in [0, 1]"},
         BadCase{"unknown optimize step", [](auto& j) { j["optimize"]["colour"] = {}; }, "optimize.colour: unknown field"},
+        BadCase{"lbfgs placement shift", [](auto& j) { j["solver"]["placement"] = {{"max_shift", 2}}; },
+                "solver.placement.max_shift: 2 is not allowed: a fraction of the pattern's size in [0, 1]"},
         BadCase{"light type", [](auto& j) { j["light"] = {{"type", "point"}}; }, "light.type: \"point\""},
         BadCase{"light backwards", [](auto& j) { j["light"] = {{"direction", {0, 0, -1}}}; }, "light.direction"},
         BadCase{"light zero", [](auto& j) { j["light"] = {{"direction", {0, 0, 0}}}; }, "light.direction"},

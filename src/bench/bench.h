@@ -19,11 +19,11 @@ struct BenchOptions {
 struct BenchRun {
   std::string scene;     ///< a bundled example name
   std::string solver;    ///< joint-pmf or lbfgs
-  bool optimize = false; ///< joint-pmf with the seed's two-step optimisation
+  bool optimize = false; ///< joint-pmf: the seed's two-step optimisation; lbfgs: solver.placement
   int cells = 64;        ///< per side
   int rays_per_cell = 16;
   std::string id() const;
-  std::string config() const;  ///< "joint-pmf", "joint-pmf+opt" or "lbfgs"
+  std::string config() const;  ///< "joint-pmf", "joint-pmf+opt", "lbfgs" or "lbfgs+place"
 };
 
 /// The runs of a suite, in order. Throws InputError for an unknown suite.

@@ -23,6 +23,7 @@
 #include "solver/fast_model.h"
 #include "solver/joint_pmf.h"
 #include "solver/lbfgs_solver.h"
+#include "solver/optimize.h"
 
 namespace fs = std::filesystem;
 
@@ -151,6 +152,9 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     scene.solver.name = "joint-pmf";
     log << "[optimize] the seed's two-step optimisation: solving with joint-pmf\n";
   }
+  if (scene.solver.place_receivers && scene.solver.name != "lbfgs")
+    throw InputError(scene.path + ": solver.placement: the receivers move with the lbfgs solver, not '" +
+                     scene.solver.name + "'; joint-pmf moves them with optimize.placement");
   if (optimizing && scene.solver.name != "joint-pmf")
     throw InputError(scene.path + ": optimize: the seed's two-step optimisation works with the joint-pmf solver, not '" +
                      scene.solver.name + "'; use --optimize none or --solver joint-pmf");
@@ -187,7 +191,7 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   }
 
   // Solve.
-  const DirectionGrid grid = buildCandidates(scene, receivers);
+  DirectionGrid grid = buildCandidates(scene, receivers);
   DirectionField dirs;
   nlohmann::json solver_json;
   if (scene.solver.name == "lbfgs") {
@@ -196,11 +200,39 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     lo.iterations = scene.solver.iterations;
     lo.smoothness = scene.solver.smoothness;
     lo.guide_smoothness = scene.solver.guide_smoothness;
+    lo.place_receivers = scene.solver.place_receivers;
+    lo.max_shift = scene.solver.max_shift;
+    lo.max_distance_change = scene.solver.max_distance_change;
     LbfgsReport rep;
     dirs = solveLbfgs(scene, targets, lo, &rep);
     log << "        " << rep.evaluations << " loss evaluations, " << since(t0) << " s\n";
     solver_json = {{"loss_per_level", rep.loss_per_level}, {"evaluations", rep.evaluations},
                    {"max_deflection_tan", rep.max_deflection_tan}};
+    if (lo.place_receivers) {
+      // The solver moved the receivers: every later stage uses them, and the scene with
+      // them says where the screens go.
+      std::vector<Placement> moves;
+      for (const auto& m : rep.receiver_moves) moves.push_back({m[0], m[1], m[2], 1.0});
+      scene = placedScene(scene, moves);
+      targets = placedTargets(targets, scene);
+      receivers.clear();
+      for (const Target& t : targets) receivers.push_back(t.receiver);
+      grid = buildCandidates(scene, receivers);
+      nlohmann::json placed = nlohmann::json::array();
+      for (size_t k = 0; k < moves.size(); ++k) {
+        const PatternSpec& p = scene.patterns[k];
+        placed.push_back({{"name", p.name}, {"dx_mm", moves[k].dx}, {"dy_mm", moves[k].dy}, {"dz_mm", moves[k].dz},
+                          {"center", {p.center_x, p.center_y}}, {"distance", p.distance}});
+        log << "        " << p.name << " moved by (" << moves[k].dx << ", " << moves[k].dy << ") mm, distance "
+            << p.distance << " mm (" << (moves[k].dz >= 0 ? "+" : "") << moves[k].dz << ")\n";
+      }
+      solver_json["receivers"] = placed;
+      solver_json["adjusted_scene"] = "scene_adjusted.json";
+      Scene adjusted = scene;
+      adjusted.solver.place_receivers = false;  // they are where they go now
+      const std::string text = sceneToJson(adjusted, fs::absolute(res.out_dir).string());
+      writeFileAtomically(res.out_dir + "/scene_adjusted.json", [&](std::ostream& o) { o << text; });
+    }
   } else {
     log << "[solve] joint-pmf (" << scene.solver.mode << ", seed " << scene.solver.seed << ")\n";
     dirs = optimized ? *optimized : solveJointPmf(scene, targets, grid, jo);

@@ -211,7 +211,7 @@ void parseTrace(FieldReader& r, TraceSpec& t) {
   r.rejectUnknown("rays_per_cell, max_depth, seed, min_flux");
 }
 
-void parseSolver(FieldReader& r, SolverSpec& s) {
+void parseSolver(FieldReader& r, SolverSpec& s, const std::string& source) {
   s.name_given = r.has("name");
   s.name = r.string("name", "\"joint-pmf\" or \"lbfgs\"", s.name);
   if (s.name != "joint-pmf" && s.name != "lbfgs") r.fail(r.full("name"), s.name, "\"joint-pmf\" or \"lbfgs\"");
@@ -227,7 +227,15 @@ void parseSolver(FieldReader& r, SolverSpec& s) {
   s.smoothness = r.number("smoothness", 0, 1e6, false, "a weight in [0, 1000000]", s.smoothness);
   s.guide_smoothness =
       r.number("guide_smoothness", 0, 1e6, false, "a weight in [0, 1000000]", s.guide_smoothness);
-  r.rejectUnknown("name, mode, seed, iterations, smoothness, guide_smoothness");
+  if (r.has("placement")) {
+    FieldReader pr(r.raw("placement"), r.full("placement"), source);
+    s.place_receivers = true;
+    s.max_shift = pr.number("max_shift", 0, 1, false, "a fraction of the pattern's size in [0, 1]", s.max_shift);
+    s.max_distance_change = pr.number("max_distance_change", 0, 0.9, false,
+                                      "a fraction of the pattern's distance in [0, 0.9]", s.max_distance_change);
+    pr.rejectUnknown("max_shift, max_distance_change");
+  }
+  r.rejectUnknown("name, mode, seed, iterations, smoothness, guide_smoothness, placement");
 }
 
 void parseMesh(FieldReader& r, MeshSpec& m) {
@@ -334,7 +342,7 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
   }
   if (top.has("solver")) {
     FieldReader r(top.raw("solver"), "solver", source);
-    parseSolver(r, scene.solver);
+    parseSolver(r, scene.solver, source);
   }
   if (top.has("mesh")) {
     FieldReader r(top.raw("mesh"), "mesh", source);
@@ -389,6 +397,8 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
   j["solver"] = {{"name", s.solver.name}, {"mode", s.solver.mode}, {"seed", s.solver.seed},
                  {"iterations", s.solver.iterations}, {"smoothness", s.solver.smoothness},
                  {"guide_smoothness", s.solver.guide_smoothness}};
+  if (s.solver.place_receivers)
+    j["solver"]["placement"] = {{"max_shift", s.solver.max_shift}, {"max_distance_change", s.solver.max_distance_change}};
   j["mesh"] = {{"smooth", s.mesh.smooth}, {"smooth_tolerance", s.mesh.smooth_tolerance}};
   const PlacementSpec& pl = s.optimize.placement;
   const ShapeSpec& sh = s.optimize.shape;

@@ -55,6 +55,9 @@ struct SolverSpec {
   int iterations = 60;          ///< lbfgs: iterations per pyramid level
   double smoothness = 0;        ///< lbfgs: weight of the neighbour term (smaller walls)
   double guide_smoothness = 0.03;  ///< lbfgs: neighbour weight of the finest level's first pass
+  bool place_receivers = false;    ///< lbfgs: also move the receivers ("placement" present)
+  double max_shift = 0.15;         ///< lbfgs placement: largest shift, a fraction of the pattern's size
+  double max_distance_change = 0.2;  ///< lbfgs placement: largest change, a fraction of the distance
 };
 
 struct MeshSpec {

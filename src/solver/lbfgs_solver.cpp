@@ -3,6 +3,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <deque>
 
@@ -113,11 +114,16 @@ void directionOf(const std::vector<double>& s, size_t c, double t_x, double t_y,
 
 class Problem {
  public:
+  /// `bounds`: when not empty, three per pattern (the largest shift in x and y and change of
+  /// distance, mm), and the variables end with three per pattern moving its receiver within
+  /// them (shift = bound * tanh(variable)).
   Problem(const Scene& scene, const std::vector<LevelImage>& images, double t_x, double t_y, double radius,
-          double smoothness)
-      : o_(scene.object), images_(images), tx_(t_x), ty_(t_y), radius_(radius), smooth_(smoothness) {
+          double smoothness, const std::vector<double>& bounds = {})
+      : o_(scene.object), images_(images), tx_(t_x), ty_(t_y), radius_(radius), smooth_(smoothness),
+        bounds_(bounds) {
     n_ = size_t(o_.nx) * o_.ny;
     residual_.resize(images.size());
+    move_.assign(3 * images.size(), 0.0);
   }
 
   size_t cells() const { return n_; }
@@ -126,6 +132,12 @@ class Problem {
   double evaluate(const std::vector<double>& s, std::vector<double>& grad) {
     std::vector<double> t(2 * n_);
     for (size_t c = 0; c < n_; ++c) directionOf(s, c, tx_, ty_, radius_, t[2 * c], t[2 * c + 1]);
+    const bool placing = !bounds_.empty();
+    const size_t nk = images_.size();
+    if (placing)
+      for (size_t i = 0; i < 3 * nk; ++i) move_[i] = bounds_[i] * std::tanh(s[2 * n_ + i]);
+    // Per cell and pattern: d loss / d (shift x, shift y, distance), summed in cell order below.
+    std::vector<double> dmove(placing ? 3 * nk * n_ : 0, 0.0);
     // Images and residuals, one pattern per task (cells in order: the same sums on any thread count).
     std::vector<double> loss(images_.size(), 0.0);
     tbb::parallel_for(size_t(0), images_.size(), [&](size_t k) {
@@ -177,18 +189,27 @@ class Problem {
               dlx += rv * ox.dw[a] * oy.w[b];
               dly += rv * ox.w[a] * oy.dw[b];
             }
-          // Columns run towards -x and rows towards -y: d(lo)/dt = -dist / pixel.
-          gx += share * dlx * (-L.dist / L.pw);
-          gy += share * dly * (-L.dist / L.ph);
-          // Off the canvas the images see nothing: a quadratic pull back to its edge.
+          // d loss / d (box corner), the data term and, off the canvas where the images see
+          // nothing, a quadratic pull back to its edge.
+          double glx = share * dlx, gly = share * dly;
           const double mu = L.weight * L.inv_norm * share * share;
           const double cxp = lx + 0.5 * L.len_x, cyp = ly + 0.5 * L.len_y;
           const double ex = cxp < 0 ? cxp : (cxp > L.w ? cxp - L.w : 0.0);
           const double ey = cyp < 0 ? cyp : (cyp > L.h ? cyp - L.h : 0.0);
           if (ex != 0 || ey != 0) {
             off[c] += mu * (ex * ex + ey * ey);
-            gx += 2 * mu * ex * (-L.dist / L.pw);
-            gy += 2 * mu * ey * (-L.dist / L.ph);
+            glx += 2 * mu * ex;
+            gly += 2 * mu * ey;
+          }
+          // Columns run towards -x and rows towards -y: d(lo)/dt = -dist / pixel.
+          const double dist = L.dist + move_[3 * k + 2];
+          gx += glx * (-dist / L.pw);
+          gy += gly * (-dist / L.ph);
+          if (placing) {
+            double* d = &dmove[(c * nk + k) * 3];
+            d[0] = glx / L.pw;
+            d[1] = gly / L.ph;
+            d[2] = -(glx * t[2 * c] / L.pw + gly * t[2 * c + 1] / L.ph);
           }
         }
         if (smooth_ > 0) {
@@ -222,22 +243,37 @@ class Problem {
         }
     }
     for (double v : off) f += v;
+    if (placing) {
+      grad.resize(2 * n_ + 3 * nk, 0.0);
+      for (size_t i = 0; i < 3 * nk; ++i) {
+        double g = 0;
+        for (size_t c = 0; c < n_; ++c) g += dmove[c * 3 * nk + i];
+        const double th = std::tanh(s[2 * n_ + i]);
+        grad[2 * n_ + i] = g * bounds_[i] * (1 - th * th);
+      }
+    }
     return f + smooth_ * smooth_f;
   }
+
+  /// The receivers' moves at the last evaluation: (x, y, distance) mm per pattern.
+  const std::vector<double>& moves() const { return move_; }
 
  private:
   /// The low corner (in continuous pixel coordinates) of cell c's footprint box on image L.
   void boxOf(const LevelImage& L, size_t c, double tx, double ty, double& lx, double& ly) const {
     const int i = int(c % o_.nx), j = int(c / o_.nx);
-    const double px = -0.5 * o_.width + (i + 0.5) * o_.cellWidth() + L.dist * tx;
-    const double py = -0.5 * o_.height + (j + 0.5) * o_.cellHeight() + L.dist * ty;
-    lx = (L.x_left - px) / L.pw - 0.5 * L.len_x;
-    ly = (L.y_top - py) / L.ph - 0.5 * L.len_y;
+    const size_t k = size_t(&L - images_.data());
+    const double dist = L.dist + move_[3 * k + 2];
+    const double px = -0.5 * o_.width + (i + 0.5) * o_.cellWidth() + dist * tx;
+    const double py = -0.5 * o_.height + (j + 0.5) * o_.cellHeight() + dist * ty;
+    lx = (L.x_left + move_[3 * k] - px) / L.pw - 0.5 * L.len_x;
+    ly = (L.y_top + move_[3 * k + 1] - py) / L.ph - 0.5 * L.len_y;
   }
 
   const ObjectSpec& o_;
   const std::vector<LevelImage>& images_;
   double tx_, ty_, radius_, smooth_;
+  std::vector<double> bounds_, move_;
   size_t n_ = 0;
   std::vector<std::vector<double>> residual_;
 };
@@ -380,6 +416,18 @@ void variablesOf(double tx, double ty, double t_x, double t_y, double radius, do
   sy = uy * q;
 }
 
+/// The bounds of the receivers' moves (x, y, distance, mm; three per pattern), or none.
+std::vector<double> receiverBounds(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts) {
+  std::vector<double> bounds;
+  if (opts.place_receivers)
+    for (const Target& t : targets) {
+      const Receiver& r = t.receiver;
+      bounds.insert(bounds.end(), {opts.max_shift * r.w, opts.max_shift * r.h,
+                                   opts.max_distance_change * (r.z - scene.referenceZ())});
+    }
+  return bounds;
+}
+
 /// The variables of every cell of `scene`'s grid. Grids larger than kBaseCells per side are
 /// first solved at half the cells (recursively), interpolated, and refined on the finest
 /// opts.refine_levels levels of the image pyramid only.
@@ -404,7 +452,9 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
   // twice as many pixels per side as the grid has cells.
   int finest = 0;
   while (finest + 1 < levels && min_side / shrink(finest) > 2.0 * std::min(o.nx, o.ny)) ++finest;
-  std::vector<double> s(2 * n, 0.0);  // straight through
+  // Receiver moves (opts.place_receivers): bounds per pattern, variables after the cells'.
+  const std::vector<double> bounds = receiverBounds(scene, targets, opts);
+  std::vector<double> s(2 * n + bounds.size(), 0.0);  // straight through, receivers in place
   int iterations = opts.iterations;
   if (o.nx > kBaseCells || o.ny > kBaseCells) {
     Scene half = scene;
@@ -412,6 +462,7 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
     half.object.ny = std::max(1, (o.ny + 1) / 2);
     const std::vector<double> sc = solveVariables(half, targets, opts, t_x, t_y, radius, report, evaluations);
     const ObjectSpec& h = half.object;
+    std::copy(sc.end() - long(bounds.size()), sc.end(), s.end() - long(bounds.size()));
     // Bilinear interpolation of the half grid's directions at this grid's cell centres.
     std::vector<double> tc(sc.size());
     for (size_t c = 0; c < size_t(h.nx) * h.ny; ++c) directionOf(sc, c, t_x, t_y, radius, tc[2 * c], tc[2 * c + 1]);
@@ -441,10 +492,10 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
     if (l == finest && opts.guide_smoothness > 0) {
       // The finest level first settles with a pull towards neighbouring directions (it
       // untangles cells that landed in each other's way), then without it.
-      Problem guided(scene, images, t_x, t_y, radius, opts.smoothness + opts.guide_smoothness);
+      Problem guided(scene, images, t_x, t_y, radius, opts.smoothness + opts.guide_smoothness, bounds);
       minimise(guided, s, iterations, opts.history, evaluations);
     }
-    Problem p(scene, images, t_x, t_y, radius, opts.smoothness);
+    Problem p(scene, images, t_x, t_y, radius, opts.smoothness, bounds);
     const double f = minimise(p, s, iterations, opts.history, evaluations);
     if (report) report->loss_per_level.push_back(f);
   }
@@ -459,7 +510,8 @@ double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets, c
   const Vec3& d_air = scene.light.direction;
   const double radius = feasibleDeflectionRadius(d_in, d_air, scene.object.ior, scene.object.max_tilt_deg);
   const std::vector<LevelImage> images = levelImages(scene, targets, opts, 1.0);
-  Problem p(scene, images, d_air.x / d_air.z, d_air.y / d_air.z, radius, opts.smoothness);
+  Problem p(scene, images, d_air.x / d_air.z, d_air.y / d_air.z, radius, opts.smoothness,
+            receiverBounds(scene, targets, opts));
   return p.evaluate(s, grad);
 }
 
@@ -475,6 +527,14 @@ DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets
   const std::vector<double> s = solveVariables(scene, targets, opts, t_x, t_y, radius, report, evaluations);
   if (report) report->evaluations = evaluations;
   const size_t n = size_t(o.nx) * o.ny;
+  if (report && opts.place_receivers) {
+    const std::vector<double> b = receiverBounds(scene, targets, opts);
+    for (size_t k = 0; k < targets.size(); ++k) {
+      std::array<double, 3> m{};
+      for (size_t j = 0; j < 3; ++j) m[j] = b[3 * k + j] * std::tanh(s[2 * n + 3 * k + j]);
+      report->receiver_moves.push_back(m);
+    }
+  }
   DirectionField field;
   field.nx = o.nx;
   field.ny = o.ny;

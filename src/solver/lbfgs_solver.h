@@ -8,6 +8,7 @@
 // tilt limit allows by a smooth change of variables. Deterministic for any thread count.
 #pragma once
 
+#include <array>
 #include <vector>
 
 #include "image/targets.h"
@@ -25,12 +26,18 @@ struct LbfgsOptions {
   double margin = 0.5;       ///< dark margin around every image, a fraction of its size per side
   int refine_levels = 5;     ///< grids above 128 cells per side: pyramid levels run after interpolation
   int refine_iterations = 20;  ///< L-BFGS iterations per level on those grids
+  /// Also move every receiver, within max_shift of its size in x and y and
+  /// max_distance_change of its distance (the screens then go where the report says).
+  bool place_receivers = false;
+  double max_shift = 0.15;
+  double max_distance_change = 0.2;
 };
 
 struct LbfgsReport {
   std::vector<double> loss_per_level;  ///< loss at the end of every level, coarse to fine
   int evaluations = 0;                 ///< loss and gradient evaluations in all
   double max_deflection_tan = 0;       ///< radius of the feasible disc of t used
+  std::vector<std::array<double, 3>> receiver_moves;  ///< place_receivers: (x, y, distance) mm each
 };
 
 /// Solves the refraction direction of every cell. `targets` on their receivers, the light and
@@ -39,7 +46,8 @@ DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets
                           LbfgsReport* report = nullptr);
 
 /// The loss the finest pyramid level minimises and its gradient with respect to the solver's
-/// variables s (two per cell; s = 0 is straight through), for tests and benchmarks.
+/// variables s (two per cell; s = 0 is straight through; with opts.place_receivers three more
+/// per pattern, 0 = in place), for tests and benchmarks.
 double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
                        const std::vector<double>& s, std::vector<double>& grad);
 
