@@ -126,8 +126,6 @@ class Problem {
     move_.assign(3 * images.size(), 0.0);
   }
 
-  size_t cells() const { return n_; }
-
 
   double evaluate(const std::vector<double>& s, std::vector<double>& grad) {
     std::vector<double> t(2 * n_);
@@ -147,7 +145,7 @@ class Problem {
       const double share = 1.0 / double(n_);
       for (size_t c = 0; c < n_; ++c) {
         double lx, ly;
-        boxOf(L, c, t[2 * c], t[2 * c + 1], lx, ly);
+        boxOf(k, c, t[2 * c], t[2 * c + 1], lx, ly);
         overlap(lx, L.len_x, L.w, ox);
         overlap(ly, L.len_y, L.h, oy);
         for (int b = 0; b < oy.count; ++b)
@@ -179,7 +177,7 @@ class Problem {
           const LevelImage& L = images_[k];
           const std::vector<double>& r = residual_[k];
           double lx, ly;
-          boxOf(L, c, t[2 * c], t[2 * c + 1], lx, ly);
+          boxOf(k, c, t[2 * c], t[2 * c + 1], lx, ly);
           overlap(lx, L.len_x, L.w, ox);
           overlap(ly, L.len_y, L.h, oy);
           double dlx = 0, dly = 0;
@@ -255,14 +253,12 @@ class Problem {
     return f + smooth_ * smooth_f;
   }
 
-  /// The receivers' moves at the last evaluation: (x, y, distance) mm per pattern.
-  const std::vector<double>& moves() const { return move_; }
-
  private:
-  /// The low corner (in continuous pixel coordinates) of cell c's footprint box on image L.
-  void boxOf(const LevelImage& L, size_t c, double tx, double ty, double& lx, double& ly) const {
+  /// The low corner (in continuous pixel coordinates) of cell c's footprint box on pattern k's
+  /// image, its receiver moved by move_.
+  void boxOf(size_t k, size_t c, double tx, double ty, double& lx, double& ly) const {
+    const LevelImage& L = images_[k];
     const int i = int(c % o_.nx), j = int(c / o_.nx);
-    const size_t k = size_t(&L - images_.data());
     const double dist = L.dist + move_[3 * k + 2];
     const double px = -0.5 * o_.width + (i + 0.5) * o_.cellWidth() + dist * tx;
     const double py = -0.5 * o_.height + (j + 0.5) * o_.cellHeight() + dist * ty;
