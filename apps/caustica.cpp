@@ -7,9 +7,9 @@
 #include <iostream>
 #include <memory>
 
+#include "bench/bench.h"
 #include "core/error.h"
 #include "core/interrupt.h"
-#include "bench/bench.h"
 #include "examples/examples.h"
 #include "geometry/validate.h"
 #include "meshio/mesh_io.h"
@@ -28,39 +28,54 @@ int run(int argc, char** argv) {
   caustica::DesignOptions design;
   uint64_t seed = 0;
   std::string mode;
-  auto* cmd_design = app.add_subcommand("design", "solve, build, validate and export a caustic object");
+  auto* cmd_design =
+      app.add_subcommand("design", "solve, build, validate and export a caustic object");
   cmd_design->add_option("scene", design.scene, "scene file (JSON); default: the bundled scene");
-  cmd_design->add_option("-o,--out", design.out_dir, "output folder (default out/default or out/<scene>)");
+  cmd_design->add_option("-o,--out", design.out_dir,
+                         "output folder (default out/default or out/<scene>)");
   std::string solver;
-  auto* solver_opt = cmd_design->add_option("--solver", solver, "lbfgs (default) or joint-pmf (the seed's); overrides solver.name")
-                         ->check(CLI::IsMember({"joint-pmf", "lbfgs"}));
+  auto* solver_opt =
+      cmd_design
+          ->add_option("--solver", solver,
+                       "lbfgs (default) or joint-pmf (the seed's); overrides solver.name")
+          ->check(CLI::IsMember({"joint-pmf", "lbfgs"}));
   auto* seed_opt = cmd_design->add_option("--seed", seed, "solver seed (overrides solver.seed)");
-  auto* mode_opt = cmd_design->add_option("--mode", mode, "joint-pmf: sample (seeded) or mode (argmax)")
-                       ->check(CLI::IsMember({"sample", "mode"}));
+  auto* mode_opt =
+      cmd_design->add_option("--mode", mode, "joint-pmf: sample (seeded) or mode (argmax)")
+          ->check(CLI::IsMember({"sample", "mode"}));
   std::string optimize;
-  auto* optimize_opt = cmd_design->add_option("--optimize", optimize,
-                                              "the seed's two-step optimisation: none, placement, shape or both "
-                                              "(overrides optimize.*.enabled)")
-                           ->check(CLI::IsMember({"none", "placement", "shape", "both"}));
+  auto* optimize_opt =
+      cmd_design
+          ->add_option("--optimize", optimize,
+                       "the seed's two-step optimisation: none, placement, shape or both "
+                       "(overrides optimize.*.enabled)")
+          ->check(CLI::IsMember({"none", "placement", "shape", "both"}));
   cmd_design->add_flag("--compare-heights", design.compare_heights,
-                       "compare both facet-height modes above 128 x 128 cells too (a second solid, check and trace)");
+                       "compare both facet-height modes above 128 x 128 cells too (a second solid, "
+                       "check and trace)");
   cmd_design->add_flag("--ascii", design.ascii_stl, "write ASCII STL instead of binary");
-  cmd_design->add_flag("--smooth", design.smooth, "also build the smoothed stage (OpenSubdiv) under the fidelity tolerance");
-  cmd_design->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, 1024));
+  cmd_design->add_flag("--smooth", design.smooth,
+                       "also build the smoothed stage (OpenSubdiv) under the fidelity tolerance");
+  cmd_design->add_option("--threads", threads, "worker threads (0: all cores)")
+      ->check(CLI::Range(0, 1024));
 
   caustica::TraceJobOptions trace;
-  auto* cmd_trace = app.add_subcommand("trace", "trace light through a mesh onto the scene's receivers");
+  auto* cmd_trace =
+      app.add_subcommand("trace", "trace light through a mesh onto the scene's receivers");
   cmd_trace->add_option("mesh", trace.mesh, "mesh file (STL, OBJ, PLY)")->required();
   cmd_trace->add_option("--scene", trace.scene, "scene file (JSON)")->required();
   cmd_trace->add_option("-o,--out", trace.out_dir, "output folder")->default_val("out/trace");
-  cmd_trace->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, 1024));
+  cmd_trace->add_option("--threads", threads, "worker threads (0: all cores)")
+      ->check(CLI::Range(0, 1024));
 
   caustica::BenchOptions bench;
-  auto* cmd_bench = app.add_subcommand("bench", "run the benchmark suite: speed against error, scaling, tracer throughput");
+  auto* cmd_bench = app.add_subcommand(
+      "bench", "run the benchmark suite: speed against error, scaling, tracer throughput");
   cmd_bench->add_option("--suite", bench.suite, "smoke (seconds), quick (minutes) or full")
       ->check(CLI::IsMember({"smoke", "quick", "full"}));
   cmd_bench->add_option("-o,--out", bench.out_dir, "output folder")->default_val("out/bench");
-  cmd_bench->add_option("--doc", bench.doc, "also write this markdown summary (docs/benchmarks.md)");
+  cmd_bench->add_option("--doc", bench.doc,
+                        "also write this markdown summary (docs/benchmarks.md)");
 
   std::string example_name, example_dir;
   auto* cmd_example = app.add_subcommand("example", "write a bundled scene and its images");
@@ -68,18 +83,26 @@ int run(int argc, char** argv) {
   cmd_example->add_option("-o,--out", example_dir, "output folder")->required();
 
   caustica::ReportJobOptions report;
-  auto* cmd_report = app.add_subcommand("report", "mesh quality report: validity, fabrication, fidelity");
+  auto* cmd_report =
+      app.add_subcommand("report", "mesh quality report: validity, fabrication, fidelity");
   cmd_report->add_option("mesh", report.mesh, "mesh file (STL, OBJ, PLY, OFF)")->required();
-  cmd_report->add_option("--scene", report.scene, "scene file: also trace and measure the patterns");
+  cmd_report->add_option("--scene", report.scene,
+                         "scene file: also trace and measure the patterns");
   cmd_report->add_option("-o,--out", report.out_dir, "output folder")->default_val("out/report");
-  cmd_report->add_option("--tool-radius", report.tool_radius_mm, "ball-end tool radius for the milling check, mm")
+  cmd_report
+      ->add_option("--tool-radius", report.tool_radius_mm,
+                   "ball-end tool radius for the milling check, mm")
       ->check(CLI::Range(0.001, 1000.0));
-  cmd_report->add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, 1024));
-  cmd_design->add_option("--tool-radius", design.tool_radius_mm, "ball-end tool radius for the report's milling check, mm")
+  cmd_report->add_option("--threads", threads, "worker threads (0: all cores)")
+      ->check(CLI::Range(0, 1024));
+  cmd_design
+      ->add_option("--tool-radius", design.tool_radius_mm,
+                   "ball-end tool radius for the report's milling check, mm")
       ->check(CLI::Range(0.001, 1000.0));
 
   std::string check_path;
-  auto* cmd_check = app.add_subcommand("check", "check a mesh with CGAL: closed, manifold, outward, ...");
+  auto* cmd_check =
+      app.add_subcommand("check", "check a mesh with CGAL: closed, manifold, outward, ...");
   cmd_check->add_option("mesh", check_path, "mesh file (STL, OBJ, PLY)")->required();
 
   try {
@@ -91,7 +114,8 @@ int run(int argc, char** argv) {
 
   std::unique_ptr<tbb::global_control> limit;
   if (threads > 0)
-    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
+    limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
+                                                  threads);
 
   if (*cmd_design) {
     design.progress = ::isatty(STDOUT_FILENO);
@@ -113,12 +137,15 @@ int run(int argc, char** argv) {
   } else if (*cmd_check) {
     const caustica::MeshCheck c = caustica::checkMesh(caustica::readMesh(check_path));
     std::cout << check_path << ": " << c.vertices << " vertices, " << c.triangles << " triangles\n"
-              << "  polygon mesh " << c.polygon_mesh << ", closed " << c.closed << " (" << c.border_edges
-              << " border edges), non-manifold vertices " << c.non_manifold_vertices << "\n"
+              << "  polygon mesh " << c.polygon_mesh << ", closed " << c.closed << " ("
+              << c.border_edges << " border edges), non-manifold vertices "
+              << c.non_manifold_vertices << "\n"
               << "  outward " << c.outward << ", self-intersections " << c.self_intersections
-              << ", degenerate faces " << c.degenerate_faces << ", components " << c.components << "\n"
+              << ", degenerate faces " << c.degenerate_faces << ", components " << c.components
+              << "\n"
               << "  volume " << c.volume_mm3 << " mm^3, area " << c.area_mm2 << " mm^2\n"
-              << (c.validSolid() ? "  valid solid\n" : "  NOT a valid solid: " + c.problem() + "\n");
+              << (c.validSolid() ? "  valid solid\n"
+                                 : "  NOT a valid solid: " + c.problem() + "\n");
     return c.validSolid() ? 0 : kExitInput;
   }
   return 0;

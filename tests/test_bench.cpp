@@ -1,8 +1,7 @@
 // The bench suite through the CLI at its smoke scale: every run succeeds, and the CSV, JSON,
 // plots and markdown summary agree with each other.
-#include <gtest/gtest.h>
-
 #include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
 
 #include <cmath>
 #include <filesystem>
@@ -32,7 +31,10 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
   TempDir dir;
   std::string out;
   ASSERT_EQ(runCommand(causticaBinary() + " bench --suite smoke -o " + dir.file("b") + " --doc " +
-                           dir.file("doc/benchmarks.md"), &out), 0) << out;
+                           dir.file("doc/benchmarks.md"),
+                       &out),
+            0)
+      << out;
   const std::vector<BenchRun> suite = benchSuite("smoke");
 
   const auto j = nlohmann::json::parse(readText(dir.file("b/bench.json")));
@@ -68,7 +70,8 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
   EXPECT_GE(rows, int(4 * suite.size()));  // four stages at least
 
   // The plots are real images, beside the bench output and beside the doc.
-  for (const char* f : {"b/error_vs_time.png", "b/scaling.png", "b/tracer.png", "doc/bench/error_vs_time.png"}) {
+  for (const char* f :
+       {"b/error_vs_time.png", "b/scaling.png", "b/tracer.png", "doc/bench/error_vs_time.png"}) {
     auto in = OIIO::ImageInput::open(dir.file(f));
     ASSERT_TRUE(in) << f;
     EXPECT_GE(in->spec().width, 200) << f;
@@ -83,7 +86,8 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
 TEST(Bench, UnknownSuiteIsAClearError) {
   TempDir dir;
   std::string out;
-  EXPECT_EQ(runCommand(causticaBinary() + " bench --suite huge -o " + dir.file("b"), &out), 2) << out;
+  EXPECT_EQ(runCommand(causticaBinary() + " bench --suite huge -o " + dir.file("b"), &out), 2)
+      << out;
   EXPECT_NE(out.find("--suite"), std::string::npos) << out;
   EXPECT_NE(out.find("smoke"), std::string::npos) << out;
   EXPECT_NE(out.find("full"), std::string::npos) << out;

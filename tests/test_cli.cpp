@@ -24,14 +24,18 @@ nlohmann::json readJson(const std::string& path) {
 TEST(Cli, DesignWritesAValidStlWhoseTraceMatchesTheTarget) {
   TempDir dir;
   std::string out;
-  ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("scene"), &out), 0) << out;
+  ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("scene"), &out), 0)
+      << out;
   // A smaller, faster copy of the bundled single-pattern scene.
   auto scene = readJson(dir.file("scene/scene.json"));
   scene["object"]["cells"] = {32, 32};
   scene["patterns"][0]["resolution"] = {16, 16};  // 4 cells per pixel tames the sampling noise
   std::ofstream(dir.file("scene/small.json")) << scene.dump(2);
   ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("scene/small.json") + " -o " +
-                           dir.file("out") + " --threads 2", &out), 0) << out;
+                           dir.file("out") + " --threads 2",
+                       &out),
+            0)
+      << out;
   const TriMesh stl = readMesh(dir.file("out/object.stl"));
   const MeshCheck c = checkMesh(stl);
   EXPECT_TRUE(c.validSolid()) << c.problem();
@@ -50,8 +54,9 @@ TEST(Cli, DesignWritesAValidStlWhoseTraceMatchesTheTarget) {
   // The STL stage equals the closed stage within the tracer's noise (the same rays here).
   EXPECT_NEAR(stl_stage["patterns"][0]["rel_l2"].get<double>(),
               m["stages"][2]["patterns"][0]["rel_l2"].get<double>(), 1e-3);
-  for (const char* f : {"out/targets/star_target.png", "out/stl/star_render.png",
-                        "out/stl/star_error.png", "out/stl/star_render.exr", "out/closed/star_context.png"})
+  for (const char* f :
+       {"out/targets/star_target.png", "out/stl/star_render.png", "out/stl/star_error.png",
+        "out/stl/star_render.exr", "out/closed/star_context.png"})
     EXPECT_TRUE(std::filesystem::exists(dir.file(f))) << f;
 }
 
@@ -63,9 +68,12 @@ TEST(Cli, DesignIsDeterministicAcrossThreadCounts) {
   std::ofstream(dir.file("s/small.json")) << scene.dump(2);
   for (int t : {1, 2})
     ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/small.json") + " -o " +
-                         dir.file("o" + std::to_string(t)) + " --threads " + std::to_string(t)), 0);
-  std::ifstream a(dir.file("o1/object.stl"), std::ios::binary), b(dir.file("o2/object.stl"), std::ios::binary);
-  const std::string sa((std::istreambuf_iterator<char>(a)), {}), sb((std::istreambuf_iterator<char>(b)), {});
+                         dir.file("o" + std::to_string(t)) + " --threads " + std::to_string(t)),
+              0);
+  std::ifstream a(dir.file("o1/object.stl"), std::ios::binary),
+      b(dir.file("o2/object.stl"), std::ios::binary);
+  const std::string sa((std::istreambuf_iterator<char>(a)), {}),
+      sb((std::istreambuf_iterator<char>(b)), {});
   EXPECT_FALSE(sa.empty());
   EXPECT_EQ(sa, sb);
 }
@@ -74,8 +82,12 @@ TEST(Cli, TraceWritesRendersAndMetrics) {
   TempDir dir;
   std::string out;
   ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("s")), 0);
-  ASSERT_EQ(runCommand(causticaBinary() + " trace " CAUSTICA_SOURCE_DIR "/meshes/slab_40mm.stl --scene " +
-                           dir.file("s/scene.json") + " -o " + dir.file("t"), &out), 0) << out;
+  ASSERT_EQ(
+      runCommand(causticaBinary() + " trace " CAUSTICA_SOURCE_DIR "/meshes/slab_40mm.stl --scene " +
+                     dir.file("s/scene.json") + " -o " + dir.file("t"),
+                 &out),
+      0)
+      << out;
   const auto m = readJson(dir.file("t/metrics.json"));
   EXPECT_GT(m["stages"][0]["flux"]["forward"].get<double>(), 0.9);
   EXPECT_TRUE(std::filesystem::exists(dir.file("t/star_render.exr")));
@@ -89,14 +101,22 @@ TEST(Cli, BadInputExitsTwoAndWritesNothing) {
   auto scene = readJson(dir.file("s/scene.json"));
   scene["object"]["ior"] = 0.9;
   std::ofstream(dir.file("s/bad.json")) << scene.dump(2);
-  EXPECT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/bad.json") + " -o " + dir.file("o"), &out), 2);
+  EXPECT_EQ(
+      runCommand(causticaBinary() + " design " + dir.file("s/bad.json") + " -o " + dir.file("o"),
+                 &out),
+      2);
   EXPECT_NE(out.find("object.ior: 0.9 is not allowed"), std::string::npos) << out;
   EXPECT_FALSE(std::filesystem::exists(dir.file("o/object.stl")));
-  EXPECT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/none.json") + " -o " + dir.file("o"), &out), 2);
+  EXPECT_EQ(
+      runCommand(causticaBinary() + " design " + dir.file("s/none.json") + " -o " + dir.file("o"),
+                 &out),
+      2);
   EXPECT_NE(out.find("does not exist"), std::string::npos) << out;
   EXPECT_EQ(runCommand(causticaBinary() + " design --frobnicate", &out), 2);
   EXPECT_EQ(runCommand(causticaBinary() + " trace " + dir.file("s/scene.json") + " --scene " +
-                       dir.file("s/scene.json") + " -o " + dir.file("t"), &out), 2);
+                           dir.file("s/scene.json") + " -o " + dir.file("t"),
+                       &out),
+            2);
   EXPECT_NE(out.find("unknown mesh type"), std::string::npos) << out;
   // A too-thin object is refused before any file is written.
   scene["object"]["ior"] = 1.49;
@@ -104,14 +124,19 @@ TEST(Cli, BadInputExitsTwoAndWritesNothing) {
   scene["object"]["min_thickness"] = 2.0;
   scene["object"]["heights"] = "equal";  // integrated heights would lift the facets instead
   std::ofstream(dir.file("s/thin.json")) << scene.dump(2);
-  EXPECT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/thin.json") + " -o " + dir.file("thin"), &out), 2);
+  EXPECT_EQ(runCommand(
+                causticaBinary() + " design " + dir.file("s/thin.json") + " -o " + dir.file("thin"),
+                &out),
+            2);
   EXPECT_NE(out.find("object.thickness"), std::string::npos) << out;
   EXPECT_FALSE(std::filesystem::exists(dir.file("thin/object.stl")));
 }
 
 TEST(Cli, UnwritableOutputIsAnIoError) {
   std::string out;
-  EXPECT_EQ(runCommand(causticaBinary() + " example single -o /proc/caustica-cannot-write", &out), 3) << out;
+  EXPECT_EQ(runCommand(causticaBinary() + " example single -o /proc/caustica-cannot-write", &out),
+            3)
+      << out;
 }
 
 }  // namespace
@@ -122,7 +147,8 @@ namespace {
 
 /// A default-scene copy big enough to take several seconds.
 std::string slowScene(const testing::TempDir& dir) {
-  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " example default -o " + dir.file("s")), 0);
+  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " example default -o " + dir.file("s")),
+            0);
   std::ifstream in(dir.file("s/scene.json"));
   auto scene = nlohmann::json::parse(in);
   scene["object"]["cells"] = {192, 192};
@@ -145,9 +171,10 @@ TEST(Cli, SigintAndSigtermStopCleanly) {
     const std::string out = dir.file(std::string("o") + sig);
     std::string text;
     // Start, interrupt after a second, and time the stop.
-    const std::string cmd = testing::causticaBinary() + " design " + scene + " -o " + out +
-                            " & pid=$!; sleep 1; t0=$(date +%s%N); kill -" + sig +
-                            " $pid; wait $pid; rc=$?; t1=$(date +%s%N); echo \"rc=$rc ms=$(( (t1 - t0) / 1000000 ))\"";
+    const std::string cmd =
+        testing::causticaBinary() + " design " + scene + " -o " + out +
+        " & pid=$!; sleep 1; t0=$(date +%s%N); kill -" + sig +
+        " $pid; wait $pid; rc=$?; t1=$(date +%s%N); echo \"rc=$rc ms=$(( (t1 - t0) / 1000000 ))\"";
     ASSERT_EQ(testing::runCommand("bash -c '" + cmd + "'", &text), 0) << text;
     EXPECT_NE(text.find("rc=" + std::to_string(code)), std::string::npos) << text;
     const auto ms = std::stol(text.substr(text.find("ms=") + 3));
@@ -164,8 +191,9 @@ TEST(Cli, FullDiskIsAnIoErrorAndKeepsEarlierOutputs) {
   const std::string before((std::istreambuf_iterator<char>(a)), {});
   std::string text;
   // A 64 KiB file-size limit stands in for a full disk: writes fail with EFBIG.
-  const int code = testing::runCommand("bash -c 'ulimit -f 64; " + testing::causticaBinary() +
-                                           " design -o " + dir.file("o") + "'", &text);
+  const int code = testing::runCommand(
+      "bash -c 'ulimit -f 64; " + testing::causticaBinary() + " design -o " + dir.file("o") + "'",
+      &text);
   EXPECT_EQ(code, 3) << text;
   EXPECT_NE(text.find("object.stl: write failed"), std::string::npos) << text;
   std::ifstream b(dir.file("o/object.stl"), std::ios::binary);

@@ -47,8 +47,7 @@ void expectSame(const TriMesh& a, const TriMesh& b, const std::string& what, dou
     for (int c = 0; c < 3; ++c) {
       const Vec3 &p = a.vertices[a.triangles[t][c]], &q = b.vertices[b.triangles[t][c]];
       for (int k = 0; k < 3; ++k)
-        ASSERT_LE(std::abs(p[k] - q[k]), tol_mm)
-            << what << " triangle " << t;
+        ASSERT_LE(std::abs(p[k] - q[k]), tol_mm) << what << " triangle " << t;
     }
 }
 
@@ -75,7 +74,8 @@ TEST(Export, EveryFormatReReadsToTheSameMesh) {
   weldExact(t);
   expectSame(m, t, "3MF", 1e-6);
   EXPECT_NE(slurp(dir.file("m.obj")).find("units: mm"), std::string::npos);
-  EXPECT_NE(slurp(dir.file("m.ply")).find("comment caustica caustic object, units: mm"), std::string::npos);
+  EXPECT_NE(slurp(dir.file("m.ply")).find("comment caustica caustic object, units: mm"),
+            std::string::npos);
   EXPECT_NE(slurp(dir.file("b.stl")).find("units: mm"), std::string::npos);
 }
 

@@ -1,7 +1,6 @@
 // Target images: formats, linearisation, alpha, resampling, and the errors for bad files.
-#include <gtest/gtest.h>
-
 #include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
 
 #include <fstream>
 
@@ -36,8 +35,7 @@ TEST(Images, EightBitPngIsLinearised) {
 
 TEST(Images, ColourBecomesLuminanceAndAlphaMultiplies) {
   TempDir dir;
-  writeRaw(dir.file("c.exr"), 2, 1, 4, OIIO::TypeDesc::FLOAT,
-           {1, 0, 0, 1, /**/ 0, 1, 0, 0.5f});
+  writeRaw(dir.file("c.exr"), 2, 1, 4, OIIO::TypeDesc::FLOAT, {1, 0, 0, 1, /**/ 0, 1, 0, 0.5f});
   const Image img = loadLuminance(dir.file("c.exr"));
   EXPECT_NEAR(img.at(0, 0), 0.2126, 1e-6);  // EXR is linear: no transfer function
   EXPECT_NEAR(img.at(1, 0), 0.7152 * 0.5, 1e-6);
@@ -95,9 +93,10 @@ TEST(Images, BadFilesAreClearErrors) {
 TEST(Targets, AllBlackImageNamesThePattern) {
   TempDir dir;
   writeRaw(dir.file("black.png"), 4, 4, 1, OIIO::TypeDesc::UINT8, std::vector<float>(16, 0.f));
-  const Scene s = parseScene(R"({"object": {"width": 10, "height": 10, "cells": [4, 4], "thickness": 3},
+  const Scene s =
+      parseScene(R"({"object": {"width": 10, "height": 10, "cells": [4, 4], "thickness": 3},
      "patterns": [{"name": "dark", "image": "black.png", "distance": 50, "size": [10, 10]}]})",
-                             "s.json", dir.path());
+                 "s.json", dir.path());
   try {
     loadTargets(s);
     FAIL();
@@ -110,9 +109,10 @@ TEST(Targets, AllBlackImageNamesThePattern) {
 TEST(Targets, NormalisedOnTheWorkingGrid) {
   TempDir dir;
   writeRaw(dir.file("w.png"), 30, 20, 1, OIIO::TypeDesc::UINT8, std::vector<float>(600, 1.f));
-  const Scene s = parseScene(R"({"object": {"width": 10, "height": 10, "cells": [8, 6], "thickness": 3},
+  const Scene s =
+      parseScene(R"({"object": {"width": 10, "height": 10, "cells": [8, 6], "thickness": 3},
      "patterns": [{"name": "w", "image": "w.png", "distance": 50, "size": [10, 10]}]})",
-                             "s.json", dir.path());
+                 "s.json", dir.path());
   const auto t = loadTargets(s);
   EXPECT_EQ(t[0].pmf.width, 8);
   EXPECT_EQ(t[0].pmf.height, 6);

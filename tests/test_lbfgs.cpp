@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "core/rng.h"
 #include "geometry/facets.h"
 #include "image/targets.h"
 #include "optics/optics.h"
@@ -13,7 +14,6 @@
 #include "solver/joint_pmf.h"
 #include "solver/lbfgs_solver.h"
 #include "solver/optimize.h"
-#include "core/rng.h"
 #include "test_util.h"
 
 namespace caustica {
@@ -32,7 +32,8 @@ Image mask(int n, F inside) {
 }
 
 /// rel_l2 of the fast model of `field` against every target.
-std::vector<double> modelRelL2(const Scene& scene, const std::vector<Target>& targets, const DirectionField& field) {
+std::vector<double> modelRelL2(const Scene& scene, const std::vector<Target>& targets,
+                               const DirectionField& field) {
   std::vector<Receiver> rs;
   for (const Target& t : targets) rs.push_back(t.receiver);
   const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
@@ -55,7 +56,8 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
     const double d = std::hypot(c - 7.5, r - 7.5);
     return d > 3 && d < 6;
   });
-  const std::string path = writeTestScene(dir.path(), 20, 20, 12, 12, 5, {{"ring", 100, 20, 20, ring}, {"flat", 200, 24, 24, {}}});
+  const std::string path = writeTestScene(dir.path(), 20, 20, 12, 12, 5,
+                                          {{"ring", 100, 20, 20, ring}, {"flat", 200, 24, 24, {}}});
   const Scene scene = loadScene(path);
   const std::vector<Target> targets = loadTargets(scene);
   LbfgsOptions opts;
@@ -72,7 +74,9 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
     std::vector<double> sp = s, sm = s;
     sp[i] += h;
     sm[i] -= h;
-    const double fd = (lbfgsFinestLoss(scene, targets, opts, sp, scratch) - lbfgsFinestLoss(scene, targets, opts, sm, scratch)) / (2 * h);
+    const double fd = (lbfgsFinestLoss(scene, targets, opts, sp, scratch) -
+                       lbfgsFinestLoss(scene, targets, opts, sm, scratch)) /
+                      (2 * h);
     // The loss is piecewise quadratic: a kink between the two probes is rare but possible.
     ++checked;
     agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
@@ -82,7 +86,8 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
 
 TEST(Lbfgs, UniformTargetOverTheApertureStaysFlat) {
   TempDir dir;
-  const std::string path = writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"flat", 100, 20, 20, {}}});
+  const std::string path =
+      writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"flat", 100, 20, 20, {}}});
   const Scene scene = loadScene(path);
   const DirectionField f = solveLbfgs(scene, loadTargets(scene), {});
   // Every landing point within a quarter pixel (pixels are 1.25 mm) of straight through.
@@ -96,8 +101,10 @@ TEST(Lbfgs, ShiftedSquareDeflectsEveryCellByTheShift) {
   // The target: the aperture's own square moved 4 mm towards +x at 100 mm; columns run
   // towards -x, so the lit block sits at the low columns of a 40 mm receiver.
   TempDir dir;
-  const Image shifted = mask(32, [](int c, int r) { return c >= 6 && c < 22 && r >= 8 && r < 24; });  // 1.25 mm pixels
-  const std::string path = writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"shifted", 100, 40, 40, shifted}});
+  const Image shifted = mask(
+      32, [](int c, int r) { return c >= 6 && c < 22 && r >= 8 && r < 24; });  // 1.25 mm pixels
+  const std::string path =
+      writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"shifted", 100, 40, 40, shifted}});
   const Scene scene = loadScene(path);
   const std::vector<Target> targets = loadTargets(scene);
   const DirectionField f = solveLbfgs(scene, targets, {});
@@ -112,8 +119,8 @@ TEST(Lbfgs, NeverExceedsTheTiltLimit) {
   // A target off to the side, farther than a 10 degree facet can throw the light.
   TempDir dir;
   const Image spot = mask(16, [](int c, int r) { return c < 3 && r < 3; });
-  const std::string path =
-      writeTestScene(dir.path(), 20, 20, 12, 12, 5, {{"far", 60, 200, 200, spot}}, 16, /*max_tilt=*/10.0);
+  const std::string path = writeTestScene(dir.path(), 20, 20, 12, 12, 5,
+                                          {{"far", 60, 200, 200, spot}}, 16, /*max_tilt=*/10.0);
   const Scene scene = loadScene(path);
   const DirectionField f = solveLbfgs(scene, loadTargets(scene), {});
   const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
@@ -179,7 +186,9 @@ TEST(Lbfgs, ReceiverPlacementGradientBoundsDeterminismAndGain) {
     std::vector<double> sp = s, sm = s;
     sp[i] += h;
     sm[i] -= h;
-    const double fd = (lbfgsFinestLoss(scene, targets, opts, sp, scratch) - lbfgsFinestLoss(scene, targets, opts, sm, scratch)) / (2 * h);
+    const double fd = (lbfgsFinestLoss(scene, targets, opts, sp, scratch) -
+                       lbfgsFinestLoss(scene, targets, opts, sm, scratch)) /
+                      (2 * h);
     agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
   }
   EXPECT_GE(agreeing, int(3 * nk) - 1) << agreeing << " of " << 3 * nk;
@@ -214,8 +223,10 @@ TEST(Lbfgs, HalvesTheJointPmfErrorOnTheDefaultScene) {
   for (const Target& t : targets) rs.push_back(t.receiver);
   const DirectionField lb = solveLbfgs(scene, targets, {});
   const DirectionField jp = solveJointPmf(scene, targets, buildCandidates(scene, rs), {true, 1});
-  const std::vector<double> e_lb = modelRelL2(scene, targets, lb), e_jp = modelRelL2(scene, targets, jp);
-  for (size_t k = 0; k < targets.size(); ++k) EXPECT_LT(e_lb[k], 0.5 * e_jp[k]) << targets[k].receiver.name;
+  const std::vector<double> e_lb = modelRelL2(scene, targets, lb),
+                            e_jp = modelRelL2(scene, targets, jp);
+  for (size_t k = 0; k < targets.size(); ++k)
+    EXPECT_LT(e_lb[k], 0.5 * e_jp[k]) << targets[k].receiver.name;
 }
 
 }  // namespace

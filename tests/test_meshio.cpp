@@ -62,7 +62,10 @@ TEST(MeshIo, BrokenStlIsABadInput) {
     std::ofstream(dir.file("nan.stl"), std::ios::binary) << bad;
   }
   EXPECT_THROW(readMesh(dir.file("nan.stl")), InputError);
-  { std::ofstream(dir.file("garbage.stl")) << "solid x\n facet normal 0 0 1\n outer loop\n vertex 1 2 banana\n"; }
+  {
+    std::ofstream(dir.file("garbage.stl"))
+        << "solid x\n facet normal 0 0 1\n outer loop\n vertex 1 2 banana\n";
+  }
   EXPECT_THROW(readMesh(dir.file("garbage.stl")), InputError);
   { std::ofstream(dir.file("empty.stl")); }
   EXPECT_THROW(readMesh(dir.file("empty.stl")), InputError);
@@ -74,12 +77,16 @@ TEST(MeshIo, BrokenStlIsABadInput) {
 // Regression from fuzz_mesh: OpenMesh's OBJ reader aborted (assert) on this face line.
 TEST(MeshIo, MalformedObjIsABadInput) {
   TempDir dir;
-  for (const char* text : {"v 0 0 0\nv 1 1 0\nv 0 0 0\nf /1 2 3\n", "v 0 0 0\nf 1 2 3\n",
-                           "v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "v 0 0\n", "f 1 2\n", "# nothing\n"}) {
+  for (const char* text :
+       {"v 0 0 0\nv 1 1 0\nv 0 0 0\nf /1 2 3\n", "v 0 0 0\nf 1 2 3\n",
+        "v 0 0 nan\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "v 0 0\n", "f 1 2\n", "# nothing\n"}) {
     { std::ofstream(dir.file("bad.obj")) << text; }
     EXPECT_THROW(readMesh(dir.file("bad.obj")), InputError) << text;
   }
-  { std::ofstream(dir.file("rel.obj")) << "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf -3//1 -2//1 -1//1\n"; }
+  {
+    std::ofstream(dir.file("rel.obj"))
+        << "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf -3//1 -2//1 -1//1\n";
+  }
   EXPECT_EQ(readMesh(dir.file("rel.obj")).triangles.size(), 1u);
 }
 
@@ -106,9 +113,12 @@ TEST(MeshIo, PlyHeadersThatHungOpenMeshAreBadInputs) {
     { std::ofstream(dir.file("h.ply"), std::ios::binary) << h; }
     EXPECT_THROW(readMesh(dir.file("h.ply")), InputError) << h;
   }
-  { std::ofstream(dir.file("ok.ply")) << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                                          "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
-                                          "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"; }
+  {
+    std::ofstream(dir.file("ok.ply"))
+        << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+           "property float z\nelement face 1\nproperty list uchar int vertex_indices\n"
+           "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  }
   EXPECT_EQ(readMesh(dir.file("ok.ply")).triangles.size(), 1u);
 }
 
@@ -117,7 +127,10 @@ TEST(MeshIo, AstronomicalHeaderCountsAreBadInputs) {
   TempDir dir;
   { std::ofstream(dir.file("big.off")) << "OFF\n4" << std::string(120, '2') << " 1 0\n0 0 0\n"; }
   EXPECT_THROW(readMesh(dir.file("big.off")), InputError);
-  { std::ofstream(dir.file("big.ply")) << "ply\nformat ascii 1.0\nelement vertex 1e300\nproperty float x\nend_header\n"; }
+  {
+    std::ofstream(dir.file("big.ply"))
+        << "ply\nformat ascii 1.0\nelement vertex 1e300\nproperty float x\nend_header\n";
+  }
   EXPECT_THROW(readMesh(dir.file("big.ply")), InputError);
 }
 

@@ -42,7 +42,8 @@ std::string crossedBars(const std::string& dir) {
   const int n = 24;
   const Image horizontal = mask(n, [](int, int r) { return r >= 10 && r < 14; });
   const Image vertical = mask(n, [](int c, int) { return c >= 10 && c < 14; });
-  return writeTestScene(dir, 20, 20, n, n, 5, {{"h", 100, 20, 20, horizontal}, {"v", 200, 20, 20, vertical}});
+  return writeTestScene(dir, 20, 20, n, n, 5,
+                        {{"h", 100, 20, 20, horizontal}, {"v", 200, 20, 20, vertical}});
 }
 
 /// The seed's figure: pattern "a" (100 mm) has a dot near its top, pattern "b" (200 mm) only a
@@ -51,7 +52,8 @@ std::string crossedBars(const std::string& dir) {
 std::string dotAndBar(const std::string& dir) {
   const int n = 24;
   auto bar = [](int, int r) { return r >= 15 && r < 19; };  // rows run towards -y: lower half
-  Image a = mask(n, [&](int c, int r) { return bar(c, r) || (r >= 2 && r < 5 && c >= 10 && c < 13); });
+  Image a =
+      mask(n, [&](int c, int r) { return bar(c, r) || (r >= 2 && r < 5 && c >= 10 && c < 13); });
   for (int r = 15; r < 19; ++r)
     for (int c = 0; c < n; ++c) a.at(c, r) = 0.25f;  // a dim bar: the bright dot matters
   const Image b = mask(n, bar);
@@ -68,7 +70,8 @@ TEST(Placement, AnnealingNeverRaisesItsCostAndHelpsCrossedBars) {
   const PlacementResult pr = optimizePlacement(scene, targets, spec, sampling());
   EXPECT_LE(pr.coarse_cost_after, pr.coarse_cost_before);
   EXPECT_LT(pr.coarse_cost_after, 0.9 * pr.coarse_cost_before);
-  for (size_t i = 1; i < pr.best_cost_trace.size(); ++i) EXPECT_LE(pr.best_cost_trace[i], pr.best_cost_trace[i - 1]);
+  for (size_t i = 1; i < pr.best_cost_trace.size(); ++i)
+    EXPECT_LE(pr.best_cost_trace[i], pr.best_cost_trace[i - 1]);
   ASSERT_EQ(pr.placement.size(), 2u);
   for (const Placement& q : pr.placement) {  // within the bounds
     EXPECT_LE(std::abs(q.dx), spec.max_shift * 20 + 1e-12);
@@ -145,12 +148,14 @@ TEST(Shape, ExtensionReconstructsTheSeedsMissingCell) {
   }
   EXPECT_GT(total, 0u);
   EXPECT_EQ(upper, total);
-  for (size_t k = 0; k < 2; ++k) EXPECT_LE(sr.dark_after[k], sr.dark_before[k] + spec.max_miss_fraction + 1e-12);
+  for (size_t k = 0; k < 2; ++k)
+    EXPECT_LE(sr.dark_after[k], sr.dark_before[k] + spec.max_miss_fraction + 1e-12);
 }
 
 TEST(Shape, NotNeededWhenEveryPixelIsReachable) {
   TempDir dir;
-  const std::string path = writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"flat", 100, 20, 20, {}}});
+  const std::string path =
+      writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"flat", 100, 20, 20, {}}});
   const Scene scene = loadScene(path);
   const std::vector<Target> targets = loadTargets(scene);
   const SolveEvaluation start = evaluateSolve(scene, targets, targets, sampling(), 0.0, true);
@@ -207,7 +212,9 @@ TEST(Optimize, DesignRunsBothStepsFromTheSceneAndReportsThem) {
   std::ofstream(path) << j.dump(2);
   const std::string out = dir.file("out");
   std::string log;
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + out, &log), 0) << log;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + out, &log),
+            0)
+      << log;
   EXPECT_NE(log.find("[optimize] step 1, placement"), std::string::npos) << log;
   EXPECT_NE(log.find("[optimize] step 2, shapes"), std::string::npos) << log;
   nlohmann::json m;
@@ -235,7 +242,10 @@ TEST(Optimize, DesignRunsBothStepsFromTheSceneAndReportsThem) {
   const std::string text((std::istreambuf_iterator<char>(html)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("two-step optimisation"), std::string::npos);
   // --optimize none overrides the scene.
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + out + "2 --optimize none", &log), 0);
+  ASSERT_EQ(
+      testing::runCommand(
+          testing::causticaBinary() + " design " + path + " -o " + out + "2 --optimize none", &log),
+      0);
   nlohmann::json m2;
   std::ifstream(out + "2/metrics.json") >> m2;
   EXPECT_FALSE(m2.contains("optimization"));
@@ -257,23 +267,39 @@ TEST(Optimize, PicksJointPmfUnlessASolverIsNamed) {
     return m["solver"].get<std::string>();
   };
   std::string log;
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("a"), &log), 0) << log;
+  ASSERT_EQ(testing::runCommand(
+                testing::causticaBinary() + " design " + path + " -o " + dir.file("a"), &log),
+            0)
+      << log;
   EXPECT_EQ(solverOf(dir.file("a")), "joint-pmf");
   EXPECT_NE(log.find("solving with joint-pmf"), std::string::npos) << log;
 
-  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("b") + " --solver lbfgs", &log), 2);
+  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " +
+                                    dir.file("b") + " --solver lbfgs",
+                                &log),
+            2);
   EXPECT_NE(log.find("joint-pmf solver, not 'lbfgs'"), std::string::npos) << log;
   EXPECT_FALSE(std::filesystem::exists(dir.file("b/object.stl")));
 
   j["solver"] = {{"name", "lbfgs"}};
   std::ofstream(path) << j.dump(2);
-  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("c"), &log), 2);
+  EXPECT_EQ(testing::runCommand(
+                testing::causticaBinary() + " design " + path + " -o " + dir.file("c"), &log),
+            2);
   EXPECT_NE(log.find("joint-pmf solver, not 'lbfgs'"), std::string::npos) << log;
   // ... unless the command line asks for the optimisation: then it picks the solver.
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("d") + " --optimize placement", &log), 0) << log;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " +
+                                    dir.file("d") + " --optimize placement",
+                                &log),
+            0)
+      << log;
   EXPECT_EQ(solverOf(dir.file("d")), "joint-pmf");
   // Without the optimisation, the default solver is lbfgs.
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("e") + " --optimize none", &log), 0) << log;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " +
+                                    dir.file("e") + " --optimize none",
+                                &log),
+            0)
+      << log;
   EXPECT_EQ(solverOf(dir.file("e")), "lbfgs");
 }
 
@@ -285,11 +311,14 @@ TEST(Optimize, LbfgsPlacementWritesTheAdjustedScene) {
   nlohmann::json j;
   std::ifstream(path) >> j;
   j.erase("optimize");
-  j["solver"] = {{"name", "lbfgs"}, {"placement", {{"max_shift", 0.1}, {"max_distance_change", 0.1}}}};
+  j["solver"] = {{"name", "lbfgs"},
+                 {"placement", {{"max_shift", 0.1}, {"max_distance_change", 0.1}}}};
   std::ofstream(path) << j.dump(2);
   const std::string out = dir.file("out");
   std::string log;
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + out, &log), 0) << log;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + out, &log),
+            0)
+      << log;
   nlohmann::json m;
   std::ifstream(out + "/metrics.json") >> m;
   const Scene before = loadScene(path);
@@ -307,7 +336,9 @@ TEST(Optimize, LbfgsPlacementWritesTheAdjustedScene) {
   }
   j["solver"]["name"] = "joint-pmf";
   std::ofstream(path) << j.dump(2);
-  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " design " + path + " -o " + dir.file("b"), &log), 2);
+  EXPECT_EQ(testing::runCommand(
+                testing::causticaBinary() + " design " + path + " -o " + dir.file("b"), &log),
+            2);
   EXPECT_NE(log.find("solver.placement"), std::string::npos) << log;
 }
 

@@ -27,8 +27,8 @@ nlohmann::json reportOf(const std::string& name) {
 }
 
 TEST(Report, CountsOnBrokenMeshesAgreeWithCgal) {
-  for (const char* name : {"good_cube.stl", "open_box.stl", "flipped.stl", "two_parts.stl", "self_intersecting.obj",
-                           "degenerate.stl", "non_manifold.ply"}) {
+  for (const char* name : {"good_cube.stl", "open_box.stl", "flipped.stl", "two_parts.stl",
+                           "self_intersecting.obj", "degenerate.stl", "non_manifold.ply"}) {
     const TriMesh m = readMesh(kBroken + name);
     const MeshCheck c = checkMesh(m);
     const auto r = reportOf(name)["mesh"];
@@ -48,7 +48,8 @@ TEST(Report, CountsOnBrokenMeshesAgreeWithCgal) {
   EXPECT_GT(reportOf("self_intersecting.obj")["mesh"]["self_intersections"].get<size_t>(), 0u);
   EXPECT_EQ(reportOf("degenerate.stl")["mesh"]["degenerate_faces"], 1);
   EXPECT_EQ(reportOf("non_manifold.ply")["mesh"]["non_manifold_edges"], 1);
-  for (const char* name : {"open_box.stl", "flipped.stl", "two_parts.stl", "self_intersecting.obj", "degenerate.stl", "non_manifold.ply"})
+  for (const char* name : {"open_box.stl", "flipped.stl", "two_parts.stl", "self_intersecting.obj",
+                           "degenerate.stl", "non_manifold.ply"})
     EXPECT_FALSE(reportOf(name)["mesh"]["valid_solid"].get<bool>()) << name;
 }
 
@@ -65,18 +66,25 @@ TEST(Report, FabricationOfACube) {
 TEST(Report, CliOnEveryBrokenMeshWritesOneSelfContainedHtml) {
   TempDir dir;
   ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("s")), 0);
-  for (const char* name : {"open_box.stl", "flipped.stl", "two_parts.stl", "self_intersecting.obj", "degenerate.stl", "non_manifold.ply"}) {
+  for (const char* name : {"open_box.stl", "flipped.stl", "two_parts.stl", "self_intersecting.obj",
+                           "degenerate.stl", "non_manifold.ply"}) {
     std::string out;
     const std::string o = dir.file(std::string("r-") + name);
-    EXPECT_EQ(runCommand(causticaBinary() + " report " + kBroken + name + " -o " + o, &out), 0) << out;
+    EXPECT_EQ(runCommand(causticaBinary() + " report " + kBroken + name + " -o " + o, &out), 0)
+        << out;
     EXPECT_NE(out.find("not a valid solid"), std::string::npos) << out;
-    for (const char* f : {"report.json", "report.html", "report.md"}) EXPECT_TRUE(std::filesystem::exists(o + "/" + f)) << name << f;
+    for (const char* f : {"report.json", "report.html", "report.md"})
+      EXPECT_TRUE(std::filesystem::exists(o + "/" + f)) << name << f;
   }
   // With a scene: traced, and the HTML embeds the images instead of linking them.
   std::string out;
   const std::string o = dir.file("r-slab");
-  ASSERT_EQ(runCommand(causticaBinary() + " report " CAUSTICA_SOURCE_DIR "/meshes/slab_40mm.stl --scene " +
-                           dir.file("s/scene.json") + " -o " + o, &out), 0) << out;
+  ASSERT_EQ(runCommand(causticaBinary() +
+                           " report " CAUSTICA_SOURCE_DIR "/meshes/slab_40mm.stl --scene " +
+                           dir.file("s/scene.json") + " -o " + o,
+                       &out),
+            0)
+      << out;
   std::ifstream in(o + "/report.html");
   const std::string html((std::istreambuf_iterator<char>(in)), {});
   EXPECT_NE(html.find("data:image/png;base64,"), std::string::npos);

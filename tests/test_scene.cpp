@@ -80,47 +80,116 @@ TEST_P(SceneValidation, NamesTheFieldAndWhatIsAllowed) {
 INSTANTIATE_TEST_SUITE_P(
     Fields, SceneValidation,
     ::testing::Values(
-        BadCase{"negative width", [](auto& j) { j["object"]["width"] = -1; }, "object.width: -1 is not allowed"},
-        BadCase{"zero height", [](auto& j) { j["object"]["height"] = 0; }, "object.height: 0 is not allowed"},
-        BadCase{"width as string", [](auto& j) { j["object"]["width"] = "40"; }, "object.width: \"40\""},
-        BadCase{"zero cells", [](auto& j) { j["object"]["cells"] = {0, 4}; }, "object.cells[0]: 0 is not allowed"},
-        BadCase{"fractional cells", [](auto& j) { j["object"]["cells"] = {4, 2.5}; }, "object.cells[1]: 2.5"},
+        BadCase{"negative width", [](auto& j) { j["object"]["width"] = -1; },
+                "object.width: -1 is not allowed"},
+        BadCase{"zero height", [](auto& j) { j["object"]["height"] = 0; },
+                "object.height: 0 is not allowed"},
+        BadCase{"width as string", [](auto& j) { j["object"]["width"] = "40"; },
+                "object.width: \"40\""},
+        BadCase{"zero cells",
+                [](auto& j) {
+                  j["object"]["cells"] = {0, 4};
+                },
+                "object.cells[0]: 0 is not allowed"},
+        BadCase{"fractional cells",
+                [](auto& j) {
+                  j["object"]["cells"] = {4, 2.5};
+                },
+                "object.cells[1]: 2.5"},
         BadCase{"cells not a pair", [](auto& j) { j["object"]["cells"] = 4; }, "object.cells: 4"},
-        BadCase{"too many cells", [](auto& j) { j["object"]["cells"] = {5000, 4}; }, "integers in [1, 4096]"},
-        BadCase{"ior 1", [](auto& j) { j["object"]["ior"] = 1.0; }, "object.ior: 1.0 is not allowed: a refractive index in (1, 4]"},
+        BadCase{"too many cells",
+                [](auto& j) {
+                  j["object"]["cells"] = {5000, 4};
+                },
+                "integers in [1, 4096]"},
+        BadCase{"ior 1", [](auto& j) { j["object"]["ior"] = 1.0; },
+                "object.ior: 1.0 is not allowed: a refractive index in (1, 4]"},
         BadCase{"ior below 1", [](auto& j) { j["object"]["ior"] = 0.5; }, "object.ior"},
-        BadCase{"tilt 90", [](auto& j) { j["object"]["max_tilt_deg"] = 90; }, "object.max_tilt_deg: 90"},
-        BadCase{"min thickness above thickness", [](auto& j) { j["object"]["min_thickness"] = 7; }, "object.min_thickness: 7"},
-        BadCase{"missing thickness", [](auto& j) { j["object"].erase("thickness"); }, "object.thickness is missing"},
-        BadCase{"unknown object field", [](auto& j) { j["object"]["thicknes"] = 3; }, "object.thicknes: unknown field"},
+        BadCase{"tilt 90", [](auto& j) { j["object"]["max_tilt_deg"] = 90; },
+                "object.max_tilt_deg: 90"},
+        BadCase{"min thickness above thickness", [](auto& j) { j["object"]["min_thickness"] = 7; },
+                "object.min_thickness: 7"},
+        BadCase{"missing thickness", [](auto& j) { j["object"].erase("thickness"); },
+                "object.thickness is missing"},
+        BadCase{"unknown object field", [](auto& j) { j["object"]["thicknes"] = 3; },
+                "object.thicknes: unknown field"},
         BadCase{"unknown top field", [](auto& j) { j["pattern"] = 1; }, "pattern: unknown field"},
-        BadCase{"placement scale", [](auto& j) { j["optimize"]["placement"]["scale"] = {1.2, 2}; },
-                "optimize.placement.scale: [1.2,2] is not allowed: [min, max] with 0.1 <= min <= 1 <= max <= 10"},
-        BadCase{"placement iterations", [](auto& j) { j["optimize"]["placement"]["iterations"] = 0; },
+        BadCase{"placement scale",
+                [](auto& j) {
+                  j["optimize"]["placement"]["scale"] = {1.2, 2};
+                },
+                "optimize.placement.scale: [1.2,2] is not allowed: [min, max] with 0.1 <= min <= 1 "
+                "<= max <= 10"},
+        BadCase{"placement iterations",
+                [](auto& j) { j["optimize"]["placement"]["iterations"] = 0; },
                 "optimize.placement.iterations: 0 is not allowed"},
-        BadCase{"shape miss fraction", [](auto& j) { j["optimize"]["shape"]["max_miss_fraction"] = 2; },
+        BadCase{"shape miss fraction",
+                [](auto& j) { j["optimize"]["shape"]["max_miss_fraction"] = 2; },
                 "optimize.shape.max_miss_fraction: 2 is not allowed: a fraction in [0, 1]"},
-        BadCase{"unknown optimize step", [](auto& j) { j["optimize"]["colour"] = {}; }, "optimize.colour: unknown field"},
-        BadCase{"lbfgs placement shift", [](auto& j) { j["solver"]["placement"] = {{"max_shift", 2}}; },
-                "solver.placement.max_shift: 2 is not allowed: a fraction of the pattern's size in [0, 1]"},
-        BadCase{"light type", [](auto& j) { j["light"] = {{"type", "point"}}; }, "light.type: \"point\""},
-        BadCase{"light backwards", [](auto& j) { j["light"] = {{"direction", {0, 0, -1}}}; }, "light.direction"},
-        BadCase{"light zero", [](auto& j) { j["light"] = {{"direction", {0, 0, 0}}}; }, "light.direction"},
-        BadCase{"no patterns", [](auto& j) { j["patterns"] = nlohmann::json::array(); }, "patterns: [] is not allowed"},
+        BadCase{"unknown optimize step", [](auto& j) { j["optimize"]["colour"] = {}; },
+                "optimize.colour: unknown field"},
+        BadCase{"lbfgs placement shift",
+                [](auto& j) {
+                  j["solver"]["placement"] = {{"max_shift", 2}};
+                },
+                "solver.placement.max_shift: 2 is not allowed: a fraction of the pattern's size in "
+                "[0, 1]"},
+        BadCase{"light type",
+                [](auto& j) {
+                  j["light"] = {{"type", "point"}};
+                },
+                "light.type: \"point\""},
+        BadCase{"light backwards",
+                [](auto& j) {
+                  j["light"] = {{"direction", {0, 0, -1}}};
+                },
+                "light.direction"},
+        BadCase{"light zero",
+                [](auto& j) {
+                  j["light"] = {{"direction", {0, 0, 0}}};
+                },
+                "light.direction"},
+        BadCase{"no patterns", [](auto& j) { j["patterns"] = nlohmann::json::array(); },
+                "patterns: [] is not allowed"},
         BadCase{"patterns missing", [](auto& j) { j.erase("patterns"); }, "patterns is missing"},
-        BadCase{"zero distance", [](auto& j) { j["patterns"][0]["distance"] = 0; }, "patterns[0].distance: 0 is not allowed"},
-        BadCase{"negative size", [](auto& j) { j["patterns"][0]["size"] = {40, -2}; }, "patterns[0].size"},
-        BadCase{"size of three", [](auto& j) { j["patterns"][0]["size"] = {1, 2, 3}; }, "patterns[0].size"},
-        BadCase{"bad name", [](auto& j) { j["patterns"][0]["name"] = "a/b"; }, "patterns[0].name: \"a/b\""},
-        BadCase{"duplicate name", [](auto& j) { j["patterns"].push_back(j["patterns"][0]); }, "patterns[1].name: \"a\" is not allowed: a name not used"},
-        BadCase{"zero weight", [](auto& j) { j["patterns"][0]["weight"] = 0; }, "patterns[0].weight: 0"},
-        BadCase{"unknown pattern field", [](auto& j) { j["patterns"][0]["distnce"] = 3; }, "patterns[0].distnce: unknown field"},
-        BadCase{"missing image", [](auto& j) { j["patterns"][0].erase("image"); }, "patterns[0].image is missing"},
-        BadCase{"zero rays", [](auto& j) { j["trace"] = {{"rays_per_cell", 0}}; }, "trace.rays_per_cell: 0"},
-        BadCase{"negative seed", [](auto& j) { j["trace"] = {{"seed", -3}}; }, "trace.seed: -3"},
-        BadCase{"depth zero", [](auto& j) { j["trace"] = {{"max_depth", 0}}; }, "trace.max_depth: 0"},
-        BadCase{"solver name", [](auto& j) { j["solver"] = {{"name", "magic"}}; }, "solver.name: \"magic\""},
-        BadCase{"solver mode", [](auto& j) { j["solver"] = {{"mode", "best"}}; }, "solver.mode: \"best\""}),
+        BadCase{"zero distance", [](auto& j) { j["patterns"][0]["distance"] = 0; },
+                "patterns[0].distance: 0 is not allowed"},
+        BadCase{"negative size",
+                [](auto& j) {
+                  j["patterns"][0]["size"] = {40, -2};
+                },
+                "patterns[0].size"},
+        BadCase{"size of three",
+                [](auto& j) {
+                  j["patterns"][0]["size"] = {1, 2, 3};
+                },
+                "patterns[0].size"},
+        BadCase{"bad name", [](auto& j) { j["patterns"][0]["name"] = "a/b"; },
+                "patterns[0].name: \"a/b\""},
+        BadCase{"duplicate name", [](auto& j) { j["patterns"].push_back(j["patterns"][0]); },
+                "patterns[1].name: \"a\" is not allowed: a name not used"},
+        BadCase{"zero weight", [](auto& j) { j["patterns"][0]["weight"] = 0; },
+                "patterns[0].weight: 0"},
+        BadCase{"unknown pattern field", [](auto& j) { j["patterns"][0]["distnce"] = 3; },
+                "patterns[0].distnce: unknown field"},
+        BadCase{"missing image", [](auto& j) { j["patterns"][0].erase("image"); },
+                "patterns[0].image is missing"},
+        BadCase{"zero rays",
+                [](auto& j) {
+                  j["trace"] = {{"rays_per_cell", 0}};
+                },
+                "trace.rays_per_cell: 0"},
+        BadCase{"negative seed",
+                [](auto& j) {
+                  j["trace"] = {{"seed", -3}};
+                },
+                "trace.seed: -3"},
+        BadCase{"depth zero", [](auto& j) { j["trace"] = {{"max_depth", 0}}; },
+                "trace.max_depth: 0"},
+        BadCase{"solver name", [](auto& j) { j["solver"] = {{"name", "magic"}}; },
+                "solver.name: \"magic\""},
+        BadCase{"solver mode", [](auto& j) { j["solver"] = {{"mode", "best"}}; },
+                "solver.mode: \"best\""}),
     [](const ::testing::TestParamInfo<BadCase>& info) {
       std::string n = info.param.what;
       for (char& c : n)
@@ -135,9 +204,11 @@ TEST(Scene, MalformedJsonIsABadInput) {
 
 TEST(Scene, NaNAndInfinityAreRejected) {
   // JSON has no NaN literal; a huge exponent overflows to infinity in the parser.
-  EXPECT_THROW(parseScene(R"({"object": {"width": 1e999, "height": 3, "cells": [2,2], "thickness": 4},
-      "patterns": [{"name": "a", "image": "a.png", "distance": 1, "size": [1, 1]}]})", "s.json", "/"),
-               InputError);
+  EXPECT_THROW(
+      parseScene(R"({"object": {"width": 1e999, "height": 3, "cells": [2,2], "thickness": 4},
+      "patterns": [{"name": "a", "image": "a.png", "distance": 1, "size": [1, 1]}]})",
+                 "s.json", "/"),
+      InputError);
 }
 
 TEST(Scene, MissingFileIsABadInput) {

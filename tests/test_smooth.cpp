@@ -44,33 +44,42 @@ TEST(Smooth, LimitSurfaceSolidIsValidForEveryAmount) {
   steps.ny = 1;
   steps.width = 12;
   steps.height = 2;
-  for (int i = 0; i < 6; ++i) steps.z0.push_back(3 + 0.4 * (i % 2)), steps.a.push_back(0), steps.b.push_back(0);
+  for (int i = 0; i < 6; ++i)
+    steps.z0.push_back(3 + 0.4 * (i % 2)), steps.a.push_back(0), steps.b.push_back(0);
   SmoothOptions sharp, smooth;
   sharp.amount = 0;
   smooth.amount = 1;
-  EXPECT_LE(smoothMaxSlopeDeg(smoothSolid(steps, smooth)), smoothMaxSlopeDeg(smoothSolid(steps, sharp)) + 1e-9);
+  EXPECT_LE(smoothMaxSlopeDeg(smoothSolid(steps, smooth)),
+            smoothMaxSlopeDeg(smoothSolid(steps, sharp)) + 1e-9);
 }
 
 TEST(Smooth, DesignKeepsTheStrongestSmoothingWithinTolerance) {
   testing::TempDir dir;
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " example single -o " + dir.file("s")), 0);
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " example single -o " + dir.file("s")),
+            0);
   std::ifstream in(dir.file("s/scene.json"));
   auto scene = nlohmann::json::parse(in);
   scene["object"]["cells"] = {24, 24};
   scene["mesh"] = {{"smooth", true}, {"smooth_tolerance", 0.1}};
   std::ofstream(dir.file("s/smooth.json")) << scene.dump(2);
   std::string out;
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + dir.file("s/smooth.json") + " -o " + dir.file("o"), &out), 0) << out;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + dir.file("s/smooth.json") +
+                                    " -o " + dir.file("o"),
+                                &out),
+            0)
+      << out;
   std::ifstream mj(dir.file("o/metrics.json"));
   const auto m = nlohmann::json::parse(mj);
   const auto& sm = m["smoothing"];
   ASSERT_EQ(sm["table"].size(), 5u);
   double faceted = 0, faceted_ssim = 0;
   for (const auto& s : m["stages"])
-    if (s["name"] == "stl") faceted = s["patterns"][0]["rel_l2"], faceted_ssim = s["patterns"][0]["ssim"];
+    if (s["name"] == "stl")
+      faceted = s["patterns"][0]["rel_l2"], faceted_ssim = s["patterns"][0]["ssim"];
   bool any = false;
   for (const auto& row : sm["table"]) {
-    const bool ok = row["rel_l2"]["star"].get<double>() <= 1.1 * faceted && row["ssim"]["star"].get<double>() >= 0.9 * faceted_ssim;
+    const bool ok = row["rel_l2"]["star"].get<double>() <= 1.1 * faceted &&
+                    row["ssim"]["star"].get<double>() >= 0.9 * faceted_ssim;
     EXPECT_EQ(row["within_tolerance"].get<bool>(), ok);
     any = any || ok;
   }
@@ -78,11 +87,13 @@ TEST(Smooth, DesignKeepsTheStrongestSmoothingWithinTolerance) {
     // The chosen amount is the strongest within tolerance, and the smoothed stage was traced.
     double strongest = -1;
     for (const auto& row : sm["table"])
-      if (row["within_tolerance"].get<bool>()) strongest = std::max(strongest, row["amount"].get<double>());
+      if (row["within_tolerance"].get<bool>())
+        strongest = std::max(strongest, row["amount"].get<double>());
     EXPECT_EQ(sm["chosen_amount"].get<double>(), strongest);
     EXPECT_TRUE(std::filesystem::exists(dir.file("o/object_smooth.stl")));
     EXPECT_EQ(m["stages"].back()["name"], "smoothed");
-    EXPECT_LE(m["stages"].back()["patterns"][0]["rel_l2"].get<double>(), 1.1 * faceted * 1.02);  // tracer noise
+    EXPECT_LE(m["stages"].back()["patterns"][0]["rel_l2"].get<double>(),
+              1.1 * faceted * 1.02);  // tracer noise
   } else {
     EXPECT_TRUE(sm["chosen_amount"].is_null());
     EXPECT_FALSE(std::filesystem::exists(dir.file("o/object_smooth.stl")));
@@ -95,14 +106,19 @@ TEST(Smooth, AFlatDesignIsKeptAtFullSmoothing) {
   // A uniform target over the unrefracted aperture, solved for the mode: flat facets, which
   // smoothing cannot change, so the strongest amount passes and the smoothed stage is written.
   testing::TempDir dir;
-  const std::string path = testing::writeTestScene(dir.path(), 20, 20, 12, 12, 5, {{"flat", 100, 20, 20, {}}}, 16, 20);
+  const std::string path =
+      testing::writeTestScene(dir.path(), 20, 20, 12, 12, 5, {{"flat", 100, 20, 20, {}}}, 16, 20);
   std::ifstream in(path);
   auto scene = nlohmann::json::parse(in);
   scene["solver"] = {{"name", "joint-pmf"}, {"mode", "mode"}};
   scene["mesh"] = {{"smooth", true}};
   std::ofstream(dir.file("flat.json")) << scene.dump(2);
   std::string out;
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + dir.file("flat.json") + " -o " + dir.file("o"), &out), 0) << out;
+  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + dir.file("flat.json") +
+                                    " -o " + dir.file("o"),
+                                &out),
+            0)
+      << out;
   std::ifstream mj(dir.file("o/metrics.json"));
   const auto m = nlohmann::json::parse(mj);
   EXPECT_EQ(m["smoothing"]["chosen_amount"].get<double>(), 1.0);

@@ -57,7 +57,9 @@ TEST(Solid, PropertyThousandsOfRandomFacetFields) {
     for (size_t c = 0; c < f.cells(); ++c) {
       // Styles: free heights; equal heights (the seed's); heights on a few levels (exact ties);
       // flat facets on a few levels (zero-height walls and pure steps).
-      f.z0[c] = base + (style == 1 ? 0.0 : style >= 2 ? 0.5 * double(rng.below(3)) : 2 * rng.uniform());
+      f.z0[c] = base + (style == 1   ? 0.0
+                        : style >= 2 ? 0.5 * double(rng.below(3))
+                                     : 2 * rng.uniform());
       if (style == 3 && rng.below(2)) continue;
       f.a[c] = max_slope * (2 * rng.uniform() - 1);
       f.b[c] = max_slope * (2 * rng.uniform() - 1);
@@ -135,7 +137,8 @@ TEST(Solid, OneByOneAndOneByNGrids) {
   for (auto [nx, ny] : {std::pair{1, 7}, std::pair{9, 1}}) {
     FacetField f = field(nx, ny, 10, 6);
     Rng rng(uint64_t(nx * 31 + ny));
-    for (size_t c = 0; c < f.cells(); ++c) f.a[c] = 0.4 * rng.uniform() - 0.2, f.b[c] = 0.4 * rng.uniform() - 0.2;
+    for (size_t c = 0; c < f.cells(); ++c)
+      f.a[c] = 0.4 * rng.uniform() - 0.2, f.b[c] = 0.4 * rng.uniform() - 0.2;
     expectValid(f, "1xN");
   }
 }
@@ -144,8 +147,11 @@ TEST(Solid, TinyCellsAndAMetreSizedObject) {
   FacetField tiny = field(40, 40, 2, 2);  // 0.05 mm cells
   FacetField big = field(8, 8, 1000, 1000);
   Rng rng(9);
-  for (size_t c = 0; c < tiny.cells(); ++c) tiny.z0[c] = 1.0, tiny.a[c] = 0.5 * rng.uniform() - 0.25, tiny.b[c] = 0.5 * rng.uniform() - 0.25;
-  for (size_t c = 0; c < big.cells(); ++c) big.z0[c] = 200.0, big.a[c] = 0.5 * rng.uniform() - 0.25, big.b[c] = 0.5 * rng.uniform() - 0.25;
+  for (size_t c = 0; c < tiny.cells(); ++c)
+    tiny.z0[c] = 1.0, tiny.a[c] = 0.5 * rng.uniform() - 0.25,
+    tiny.b[c] = 0.5 * rng.uniform() - 0.25;
+  for (size_t c = 0; c < big.cells(); ++c)
+    big.z0[c] = 200.0, big.a[c] = 0.5 * rng.uniform() - 0.25, big.b[c] = 0.5 * rng.uniform() - 0.25;
   expectValid(tiny, "0.05 mm cells");
   expectValid(big, "1 m object");
 }
@@ -153,7 +159,8 @@ TEST(Solid, TinyCellsAndAMetreSizedObject) {
 TEST(Solid, Grid512x512) {
   FacetField f = field(512, 512, 100, 100);
   Rng rng(512);
-  for (size_t c = 0; c < f.cells(); ++c) f.a[c] = 0.6 * rng.uniform() - 0.3, f.b[c] = 0.6 * rng.uniform() - 0.3;
+  for (size_t c = 0; c < f.cells(); ++c)
+    f.a[c] = 0.6 * rng.uniform() - 0.3, f.b[c] = 0.6 * rng.uniform() - 0.3;
   const MeshCheck m = expectValid(f, "512x512");
   EXPECT_GT(m.triangles, 2u * 512 * 512);
 }

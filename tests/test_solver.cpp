@@ -88,7 +88,8 @@ TEST(JointPmf, DisjointPatternsGiveMissingCellsWithAFallback) {
   Image left(8, 8, 0.f), right(8, 8, 0.f);
   for (int y = 0; y < 8; ++y) left.at(0, y) = right.at(7, y) = 1.f;
   // Same distance, opposite edges lit: no single direction reaches both.
-  const auto path = writeTestScene(dir.path(), 10, 10, 8, 8, 5, {{"l", 100, 30, 30, left}, {"r", 100, 30, 30, right}});
+  const auto path = writeTestScene(dir.path(), 10, 10, 8, 8, 5,
+                                   {{"l", 100, 30, 30, left}, {"r", 100, 30, 30, right}});
   Solved s = solve(path, true);
   EXPECT_EQ(s.field.missing, 64u);
   EXPECT_EQ(s.field.unreachable, 0u);
@@ -99,7 +100,8 @@ TEST(JointPmf, SameSeedSameDirectionsWithOneAndTwoThreads) {
   Image img(16, 16, 0.f);
   for (int y = 0; y < 16; ++y)
     for (int x = 0; x < 16; ++x) img.at(x, y) = float((x * 3 + y * 5) % 7);
-  const auto path = writeTestScene(dir.path(), 20, 20, 24, 24, 5, {{"a", 120, 25, 25, img}, {"b", 240, 30, 30, {}}});
+  const auto path = writeTestScene(dir.path(), 20, 20, 24, 24, 5,
+                                   {{"a", 120, 25, 25, img}, {"b", 240, 30, 30, {}}});
   auto run = [&](int threads) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
     return solve(path, true, 11).field.dirs;
@@ -116,7 +118,8 @@ TEST(FastModel, AgreesWithTheEmbreeTraceOfTheFacetsAlone) {
     const double r = std::hypot(x, y);
     return r > 0.4 && r < 0.8;
   });
-  const auto path = writeTestScene(dir.path(), 20, 20, 32, 32, 5, {{"ring", 150, 20, 20, ring}}, 64, 20.0);
+  const auto path =
+      writeTestScene(dir.path(), 20, 20, 32, 32, 5, {{"ring", 150, 20, 20, ring}}, 64, 20.0);
   Solved s = solve(path, true);
   const FacetField f = facetsFromDirections(s.scene.object, s.grid.d_in, s.field.dirs, 5);
   const auto model = fastModel(f, s.field.dirs, s.grid.d_in, 1.49, s.receivers);

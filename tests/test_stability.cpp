@@ -50,8 +50,12 @@ Image mostlyDark(int n) {
 std::string writeCase(const Case& c, const std::string& dir, const std::string& solver) {
   std::filesystem::create_directories(dir);
   json j;
-  j["object"] = {{"width", c.width},         {"height", c.width},       {"cells", {c.cells, c.cells}},
-                 {"thickness", c.thickness}, {"min_thickness", 0.1 * c.thickness}, {"max_tilt_deg", c.max_tilt}};
+  j["object"] = {{"width", c.width},
+                 {"height", c.width},
+                 {"cells", {c.cells, c.cells}},
+                 {"thickness", c.thickness},
+                 {"min_thickness", 0.1 * c.thickness},
+                 {"max_tilt_deg", c.max_tilt}};
   j["light"] = {{"direction", c.light}};
   j["patterns"] = json::array();
   for (size_t k = 0; k < c.patterns.size(); ++k) {
@@ -59,8 +63,11 @@ std::string writeCase(const Case& c, const std::string& dir, const std::string& 
     const std::string img = "p" + std::to_string(k) + ".png";
     Image image = p.image.width > 0 ? p.image : Image(16, 16, 1.f);
     writeGreyPng(dir + "/" + img, image);
-    j["patterns"].push_back({{"name", "p" + std::to_string(k)}, {"image", img}, {"distance", p.distance},
-                             {"size", {p.size, p.size}}, {"center", {p.cx, p.cy}}});
+    j["patterns"].push_back({{"name", "p" + std::to_string(k)},
+                             {"image", img},
+                             {"distance", p.distance},
+                             {"size", {p.size, p.size}},
+                             {"center", {p.cx, p.cy}}});
   }
   j["trace"] = {{"rays_per_cell", 4}};
   j["solver"] = {{"name", solver}};
@@ -75,7 +82,8 @@ TEST_P(Stability, ValidMeshAndFiniteMetrics) {
   TempDir dir;
   const std::string scene = writeCase(c, dir.file("scene"), solver);
   std::string log;
-  const int rc = testing::runCommand(testing::causticaBinary() + " design " + scene + " -o " + dir.file("out"), &log);
+  const int rc = testing::runCommand(
+      testing::causticaBinary() + " design " + scene + " -o " + dir.file("out"), &log);
   if (rc == 2) {
     // Refused: the message names the pattern, and nothing was written.
     EXPECT_NE(log.find("error: "), std::string::npos) << log;
@@ -87,16 +95,21 @@ TEST_P(Stability, ValidMeshAndFiniteMetrics) {
   json m;
   std::ifstream(dir.file("out/metrics.json")) >> m;
   const json& mesh = m["mesh"];
-  EXPECT_TRUE(mesh["closed"].get<bool>() && mesh["manifold"].get<bool>() && mesh["outward"].get<bool>() &&
-              mesh["self_intersections"] == 0 && mesh["degenerate_faces"] == 0 && mesh["components"] == 1)
+  EXPECT_TRUE(mesh["closed"].get<bool>() && mesh["manifold"].get<bool>() &&
+              mesh["outward"].get<bool>() && mesh["self_intersections"] == 0 &&
+              mesh["degenerate_faces"] == 0 && mesh["components"] == 1)
       << mesh.dump();
   for (const json& s : m["stages"])
     for (const json& p : s["patterns"])
       for (const char* key : {"rel_l2", "ssim", "efficiency", "rmse"})
-        EXPECT_TRUE(p[key].is_number() && std::isfinite(p[key].get<double>())) << s["name"] << " " << key << " " << p[key];
+        EXPECT_TRUE(p[key].is_number() && std::isfinite(p[key].get<double>()))
+            << s["name"] << " " << key << " " << p[key];
   EXPECT_LE(m["geometry"]["max_tilt_deg"].get<double>(), c.max_tilt + 1e-6);
   std::string check;
-  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " check " + dir.file("out/object.stl"), &check), 0) << check;
+  EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " check " + dir.file("out/object.stl"),
+                                &check),
+            0)
+      << check;
 }
 
 const std::vector<Case> kCases = {
@@ -108,7 +121,13 @@ const std::vector<Case> kCases = {
     {"receiver_10m", 20, 6, 30, 12, {0, 0, 1}, {{10000, 400, 0, 0, dots(16, 4)}}},
     {"object_1m", 1000, 30, 30, 16, {0, 0, 1}, {{3000, 1000, 0, 0, dots(16, 4)}}},
     {"cells_0.05mm", 0.8, 0.5, 30, 16, {0, 0, 1}, {{5, 0.8, 0, 0, dots(16, 4)}}},
-    {"isolated_bright_pixels", 20, 6, 30, 16, {0, 0, 1}, {{150, 20, 0, 0, dots(16, 7)}, {300, 20, 0, 0, {}}}},
+    {"isolated_bright_pixels",
+     20,
+     6,
+     30,
+     16,
+     {0, 0, 1},
+     {{150, 20, 0, 0, dots(16, 7)}, {300, 20, 0, 0, {}}}},
     {"mostly_dark", 20, 6, 30, 16, {0, 0, 1}, {{150, 20, 0, 0, mostlyDark(16)}}},
     // Half of the rectangle lies beyond the reach of a 10 degree facet: a warning, not an error.
     {"partly_unreachable", 20, 6, 10, 12, {0, 0, 1}, {{100, 40, 20, 0, {}}}},
@@ -122,17 +141,23 @@ std::string caseName(const ::testing::TestParamInfo<std::tuple<Case, std::string
 }
 
 INSTANTIATE_TEST_SUITE_P(HardCases, Stability,
-                         ::testing::Combine(::testing::ValuesIn(kCases), ::testing::Values("joint-pmf", "lbfgs")),
+                         ::testing::Combine(::testing::ValuesIn(kCases),
+                                            ::testing::Values("joint-pmf", "lbfgs")),
                          caseName);
 
 TEST(StabilityMessages, UnreachablePatternIsAClearErrorNamingIt) {
   for (const std::string solver : {"joint-pmf", "lbfgs"}) {
     TempDir dir;
-    const Case c{"unreachable", 20, 6, 5, 12, {0, 0, 1}, {{100, 20, 0, 0, {}}, {100, 20, 300, 0, {}}}};
+    const Case c{
+        "unreachable", 20, 6, 5, 12, {0, 0, 1}, {{100, 20, 0, 0, {}}, {100, 20, 300, 0, {}}}};
     const std::string scene = writeCase(c, dir.file("scene"), solver);
     std::string log;
-    EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " design " + scene + " -o " + dir.file("out"), &log), 2);
-    EXPECT_NE(log.find("patterns[1] ('p1'): no facet tilted at most object.max_tilt_deg"), std::string::npos) << log;
+    EXPECT_EQ(testing::runCommand(
+                  testing::causticaBinary() + " design " + scene + " -o " + dir.file("out"), &log),
+              2);
+    EXPECT_NE(log.find("patterns[1] ('p1'): no facet tilted at most object.max_tilt_deg"),
+              std::string::npos)
+        << log;
     EXPECT_FALSE(std::filesystem::exists(dir.file("out/object.stl")));
   }
 }
@@ -142,7 +167,10 @@ TEST(StabilityMessages, PartlyUnreachablePatternIsAWarningInMetrics) {
   const Case c{"partly", 20, 6, 10, 12, {0, 0, 1}, {{100, 40, 20, 0, {}}}};
   const std::string scene = writeCase(c, dir.file("scene"), "lbfgs");
   std::string log;
-  ASSERT_EQ(testing::runCommand(testing::causticaBinary() + " design " + scene + " -o " + dir.file("out"), &log), 0) << log;
+  ASSERT_EQ(testing::runCommand(
+                testing::causticaBinary() + " design " + scene + " -o " + dir.file("out"), &log),
+            0)
+      << log;
   EXPECT_NE(log.find("warning: patterns[0] ('p0'): only"), std::string::npos) << log;
   json m;
   std::ifstream(dir.file("out/metrics.json")) >> m;

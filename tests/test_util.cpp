@@ -35,7 +35,7 @@ TriMesh makeBox(double w, double h, double t, double slope_x) {
   TriMesh m;
   const double x0 = -w / 2, x1 = w / 2, y0 = -h / 2, y1 = h / 2;
   auto top = [&](double x) { return t + slope_x * x; };
-  m.vertices = {{x0, y0, 0}, {x1, y0, 0}, {x1, y1, 0}, {x0, y1, 0},
+  m.vertices = {{x0, y0, 0},       {x1, y0, 0},       {x1, y1, 0},       {x0, y1, 0},
                 {x0, y0, top(x0)}, {x1, y0, top(x1)}, {x1, y1, top(x1)}, {x0, y1, top(x0)}};
   m.triangles = {{0, 2, 1}, {0, 3, 2},   // bottom, facing -z
                  {4, 5, 6}, {4, 6, 7},   // top
@@ -50,8 +50,12 @@ std::string writeTestScene(const std::string& dir, double width, double height, 
                            double thickness, const std::vector<PatternDesc>& patterns,
                            int rays_per_cell, double max_tilt) {
   nlohmann::json j;
-  j["object"] = {{"width", width},         {"height", height},       {"cells", {nx, ny}},
-                 {"thickness", thickness}, {"ior", 1.49},            {"max_tilt_deg", max_tilt},
+  j["object"] = {{"width", width},
+                 {"height", height},
+                 {"cells", {nx, ny}},
+                 {"thickness", thickness},
+                 {"ior", 1.49},
+                 {"max_tilt_deg", max_tilt},
                  {"min_thickness", std::min(1.0, thickness / 2)}};
   j["patterns"] = nlohmann::json::array();
   for (const PatternDesc& p : patterns) {

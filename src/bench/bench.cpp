@@ -35,7 +35,8 @@ using nlohmann::json;
 namespace caustica {
 namespace {
 
-const std::vector<std::string> kScenes = {"single", "default", "similar", "four-bars", "rotating-star", "text", "qr"};
+const std::vector<std::string> kScenes = {"single",        "default", "similar", "four-bars",
+                                          "rotating-star", "text",    "qr"};
 
 struct RunResult {
   BenchRun run;
@@ -62,14 +63,18 @@ std::string lastLines(const std::string& text, size_t n) {
 }
 
 /// The scene of one run: the bundled example with the run's grid, rays, solver and steps.
-std::string writeRunScene(const BenchRun& r, const std::string& scene_dir, const std::string& run_dir) {
+std::string writeRunScene(const BenchRun& r, const std::string& scene_dir,
+                          const std::string& run_dir) {
   json j = json::parse(readFile(scene_dir + "/scene.json"));
   j["object"]["cells"] = {r.cells, r.cells};
   j["trace"]["rays_per_cell"] = r.rays_per_cell;
   j["solver"] = {{"name", r.solver}};
-  if (r.optimize && r.solver == "lbfgs") j["solver"]["placement"] = json::object();  // lbfgs moves the receivers
-  else if (r.optimize) j["optimize"] = {{"placement", json::object()}, {"shape", json::object()}};
-  for (auto& p : j["patterns"]) p["image"] = fs::absolute(scene_dir + "/" + p["image"].get<std::string>()).string();
+  if (r.optimize && r.solver == "lbfgs")
+    j["solver"]["placement"] = json::object();  // lbfgs moves the receivers
+  else if (r.optimize)
+    j["optimize"] = {{"placement", json::object()}, {"shape", json::object()}};
+  for (auto& p : j["patterns"])
+    p["image"] = fs::absolute(scene_dir + "/" + p["image"].get<std::string>()).string();
   ensureDirectory(run_dir);
   const std::string path = run_dir + "/scene.json";
   writeFileAtomically(path, [&](std::ostream& o) { o << j.dump(2) << "\n"; });
@@ -102,14 +107,16 @@ RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::st
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   res.peak_mb = double(ru.ru_maxrss) / 1024.0;
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    res.error = "exit " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status)) + ": " +
-                lastLines(readFile(log_path), 2);
+    res.error = "exit " +
+                std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status)) +
+                ": " + lastLines(readFile(log_path), 2);
     return res;
   }
   res.metrics = json::parse(readFile(out + "/metrics.json"));
   res.ok = true;
   res.total_s = res.metrics["seconds_total"].get<double>();
-  if (res.metrics.contains("optimization")) res.optimize_s = res.metrics["optimization"]["seconds"].get<double>();
+  if (res.metrics.contains("optimization"))
+    res.optimize_s = res.metrics["optimization"]["seconds"].get<double>();
   for (const json& s : res.metrics["stages"]) {
     if (s["name"] == "model") res.solve_s = s["seconds"].get<double>();
     if (s["name"] != "stl") continue;
@@ -135,9 +142,11 @@ std::string machineName() {
       model = line.substr(line.find(':') + 2);
       break;
     }
-  const double mem = double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGE_SIZE)) / 1073741824.0;
+  const double mem =
+      double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGE_SIZE)) / 1073741824.0;
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%s, %u logical cores, %.0f GiB", model.c_str(), std::thread::hardware_concurrency(), mem);
+  std::snprintf(buf, sizeof buf, "%s, %u logical cores, %.0f GiB", model.c_str(),
+                std::thread::hardware_concurrency(), mem);
   return buf;
 }
 
@@ -226,7 +235,8 @@ std::string BenchRun::config() const {
 }
 
 std::string BenchRun::id() const {
-  return scene + "_" + config() + "_" + std::to_string(cells) + "_r" + std::to_string(rays_per_cell);
+  return scene + "_" + config() + "_" + std::to_string(cells) + "_r" +
+         std::to_string(rays_per_cell);
 }
 
 std::vector<BenchRun> benchSuite(const std::string& suite) {
@@ -290,33 +300,40 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
     RunResult res = runOne(r, scene_path, run_dir);
     char line[256];
     if (res.ok)
-      std::snprintf(line, sizeof line, "[%2zu/%zu] %-40s %7.2f s  rel_l2 %.3f  ssim %.3f  eff %.3f  %6.0f MB\n", i + 1,
-                    runs.size(), r.id().c_str(), res.total_s, res.rel_l2, res.ssim, res.efficiency, res.peak_mb);
+      std::snprintf(line, sizeof line,
+                    "[%2zu/%zu] %-40s %7.2f s  rel_l2 %.3f  ssim %.3f  eff %.3f  %6.0f MB\n", i + 1,
+                    runs.size(), r.id().c_str(), res.total_s, res.rel_l2, res.ssim, res.efficiency,
+                    res.peak_mb);
     else
-      std::snprintf(line, sizeof line, "[%2zu/%zu] %-40s FAILED (%s)\n", i + 1, runs.size(), r.id().c_str(), res.error.c_str());
+      std::snprintf(line, sizeof line, "[%2zu/%zu] %-40s FAILED (%s)\n", i + 1, runs.size(),
+                    r.id().c_str(), res.error.c_str());
     log << line << std::flush;
     failed += !res.ok;
     results.push_back(std::move(res));
   }
-  const double bench_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  const double bench_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   const Throughput tp = measureTracer();
 
   // bench.csv: one row per run, stage and pattern.
   std::ostringstream csv;
-  csv << "run,scene,config,cells,rays_per_cell,ok,wall_s,total_s,peak_mb,stage,stage_s,pattern,rel_l2,ssim,efficiency\n";
+  csv << "run,scene,config,cells,rays_per_cell,ok,wall_s,total_s,peak_mb,stage,stage_s,pattern,rel_"
+         "l2,ssim,efficiency\n";
   for (const RunResult& r : results) {
-    const std::string head = r.run.id() + "," + r.run.scene + "," + r.run.config() + "," + std::to_string(r.run.cells) + "," +
-                             std::to_string(r.run.rays_per_cell) + "," + (r.ok ? "1" : "0") + "," + fmt(r.wall_s, 6) + "," +
-                             fmt(r.total_s, 6) + "," + fmt(r.peak_mb, 6);
+    const std::string head = r.run.id() + "," + r.run.scene + "," + r.run.config() + "," +
+                             std::to_string(r.run.cells) + "," +
+                             std::to_string(r.run.rays_per_cell) + "," + (r.ok ? "1" : "0") + "," +
+                             fmt(r.wall_s, 6) + "," + fmt(r.total_s, 6) + "," + fmt(r.peak_mb, 6);
     if (!r.ok) {
       csv << head << ",,,,,,\n";
       continue;
     }
     for (const json& s : r.metrics["stages"])
       for (const json& p : s["patterns"])
-        csv << head << "," << s["name"].get<std::string>() << "," << fmt(s["seconds"].get<double>(), 6) << ","
-            << p["name"].get<std::string>() << "," << fmt(p["rel_l2"].get<double>(), 6) << "," << fmt(p["ssim"].get<double>(), 6)
-            << "," << fmt(p["efficiency"].get<double>(), 6) << "\n";
+        csv << head << "," << s["name"].get<std::string>() << ","
+            << fmt(s["seconds"].get<double>(), 6) << "," << p["name"].get<std::string>() << ","
+            << fmt(p["rel_l2"].get<double>(), 6) << "," << fmt(p["ssim"].get<double>(), 6) << ","
+            << fmt(p["efficiency"].get<double>(), 6) << "\n";
   }
   const std::string csv_text = csv.str();
   writeFileAtomically(dir + "/bench.csv", [&](std::ostream& o) { o << csv_text; });
@@ -328,10 +345,16 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
   bj["seconds"] = bench_s;
   bj["runs"] = json::array();
   for (const RunResult& r : results) {
-    json rj = {{"id", r.run.id()},       {"scene", r.run.scene},          {"config", r.run.config()},
-               {"cells", r.run.cells},   {"rays_per_cell", r.run.rays_per_cell}, {"ok", r.ok},
-               {"wall_s", r.wall_s},     {"peak_mb", r.peak_mb}};
-    if (!r.ok) rj["error"] = r.error;
+    json rj = {{"id", r.run.id()},
+               {"scene", r.run.scene},
+               {"config", r.run.config()},
+               {"cells", r.run.cells},
+               {"rays_per_cell", r.run.rays_per_cell},
+               {"ok", r.ok},
+               {"wall_s", r.wall_s},
+               {"peak_mb", r.peak_mb}};
+    if (!r.ok)
+      rj["error"] = r.error;
     else {
       rj["total_s"] = r.total_s;
       rj["solve_s"] = r.solve_s;
@@ -358,17 +381,24 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
       }
     if (s.x.size() < 2) continue;
     const double k = logLogSlope(s.x, s.y), ks = logLogSlope(solve.x, solve.y);
-    fits[cfg] = {{"design_exponent", k}, {"solve_exponent", ks}, {"cells", s.x}, {"design_s", s.y}, {"solve_s", solve.y}};
+    fits[cfg] = {{"design_exponent", k},
+                 {"solve_exponent", ks},
+                 {"cells", s.x},
+                 {"design_s", s.y},
+                 {"solve_s", solve.y}};
     s.label = cfg + ": design M^" + fmt(k, 2);
     s.colour = colourOf(cfg);
     scaling.push_back(s);
     solve.label = cfg + ": solve M^" + fmt(ks, 2);
-    solve.colour = {s.colour[0] * 0.6f + 0.4f, s.colour[1] * 0.6f + 0.4f, s.colour[2] * 0.6f + 0.4f};
+    solve.colour = {s.colour[0] * 0.6f + 0.4f, s.colour[1] * 0.6f + 0.4f,
+                    s.colour[2] * 0.6f + 0.4f};
     scaling.push_back(solve);
   }
   bj["scaling"] = fits;
-  bj["tracer"] = {{"segments_per_s", tp.segments_per_s}, {"paths_per_s", tp.paths_per_s},
-                  {"raw_rtcIntersect1_rays_per_s", tp.raw_rays_per_s}, {"ratio", tp.segments_per_s / tp.raw_rays_per_s}};
+  bj["tracer"] = {{"segments_per_s", tp.segments_per_s},
+                  {"paths_per_s", tp.paths_per_s},
+                  {"raw_rtcIntersect1_rays_per_s", tp.raw_rays_per_s},
+                  {"ratio", tp.segments_per_s / tp.raw_rays_per_s}};
   // Error against time, a curve per solver; the Pareto front over every run.
   std::vector<Series> evt;
   std::vector<const RunResult*> ok_runs;
@@ -427,12 +457,14 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
   tps.title = "TRACER AGAINST RAW EMBREE, 256x256 FACETED SHEET";
   tps.x_label = "million per second";
   tps.height = 260;
-  tps.notes = {"ratio tracer segments / raw rays: " + fmt(tp.segments_per_s / tp.raw_rays_per_s, 3)};
+  tps.notes = {"ratio tracer segments / raw rays: " +
+               fmt(tp.segments_per_s / tp.raw_rays_per_s, 3)};
   writeBarChart(dir + "/tracer.png", tps, {"tracer segments", "tracer paths", "raw rtcIntersect1"},
                 {tp.segments_per_s / 1e6, tp.paths_per_s / 1e6, tp.raw_rays_per_s / 1e6},
                 {{0.1f, 0.45f, 0.85f}, {0.4f, 0.65f, 0.95f}, {0.3f, 0.3f, 0.3f}});
-  log << "bench: " << results.size() - failed << " of " << results.size() << " runs ok in " << fmt(bench_s, 4)
-      << " s; wrote " << dir << "/bench.csv, bench.json, error_vs_time.png, scaling.png, tracer.png\n";
+  log << "bench: " << results.size() - failed << " of " << results.size() << " runs ok in "
+      << fmt(bench_s, 4) << " s; wrote " << dir
+      << "/bench.csv, bench.json, error_vs_time.png, scaling.png, tracer.png\n";
 
   if (!opts.doc.empty()) {
     // The markdown summary, with the plots copied beside it.
@@ -446,49 +478,69 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
     std::strftime(date, sizeof date, "%Y-%m-%d", std::gmtime(&now));
     std::ostringstream md;
     md << "# Benchmarks\n\n"
-       << "Generated by `build/bin/caustica bench --suite " << opts.suite << " --doc " << opts.doc << "` on " << date
-       << ", on " << machine << " (Release build). The suite is defined in `src/bench/bench.cpp`; every run is a separate "
-       << "`caustica design` process on a bundled scene (`caustica example NAME`) with the run's cell grid, rays per cell "
-       << "and solver; `joint-pmf+opt` is the seed's joint pmf with both optimisation steps, `lbfgs+place` lbfgs moving the receivers too. Errors are the means over "
-       << "the patterns at the `stl` stage (the written STL, re-traced with Embree). Seconds are the whole design "
-       << "(solve, mesh, CGAL check, traces, exports, report). The suite took " << fmt(bench_s, 4) << " s.\n\n";
-    md << "## Runs\n\n`solve s` is the model stage: the solve (with the optimisation steps, where run) and the "
-       << "facet heights.\n\n| scene | solver | cells | rays/cell | design s | solve s | rel_l2 | ssim | efficiency | peak MB |\n"
+       << "Generated by `build/bin/caustica bench --suite " << opts.suite << " --doc " << opts.doc
+       << "` on " << date << ", on " << machine
+       << " (Release build). The suite is defined in `src/bench/bench.cpp`; every run is a "
+          "separate "
+       << "`caustica design` process on a bundled scene (`caustica example NAME`) with the run's "
+          "cell grid, rays per cell "
+       << "and solver; `joint-pmf+opt` is the seed's joint pmf with both optimisation steps, "
+          "`lbfgs+place` lbfgs moving the receivers too. Errors are the means over "
+       << "the patterns at the `stl` stage (the written STL, re-traced with Embree). Seconds are "
+          "the whole design "
+       << "(solve, mesh, CGAL check, traces, exports, report). The suite took " << fmt(bench_s, 4)
+       << " s.\n\n";
+    md << "## Runs\n\n`solve s` is the model stage: the solve (with the optimisation steps, where "
+          "run) and the "
+       << "facet heights.\n\n| scene | solver | cells | rays/cell | design s | solve s | rel_l2 | "
+          "ssim | efficiency | peak MB |\n"
        << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     for (const RunResult& r : results) {
-      md << "| " << r.run.scene << " | " << r.run.config() << " | " << r.run.cells << "² | " << r.run.rays_per_cell << " | ";
+      md << "| " << r.run.scene << " | " << r.run.config() << " | " << r.run.cells << "² | "
+         << r.run.rays_per_cell << " | ";
       if (!r.ok) {
         md << "failed: " << r.error << " | | | | | |\n";
         continue;
       }
-      md << fmt(r.total_s) << " | " << fmt(r.solve_s) << " | " << fmt(r.rel_l2) << " | " << fmt(r.ssim) << " | "
-         << fmt(r.efficiency) << " | " << fmt(r.peak_mb, 4) << " |\n";
+      md << fmt(r.total_s) << " | " << fmt(r.solve_s) << " | " << fmt(r.rel_l2) << " | "
+         << fmt(r.ssim) << " | " << fmt(r.efficiency) << " | " << fmt(r.peak_mb, 4) << " |\n";
     }
     // lbfgs against joint-pmf + both steps, scene by scene at the same grid (issue goals).
-    md << "\n## lbfgs against joint-pmf with both optimisation steps\n\n`lbfgs+place` also moves the receivers "
+    md << "\n## lbfgs against joint-pmf with both optimisation steps\n\n`lbfgs+place` also moves "
+          "the receivers "
        << "(`solver.placement`), as joint-pmf's step 1 does.\n\n"
-       << "| scene | cells | solver | rel_l2 / joint-pmf+opt's | time / joint-pmf+opt's |\n| --- | --- | --- | --- | --- |\n";
+       << "| scene | cells | solver | rel_l2 / joint-pmf+opt's | time / joint-pmf+opt's |\n| --- | "
+          "--- | --- | --- | --- |\n";
     for (const std::string cfg : {"lbfgs", "lbfgs+place"})
       for (const RunResult& a : results)
         for (const RunResult& b : results)
-          if (a.ok && b.ok && a.run.config() == cfg && b.run.config() == "joint-pmf+opt" && a.run.scene == b.run.scene &&
-              a.run.cells == b.run.cells && a.run.rays_per_cell == b.run.rays_per_cell)
-            md << "| " << a.run.scene << " | " << a.run.cells << "² | " << cfg << " | " << fmt(a.rel_l2 / b.rel_l2)
-               << " | " << fmt(a.total_s / b.total_s) << " |\n";
-    md << "\n## Scaling\n\nLeast-squares slopes of log(seconds) against log(cells) on the default scene:\n\n"
+          if (a.ok && b.ok && a.run.config() == cfg && b.run.config() == "joint-pmf+opt" &&
+              a.run.scene == b.run.scene && a.run.cells == b.run.cells &&
+              a.run.rays_per_cell == b.run.rays_per_cell)
+            md << "| " << a.run.scene << " | " << a.run.cells << "² | " << cfg << " | "
+               << fmt(a.rel_l2 / b.rel_l2) << " | " << fmt(a.total_s / b.total_s) << " |\n";
+    md << "\n## Scaling\n\nLeast-squares slopes of log(seconds) against log(cells) on the default "
+          "scene:\n\n"
        << "| solver | design exponent | solve exponent |\n| --- | --- | --- |\n";
     for (auto& [cfg, f] : fits.items())
-      md << "| " << cfg << " | " << fmt(f["design_exponent"].get<double>()) << " | " << fmt(f["solve_exponent"].get<double>())
-         << " |\n";
-    md << "\n![scaling](bench/scaling.png)\n\n## Error against time\n\nEvery run of the suite; the Pareto front "
-       << "(no run both faster and more accurate) is marked.\n\n![error against time](bench/error_vs_time.png)\n\n"
-       << "## Tracer throughput\n\nA 256 x 256-cell faceted sheet (random tilts up to 0.3), 4 rays per cell from inside "
+      md << "| " << cfg << " | " << fmt(f["design_exponent"].get<double>()) << " | "
+         << fmt(f["solve_exponent"].get<double>()) << " |\n";
+    md << "\n![scaling](bench/scaling.png)\n\n## Error against time\n\nEvery run of the suite; the "
+          "Pareto front "
+       << "(no run both faster and more accurate) is marked.\n\n![error against "
+          "time](bench/error_vs_time.png)\n\n"
+       << "## Tracer throughput\n\nA 256 x 256-cell faceted sheet (random tilts up to 0.3), 4 rays "
+          "per cell from inside "
        << "the glass, against raw `rtcIntersect1` rays straight up through the same mesh: tracer "
-       << fmt(tp.segments_per_s / 1e6) << " M segments/s (" << fmt(tp.paths_per_s / 1e6) << " M paths/s), raw Embree "
-       << fmt(tp.raw_rays_per_s / 1e6) << " M rays/s, ratio " << fmt(tp.segments_per_s / tp.raw_rays_per_s) << ".\n\n"
+       << fmt(tp.segments_per_s / 1e6) << " M segments/s (" << fmt(tp.paths_per_s / 1e6)
+       << " M paths/s), raw Embree " << fmt(tp.raw_rays_per_s / 1e6) << " M rays/s, ratio "
+       << fmt(tp.segments_per_s / tp.raw_rays_per_s) << ".\n\n"
        << "![tracer](bench/tracer.png)\n\n"
-       << "## Kernels (Google Benchmark)\n\n`build/bin/bench_tracer` (tracer against raw Embree) and "
-       << "`build/bin/bench_kernels` (fast model, joint pmf, lbfgs loss and gradient, wall construction, CGAL check, the polygon-mesh precondition by sorted arrays against CGAL's test) "
+       << "## Kernels (Google Benchmark)\n\n`build/bin/bench_tracer` (tracer against raw Embree) "
+          "and "
+       << "`build/bin/bench_kernels` (fast model, joint pmf, lbfgs loss and gradient, wall "
+          "construction, CGAL check, the polygon-mesh precondition by sorted arrays against CGAL's "
+          "test) "
        << "measure the hot kernels alone; run them with `--benchmark_min_time=2`.\n";
     const std::string text = md.str();
     writeFileAtomically(opts.doc, [&](std::ostream& o) { o << text; });

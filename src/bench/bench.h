@@ -12,15 +12,15 @@ namespace caustica {
 struct BenchOptions {
   std::string suite = "quick";  ///< "smoke" (seconds, for CI), "quick" (minutes) or "full"
   std::string out_dir = "out/bench";
-  std::string doc;              ///< when set, also writes this markdown summary (docs/benchmarks.md)
+  std::string doc;  ///< when set, also writes this markdown summary (docs/benchmarks.md)
 };
 
 /// One run of the suite, as the bench plans it.
 struct BenchRun {
-  std::string scene;     ///< a bundled example name
-  std::string solver;    ///< joint-pmf or lbfgs
-  bool optimize = false; ///< joint-pmf: the seed's two-step optimisation; lbfgs: solver.placement
-  int cells = 64;        ///< per side
+  std::string scene;      ///< a bundled example name
+  std::string solver;     ///< joint-pmf or lbfgs
+  bool optimize = false;  ///< joint-pmf: the seed's two-step optimisation; lbfgs: solver.placement
+  int cells = 64;         ///< per side
   int rays_per_cell = 16;
   std::string id() const;
   std::string config() const;  ///< "joint-pmf", "joint-pmf+opt", "lbfgs" or "lbfgs+place"

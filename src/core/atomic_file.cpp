@@ -75,8 +75,7 @@ void TemporaryFile::commit() {
   committed_ = true;
 }
 
-void writeFileAtomically(const std::string& path,
-                         const std::function<void(std::ostream&)>& write) {
+void writeFileAtomically(const std::string& path, const std::function<void(std::ostream&)>& write) {
   TemporaryFile tmp(path);
   {
     std::ofstream out(tmp.path(), std::ios::binary | std::ios::trunc);
@@ -96,8 +95,7 @@ void ensureDirectory(const std::string& path) {
   if (ec || !fs::is_directory(path))
     throw IoError(path + ": cannot create output folder (" +
                   (ec ? ec.message() : std::string("not a folder")) + ")");
-  if (::access(path.c_str(), W_OK) != 0)
-    throw IoError(path + ": output folder is not writable");
+  if (::access(path.c_str(), W_OK) != 0) throw IoError(path + ": output folder is not writable");
 }
 
 }  // namespace caustica

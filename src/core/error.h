@@ -39,7 +39,7 @@ namespace detail {
 }  // namespace caustica
 
 /// Always-on invariant check that throws InternalError with file:line.
-#define CAUSTICA_CHECK(cond, msg)                                                   \
-  do {                                                                              \
-    if (!(cond)) ::caustica::detail::failCheck(#cond, __FILE__, __LINE__, (msg));   \
+#define CAUSTICA_CHECK(cond, msg)                                                 \
+  do {                                                                            \
+    if (!(cond)) ::caustica::detail::failCheck(#cond, __FILE__, __LINE__, (msg)); \
   } while (0)

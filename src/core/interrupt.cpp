@@ -1,7 +1,8 @@
 #include "core/interrupt.h"
 
-#include <csignal>
 #include <unistd.h>
+
+#include <csignal>
 
 #include "core/atomic_file.h"
 

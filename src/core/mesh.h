@@ -11,8 +11,8 @@
 namespace caustica {
 
 struct TriMesh {
-  std::vector<Vec3> vertices;                          ///< mm
-  std::vector<std::array<uint32_t, 3>> triangles;      ///< counter-clockwise seen from outside
+  std::vector<Vec3> vertices;                      ///< mm
+  std::vector<std::array<uint32_t, 3>> triangles;  ///< counter-clockwise seen from outside
 };
 
 struct Box3 {

@@ -1,13 +1,13 @@
 #include "examples/examples.h"
 
+#include <qrencode.h>
+
 #include <cmath>
 #include <nlohmann/json.hpp>
 
-#include <qrencode.h>
-
 #include "core/atomic_file.h"
-#include "image/plot.h"
 #include "core/error.h"
+#include "image/plot.h"
 
 namespace caustica {
 namespace {
@@ -63,7 +63,8 @@ std::function<bool(double, double)> polygon(int sides, double r, double turn) {
 /// A square of half-side `h` with corners rounded to radius `rc`.
 bool roundedSquare(double x, double y) {
   constexpr double h = 0.65, rc = 0.25;
-  const double qx = std::max(std::abs(x) - (h - rc), 0.0), qy = std::max(std::abs(y) - (h - rc), 0.0);
+  const double qx = std::max(std::abs(x) - (h - rc), 0.0),
+               qy = std::max(std::abs(y) - (h - rc), 0.0);
   return std::abs(x) < h && std::abs(y) < h && std::hypot(qx, qy) < rc;
 }
 
@@ -94,7 +95,8 @@ Image qrImage(const std::string& text, int px) {
     for (int x = 0; x < n; ++x)
       if (code->data[y * n + x] & 1)
         for (int sy = 0; sy < px; ++sy)
-          for (int sx = 0; sx < px; ++sx) img.at((x + quiet) * px + sx, (y + quiet) * px + sy) = 1.f;
+          for (int sx = 0; sx < px; ++sx)
+            img.at((x + quiet) * px + sx, (y + quiet) * px + sy) = 1.f;
   QRcode_free(code);
   return img;
 }
@@ -115,7 +117,8 @@ std::string writeScene(const std::string& dir, const nlohmann::json& object,
   j["light"] = {{"type", "directional"}, {"direction", {0, 0, 1}}};
   j["patterns"] = nlohmann::json::array();
   for (const PatternDef& p : pats) {
-    writeGreyPng(dir + "/" + p.name + ".png", p.image.width > 0 ? p.image : drawShape(image_px, p.shape));
+    writeGreyPng(dir + "/" + p.name + ".png",
+                 p.image.width > 0 ? p.image : drawShape(image_px, p.shape));
     j["patterns"].push_back({{"name", p.name},
                              {"image", p.name + ".png"},
                              {"distance", p.distance},
@@ -161,14 +164,13 @@ std::vector<std::string> exampleNames() {
 }
 
 std::string writeExample(const std::string& name, const std::string& dir) {
-  const nlohmann::json object = {{"width", 40},     {"height", 40},       {"cells", {64, 64}},
-                                 {"thickness", 6},  {"ior", 1.49},        {"max_tilt_deg", 30},
+  const nlohmann::json object = {{"width", 40},       {"height", 40}, {"cells", {64, 64}},
+                                 {"thickness", 6},    {"ior", 1.49},  {"max_tilt_deg", 30},
                                  {"min_thickness", 2}};
   const nlohmann::json trace = {{"rays_per_cell", 16}, {"max_depth", 12}, {"seed", 1}};
   if (name == "default")
-    return writeScene(dir, object,
-                      {{"ring", ring, 150.0}, {"star", star(5, 0.9, 0.4, 0.0), 300.0}}, 40.0, 128,
-                      trace);
+    return writeScene(dir, object, {{"ring", ring, 150.0}, {"star", star(5, 0.9, 0.4, 0.0), 300.0}},
+                      40.0, 128, trace);
   if (name == "single")
     return writeScene(dir, object, {{"star", star(5, 0.9, 0.4, 0.0), 200.0}}, 40.0, 128, trace);
   // The seed's hard cases (slides 28-30), at 128 x 128 cells.
@@ -178,14 +180,16 @@ std::string writeExample(const std::string& name, const std::string& dir) {
     // Four bars at very different orientations: the hardest case in the paper.
     std::vector<PatternDef> pats;
     for (int k = 0; k < 4; ++k)
-      pats.push_back({"bar" + std::to_string(45 * k), bar(0.8, 0.16, k * M_PI / 4), 150.0 + 50.0 * k});
+      pats.push_back(
+          {"bar" + std::to_string(45 * k), bar(0.8, 0.16, k * M_PI / 4), 150.0 + 50.0 * k});
     return writeScene(dir, hard, pats, 40.0, 128, trace);
   }
   if (name == "rotating-star") {
     // Nine patterns of a star turning 4 degrees from one distance to the next.
     std::vector<PatternDef> pats;
     for (int k = 0; k < 9; ++k)
-      pats.push_back({"star" + std::to_string(k), star(5, 0.9, 0.4, k * 4.0 * M_PI / 180), 150.0 + 20.0 * k});
+      pats.push_back(
+          {"star" + std::to_string(k), star(5, 0.9, 0.4, k * 4.0 * M_PI / 180), 150.0 + 20.0 * k});
     return writeScene(dir, hard, pats, 40.0, 128, trace);
   }
   if (name == "similar") {
@@ -199,11 +203,13 @@ std::string writeExample(const std::string& name, const std::string& dir) {
                       40.0, 128, trace);
   }
   if (name == "text")
-    return writeScene(dir, object, {{"text", nullptr, 200.0, textImage({"CAUS", "TICA"}, 128)}}, 40.0, 128, trace);
+    return writeScene(dir, object, {{"text", nullptr, 200.0, textImage({"CAUS", "TICA"}, 128)}},
+                      40.0, 128, trace);
   if (name == "qr")
     // The seed's information encoding: two QR codes at two distances.
     return writeScene(dir, object,
-                      {{"qr_caustica", nullptr, 150.0, qrImage("caustica", 4)}, {"qr_2026", nullptr, 300.0, qrImage("2026", 4)}},
+                      {{"qr_caustica", nullptr, 150.0, qrImage("caustica", 4)},
+                       {"qr_2026", nullptr, 300.0, qrImage("2026", 4)}},
                       40.0, 128, trace);
   std::string names;
   for (const std::string& n : exampleNames()) names += (names.empty() ? "" : ", ") + n;

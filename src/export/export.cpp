@@ -1,9 +1,9 @@
 #include "export/export.h"
 
-#include <OpenMesh/Core/IO/MeshIO.hh>
-#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <lib3mf/Model/COM/NMR_DLLInterfaces.h>
 
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -24,7 +24,8 @@ OMesh toOpenMesh(const TriMesh& m) {
   OMesh om;
   std::vector<OMesh::VertexHandle> vh;
   vh.reserve(m.vertices.size());
-  for (const Vec3& v : m.vertices) vh.push_back(om.add_vertex(OMesh::Point(float(v.x), float(v.y), float(v.z))));
+  for (const Vec3& v : m.vertices)
+    vh.push_back(om.add_vertex(OMesh::Point(float(v.x), float(v.y), float(v.z))));
   for (const auto& t : m.triangles) {
     if (!om.add_face(vh[t[0]], vh[t[1]], vh[t[2]]).is_valid())
       throw InternalError("OpenMesh rejected a triangle (the mesh is not 2-manifold)");
@@ -58,7 +59,8 @@ void writeWithOpenMesh(const std::string& path, const TriMesh& mesh, OpenMesh::I
     bytes = slurp(tmp.path());
   }
   const std::string out = edit(std::move(bytes));
-  writeFileAtomically(path, [&](std::ostream& o) { o.write(out.data(), std::streamsize(out.size())); });
+  writeFileAtomically(path,
+                      [&](std::ostream& o) { o.write(out.data(), std::streamsize(out.size())); });
 }
 
 void check3mf(LIB3MFRESULT r, PLib3MFBase* obj, const std::string& what) {
@@ -66,7 +68,8 @@ void check3mf(LIB3MFRESULT r, PLib3MFBase* obj, const std::string& what) {
   DWORD code = 0;
   LPCSTR msg = nullptr;
   if (obj) lib3mf_getlasterror(obj, &code, &msg);
-  throw IoError(what + " (lib3mf error " + std::to_string(r) + (msg ? std::string(": ") + msg : "") + ")");
+  throw IoError(what + " (lib3mf error " + std::to_string(r) +
+                (msg ? std::string(": ") + msg : "") + ")");
 }
 
 /// Releases a lib3mf object at scope exit.
@@ -80,9 +83,8 @@ struct Release {
 }  // namespace
 
 void writeObj(const std::string& path, const TriMesh& mesh) {
-  writeWithOpenMesh(path, mesh, OpenMesh::IO::Options::Default, [](std::string s) {
-    return "# caustica caustic object, units: mm\n" + s;
-  });
+  writeWithOpenMesh(path, mesh, OpenMesh::IO::Options::Default,
+                    [](std::string s) { return "# caustica caustic object, units: mm\n" + s; });
 }
 
 void writePly(const std::string& path, const TriMesh& mesh) {
@@ -111,8 +113,9 @@ void write3mf(const std::string& path, const TriMesh& mesh, const std::string& n
   std::vector<MODELMESHTRIANGLE> tris(mesh.triangles.size());
   for (size_t i = 0; i < tris.size(); ++i)
     for (int c = 0; c < 3; ++c) tris[i].m_nIndices[c] = mesh.triangles[i][c];
-  check3mf(lib3mf_meshobject_setgeometry(mo, verts.data(), DWORD(verts.size()), tris.data(), DWORD(tris.size())), mo,
-           path + ": cannot set the mesh geometry");
+  check3mf(lib3mf_meshobject_setgeometry(mo, verts.data(), DWORD(verts.size()), tris.data(),
+                                         DWORD(tris.size())),
+           mo, path + ": cannot set the mesh geometry");
   PLib3MFModelBuildItem* bi = nullptr;
   check3mf(lib3mf_model_addbuilditem(m, mo, nullptr, &bi), m, path + ": cannot add the build item");
   item.p = bi;
@@ -120,7 +123,8 @@ void write3mf(const std::string& path, const TriMesh& mesh, const std::string& n
   check3mf(lib3mf_model_querywriter(m, "3mf", &w), m, path + ": no 3MF writer");
   writer.p = w;
   TemporaryFile tmp(path);
-  check3mf(lib3mf_writer_writetofileutf8(w, tmp.path().c_str()), w, path + ": cannot write the 3MF file");
+  check3mf(lib3mf_writer_writetofileutf8(w, tmp.path().c_str()), w,
+           path + ": cannot write the 3MF file");
   tmp.commit();
 }
 
@@ -151,8 +155,11 @@ TriMesh read3mf(const std::string& path) {
     if (nv) lib3mf_meshobject_getvertices(res, verts.data(), nv, nullptr);
     if (nt) lib3mf_meshobject_gettriangleindices(res, tris.data(), nt, nullptr);
     const uint32_t base = uint32_t(out.vertices.size());
-    for (const auto& v : verts) out.vertices.push_back({v.m_fPosition[0], v.m_fPosition[1], v.m_fPosition[2]});
-    for (const auto& t : tris) out.triangles.push_back({base + t.m_nIndices[0], base + t.m_nIndices[1], base + t.m_nIndices[2]});
+    for (const auto& v : verts)
+      out.vertices.push_back({v.m_fPosition[0], v.m_fPosition[1], v.m_fPosition[2]});
+    for (const auto& t : tris)
+      out.triangles.push_back(
+          {base + t.m_nIndices[0], base + t.m_nIndices[1], base + t.m_nIndices[2]});
   }
   if (out.triangles.empty()) throw InputError(path + ": 3MF file has no triangles");
   return out;
@@ -194,7 +201,9 @@ HeightmapInfo writeHeightmap(const std::string& base, const FacetField& f, int s
       {"size_px", {info.width, info.height}},
       {"size_mm", {f.width, f.height}},
       {"view", "from above (+z looking down): columns run towards +x, row 0 at +y"},
-      {"origin", "pixel (0, 0) covers the corner x = -width/2, y = +height/2; z is the height above the flat back face"}};
+      {"origin",
+       "pixel (0, 0) covers the corner x = -width/2, y = +height/2; z is the height above the flat "
+       "back face"}};
   writeFileAtomically(base + ".json", [&](std::ostream& o) { o << j.dump(2) << '\n'; });
   return info;
 }

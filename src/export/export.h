@@ -23,14 +23,15 @@ void write3mf(const std::string& path, const TriMesh& mesh, const std::string& n
 TriMesh read3mf(const std::string& path);
 
 struct HeightmapInfo {
-  int width = 0, height = 0;   ///< pixels
-  double pixel_mm = 0;         ///< pixel pitch in x and y
+  int width = 0, height = 0;  ///< pixels
+  double pixel_mm = 0;        ///< pixel pitch in x and y
   double z_min_mm = 0, z_max_mm = 0;
 };
 
 /// Writes `base`.png (16-bit grey: 0 = z_min, 65535 = z_max), `base`.exr (float, z in mm) and
 /// `base`.json (scale and frame) for the facets' front surface seen from above (+z looking
 /// down: image right = +x, image up = +y), `samples_per_cell` pixels per cell side.
-HeightmapInfo writeHeightmap(const std::string& base, const FacetField& facets, int samples_per_cell);
+HeightmapInfo writeHeightmap(const std::string& base, const FacetField& facets,
+                             int samples_per_cell);
 
 }  // namespace caustica

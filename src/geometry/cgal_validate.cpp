@@ -1,5 +1,4 @@
 // The only translation unit that includes CGAL's Polygon Mesh Processing (slow to compile).
-#include <algorithm>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Polygon_mesh_processing/connected_components.h>
 #include <CGAL/Polygon_mesh_processing/manifoldness.h>
@@ -13,6 +12,7 @@
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/boost/graph/helpers.h>
 
+#include <algorithm>
 #include <array>
 #include <iterator>
 #include <map>
@@ -93,7 +93,8 @@ bool certainlyPolygonMesh(const std::vector<std::array<size_t, 3>>& polygons, si
         break;
       }
     size_t reached = 1;
-    for (auto e = from(begin->second); e != last && e != begin && reached <= k; e = from(e->second)) ++reached;
+    for (auto e = from(begin->second); e != last && e != begin && reached <= k; e = from(e->second))
+      ++reached;
     if (reached != k) return false;
   }
   return true;
@@ -110,19 +111,30 @@ std::vector<std::array<size_t, 3>> polygonsOf(const TriMesh& mesh) {
 
 bool soupIsPolygonMesh(const TriMesh& mesh, bool fast) {
   const auto polygons = polygonsOf(mesh);
-  return fast ? certainlyPolygonMesh(polygons, mesh.vertices.size()) : PMP::is_polygon_soup_a_polygon_mesh(polygons);
+  return fast ? certainlyPolygonMesh(polygons, mesh.vertices.size())
+              : PMP::is_polygon_soup_a_polygon_mesh(polygons);
 }
 
 std::string MeshCheck::problem() const {
   std::ostringstream os;
-  if (!polygon_mesh) os << "not a 2-manifold polygon mesh (" << non_manifold_edges << " edges shared by more than two triangles, or inconsistent orientation)";
-  else if (!closed) os << "not closed (" << border_edges << " border edges)";
-  else if (non_manifold_vertices) os << non_manifold_vertices << " non-manifold vertices";
-  else if (!outward) os << "not oriented outward";
-  else if (self_intersections) os << self_intersections << (self_intersection_capped ? "+" : "") << " pairs of self-intersecting triangles";
-  else if (degenerate_faces) os << degenerate_faces << " zero-area triangles";
-  else if (components != 1) os << components << " separate parts";
-  else if (!(volume_mm3 > 0)) os << "volume " << volume_mm3 << " mm^3 is not positive";
+  if (!polygon_mesh)
+    os << "not a 2-manifold polygon mesh (" << non_manifold_edges
+       << " edges shared by more than two triangles, or inconsistent orientation)";
+  else if (!closed)
+    os << "not closed (" << border_edges << " border edges)";
+  else if (non_manifold_vertices)
+    os << non_manifold_vertices << " non-manifold vertices";
+  else if (!outward)
+    os << "not oriented outward";
+  else if (self_intersections)
+    os << self_intersections << (self_intersection_capped ? "+" : "")
+       << " pairs of self-intersecting triangles";
+  else if (degenerate_faces)
+    os << degenerate_faces << " zero-area triangles";
+  else if (components != 1)
+    os << components << " separate parts";
+  else if (!(volume_mm3 > 0))
+    os << "volume " << volume_mm3 << " mm^3 is not positive";
   return os.str();
 }
 
@@ -155,7 +167,8 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
     i = j;
   }
 
-  r.polygon_mesh = certainlyPolygonMesh(polygons, points.size()) || PMP::is_polygon_soup_a_polygon_mesh(polygons);
+  r.polygon_mesh = certainlyPolygonMesh(polygons, points.size()) ||
+                   PMP::is_polygon_soup_a_polygon_mesh(polygons);
   if (!r.polygon_mesh) {
     // Let CGAL make it a polygon mesh (it duplicates what is non-manifold), then measure that.
     std::vector<std::array<size_t, 3>> kept;
@@ -175,7 +188,8 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
   std::vector<SurfaceMesh::Halfedge_index> nm;
   PMP::non_manifold_vertices(sm, std::back_inserter(nm));
   r.non_manifold_vertices = nm.size();
-  r.manifold = r.non_manifold_vertices == 0 && r.non_manifold_edges == 0 && !r.analysed_after_orienting;
+  r.manifold =
+      r.non_manifold_vertices == 0 && r.non_manifold_edges == 0 && !r.analysed_after_orienting;
 
   auto fcc = sm.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:cc", 0).first;
   r.components = PMP::connected_components(sm, fcc);

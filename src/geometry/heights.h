@@ -11,9 +11,9 @@
 namespace caustica {
 
 struct HeightOptions {
-  int iterations = 3;            ///< integrate, re-aim, integrate again...
-  double min_thickness = 1.0;    ///< mm: the lowest facet corner is kept at least this high
-  double max_tilt_deg = 90.0;    ///< a re-aim that would need a steeper facet is not made
+  int iterations = 3;          ///< integrate, re-aim, integrate again...
+  double min_thickness = 1.0;  ///< mm: the lowest facet corner is kept at least this high
+  double max_tilt_deg = 90.0;  ///< a re-aim that would need a steeper facet is not made
 };
 
 /// Least-squares heights for the facets' current slopes: for every interior edge the two

@@ -7,8 +7,8 @@
 //  - profile: a cell's height along one of its sides, piecewise linear in t (distance from the
 //    side's first grid point), with knots at the corners and at notch points.
 // Every decision (equal, above, crossing) compares heights with one tolerance scaled by the
-// object's size (64 float32 steps); vertices closer than it are one vertex, so rounding to float32 for STL cannot
-// merge or fold anything.
+// object's size (64 float32 steps); vertices closer than it are one vertex, so rounding to float32
+// for STL cannot merge or fold anything.
 #include "geometry/solid.h"
 
 #include <algorithm>
@@ -193,9 +193,7 @@ class SolidBuilder {
     const bool along_x = s == 0 || s == 2;
     const double L = along_x ? f_.dx() : f_.dy();
     const double x0 = f_.xEdge(i + kCornerDi[k0[s]]), y0 = f_.yEdge(j + kCornerDj[k0[s]]);
-    auto point = [&](double t) {
-      return along_x ? std::pair{x0 + t, y0} : std::pair{x0, y0 + t};
-    };
+    auto point = [&](double t) { return along_x ? std::pair{x0 + t, y0} : std::pair{x0, y0 + t}; };
     Profile p;
     p.t.push_back(0);
     p.z.push_back(corner_[4 * c + k0[s]]);
@@ -236,7 +234,8 @@ class SolidBuilder {
     while (clean.size() > 1 && clean.front().v == clean.back().v) clean.pop_back();
     if (clean.size() < 3) return;
     auto orient = [&](uint32_t a, uint32_t b, uint32_t c) {
-      const Vec3 n = cross(mesh_.vertices[b] - mesh_.vertices[a], mesh_.vertices[c] - mesh_.vertices[a]);
+      const Vec3 n =
+          cross(mesh_.vertices[b] - mesh_.vertices[a], mesh_.vertices[c] - mesh_.vertices[a]);
       if (dot(n, out) < 0) std::swap(b, c);
       mesh_.triangles.push_back({a, b, c});
       if (is_wall) ++stats_.walls_triangles;
@@ -244,8 +243,10 @@ class SolidBuilder {
     size_t corners = 0;
     bool inserted = false;
     for (const LoopEntry& e : clean) {
-      if (e.kind == Kind::Inserted) inserted = true;
-      else ++corners;
+      if (e.kind == Kind::Inserted)
+        inserted = true;
+      else
+        ++corners;
     }
     if (!inserted) {
       for (size_t k = 1; k + 1 < clean.size(); ++k) orient(clean[0].v, clean[k].v, clean[k + 1].v);

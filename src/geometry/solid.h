@@ -17,12 +17,12 @@ struct SolidOptions {
 
 struct SolidStats {
   size_t walls_triangles = 0;
-  double wall_area = 0;          ///< mm^2, interior walls between facets
-  double side_area = 0;          ///< mm^2, outer side walls
-  double max_step = 0;           ///< mm, largest height difference across a facet edge
-  double mean_step = 0;          ///< mm, mean over interior edge end points
-  size_t crossings = 0;          ///< facet edges that cross inside a wall
-  size_t notches = 0;            ///< saddle corners resolved by a notch
+  double wall_area = 0;  ///< mm^2, interior walls between facets
+  double side_area = 0;  ///< mm^2, outer side walls
+  double max_step = 0;   ///< mm, largest height difference across a facet edge
+  double mean_step = 0;  ///< mm, mean over interior edge end points
+  size_t crossings = 0;  ///< facet edges that cross inside a wall
+  size_t notches = 0;    ///< saddle corners resolved by a notch
 };
 
 /// Builds the closed solid over `facets` (every facet corner must lie above z = 0).

@@ -11,22 +11,22 @@ namespace caustica {
 struct MeshCheck {
   double seconds = 0;  ///< time the check took (set by callers that time it)
   size_t vertices = 0, triangles = 0;
-  bool polygon_mesh = false;       ///< the triangles form a combinatorial 2-manifold (CGAL soup test)
-  size_t non_manifold_edges = 0;   ///< edges shared by more than two triangles
+  bool polygon_mesh = false;  ///< the triangles form a combinatorial 2-manifold (CGAL soup test)
+  size_t non_manifold_edges = 0;  ///< edges shared by more than two triangles
   /// The soup was not a polygon mesh: CGAL's orient_polygon_soup made it one (duplicating
   /// non-manifold edges and vertices) before the counts below were taken.
   bool analysed_after_orienting = false;
   Box3 bounds;
-  bool closed = false;             ///< no border edges
+  bool closed = false;  ///< no border edges
   size_t border_edges = 0;
   size_t non_manifold_vertices = 0;
-  bool manifold = false;           ///< 2-manifold at every edge and vertex
-  bool outward = false;            ///< closed and oriented outward
-  size_t self_intersections = 0;   ///< intersecting pairs of faces (0 when none; capped)
+  bool manifold = false;          ///< 2-manifold at every edge and vertex
+  bool outward = false;           ///< closed and oriented outward
+  size_t self_intersections = 0;  ///< intersecting pairs of faces (0 when none; capped)
   bool self_intersection_capped = false;
-  size_t degenerate_faces = 0;     ///< zero-area triangles (exact predicates)
+  size_t degenerate_faces = 0;  ///< zero-area triangles (exact predicates)
   size_t components = 0;
-  double volume_mm3 = 0;           ///< signed, when closed
+  double volume_mm3 = 0;  ///< signed, when closed
   double area_mm2 = 0;
 
   /// True when the mesh is one valid solid: closed, manifold, outward, no self-intersection,

@@ -13,7 +13,6 @@
 
 namespace caustica {
 
-
 double Image::sum() const {
   double s = 0;
   for (float v : pixels) s += v;
@@ -80,7 +79,8 @@ Image loadLuminance(const std::string& path, const ImageLoadOptions& opts) {
   bool srgb = !is_float && (spec.format.size() == 1 || cs == "srgb");
   if (cs == "linear" || cs == "scene_linear") srgb = false;
 
-  const int alpha = spec.alpha_channel >= 0 ? spec.alpha_channel : (nc == 2 || nc == 4 ? nc - 1 : -1);
+  const int alpha =
+      spec.alpha_channel >= 0 ? spec.alpha_channel : (nc == 2 || nc == 4 ? nc - 1 : -1);
   Image img(w, h);
   for (size_t i = 0; i < size_t(w) * h; ++i) {
     const float* px = &data[i * nc];
@@ -152,7 +152,8 @@ void writePngRgb(const std::string& path, int width, int height, const std::vect
   writeWithOiio(path, spec, OIIO::TypeDesc::FLOAT, rgb.data());
 }
 
-void writePngGrey16(const std::string& path, int width, int height, const std::vector<float>& grey) {
+void writePngGrey16(const std::string& path, int width, int height,
+                    const std::vector<float>& grey) {
   OIIO::ImageSpec spec(width, height, 1, OIIO::TypeDesc::UINT16);
   spec.attribute("Software", "caustica");
   spec.attribute("oiio:ColorSpace", "Linear");

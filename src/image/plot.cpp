@@ -79,7 +79,8 @@ struct Canvas {
     for (int k = 0; k < 3; ++k) rgb[(size_t(y) * w + x) * 3 + k] = c[k];
   }
   void line(double x0, double y0, double x1, double y1, const Rgb& c, int thick = 1) {
-    if (!std::isfinite(x0) || !std::isfinite(y0) || !std::isfinite(x1) || !std::isfinite(y1)) return;
+    if (!std::isfinite(x0) || !std::isfinite(y0) || !std::isfinite(x1) || !std::isfinite(y1))
+      return;
     const int n = int(std::max(std::abs(x1 - x0), std::abs(y1 - y0))) + 1;
     for (int i = 0; i <= n; ++i) {
       const double t = double(i) / n;
@@ -112,7 +113,8 @@ struct Canvas {
         for (int gx = 0; gx < 5; ++gx)
           if (g[gy] & (0x10 >> gx))
             for (int sy = 0; sy < kScale; ++sy)
-              for (int sx = 0; sx < kScale; ++sx) set(x + gy * kScale + sx, y - gx * kScale - sy, c);
+              for (int sx = 0; sx < kScale; ++sx)
+                set(x + gy * kScale + sx, y - gx * kScale - sy, c);
       y -= 6 * kScale;
     }
   }
@@ -122,8 +124,10 @@ int textWidth(const std::string& s) { return int(s.size()) * 6 * kScale; }
 
 std::string tick(double v) {
   char buf[32];
-  if (v != 0 && (std::abs(v) >= 1e4 || std::abs(v) < 1e-2)) std::snprintf(buf, sizeof buf, "%.0e", v);
-  else std::snprintf(buf, sizeof buf, "%g", v);
+  if (v != 0 && (std::abs(v) >= 1e4 || std::abs(v) < 1e-2))
+    std::snprintf(buf, sizeof buf, "%.0e", v);
+  else
+    std::snprintf(buf, sizeof buf, "%g", v);
   return buf;
 }
 
@@ -156,7 +160,8 @@ std::vector<double> ticks(double lo, double hi, bool log) {
       break;
     }
   if (!(step > 0) || !std::isfinite(step)) return out;
-  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * span && out.size() < 100; v += step) out.push_back(std::abs(v) < 1e-12 * span ? 0 : v);
+  for (double v = std::ceil(lo / step) * step; v <= hi + 1e-9 * span && out.size() < 100; v += step)
+    out.push_back(std::abs(v) < 1e-12 * span ? 0 : v);
   return out;
 }
 
@@ -261,9 +266,11 @@ void writePlot(const std::string& path, const PlotSpec& spec, const std::vector<
       pts.push_back({mapx(s.x[i]), mapy(s.y[i])});
     }
     if (s.line)
-      for (size_t i = 1; i < pts.size(); ++i) cv.line(pts[i - 1].first, pts[i - 1].second, pts[i].first, pts[i].second, s.colour, 2);
+      for (size_t i = 1; i < pts.size(); ++i)
+        cv.line(pts[i - 1].first, pts[i - 1].second, pts[i].first, pts[i].second, s.colour, 2);
     if (s.markers)
-      for (const auto& [x, y] : pts) cv.rect(int(x) - 4, int(y) - 4, int(x) + 4, int(y) + 4, s.colour, s.filled);
+      for (const auto& [x, y] : pts)
+        cv.rect(int(x) - 4, int(y) - 4, int(x) + 4, int(y) + 4, s.colour, s.filled);
     cv.rect(px1 + 16, ly + 2, px1 + 28, ly + 12, s.colour, true);
     cv.text(px1 + 36, ly, s.label, black);
     ly += 22;
@@ -276,9 +283,11 @@ void writePlot(const std::string& path, const PlotSpec& spec, const std::vector<
   writePngRgb(path, cv.w, cv.h, cv.rgb);
 }
 
-void writeBarChart(const std::string& path, const PlotSpec& spec, const std::vector<std::string>& labels,
-                   const std::vector<double>& values, const std::vector<Rgb>& colours) {
-  CAUSTICA_CHECK(labels.size() == values.size() && labels.size() == colours.size(), "one value and colour per bar");
+void writeBarChart(const std::string& path, const PlotSpec& spec,
+                   const std::vector<std::string>& labels, const std::vector<double>& values,
+                   const std::vector<Rgb>& colours) {
+  CAUSTICA_CHECK(labels.size() == values.size() && labels.size() == colours.size(),
+                 "one value and colour per bar");
   Canvas cv(spec.width, spec.height);
   const Rgb black{0, 0, 0};
   cv.text(20, 14, spec.title, black);

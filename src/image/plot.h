@@ -23,7 +23,7 @@ struct Series {
   std::string label;
   std::vector<double> x, y;
   Rgb colour{0, 0, 0};
-  bool line = true;     ///< join the points in order
+  bool line = true;  ///< join the points in order
   bool markers = true;
   bool filled = false;  ///< markers filled (e.g. the Pareto front) or hollow
 };
@@ -39,7 +39,8 @@ struct PlotSpec {
 void writePlot(const std::string& path, const PlotSpec& spec, const std::vector<Series>& series);
 
 /// A horizontal bar chart (one bar per label), written as PNG.
-void writeBarChart(const std::string& path, const PlotSpec& spec, const std::vector<std::string>& labels,
-                   const std::vector<double>& values, const std::vector<Rgb>& colours);
+void writeBarChart(const std::string& path, const PlotSpec& spec,
+                   const std::vector<std::string>& labels, const std::vector<double>& values,
+                   const std::vector<Rgb>& colours);
 
 }  // namespace caustica

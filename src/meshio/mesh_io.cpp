@@ -49,8 +49,8 @@ TriMesh readBinaryStl(const std::string& path, const std::string& data) {
   std::memcpy(&n, data.data() + 80, 4);
   const uint64_t expected = 84 + 50ull * n;
   if (data.size() != expected)
-    throw InputError(path + ": binary STL header says " + std::to_string(n) +
-                     " triangles (" + std::to_string(expected) + " bytes) but the file has " +
+    throw InputError(path + ": binary STL header says " + std::to_string(n) + " triangles (" +
+                     std::to_string(expected) + " bytes) but the file has " +
                      std::to_string(data.size()) + " bytes (truncated or wrong count)");
   if (n == 0) throw InputError(path + ": STL file has no triangles");
   TriMesh mesh;
@@ -76,8 +76,8 @@ TriMesh readAsciiStl(const std::string& path, const std::string& data) {
   TriMesh mesh;
   size_t line_tri = 0;
   auto bad = [&](const std::string& what) -> InputError {
-    return InputError(path + ": malformed ASCII STL near facet " + std::to_string(line_tri) +
-                      ": " + what);
+    return InputError(path + ": malformed ASCII STL near facet " + std::to_string(line_tri) + ": " +
+                      what);
   };
   in >> word;  // "solid"
   std::string rest;
@@ -105,7 +105,8 @@ TriMesh readAsciiStl(const std::string& path, const std::string& data) {
       checkVertex(path, v, line_tri);
       loop.push_back(v);
     } else if (word == "endloop") {
-      if (loop.size() != 3) throw bad("a facet needs exactly 3 vertices, has " + std::to_string(loop.size()));
+      if (loop.size() != 3)
+        throw bad("a facet needs exactly 3 vertices, has " + std::to_string(loop.size()));
     } else if (word == "endfacet") {
       if (loop.size() != 3) throw bad("facet ended without 3 vertices");
       uint32_t b = uint32_t(mesh.vertices.size());
@@ -150,7 +151,8 @@ TriMesh readObj(const std::string& path) {
         v = {std::stod(sx, &a), std::stod(sy, &b), std::stod(sz, &c)};
         if (a != sx.size() || b != sy.size() || c != sz.size()) throw std::invalid_argument("");
       } catch (const std::exception&) {
-        throw bad("vertex coordinates '" + sx.substr(0, 20) + " " + sy.substr(0, 20) + " " + sz.substr(0, 20) + "' are not numbers");
+        throw bad("vertex coordinates '" + sx.substr(0, 20) + " " + sy.substr(0, 20) + " " +
+                  sz.substr(0, 20) + "' are not numbers");
       }
       if (!isFinite(v)) throw bad("a vertex that is not finite (NaN or Inf)");
       mesh.vertices.push_back(v);
@@ -170,11 +172,13 @@ TriMesh readObj(const std::string& path) {
         const long n = long(mesh.vertices.size());
         const long resolved = i > 0 ? i - 1 : n + i;
         if (i == 0 || resolved < 0 || resolved >= n)
-          throw bad("face index " + std::to_string(i) + " names no vertex (" + std::to_string(n) + " so far)");
+          throw bad("face index " + std::to_string(i) + " names no vertex (" + std::to_string(n) +
+                    " so far)");
         face.push_back(uint32_t(resolved));
       }
       if (face.size() < 3) throw bad("a face needs at least 3 vertices");
-      for (size_t k = 1; k + 1 < face.size(); ++k) mesh.triangles.push_back({face[0], face[k], face[k + 1]});
+      for (size_t k = 1; k + 1 < face.size(); ++k)
+        mesh.triangles.push_back({face[0], face[k], face[k + 1]});
     }
   }
   if (mesh.triangles.empty()) throw InputError(path + ": OBJ file has no faces");
@@ -201,30 +205,35 @@ TriMesh readOff(const std::string& path) {
   if (magic != "OFF") throw bad("first word must be OFF");
   double nv = -1, nf = -1, ne = -1;
   in >> nv >> nf >> ne;
-  if (!in || nv < 0 || nf < 0 || nv != std::floor(nv) || nf != std::floor(nf)) throw bad("expected vertex, face and edge counts");
+  if (!in || nv < 0 || nf < 0 || nv != std::floor(nv) || nf != std::floor(nf))
+    throw bad("expected vertex, face and edge counts");
   if ((nv + nf) * 2 > double(data.size()))
     throw InputError(path + ": header claims " + countText(nv + nf) +
                      " elements but the file has only " + std::to_string(data.size()) + " bytes");
   TriMesh mesh;
   for (size_t i = 0; i < size_t(nv); ++i) {
     Vec3 v;
-    if (!(in >> v.x >> v.y >> v.z)) throw bad("vertex " + std::to_string(i) + " is missing or not numbers");
+    if (!(in >> v.x >> v.y >> v.z))
+      throw bad("vertex " + std::to_string(i) + " is missing or not numbers");
     checkVertex(path, v, 0);
     mesh.vertices.push_back(v);
   }
   std::vector<uint32_t> face;
   for (size_t f = 0; f < size_t(nf); ++f) {
     long n = 0;
-    if (!(in >> n) || n < 3 || n > 1000000) throw bad("face " + std::to_string(f) + " needs a vertex count of at least 3");
+    if (!(in >> n) || n < 3 || n > 1000000)
+      throw bad("face " + std::to_string(f) + " needs a vertex count of at least 3");
     face.clear();
     for (long k = 0; k < n; ++k) {
       long i = -1;
-      if (!(in >> i) || i < 0 || i >= long(nv)) throw bad("face " + std::to_string(f) + " names a missing vertex");
+      if (!(in >> i) || i < 0 || i >= long(nv))
+        throw bad("face " + std::to_string(f) + " names a missing vertex");
       face.push_back(uint32_t(i));
     }
     std::string rest;
     std::getline(in, rest);  // optional colour
-    for (size_t k = 1; k + 1 < face.size(); ++k) mesh.triangles.push_back({face[0], face[k], face[k + 1]});
+    for (size_t k = 1; k + 1 < face.size(); ++k)
+      mesh.triangles.push_back({face[0], face[k], face[k + 1]});
   }
   if (mesh.triangles.empty()) throw InputError(path + ": mesh has no faces");
   return mesh;
@@ -237,7 +246,8 @@ TriMesh readPly(const std::string& path) {
   const std::string data = readAll(path);
   auto bad = [&](const std::string& what) { return InputError(path + ": malformed PLY: " + what); };
   const size_t end = data.find("end_header");
-  if (data.rfind("ply", 0) != 0 || end == std::string::npos) throw bad("needs 'ply' first and an 'end_header'");
+  if (data.rfind("ply", 0) != 0 || end == std::string::npos)
+    throw bad("needs 'ply' first and an 'end_header'");
   size_t body = data.find('\n', end);
   if (body == std::string::npos) throw bad("nothing after end_header");
   ++body;
@@ -254,8 +264,9 @@ TriMesh readPly(const std::string& path) {
   std::istringstream header(data.substr(0, end));
   std::string line;
   std::getline(header, line);
-  static const std::set<std::string> kTypes = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double",
-                                               "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
+  static const std::set<std::string> kTypes = {
+      "char", "uchar", "short", "ushort", "int",   "uint",   "float",   "double",
+      "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
   double claimed = 0;
   while (std::getline(header, line)) {
     std::istringstream ls(line);
@@ -264,11 +275,13 @@ TriMesh readPly(const std::string& path) {
     if (key == "format") {
       std::string version;
       ls >> format >> version;
-      if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian") throw bad("unknown format '" + format.substr(0, 30) + "'");
+      if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
+        throw bad("unknown format '" + format.substr(0, 30) + "'");
     } else if (key == "element") {
       Element e;
       ls >> e.name >> e.count;
-      if (!ls || e.count < 0 || e.count != std::floor(e.count)) throw bad("'" + line.substr(0, 60) + "'");
+      if (!ls || e.count < 0 || e.count != std::floor(e.count))
+        throw bad("'" + line.substr(0, 60) + "'");
       claimed += e.count;
       elements.push_back(e);
     } else if (key == "property") {
@@ -277,7 +290,8 @@ TriMesh readPly(const std::string& path) {
       ls >> p.type;
       if (p.type == "list") {
         ls >> p.count_type >> p.type;
-        if (!kTypes.count(p.count_type)) throw bad("unknown type '" + p.count_type.substr(0, 20) + "'");
+        if (!kTypes.count(p.count_type))
+          throw bad("unknown type '" + p.count_type.substr(0, 20) + "'");
       }
       ls >> p.name;
       if (!ls || !kTypes.count(p.type)) throw bad("'" + line.substr(0, 60) + "'");
@@ -314,11 +328,31 @@ TriMesh readPly(const std::string& path) {
     if (swap) std::reverse(b, b + n);
     if (t == "char" || t == "int8") return double(int8_t(b[0]));
     if (t == "uchar" || t == "uint8") return double(b[0]);
-    if (t == "short" || t == "int16") { int16_t v; std::memcpy(&v, b, 2); return v; }
-    if (t == "ushort" || t == "uint16") { uint16_t v; std::memcpy(&v, b, 2); return v; }
-    if (t == "int" || t == "int32") { int32_t v; std::memcpy(&v, b, 4); return v; }
-    if (t == "uint" || t == "uint32") { uint32_t v; std::memcpy(&v, b, 4); return v; }
-    if (t == "float" || t == "float32") { float v; std::memcpy(&v, b, 4); return v; }
+    if (t == "short" || t == "int16") {
+      int16_t v;
+      std::memcpy(&v, b, 2);
+      return v;
+    }
+    if (t == "ushort" || t == "uint16") {
+      uint16_t v;
+      std::memcpy(&v, b, 2);
+      return v;
+    }
+    if (t == "int" || t == "int32") {
+      int32_t v;
+      std::memcpy(&v, b, 4);
+      return v;
+    }
+    if (t == "uint" || t == "uint32") {
+      uint32_t v;
+      std::memcpy(&v, b, 4);
+      return v;
+    }
+    if (t == "float" || t == "float32") {
+      float v;
+      std::memcpy(&v, b, 4);
+      return v;
+    }
     double v;
     std::memcpy(&v, b, 8);
     return v;
@@ -335,7 +369,9 @@ TriMesh readPly(const std::string& path) {
         if (p.name == "y") iy = int(k);
         if (p.name == "z") iz = int(k);
       }
-      if (is_face && !p.count_type.empty() && (p.name == "vertex_indices" || p.name == "vertex_index")) ilist = int(k);
+      if (is_face && !p.count_type.empty() &&
+          (p.name == "vertex_indices" || p.name == "vertex_index"))
+        ilist = int(k);
     }
     if (is_vertex && (ix < 0 || iy < 0 || iz < 0)) throw bad("the vertex element needs x, y and z");
     if (is_face && ilist < 0) throw bad("the face element needs a vertex_indices list");
@@ -348,7 +384,8 @@ TriMesh readPly(const std::string& path) {
         const Property& p = e.props[k];
         if (!p.count_type.empty()) {
           const double n = read_value(p.count_type);
-          if (n < 0 || n > 1e6 || n != std::floor(n)) throw bad("a list length of " + std::to_string(n));
+          if (n < 0 || n > 1e6 || n != std::floor(n))
+            throw bad("a list length of " + std::to_string(n));
           face.clear();
           for (size_t m = 0; m < size_t(n); ++m) {
             const double idx = read_value(p.type);
@@ -359,8 +396,10 @@ TriMesh readPly(const std::string& path) {
             }
           }
           if (int(k) == ilist) {
-            if (face.size() < 3) throw bad("face " + std::to_string(item) + " has fewer than 3 vertices");
-            for (size_t m = 1; m + 1 < face.size(); ++m) mesh.triangles.push_back({face[0], face[m], face[m + 1]});
+            if (face.size() < 3)
+              throw bad("face " + std::to_string(item) + " has fewer than 3 vertices");
+            for (size_t m = 1; m + 1 < face.size(); ++m)
+              mesh.triangles.push_back({face[0], face[m], face[m + 1]});
           }
         } else {
           const double val = read_value(p.type);
@@ -427,12 +466,14 @@ void writeStl(const std::string& path, const TriMesh& mesh, bool ascii) {
   };
   writeFileAtomically(path, [&](std::ostream& out) {
     for (const auto& t : mesh.triangles)
-      for (uint32_t v : t) CAUSTICA_CHECK(v < mesh.vertices.size(), "triangle names a missing vertex");
+      for (uint32_t v : t)
+        CAUSTICA_CHECK(v < mesh.vertices.size(), "triangle names a missing vertex");
     if (ascii) {
       out << "solid caustica\n" << std::setprecision(9);
       for (const auto& t : mesh.triangles) {
         Vec3 n = normal(t);
-        out << " facet normal " << float(n.x) << ' ' << float(n.y) << ' ' << float(n.z) << "\n  outer loop\n";
+        out << " facet normal " << float(n.x) << ' ' << float(n.y) << ' ' << float(n.z)
+            << "\n  outer loop\n";
         for (uint32_t vi : t) {
           const Vec3& v = mesh.vertices[vi];
           out << "   vertex " << float(v.x) << ' ' << float(v.y) << ' ' << float(v.z) << '\n';

@@ -27,7 +27,8 @@ std::vector<double> gaussianKernel(int radius, double sigma) {
 }
 
 /// Separable Gaussian blur with the window truncated and renormalised at the borders.
-std::vector<double> blur(const std::vector<double>& src, int w, int h, const std::vector<double>& k) {
+std::vector<double> blur(const std::vector<double>& src, int w, int h,
+                         const std::vector<double>& k) {
   const int r = int(k.size() / 2);
   std::vector<double> tmp(src.size()), out(src.size());
   for (int y = 0; y < h; ++y)
@@ -100,7 +101,8 @@ PatternMetrics compareImages(const Image& render, const Image& target, double en
   Image e, t;
   displayScale(render, target, e, t);
   double sq = 0;
-  for (size_t i = 0; i < e.pixels.size(); ++i) sq += double(e.pixels[i] - t.pixels[i]) * (e.pixels[i] - t.pixels[i]);
+  for (size_t i = 0; i < e.pixels.size(); ++i)
+    sq += double(e.pixels[i] - t.pixels[i]) * (e.pixels[i] - t.pixels[i]);
   m.rmse = std::sqrt(sq / double(e.pixels.size()));
   m.psnr = m.rmse > 0 ? std::min(100.0, -20.0 * std::log10(m.rmse)) : 100.0;
   m.ssim = ssim(e, t);

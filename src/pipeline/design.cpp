@@ -31,7 +31,9 @@ namespace caustica {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 /// Refuses a design that would not fit in memory, before allocating anything big. The
 /// estimate is per cell (solid, CGAL's copy, Embree's BVH, traced images), measured on the
@@ -108,7 +110,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   std::string scene_path = opts.scene;
   res.out_dir = opts.out_dir;
   if (res.out_dir.empty())
-    res.out_dir = scene_path.empty() ? "out/default" : "out/" + fs::path(scene_path).stem().string();
+    res.out_dir =
+        scene_path.empty() ? "out/default" : "out/" + fs::path(scene_path).stem().string();
   ensureDirectory(res.out_dir);
   if (scene_path.empty()) {
     scene_path = writeExample("default", res.out_dir + "/scene");
@@ -153,11 +156,14 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     log << "[optimize] the seed's two-step optimisation: solving with joint-pmf\n";
   }
   if (scene.solver.place_receivers && scene.solver.name != "lbfgs")
-    throw InputError(scene.path + ": solver.placement: the receivers move with the lbfgs solver, not '" +
+    throw InputError(scene.path +
+                     ": solver.placement: the receivers move with the lbfgs solver, not '" +
                      scene.solver.name + "'; joint-pmf moves them with optimize.placement");
   if (optimizing && scene.solver.name != "joint-pmf")
-    throw InputError(scene.path + ": optimize: the seed's two-step optimisation works with the joint-pmf solver, not '" +
-                     scene.solver.name + "'; use --optimize none or --solver joint-pmf");
+    throw InputError(
+        scene.path +
+        ": optimize: the seed's two-step optimisation works with the joint-pmf solver, not '" +
+        scene.solver.name + "'; use --optimize none or --solver joint-pmf");
   if (optimizing) {
     OptimizationResult opt = runOptimization(scene, targets, jo, res.out_dir, log);
     scene = std::move(opt.scene);
@@ -179,11 +185,15 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
       char pct[32];
       std::snprintf(pct, sizeof pct, "%.1f%%", 100 * reach[k]);
       if (reach[k] == 0)
-        throw InputError(scene.path + ": " + who + ": no facet tilted at most object.max_tilt_deg (" +
-                         std::to_string(obj.max_tilt_deg) + " degrees) can throw light into its rectangle at " +
-                         std::to_string(p.distance) + " mm; use a larger max_tilt_deg, or move the pattern towards the axis");
+        throw InputError(
+            scene.path + ": " + who + ": no facet tilted at most object.max_tilt_deg (" +
+            std::to_string(obj.max_tilt_deg) + " degrees) can throw light into its rectangle at " +
+            std::to_string(p.distance) +
+            " mm; use a larger max_tilt_deg, or move the pattern towards the axis");
       if (reach[k] < 0.999) {
-        const std::string w = who + ": only " + pct + " of its rectangle can receive light within object.max_tilt_deg; the rest stays dark";
+        const std::string w =
+            who + ": only " + pct +
+            " of its rectangle can receive light within object.max_tilt_deg; the rest stays dark";
         log << "warning: " << w << "\n";
         warnings.push_back(w);
       }
@@ -195,7 +205,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   DirectionField dirs;
   nlohmann::json solver_json;
   if (scene.solver.name == "lbfgs") {
-    log << "[solve] lbfgs (coarse to fine, " << scene.solver.iterations << " iterations per level)\n";
+    log << "[solve] lbfgs (coarse to fine, " << scene.solver.iterations
+        << " iterations per level)\n";
     LbfgsOptions lo;
     lo.iterations = scene.solver.iterations;
     lo.smoothness = scene.solver.smoothness;
@@ -206,7 +217,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     LbfgsReport rep;
     dirs = solveLbfgs(scene, targets, lo, &rep);
     log << "        " << rep.evaluations << " loss evaluations, " << since(t0) << " s\n";
-    solver_json = {{"loss_per_level", rep.loss_per_level}, {"evaluations", rep.evaluations},
+    solver_json = {{"loss_per_level", rep.loss_per_level},
+                   {"evaluations", rep.evaluations},
                    {"max_deflection_tan", rep.max_deflection_tan}};
     if (lo.place_receivers) {
       // The solver moved the receivers: every later stage uses them, and the scene with
@@ -221,17 +233,23 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
       nlohmann::json placed = nlohmann::json::array();
       for (size_t k = 0; k < moves.size(); ++k) {
         const PatternSpec& p = scene.patterns[k];
-        placed.push_back({{"name", p.name}, {"dx_mm", moves[k].dx}, {"dy_mm", moves[k].dy}, {"dz_mm", moves[k].dz},
-                          {"center", {p.center_x, p.center_y}}, {"distance", p.distance}});
-        log << "        " << p.name << " moved by (" << moves[k].dx << ", " << moves[k].dy << ") mm, distance "
-            << p.distance << " mm (" << (moves[k].dz >= 0 ? "+" : "") << moves[k].dz << ")\n";
+        placed.push_back({{"name", p.name},
+                          {"dx_mm", moves[k].dx},
+                          {"dy_mm", moves[k].dy},
+                          {"dz_mm", moves[k].dz},
+                          {"center", {p.center_x, p.center_y}},
+                          {"distance", p.distance}});
+        log << "        " << p.name << " moved by (" << moves[k].dx << ", " << moves[k].dy
+            << ") mm, distance " << p.distance << " mm (" << (moves[k].dz >= 0 ? "+" : "")
+            << moves[k].dz << ")\n";
       }
       solver_json["receivers"] = placed;
       solver_json["adjusted_scene"] = "scene_adjusted.json";
       Scene adjusted = scene;
       adjusted.solver.place_receivers = false;  // they are where they go now
       const std::string text = sceneToJson(adjusted, fs::absolute(res.out_dir).string());
-      writeFileAtomically(res.out_dir + "/scene_adjusted.json", [&](std::ostream& o) { o << text; });
+      writeFileAtomically(res.out_dir + "/scene_adjusted.json",
+                          [&](std::ostream& o) { o << text; });
     }
   } else {
     log << "[solve] joint-pmf (" << scene.solver.mode << ", seed " << scene.solver.seed << ")\n";
@@ -242,7 +260,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   const double direction_seconds = since(t0);
   FacetField facets = facetsForMode(obj.heights, scene, grid, dirs.dirs, receivers);
   const double solve_seconds = since(t0);
-  log << "        facet heights (" << obj.heights << "): " << solve_seconds - direction_seconds << " s\n";
+  log << "        facet heights (" << obj.heights << "): " << solve_seconds - direction_seconds
+      << " s\n";
   log << "        " << grid.nu * size_t(grid.nv) << " candidate directions, " << dirs.missing
       << " missing cells (" << dirs.unreachable << " unreachable), " << solve_seconds << " s\n";
   if (obj.heights == "integrated" && facets.minCornerZ() > 0) {
@@ -266,7 +285,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     const Vec3 n = normalize(Vec3{-facets.a[c], -facets.b[c], 1.0});
     facet_dirs[c] = refract(grid.d_in, -n, obj.ior, 1.0).value_or(grid.d_in);
   }
-  StageResult model = evaluateModel("model", fastModel(facets, facet_dirs, grid.d_in, obj.ior, receivers), targets);
+  StageResult model =
+      evaluateModel("model", fastModel(facets, facet_dirs, grid.d_in, obj.ior, receivers), targets);
   model.seconds = solve_seconds;
   res.stages.push_back(std::move(model));
 
@@ -276,7 +296,10 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   {
     const TriMesh sheet = facetSheet(facets);
     Tracer tracer(sheet);
-    StageResult s = evaluateTrace("facets", tracer.trace(receivers, traceOptionsFor(scene, true, opts.progress ? &log : nullptr)), targets);
+    StageResult s = evaluateTrace(
+        "facets",
+        tracer.trace(receivers, traceOptionsFor(scene, true, opts.progress ? &log : nullptr)),
+        targets);
     s.seconds = since(t0);
     res.stages.push_back(std::move(s));
   }
@@ -285,10 +308,14 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   t0 = Clock::now();
   log << "[closed] building walls, checking with CGAL\n";
   const TriMesh solid = closedSolid(facets, res.solid, res.mesh);
-  log << "        " << solid.triangles.size() << " triangles, built and checked in " << since(t0) << " s\n";
+  log << "        " << solid.triangles.size() << " triangles, built and checked in " << since(t0)
+      << " s\n";
   {
     Tracer tracer(solid);
-    StageResult s = evaluateTrace("closed", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
+    StageResult s = evaluateTrace(
+        "closed",
+        tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)),
+        targets);
     s.seconds = since(t0);
     res.stages.push_back(std::move(s));
   }
@@ -315,7 +342,11 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
           res.stages.push_back(std::move(s));
         } else {
           Tracer tracer(back);
-          StageResult s = evaluateTrace("stl", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
+          StageResult s = evaluateTrace(
+              "stl",
+              tracer.trace(receivers,
+                           traceOptionsFor(scene, false, opts.progress ? &log : nullptr)),
+              targets);
           s.seconds = since(t0);
           res.stages.push_back(std::move(s));
         }
@@ -329,7 +360,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   nlohmann::json smoothing_json;
   if (opts.smooth || scene.mesh.smooth) {
     const std::vector<PatternMetrics> faceted = res.stages.back().patterns;  // the STL stage
-    SmoothingResult sr = runSmoothing(facets, scene, targets, faceted, res.out_dir, opts.ascii_stl, log);
+    SmoothingResult sr =
+        runSmoothing(facets, scene, targets, faceted, res.out_dir, opts.ascii_stl, log);
     smoothing_json = std::move(sr.json);
     if (sr.stage) res.stages.push_back(std::move(*sr.stage));
   }
@@ -339,7 +371,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   heights_json["used"] = obj.heights;
   if (facets.cells() > kCompareHeightsCells && !opts.compare_heights) {
     heights_json["compared"] = false;
-    log << "[heights] not comparing height modes above " << kCompareHeightsCells << " cells (--compare-heights does)\n";
+    log << "[heights] not comparing height modes above " << kCompareHeightsCells
+        << " cells (--compare-heights does)\n";
   } else {
     const std::string other = obj.heights == "equal" ? "integrated" : "equal";
     log << "[heights] comparing with '" << other << "' heights\n";
@@ -352,11 +385,13 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
         evaluateTrace("closed", tracer.trace(receivers, traceOptionsFor(scene, false)), targets);
     auto mode_json = [&](const SolidStats& st, const StageResult& stage, const FacetField& f) {
       nlohmann::json pats = nlohmann::json::object();
-      for (size_t k = 0; k < targets.size(); ++k) pats[targets[k].receiver.name] = stage.patterns[k].rel_l2;
-      return nlohmann::json{{"wall_area_mm2", st.wall_area},   {"max_step_mm", st.max_step},
-                            {"mean_step_mm", st.mean_step},    {"flux_hitting_walls", stage.budget.wall_hits},
-                            {"notches", st.notches},           {"min_corner_z_mm", f.minCornerZ()},
-                            {"closed_rel_l2", pats}};
+      for (size_t k = 0; k < targets.size(); ++k)
+        pats[targets[k].receiver.name] = stage.patterns[k].rel_l2;
+      return nlohmann::json{
+          {"wall_area_mm2", st.wall_area}, {"max_step_mm", st.max_step},
+          {"mean_step_mm", st.mean_step},  {"flux_hitting_walls", stage.budget.wall_hits},
+          {"notches", st.notches},         {"min_corner_z_mm", f.minCornerZ()},
+          {"closed_rel_l2", pats}};
     };
     heights_json["compared"] = true;
     heights_json[obj.heights] = mode_json(res.solid, res.stages[2], facets);
@@ -366,8 +401,10 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   // Images and metrics.
   // One task per folder: the PNG and EXR writers are sequential.
   tbb::parallel_for(size_t(0), res.stages.size() + 1, [&](size_t i) {
-    if (i == res.stages.size()) writeTargetImages(res.out_dir + "/targets", targets);
-    else writeStageImages(res.out_dir + "/" + res.stages[i].name, res.stages[i], targets);
+    if (i == res.stages.size())
+      writeTargetImages(res.out_dir + "/targets", targets);
+    else
+      writeStageImages(res.out_dir + "/" + res.stages[i].name, res.stages[i], targets);
   });
   res.seconds_total = since(t_start);
 
@@ -387,23 +424,26 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   j["mesh"] = meshJson(res.mesh);
   double mean_height = 0;
   for (double z : facets.z0) mean_height += z / double(facets.cells());
-  j["geometry"] = {{"max_tilt_deg", maxTiltDeg(facets)},
-                   {"heights", obj.heights},
-                   {"mean_facet_height_mm", mean_height},
-                   {"min_corner_z_mm", facets.minCornerZ()},
-                   {"wall_area_mm2", res.solid.wall_area},
-                   {"side_area_mm2", res.solid.side_area},
-                   {"max_step_mm", res.solid.max_step},
-                   {"mean_step_mm", res.solid.mean_step},
-                   {"crossings", res.solid.crossings},
-                   {"notches", res.solid.notches}};
+  j["geometry"] = {{"max_tilt_deg", maxTiltDeg(facets)},   {"heights", obj.heights},
+                   {"mean_facet_height_mm", mean_height},  {"min_corner_z_mm", facets.minCornerZ()},
+                   {"wall_area_mm2", res.solid.wall_area}, {"side_area_mm2", res.solid.side_area},
+                   {"max_step_mm", res.solid.max_step},    {"mean_step_mm", res.solid.mean_step},
+                   {"crossings", res.solid.crossings},     {"notches", res.solid.notches}};
   j["heights"] = heights_json;
   if (!optimization_json.is_null()) j["optimization"] = optimization_json;
   if (!smoothing_json.is_null()) j["smoothing"] = smoothing_json;
-  j["exports"] = {{"stl", "object.stl"}, {"obj", "object.obj"}, {"ply", "object.ply"}, {"3mf", "object.3mf"},
-                  {"heightmap", {{"png", "heightmap.png"}, {"exr", "heightmap.exr"}, {"scale", "heightmap.json"},
-                                 {"size_px", {hm.width, hm.height}}, {"pixel_mm", hm.pixel_mm}}}};
-  j["scene"] = nlohmann::json::parse(sceneToJson(scene, fs::absolute(scene_path).parent_path().string()));
+  j["exports"] = {{"stl", "object.stl"},
+                  {"obj", "object.obj"},
+                  {"ply", "object.ply"},
+                  {"3mf", "object.3mf"},
+                  {"heightmap",
+                   {{"png", "heightmap.png"},
+                    {"exr", "heightmap.exr"},
+                    {"scale", "heightmap.json"},
+                    {"size_px", {hm.width, hm.height}},
+                    {"pixel_mm", hm.pixel_mm}}}};
+  j["scene"] =
+      nlohmann::json::parse(sceneToJson(scene, fs::absolute(scene_path).parent_path().string()));
   writeJson(res.out_dir + "/metrics.json", j);
 
   // The quality report of what was written, with every stage's fidelity.
@@ -416,7 +456,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
     for (const StageResult& s : res.stages) {
       FidelityStage fs{stageJson(s, targets), {}};
       for (const Target& t : targets)
-        fs.images.push_back({"targets/" + t.receiver.name + "_target.png", s.name + "/" + t.receiver.name + "_render.png",
+        fs.images.push_back({"targets/" + t.receiver.name + "_target.png",
+                             s.name + "/" + t.receiver.name + "_render.png",
                              s.name + "/" + t.receiver.name + "_error.png"});
       fidelity.push_back(fs);
     }
@@ -427,9 +468,11 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log) {
   }
 
   log << "\n" << formatStageTable(res.stages, targets);
-  log << "mesh: " << res.mesh.triangles << " triangles, closed, 2-manifold, outward, no self-intersections, "
+  log << "mesh: " << res.mesh.triangles
+      << " triangles, closed, 2-manifold, outward, no self-intersections, "
       << "volume " << res.mesh.volume_mm3 << " mm^3\n";
-  log << "wrote " << stl_path << " and " << res.out_dir << "/metrics.json in " << res.seconds_total << " s\n";
+  log << "wrote " << stl_path << " and " << res.out_dir << "/metrics.json in " << res.seconds_total
+      << " s\n";
   return res;
 }
 

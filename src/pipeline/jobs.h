@@ -17,9 +17,9 @@
 namespace caustica {
 
 struct TraceJobOptions {
-  std::string mesh;     ///< STL, OBJ or PLY
-  std::string scene;    ///< scene file: frame, light, receivers, tracing settings
-  std::string out_dir;  ///< images and metrics.json go here
+  std::string mesh;       ///< STL, OBJ or PLY
+  std::string scene;      ///< scene file: frame, light, receivers, tracing settings
+  std::string out_dir;    ///< images and metrics.json go here
   bool progress = false;  ///< show tracing progress on the log (for a terminal)
 };
 
@@ -32,11 +32,11 @@ struct TraceJobResult {
 TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log);
 
 struct DesignOptions {
-  std::string scene;             ///< empty: the bundled default scene
-  std::string out_dir;           ///< empty: out/default, or out/<scene file's stem>
+  std::string scene;                  ///< empty: the bundled default scene
+  std::string out_dir;                ///< empty: out/default, or out/<scene file's stem>
   std::optional<std::string> solver;  ///< overrides solver.name: "joint-pmf" or "lbfgs"
-  std::optional<uint64_t> seed;  ///< overrides solver.seed
-  std::optional<std::string> mode;  ///< overrides solver.mode ("sample" or "mode")
+  std::optional<uint64_t> seed;       ///< overrides solver.seed
+  std::optional<std::string> mode;    ///< overrides solver.mode ("sample" or "mode")
   bool ascii_stl = false;
   bool progress = false;         ///< show tracing progress on the log (for a terminal)
   double tool_radius_mm = 1.0;   ///< the report's milling check
@@ -64,8 +64,8 @@ DesignResult runDesign(const DesignOptions& opts, std::ostream& log);
 namespace caustica {
 
 struct ReportJobOptions {
-  std::string mesh;            ///< any STL, OBJ, PLY or OFF, broken ones too
-  std::string scene;           ///< optional: trace the mesh and add the fidelity section
+  std::string mesh;   ///< any STL, OBJ, PLY or OFF, broken ones too
+  std::string scene;  ///< optional: trace the mesh and add the fidelity section
   std::string out_dir;
   double tool_radius_mm = 1.0;
 };
@@ -88,7 +88,8 @@ struct OptimizationResult {
 /// The seed's two-step optimisation as scene.optimize asks: writes out_dir/optimize/<step>/
 /// cell maps and, after step 1, out_dir/scene_adjusted.json (where the screens must go).
 OptimizationResult runOptimization(const Scene& scene, const std::vector<Target>& targets,
-                                   const JointPmfOptions& solver, const std::string& out_dir, std::ostream& log);
+                                   const JointPmfOptions& solver, const std::string& out_dir,
+                                   std::ostream& log);
 
 struct SmoothingResult {
   nlohmann::json json;               ///< tolerance, the trade-off table, chosen amount, plot
@@ -99,8 +100,9 @@ struct SmoothingResult {
 /// whose rel_l2 is at most (1 + scene.mesh.smooth_tolerance) times the faceted stage's and whose
 /// SSIM is at least (1 - tolerance) times it, for every pattern: CGAL-checked, written to
 /// out_dir/object_smooth.stl, read back and traced. Also writes out_dir/smoothing.svg.
-SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene, const std::vector<Target>& targets,
-                             const std::vector<PatternMetrics>& faceted, const std::string& out_dir, bool ascii,
-                             std::ostream& log);
+SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene,
+                             const std::vector<Target>& targets,
+                             const std::vector<PatternMetrics>& faceted, const std::string& out_dir,
+                             bool ascii, std::ostream& log);
 
 }  // namespace caustica

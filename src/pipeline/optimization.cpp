@@ -19,12 +19,14 @@ namespace caustica {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 /// The seed's error map: grey is |signed error| (target max = 1), green marks target pixels
 /// the joint pmf cannot reach, blue pixels added to the region by shape extension.
-void writeCellMap(const std::string& path, const Image& model, const Target& t, const std::vector<uint8_t>& missing,
-                  const std::vector<uint8_t>* extension) {
+void writeCellMap(const std::string& path, const Image& model, const Target& t,
+                  const std::vector<uint8_t>& missing, const std::vector<uint8_t>* extension) {
   const Image err = signedError(model, t.pmf);
   std::vector<float> rgb(err.pixels.size() * 3);
   for (size_t i = 0; i < err.pixels.size(); ++i) {
@@ -40,13 +42,15 @@ void writeCellMap(const std::string& path, const Image& model, const Target& t, 
 }
 
 /// The field's facets (equal heights, as the cost sees them) traced as an open sheet.
-std::vector<double> tracedRelL2(const Scene& scene, const std::vector<Target>& targets, const DirectionField& field) {
+std::vector<double> tracedRelL2(const Scene& scene, const std::vector<Target>& targets,
+                                const DirectionField& field) {
   std::vector<Receiver> receivers;
   for (const Target& t : targets) receivers.push_back(t.receiver);
   const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
   const FacetField f = facetsFromDirections(scene.object, d_in, field.dirs, scene.referenceZ());
   Tracer tracer(facetSheet(f));
-  const StageResult s = evaluateTrace("traced", tracer.trace(receivers, traceOptionsFor(scene, true)), targets);
+  const StageResult s =
+      evaluateTrace("traced", tracer.trace(receivers, traceOptionsFor(scene, true)), targets);
   std::vector<double> out;
   for (const PatternMetrics& m : s.patterns) out.push_back(m.rel_l2);
   return out;
@@ -62,7 +66,8 @@ size_t count(const std::vector<std::vector<uint8_t>>& masks) {
 }  // namespace
 
 OptimizationResult runOptimization(const Scene& scene_in, const std::vector<Target>& targets_in,
-                                   const JointPmfOptions& solver, const std::string& out_dir, std::ostream& log) {
+                                   const JointPmfOptions& solver, const std::string& out_dir,
+                                   std::ostream& log) {
   const OptimizeSpec& spec = scene_in.optimize;
   OptimizationResult res;
   res.scene = scene_in;
@@ -91,13 +96,14 @@ OptimizationResult runOptimization(const Scene& scene_in, const std::vector<Targ
     s["patterns"] = pats;
     return s;
   };
-  auto writeMaps = [&](const std::string& name, const SolveEvaluation& ev, const std::vector<Target>& tg,
+  auto writeMaps = [&](const std::string& name, const SolveEvaluation& ev,
+                       const std::vector<Target>& tg,
                        const std::vector<std::vector<uint8_t>>* ext) {
     const std::string dir = out_dir + "/optimize/" + name;
     ensureDirectory(dir);
     for (size_t k = 0; k < np; ++k)
-      writeCellMap(dir + "/" + tg[k].receiver.name + "_cells.png", ev.model[k], tg[k], ev.missing[k],
-                   ext ? &(*ext)[k] : nullptr);
+      writeCellMap(dir + "/" + tg[k].receiver.name + "_cells.png", ev.model[k], tg[k],
+                   ev.missing[k], ext ? &(*ext)[k] : nullptr);
   };
 
   // Without optimisation.
@@ -116,12 +122,16 @@ OptimizationResult runOptimization(const Scene& scene_in, const std::vector<Targ
     const std::vector<Target> placed_targets = placedTargets(res.targets, placed);
     SolveEvaluation ev1 = evaluateSolve(placed, placed_targets, placed_targets, solver, 0.0, true);
     const bool kept = ev1.cost < ev.cost;
-    log << "[optimize] step 1, placement: " << pr.iterations << " annealing moves on " << pr.cells_x << " x "
-        << pr.cells_y << " cells, annealed cost " << pr.coarse_cost_before << " -> " << pr.coarse_cost_after
-        << "; full-resolution cost " << ev1.cost << (kept ? " (kept)" : " (not lower: placement unchanged)") << "\n";
+    log << "[optimize] step 1, placement: " << pr.iterations << " annealing moves on " << pr.cells_x
+        << " x " << pr.cells_y << " cells, annealed cost " << pr.coarse_cost_before << " -> "
+        << pr.coarse_cost_after << "; full-resolution cost " << ev1.cost
+        << (kept ? " (kept)" : " (not lower: placement unchanged)") << "\n";
     nlohmann::json pj;
-    pj["annealing"] = {{"iterations", pr.iterations}, {"accepted", pr.accepted}, {"improved", pr.improved},
-                       {"cells", {pr.cells_x, pr.cells_y}}, {"cost_before", pr.coarse_cost_before},
+    pj["annealing"] = {{"iterations", pr.iterations},
+                       {"accepted", pr.accepted},
+                       {"improved", pr.improved},
+                       {"cells", {pr.cells_x, pr.cells_y}},
+                       {"cost_before", pr.coarse_cost_before},
                        {"cost_after", pr.coarse_cost_after}};
     pj["full_resolution_cost"] = ev1.cost;
     pj["kept"] = kept;
@@ -134,8 +144,13 @@ OptimizationResult runOptimization(const Scene& scene_in, const std::vector<Targ
     for (size_t k = 0; k < np; ++k) {
       const PatternSpec& p = res.scene.patterns[k];
       const Placement q = kept ? pr.placement[k] : Placement{};
-      placement.push_back({{"name", p.name},  {"dx_mm", q.dx}, {"dy_mm", q.dy}, {"dz_mm", q.dz}, {"scale", q.scale},
-                           {"center", {p.center_x, p.center_y}}, {"distance", p.distance},
+      placement.push_back({{"name", p.name},
+                           {"dx_mm", q.dx},
+                           {"dy_mm", q.dy},
+                           {"dz_mm", q.dz},
+                           {"scale", q.scale},
+                           {"center", {p.center_x, p.center_y}},
+                           {"distance", p.distance},
                            {"size", {p.size_w, p.size_h}}});
     }
     pj["receivers"] = placement;
@@ -157,11 +172,13 @@ OptimizationResult runOptimization(const Scene& scene_in, const std::vector<Targ
     t0 = Clock::now();
     ShapeResult sr = optimizeShape(res.scene, res.targets, spec.shape, solver, ev);
     if (!sr.needed)
-      log << "[optimize] step 2, shapes: not needed (every lit target pixel can be reconstructed)\n";
+      log << "[optimize] step 2, shapes: not needed (every lit target pixel can be "
+             "reconstructed)\n";
     else
-      log << "[optimize] step 2, shapes: " << sr.missing_before << " missing pixels, maximum adjustment "
-          << sr.max_radius_px << " px; " << sr.evaluations << " evaluations; chosen radius " << sr.radius_px
-          << " px, amount " << sr.amount << ", miss floor " << sr.miss_floor << "; cost " << sr.cost_before << " -> "
+      log << "[optimize] step 2, shapes: " << sr.missing_before
+          << " missing pixels, maximum adjustment " << sr.max_radius_px << " px; " << sr.evaluations
+          << " evaluations; chosen radius " << sr.radius_px << " px, amount " << sr.amount
+          << ", miss floor " << sr.miss_floor << "; cost " << sr.cost_before << " -> "
           << sr.cost_after << ", " << sr.missing_after << " missing after, " << sr.extension_pixels
           << " pixels added\n";
     nlohmann::json sj;
@@ -179,8 +196,11 @@ OptimizationResult runOptimization(const Scene& scene_in, const std::vector<Targ
     sj["dark_after"] = sr.dark_after;
     sj["trials"] = nlohmann::json::array();
     for (const auto& t : sr.trials)
-      sj["trials"].push_back({{"radius_px", t.radius_px}, {"amount", t.amount}, {"miss_floor", t.miss_floor},
-                              {"cost", t.cost}, {"allowed", t.allowed}});
+      sj["trials"].push_back({{"radius_px", t.radius_px},
+                              {"amount", t.amount},
+                              {"miss_floor", t.miss_floor},
+                              {"cost", t.cost},
+                              {"allowed", t.allowed}});
     j["shape"] = sj;
     ev = std::move(sr.best);
     steps.push_back(stepJson("shape", ev, res.scene, res.targets, since(t0)));

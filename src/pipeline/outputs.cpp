@@ -22,7 +22,8 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
       *last = now;
       *shown = true;
       char buf[64];
-      std::snprintf(buf, sizeof buf, "\r        tracing %5.1f%%%s", 100.0 * f, f >= 1.0 ? "\n" : "");
+      std::snprintf(buf, sizeof buf, "\r        tracing %5.1f%%%s", 100.0 * f,
+                    f >= 1.0 ? "\n" : "");
       *log << buf << std::flush;
     };
   }
@@ -40,7 +41,8 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
   return t;
 }
 
-StageResult evaluateTrace(const std::string& name, TraceResult tr, const std::vector<Target>& targets) {
+StageResult evaluateTrace(const std::string& name, TraceResult tr,
+                          const std::vector<Target>& targets) {
   StageResult s;
   s.name = name;
   s.trace_seconds = tr.seconds;
@@ -137,12 +139,11 @@ nlohmann::json stageJson(const StageResult& s, const std::vector<Target>& target
     j["trace_seconds"] = s.trace_seconds;
     j["paths"] = s.paths;
     j["segments"] = s.segments;
-    j["flux"] = {{"incident", b.incident},        {"missed", b.missed},
-                 {"entered", b.entered},          {"reflected_back", b.reflected_back},
-                 {"forward", b.forward},          {"trapped", b.trapped},
-                 {"negligible", b.negligible},    {"lost_in_glass", b.lost_in_glass},
-                 {"wall_hits", b.wall_hits},
-                 {"landed", landed}};
+    j["flux"] = {{"incident", b.incident},     {"missed", b.missed},
+                 {"entered", b.entered},       {"reflected_back", b.reflected_back},
+                 {"forward", b.forward},       {"trapped", b.trapped},
+                 {"negligible", b.negligible}, {"lost_in_glass", b.lost_in_glass},
+                 {"wall_hits", b.wall_hits},   {"landed", landed}};
   }
   return j;
 }

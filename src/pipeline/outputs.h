@@ -16,10 +16,11 @@ namespace caustica {
 
 struct StageResult {
   std::string name;
-  double seconds = 0;        ///< building this stage's mesh plus tracing it
+  double seconds = 0;  ///< building this stage's mesh plus tracing it
   double trace_seconds = 0;
-  bool traced = true;        ///< false for the fast model's prediction
-  bool trace_reused = false; ///< the mesh was identical to the previous stage's, whose trace this is
+  bool traced = true;  ///< false for the fast model's prediction
+  bool trace_reused =
+      false;  ///< the mesh was identical to the previous stage's, whose trace this is
   std::vector<PatternMetrics> patterns;
   FluxBudget budget;
   uint64_t paths = 0, segments = 0, self_hits = 0;
@@ -31,7 +32,8 @@ struct StageResult {
 TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream* log = nullptr);
 
 /// Metrics of a traced stage against the targets.
-StageResult evaluateTrace(const std::string& name, TraceResult tr, const std::vector<Target>& targets);
+StageResult evaluateTrace(const std::string& name, TraceResult tr,
+                          const std::vector<Target>& targets);
 
 /// Metrics of the fast model's images (flux as a fraction of the light inside the glass).
 StageResult evaluateModel(const std::string& name, std::vector<Image> renders,

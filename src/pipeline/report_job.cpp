@@ -23,19 +23,22 @@ nlohmann::json runReportJob(const ReportJobOptions& opts, std::ostream& log) {
     for (const Target& t : targets) receivers.push_back(t.receiver);
     if (signedVolume(mesh) < 0) flipOrientation(mesh);
     Tracer tracer(mesh);
-    const StageResult s = evaluateTrace("trace", tracer.trace(receivers, traceOptionsFor(*scene, false)), targets);
+    const StageResult s =
+        evaluateTrace("trace", tracer.trace(receivers, traceOptionsFor(*scene, false)), targets);
     writeTargetImages(opts.out_dir + "/targets", targets);
     writeStageImages(opts.out_dir + "/trace", s, targets);
     FidelityStage fs{stageJson(s, targets), {}};
     for (const Target& t : targets)
-      fs.images.push_back({"targets/" + t.receiver.name + "_target.png", "trace/" + t.receiver.name + "_render.png",
+      fs.images.push_back({"targets/" + t.receiver.name + "_target.png",
+                           "trace/" + t.receiver.name + "_render.png",
                            "trace/" + t.receiver.name + "_error.png"});
     fidelity.push_back(fs);
   }
   writeReport(opts.out_dir, "caustica report: " + opts.mesh, mf, fidelity);
   const auto& m = mf["mesh"];
   log << opts.mesh << ": " << m["triangles"] << " triangles, "
-      << (m["valid_solid"].get<bool>() ? std::string("a valid solid") : "not a valid solid: " + m["problem"].get<std::string>())
+      << (m["valid_solid"].get<bool>() ? std::string("a valid solid")
+                                       : "not a valid solid: " + m["problem"].get<std::string>())
       << "\nwrote " << opts.out_dir << "/report.html, report.md, report.json\n";
   return mf;
 }

@@ -20,7 +20,10 @@ TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
   std::vector<Receiver> receivers;
   for (const Target& t : targets) receivers.push_back(t.receiver);
   Tracer tracer(mesh);
-  res.stage = evaluateTrace("trace", tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)), targets);
+  res.stage = evaluateTrace(
+      "trace",
+      tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)),
+      targets);
   writeTargetImages(opts.out_dir, targets);
   writeStageImages(opts.out_dir, res.stage, targets);
   nlohmann::json j;

@@ -95,10 +95,14 @@ std::string fmt(double v, int prec = 4) {
 std::string esc(const std::string& s) {
   std::string o;
   for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else o += c;
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else
+      o += c;
   }
   return o;
 }
@@ -162,7 +166,8 @@ nlohmann::json analyseMesh(const TriMesh& mesh, const ReportOptions& opts) {
       if (tilt > critical) beyond_critical += area;
     } else if (std::abs(n.z) <= 1e-6 && area > 0) {
       const Vec3 ctr = (p0 + p1 + p2) / 3.0;
-      const bool side = ctr.x <= b.lo.x + tol || ctr.x >= b.hi.x - tol || ctr.y <= b.lo.y + tol || ctr.y >= b.hi.y - tol;
+      const bool side = ctr.x <= b.lo.x + tol || ctr.x >= b.hi.x - tol || ctr.y <= b.lo.y + tol ||
+                        ctr.y >= b.hi.y - tol;
       if (!side) {
         wall_area += area;
         const double h = std::max({p0.z, p1.z, p2.z}) - std::min({p0.z, p1.z, p2.z});
@@ -173,7 +178,10 @@ nlohmann::json analyseMesh(const TriMesh& mesh, const ReportOptions& opts) {
   }
   nlohmann::json hist = nlohmann::json::array();
   for (size_t k = 0; k < tilt_hist.size(); ++k)
-    if (tilt_hist[k] > 0) hist.push_back({{"from_deg", 2.0 * k}, {"to_deg", 2.0 * k + 2}, {"area_fraction", tilt_hist[k] / front_area}});
+    if (tilt_hist[k] > 0)
+      hist.push_back({{"from_deg", 2.0 * k},
+                      {"to_deg", 2.0 * k + 2},
+                      {"area_fraction", tilt_hist[k] / front_area}});
 
   // Vertical probes: thickness, heightfield, the top surface for the milling check.
   const int N = std::max(8, opts.probe_grid);
@@ -228,35 +236,48 @@ nlohmann::json analyseMesh(const TriMesh& mesh, const ReportOptions& opts) {
                {"uncut_area_fraction", double(uncut) / double(top.size())},
                {"max_uncut_depth_mm", max_left},
                {"note", "material a ball of this radius cannot remove (more than 0.01 mm), on a " +
-                            std::to_string(N) + " x " + std::to_string(N) + " probe grid; concave corners "
+                            std::to_string(N) + " x " + std::to_string(N) +
+                            " probe grid; concave corners "
                             "at the foot of every wall are the usual cause"}};
   }
   const bool heightfield = probed && probes_hit > 0 && not_heightfield == 0;
   nlohmann::json notes = nlohmann::json::array();
-  if (!c.validSolid()) notes.push_back("The mesh is not a valid solid (" + c.problem() + "): repair it before slicing.");
-  if (heightfield) notes.push_back("The front is a heightfield: 3-axis millable from above, and printable with no overhang.");
-  else notes.push_back("Some vertical lines cross the surface more than twice: not a heightfield, overhangs need support.");
-  notes.push_back("Print or mill with the flat back face down; clear resin or acrylic needs polishing of the front to refract as designed.");
+  if (!c.validSolid())
+    notes.push_back("The mesh is not a valid solid (" + c.problem() +
+                    "): repair it before slicing.");
+  if (heightfield)
+    notes.push_back(
+        "The front is a heightfield: 3-axis millable from above, and printable with no overhang.");
+  else
+    notes.push_back(
+        "Some vertical lines cross the surface more than twice: not a heightfield, overhangs need "
+        "support.");
+  notes.push_back(
+      "Print or mill with the flat back face down; clear resin or acrylic needs polishing of the "
+      "front to refract as designed.");
   if (max_step > 0 && max_step < 0.05)
-    notes.push_back("The largest step (" + fmt(max_step, 3) + " mm) is below a typical 0.05 mm layer: a printer will round the steps away.");
+    notes.push_back("The largest step (" + fmt(max_step, 3) +
+                    " mm) is below a typical 0.05 mm layer: a printer will round the steps away.");
   if (beyond_critical > 0)
-    notes.push_back(fmt(100 * beyond_critical / front_area, 3) + "% of the front is tilted past the critical angle: no light leaves there.");
-  out["fabrication"] = {{"min_thickness_mm", probed && min_thick < 1e299 ? min_thick : NAN},
-                        {"max_step_mm", max_step},
-                        {"mean_step_mm", wall_area > 0 ? step_weighted / wall_area : 0.0},
-                        {"front_area_mm2", front_area},
-                        {"wall_area_mm2", wall_area},
-                        {"wall_area_fraction", front_area > 0 ? wall_area / front_area : 0.0},
-                        {"critical_angle_deg", critical},
-                        {"front_beyond_critical_fraction", front_area > 0 ? beyond_critical / front_area : 0.0},
-                        {"tilt_histogram", hist},
-                        {"min_triangle_angle_deg", min_angle},
-                        {"max_aspect_ratio", max_aspect},
-                        {"zero_area_triangles", slivers},
-                        {"heightfield", heightfield},
-                        {"probes", {{"grid", N}, {"hit", probes_hit}, {"not_two_crossings", not_heightfield}}},
-                        {"milling", milling},
-                        {"notes", notes}};
+    notes.push_back(fmt(100 * beyond_critical / front_area, 3) +
+                    "% of the front is tilted past the critical angle: no light leaves there.");
+  out["fabrication"] = {
+      {"min_thickness_mm", probed && min_thick < 1e299 ? min_thick : NAN},
+      {"max_step_mm", max_step},
+      {"mean_step_mm", wall_area > 0 ? step_weighted / wall_area : 0.0},
+      {"front_area_mm2", front_area},
+      {"wall_area_mm2", wall_area},
+      {"wall_area_fraction", front_area > 0 ? wall_area / front_area : 0.0},
+      {"critical_angle_deg", critical},
+      {"front_beyond_critical_fraction", front_area > 0 ? beyond_critical / front_area : 0.0},
+      {"tilt_histogram", hist},
+      {"min_triangle_angle_deg", min_angle},
+      {"max_aspect_ratio", max_aspect},
+      {"zero_area_triangles", slivers},
+      {"heightfield", heightfield},
+      {"probes", {{"grid", N}, {"hit", probes_hit}, {"not_two_crossings", not_heightfield}}},
+      {"milling", milling},
+      {"notes", notes}};
   return out;
 }
 
@@ -272,12 +293,14 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
   const nlohmann::json& m = mf["mesh"];
   const nlohmann::json& f = mf["fabrication"];
   std::vector<std::pair<std::string, std::string>> mesh_rows, fab_rows;
-  for (const char* k : {"valid_solid", "problem", "vertices", "triangles", "closed", "border_edges", "non_manifold_edges",
-                        "non_manifold_vertices", "orientation", "self_intersections", "degenerate_faces", "components",
-                        "volume_mm3", "area_mm2", "bbox_min_mm", "bbox_max_mm"})
+  for (const char* k :
+       {"valid_solid", "problem", "vertices", "triangles", "closed", "border_edges",
+        "non_manifold_edges", "non_manifold_vertices", "orientation", "self_intersections",
+        "degenerate_faces", "components", "volume_mm3", "area_mm2", "bbox_min_mm", "bbox_max_mm"})
     mesh_rows.push_back({k, m[k].is_string() ? m[k].get<std::string>() : m[k].dump()});
-  for (const char* k : {"min_thickness_mm", "max_step_mm", "mean_step_mm", "wall_area_fraction", "critical_angle_deg",
-                        "front_beyond_critical_fraction", "min_triangle_angle_deg", "max_aspect_ratio", "heightfield"})
+  for (const char* k : {"min_thickness_mm", "max_step_mm", "mean_step_mm", "wall_area_fraction",
+                        "critical_angle_deg", "front_beyond_critical_fraction",
+                        "min_triangle_angle_deg", "max_aspect_ratio", "heightfield"})
     fab_rows.push_back({k, f[k].dump()});
   if (!f["milling"].is_null())
     for (const char* k : {"tool_radius_mm", "uncut_area_fraction", "max_uncut_depth_mm"})
@@ -289,17 +312,21 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
   for (auto& [k, v] : mesh_rows) md << "| " << k << " | " << v << " |\n";
   md << "\n## Fabrication\n\n| measure | value |\n| --- | --- |\n";
   for (auto& [k, v] : fab_rows) md << "| " << k << " | " << v << " |\n";
-  md << "\nFacet tilts (front area, 2° bins; critical angle " << fmt(f["critical_angle_deg"].get<double>()) << "°):\n\n| tilt | area |\n| --- | --- |\n";
+  md << "\nFacet tilts (front area, 2° bins; critical angle "
+     << fmt(f["critical_angle_deg"].get<double>()) << "°):\n\n| tilt | area |\n| --- | --- |\n";
   for (const auto& h : f["tilt_histogram"])
-    md << "| " << h["from_deg"].get<double>() << "-" << h["to_deg"].get<double>() << "° | " << fmt(100 * h["area_fraction"].get<double>(), 3) << "% |\n";
+    md << "| " << h["from_deg"].get<double>() << "-" << h["to_deg"].get<double>() << "° | "
+       << fmt(100 * h["area_fraction"].get<double>(), 3) << "% |\n";
   md << "\nNotes:\n\n";
   for (const auto& n : f["notes"]) md << "- " << n.get<std::string>() << "\n";
   if (!fidelity.empty()) {
-    md << "\n## Caustic fidelity\n\n| stage | seconds | pattern | rel_l2 | ssim | efficiency |\n| --- | --- | --- | --- | --- | --- |\n";
+    md << "\n## Caustic fidelity\n\n| stage | seconds | pattern | rel_l2 | ssim | efficiency |\n| "
+          "--- | --- | --- | --- | --- | --- |\n";
     for (const FidelityStage& s : fidelity)
       for (const auto& p : s.metrics["patterns"])
-        md << "| " << s.metrics["name"].get<std::string>() << " | " << fmt(s.metrics["seconds"].get<double>(), 3) << " | "
-           << p["name"].get<std::string>() << " | " << fmt(p["rel_l2"].get<double>()) << " | " << fmt(p["ssim"].get<double>())
+        md << "| " << s.metrics["name"].get<std::string>() << " | "
+           << fmt(s.metrics["seconds"].get<double>(), 3) << " | " << p["name"].get<std::string>()
+           << " | " << fmt(p["rel_l2"].get<double>()) << " | " << fmt(p["ssim"].get<double>())
            << " | " << fmt(p["efficiency"].get<double>()) << " |\n";
     md << "\n";
     for (const FidelityStage& s : fidelity)
@@ -311,32 +338,43 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
   }
   if (mf.contains("smoothing")) {
     const auto& sm = mf["smoothing"];
-    md << "\n## Smoothing\n\nTolerance: +" << fmt(100 * sm["tolerance"].get<double>(), 3) << "% rel_l2 over the faceted STL; chosen amount: "
-       << (sm["chosen_amount"].is_null() ? std::string("none") : fmt(sm["chosen_amount"].get<double>())) << "\n\n"
-       << "| amount | crease sharpness | rel_l2 | ssim | max slope (deg) | triangles | within tolerance |\n| --- | --- | --- | --- | --- | --- | --- |\n";
+    md << "\n## Smoothing\n\nTolerance: +" << fmt(100 * sm["tolerance"].get<double>(), 3)
+       << "% rel_l2 over the faceted STL; chosen amount: "
+       << (sm["chosen_amount"].is_null() ? std::string("none")
+                                         : fmt(sm["chosen_amount"].get<double>()))
+       << "\n\n"
+       << "| amount | crease sharpness | rel_l2 | ssim | max slope (deg) | triangles | within "
+          "tolerance |\n| --- | --- | --- | --- | --- | --- | --- |\n";
     for (const auto& r : sm["table"])
-      md << "| " << fmt(r["amount"].get<double>()) << " | " << fmt(r["crease_sharpness"].get<double>()) << " | " << r["rel_l2"].dump()
-         << " | " << r["ssim"].dump() << " | " << fmt(r["max_slope_deg"].get<double>()) << " | " << r["triangles"] << " | "
-         << (r["within_tolerance"].get<bool>() ? "yes" : "no") << " |\n";
+      md << "| " << fmt(r["amount"].get<double>()) << " | "
+         << fmt(r["crease_sharpness"].get<double>()) << " | " << r["rel_l2"].dump() << " | "
+         << r["ssim"].dump() << " | " << fmt(r["max_slope_deg"].get<double>()) << " | "
+         << r["triangles"] << " | " << (r["within_tolerance"].get<bool>() ? "yes" : "no") << " |\n";
     md << "\n![smoothing trade-off](" << sm["plot"].get<std::string>() << ")\n";
   }
   if (mf.contains("optimization")) {
     const auto& op = mf["optimization"];
-    md << "\n## The seed's two-step optimisation\n\nCost (fast model, L2 against the targets) and the Embree-traced "
-          "rel_l2 of each step's facets. Maps: grey |error|, green target pixels that cannot be reconstructed, blue "
-          "pixels added by shape extension.\n\n| step | cost | missing pixels | seconds | traced rel_l2 per pattern |\n"
+    md << "\n## The seed's two-step optimisation\n\nCost (fast model, L2 against the targets) and "
+          "the Embree-traced "
+          "rel_l2 of each step's facets. Maps: grey |error|, green target pixels that cannot be "
+          "reconstructed, blue "
+          "pixels added by shape extension.\n\n| step | cost | missing pixels | seconds | traced "
+          "rel_l2 per pattern |\n"
           "| --- | --- | --- | --- | --- |\n";
     for (const auto& st : op["steps"]) {
       std::string per;
       for (const auto& p : st["patterns"])
-        per += (per.empty() ? "" : ", ") + p["name"].get<std::string>() + " " + fmt(p["traced_rel_l2"].get<double>());
-      md << "| " << st["name"].get<std::string>() << " | " << fmt(st["cost"].get<double>()) << " | " << st["missing_pixels"]
-         << " | " << fmt(st["seconds"].get<double>(), 3) << " | " << per << " |\n";
+        per += (per.empty() ? "" : ", ") + p["name"].get<std::string>() + " " +
+               fmt(p["traced_rel_l2"].get<double>());
+      md << "| " << st["name"].get<std::string>() << " | " << fmt(st["cost"].get<double>()) << " | "
+         << st["missing_pixels"] << " | " << fmt(st["seconds"].get<double>(), 3) << " | " << per
+         << " |\n";
     }
     md << "\n";
     for (const auto& st : op["steps"]) {
       md << "**" << st["name"].get<std::string>() << "**:";
-      for (const auto& p : st["patterns"]) md << " ![" << p["map"].get<std::string>() << "](" << p["map"].get<std::string>() << ")";
+      for (const auto& p : st["patterns"])
+        md << " ![" << p["map"].get<std::string>() << "](" << p["map"].get<std::string>() << ")";
       md << "\n\n";
     }
   }
@@ -345,11 +383,17 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
 
   // HTML: one file, images as data URIs, the tilt histogram as inline SVG.
   std::ostringstream h;
-  h << "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>" << esc(title) << "</title><style>"
-    << "body{font-family:sans-serif;margin:2em;max-width:72em}table{border-collapse:collapse;margin:1em 0}"
-    << "td,th{border:1px solid #ccc;padding:.2em .6em;text-align:left}img{width:160px;image-rendering:pixelated;margin:2px}"
+  h << "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>" << esc(title)
+    << "</title><style>"
+    << "body{font-family:sans-serif;margin:2em;max-width:72em}table{border-collapse:collapse;"
+       "margin:1em 0}"
+    << "td,th{border:1px solid #ccc;padding:.2em "
+       ".6em;text-align:left}img{width:160px;image-rendering:pixelated;margin:2px}"
     << ".bad{color:#b00;font-weight:bold}.good{color:#070;font-weight:bold}</style></head><body>\n";
-  h << "<h1>" << esc(title) << "</h1>\n<p class=\"" << (m["valid_solid"].get<bool>() ? "good\">Valid solid" : "bad\">Not a valid solid: " + esc(m["problem"].get<std::string>()))
+  h << "<h1>" << esc(title) << "</h1>\n<p class=\""
+    << (m["valid_solid"].get<bool>()
+            ? "good\">Valid solid"
+            : "bad\">Not a valid solid: " + esc(m["problem"].get<std::string>()))
     << "</p>\n<h2>Mesh</h2><table>";
   for (auto& [k, v] : mesh_rows) h << "<tr><th>" << esc(k) << "</th><td>" << esc(v) << "</td></tr>";
   h << "</table>\n<h2>Fabrication</h2><table>";
@@ -358,38 +402,51 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
   {
     const int W = 540, H = 160;
     double maxf = 1e-12;
-    for (const auto& b : f["tilt_histogram"]) maxf = std::max(maxf, b["area_fraction"].get<double>());
-    h << "<svg width=\"" << W << "\" height=\"" << H + 30 << "\" xmlns=\"http://www.w3.org/2000/svg\">";
+    for (const auto& b : f["tilt_histogram"])
+      maxf = std::max(maxf, b["area_fraction"].get<double>());
+    h << "<svg width=\"" << W << "\" height=\"" << H + 30
+      << "\" xmlns=\"http://www.w3.org/2000/svg\">";
     for (const auto& b : f["tilt_histogram"]) {
       const double x = b["from_deg"].get<double>() / 90.0 * W, w = 2.0 / 90.0 * W;
       const double bh = b["area_fraction"].get<double>() / maxf * H;
-      h << "<rect x=\"" << x << "\" y=\"" << H - bh << "\" width=\"" << w - 1 << "\" height=\"" << bh << "\" fill=\"#4a7\"/>";
+      h << "<rect x=\"" << x << "\" y=\"" << H - bh << "\" width=\"" << w - 1 << "\" height=\""
+        << bh << "\" fill=\"#4a7\"/>";
     }
     const double cx = f["critical_angle_deg"].get<double>() / 90.0 * W;
-    h << "<line x1=\"" << cx << "\" y1=\"0\" x2=\"" << cx << "\" y2=\"" << H << "\" stroke=\"#c00\" stroke-width=\"2\"/>"
-      << "<text x=\"" << cx + 4 << "\" y=\"14\" font-size=\"12\" fill=\"#c00\">critical " << fmt(f["critical_angle_deg"].get<double>(), 3) << "°</text>";
+    h << "<line x1=\"" << cx << "\" y1=\"0\" x2=\"" << cx << "\" y2=\"" << H
+      << "\" stroke=\"#c00\" stroke-width=\"2\"/>"
+      << "<text x=\"" << cx + 4 << "\" y=\"14\" font-size=\"12\" fill=\"#c00\">critical "
+      << fmt(f["critical_angle_deg"].get<double>(), 3) << "°</text>";
     for (int d = 0; d <= 90; d += 10)
-      h << "<text x=\"" << d / 90.0 * W << "\" y=\"" << H + 16 << "\" font-size=\"11\">" << d << "°</text>";
+      h << "<text x=\"" << d / 90.0 * W << "\" y=\"" << H + 16 << "\" font-size=\"11\">" << d
+        << "°</text>";
     h << "</svg>\n";
   }
   h << "<h3>Notes</h3><ul>";
   for (const auto& n : f["notes"]) h << "<li>" << esc(n.get<std::string>()) << "</li>";
   h << "</ul>\n";
   if (!fidelity.empty()) {
-    h << "<h2>Caustic fidelity</h2><table><tr><th>stage</th><th>seconds</th><th>pattern</th><th>rel_l2</th><th>ssim</th><th>efficiency</th></tr>";
+    h << "<h2>Caustic "
+         "fidelity</h2><table><tr><th>stage</th><th>seconds</th><th>pattern</th><th>rel_l2</"
+         "th><th>ssim</th><th>efficiency</th></tr>";
     for (const FidelityStage& s : fidelity)
       for (const auto& p : s.metrics["patterns"])
-        h << "<tr><td>" << esc(s.metrics["name"].get<std::string>()) << "</td><td>" << fmt(s.metrics["seconds"].get<double>(), 3)
-          << "</td><td>" << esc(p["name"].get<std::string>()) << "</td><td>" << fmt(p["rel_l2"].get<double>()) << "</td><td>"
-          << fmt(p["ssim"].get<double>()) << "</td><td>" << fmt(p["efficiency"].get<double>()) << "</td></tr>";
-    h << "</table>\n<p>Per stage and pattern: target, render, signed error (red too bright, blue too dark).</p>\n";
+        h << "<tr><td>" << esc(s.metrics["name"].get<std::string>()) << "</td><td>"
+          << fmt(s.metrics["seconds"].get<double>(), 3) << "</td><td>"
+          << esc(p["name"].get<std::string>()) << "</td><td>" << fmt(p["rel_l2"].get<double>())
+          << "</td><td>" << fmt(p["ssim"].get<double>()) << "</td><td>"
+          << fmt(p["efficiency"].get<double>()) << "</td></tr>";
+    h << "</table>\n<p>Per stage and pattern: target, render, signed error (red too bright, blue "
+         "too dark).</p>\n";
     for (const FidelityStage& s : fidelity) {
       h << "<h3>" << esc(s.metrics["name"].get<std::string>()) << "</h3>";
       for (size_t k = 0; k < s.images.size(); ++k) {
         h << "<div>" << esc(s.metrics["patterns"][k]["name"].get<std::string>()) << "<br>";
         for (const std::string& p : s.images[k]) {
           const std::string bytes = slurp(dir + "/" + p);
-          if (!bytes.empty()) h << "<img alt=\"" << esc(p) << "\" src=\"data:image/png;base64," << base64(bytes) << "\">";
+          if (!bytes.empty())
+            h << "<img alt=\"" << esc(p) << "\" src=\"data:image/png;base64," << base64(bytes)
+              << "\">";
         }
         h << "</div>";
       }
@@ -397,34 +454,48 @@ void writeReport(const std::string& dir, const std::string& title, const nlohman
   }
   if (mf.contains("smoothing")) {
     const auto& sm = mf["smoothing"];
-    h << "<h2>Smoothing</h2><p>Tolerance +" << fmt(100 * sm["tolerance"].get<double>(), 3) << "% rel_l2; chosen amount: "
-      << (sm["chosen_amount"].is_null() ? std::string("none") : fmt(sm["chosen_amount"].get<double>()))
-      << "</p><table><tr><th>amount</th><th>crease sharpness</th><th>rel_l2</th><th>ssim</th><th>max slope (deg)</th><th>triangles</th><th>within tolerance</th></tr>";
+    h << "<h2>Smoothing</h2><p>Tolerance +" << fmt(100 * sm["tolerance"].get<double>(), 3)
+      << "% rel_l2; chosen amount: "
+      << (sm["chosen_amount"].is_null() ? std::string("none")
+                                        : fmt(sm["chosen_amount"].get<double>()))
+      << "</p><table><tr><th>amount</th><th>crease "
+         "sharpness</th><th>rel_l2</th><th>ssim</th><th>max slope "
+         "(deg)</th><th>triangles</th><th>within tolerance</th></tr>";
     for (const auto& r : sm["table"])
-      h << "<tr><td>" << fmt(r["amount"].get<double>()) << "</td><td>" << fmt(r["crease_sharpness"].get<double>()) << "</td><td>"
-        << esc(r["rel_l2"].dump()) << "</td><td>" << esc(r["ssim"].dump()) << "</td><td>" << fmt(r["max_slope_deg"].get<double>())
-        << "</td><td>" << r["triangles"] << "</td><td>" << (r["within_tolerance"].get<bool>() ? "yes" : "no") << "</td></tr>";
+      h << "<tr><td>" << fmt(r["amount"].get<double>()) << "</td><td>"
+        << fmt(r["crease_sharpness"].get<double>()) << "</td><td>" << esc(r["rel_l2"].dump())
+        << "</td><td>" << esc(r["ssim"].dump()) << "</td><td>"
+        << fmt(r["max_slope_deg"].get<double>()) << "</td><td>" << r["triangles"] << "</td><td>"
+        << (r["within_tolerance"].get<bool>() ? "yes" : "no") << "</td></tr>";
     h << "</table>" << slurp(dir + "/" + sm["plot"].get<std::string>()) << "\n";
   }
   if (mf.contains("optimization")) {
     const auto& op = mf["optimization"];
-    h << "<h2>The seed's two-step optimisation</h2><p>Cost (fast model, L2 against the targets) and the Embree-traced "
-         "rel_l2 of each step's facets. Maps: grey |error|, <span style=\"color:#0a0\">green</span> target pixels that "
-         "cannot be reconstructed, <span style=\"color:#25f\">blue</span> pixels added by shape extension.</p>"
-         "<table><tr><th>step</th><th>cost</th><th>missing pixels</th><th>seconds</th><th>traced rel_l2</th></tr>";
+    h << "<h2>The seed's two-step optimisation</h2><p>Cost (fast model, L2 against the targets) "
+         "and the Embree-traced "
+         "rel_l2 of each step's facets. Maps: grey |error|, <span "
+         "style=\"color:#0a0\">green</span> target pixels that "
+         "cannot be reconstructed, <span style=\"color:#25f\">blue</span> pixels added by shape "
+         "extension.</p>"
+         "<table><tr><th>step</th><th>cost</th><th>missing pixels</th><th>seconds</th><th>traced "
+         "rel_l2</th></tr>";
     for (const auto& st : op["steps"]) {
       std::string per;
       for (const auto& p : st["patterns"])
-        per += (per.empty() ? "" : ", ") + p["name"].get<std::string>() + " " + fmt(p["traced_rel_l2"].get<double>());
-      h << "<tr><td>" << esc(st["name"].get<std::string>()) << "</td><td>" << fmt(st["cost"].get<double>()) << "</td><td>"
-        << st["missing_pixels"] << "</td><td>" << fmt(st["seconds"].get<double>(), 3) << "</td><td>" << esc(per) << "</td></tr>";
+        per += (per.empty() ? "" : ", ") + p["name"].get<std::string>() + " " +
+               fmt(p["traced_rel_l2"].get<double>());
+      h << "<tr><td>" << esc(st["name"].get<std::string>()) << "</td><td>"
+        << fmt(st["cost"].get<double>()) << "</td><td>" << st["missing_pixels"] << "</td><td>"
+        << fmt(st["seconds"].get<double>(), 3) << "</td><td>" << esc(per) << "</td></tr>";
     }
     h << "</table>\n";
     for (const auto& st : op["steps"]) {
       h << "<div>" << esc(st["name"].get<std::string>()) << "<br>";
       for (const auto& p : st["patterns"]) {
         const std::string bytes = slurp(dir + "/" + p["map"].get<std::string>());
-        if (!bytes.empty()) h << "<img alt=\"" << esc(p["map"].get<std::string>()) << "\" src=\"data:image/png;base64," << base64(bytes) << "\">";
+        if (!bytes.empty())
+          h << "<img alt=\"" << esc(p["map"].get<std::string>())
+            << "\" src=\"data:image/png;base64," << base64(bytes) << "\">";
       }
       h << "</div>";
     }

@@ -33,7 +33,7 @@ struct FidelityStage {
 };
 
 /// Writes DIR/report.json, DIR/report.html and DIR/report.md.
-void writeReport(const std::string& dir, const std::string& title, const nlohmann::json& mesh_and_fab,
-                 const std::vector<FidelityStage>& fidelity);
+void writeReport(const std::string& dir, const std::string& title,
+                 const nlohmann::json& mesh_and_fab, const std::vector<FidelityStage>& fidelity);
 
 }  // namespace caustica

@@ -12,10 +12,10 @@ namespace caustica {
 
 struct Receiver {
   std::string name;
-  double z = 0;                   ///< mm, receiver plane
-  double cx = 0, cy = 0;          ///< mm, rectangle centre
-  double w = 0, h = 0;            ///< mm, rectangle size
-  int res_x = 1, res_y = 1;       ///< pixels
+  double z = 0;              ///< mm, receiver plane
+  double cx = 0, cy = 0;     ///< mm, rectangle centre
+  double w = 0, h = 0;       ///< mm, rectangle size
+  int res_x = 1, res_y = 1;  ///< pixels
   double weight = 1;
 
   double pixelWidth() const { return w / res_x; }

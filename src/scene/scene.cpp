@@ -4,8 +4,8 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
-#include <optional>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -43,9 +43,7 @@ class FieldReader {
     throw InputError(file_ + ": " + full(key) + " is missing: " + allowed);
   }
 
-  std::string full(const std::string& key) const {
-    return path_.empty() ? key : path_ + "." + key;
-  }
+  std::string full(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
   bool has(const std::string& key) const { return obj_.contains(key); }
   const json& raw(const std::string& key) {
     seen_.insert(key);
@@ -66,7 +64,8 @@ class FieldReader {
   }
 
   int integer(const json& v, const std::string& field, int lo, int hi, const char* allowed) {
-    if (!v.is_number_integer() && !(v.is_number_float() && std::floor(v.get<double>()) == v.get<double>()))
+    if (!v.is_number_integer() &&
+        !(v.is_number_float() && std::floor(v.get<double>()) == v.get<double>()))
       fail(field, v, allowed);
     double d = v.get<double>();
     if (!std::isfinite(d) || d < lo || d > hi) fail(field, v, allowed);
@@ -81,8 +80,7 @@ class FieldReader {
     return integer(raw(key), full(key), lo, hi, allowed);
   }
 
-  std::string string(const std::string& key, const char* allowed,
-                     std::optional<std::string> def) {
+  std::string string(const std::string& key, const char* allowed, std::optional<std::string> def) {
     if (!has(key)) {
       if (def) return *def;
       missing(key, allowed);
@@ -109,8 +107,8 @@ class FieldReader {
   void rejectUnknown(const char* known) const {
     for (auto it = obj_.begin(); it != obj_.end(); ++it)
       if (!seen_.count(it.key()))
-        throw InputError(file_ + ": " + full(it.key()) + ": unknown field (allowed here: " +
-                         known + ")");
+        throw InputError(file_ + ": " + full(it.key()) + ": unknown field (allowed here: " + known +
+                         ")");
   }
 
  private:
@@ -129,8 +127,7 @@ void parseObject(FieldReader& r, ObjectSpec& o) {
   if (!cells.is_array() || cells.size() != 2) r.fail(r.full("cells"), cells, cells_allowed);
   o.nx = r.integer(cells[0], r.full("cells") + "[0]", 1, kMaxCellsPerAxis, cells_allowed);
   o.ny = r.integer(cells[1], r.full("cells") + "[1]", 1, kMaxCellsPerAxis, cells_allowed);
-  o.thickness =
-      r.number("thickness", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
+  o.thickness = r.number("thickness", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
   o.ior = r.number("ior", 1, 4, true, "a refractive index in (1, 4]", 1.49);
   o.max_tilt_deg = r.number("max_tilt_deg", 0, 89, true, "degrees in (0, 89]", 30.0);
   o.min_thickness = r.number("min_thickness", 0, 1e5, true, "a number of mm in (0, 100000]", 1.0);
@@ -214,9 +211,11 @@ void parseTrace(FieldReader& r, TraceSpec& t) {
 void parseSolver(FieldReader& r, SolverSpec& s, const std::string& source) {
   s.name_given = r.has("name");
   s.name = r.string("name", "\"joint-pmf\" or \"lbfgs\"", s.name);
-  if (s.name != "joint-pmf" && s.name != "lbfgs") r.fail(r.full("name"), s.name, "\"joint-pmf\" or \"lbfgs\"");
+  if (s.name != "joint-pmf" && s.name != "lbfgs")
+    r.fail(r.full("name"), s.name, "\"joint-pmf\" or \"lbfgs\"");
   s.mode = r.string("mode", "\"sample\" or \"mode\"", s.mode);
-  if (s.mode != "sample" && s.mode != "mode") r.fail(r.full("mode"), s.mode, "\"sample\" or \"mode\"");
+  if (s.mode != "sample" && s.mode != "mode")
+    r.fail(r.full("mode"), s.mode, "\"sample\" or \"mode\"");
   if (r.has("seed")) {
     const json& v = r.raw("seed");
     if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<int64_t>() >= 0))
@@ -230,9 +229,11 @@ void parseSolver(FieldReader& r, SolverSpec& s, const std::string& source) {
   if (r.has("placement")) {
     FieldReader pr(r.raw("placement"), r.full("placement"), source);
     s.place_receivers = true;
-    s.max_shift = pr.number("max_shift", 0, 1, false, "a fraction of the pattern's size in [0, 1]", s.max_shift);
-    s.max_distance_change = pr.number("max_distance_change", 0, 0.9, false,
-                                      "a fraction of the pattern's distance in [0, 0.9]", s.max_distance_change);
+    s.max_shift = pr.number("max_shift", 0, 1, false, "a fraction of the pattern's size in [0, 1]",
+                            s.max_shift);
+    s.max_distance_change =
+        pr.number("max_distance_change", 0, 0.9, false,
+                  "a fraction of the pattern's distance in [0, 0.9]", s.max_distance_change);
     pr.rejectUnknown("max_shift, max_distance_change");
   }
   r.rejectUnknown("name, mode, seed, iterations, smoothness, guide_smoothness, placement");
@@ -244,7 +245,8 @@ void parseMesh(FieldReader& r, MeshSpec& m) {
     if (!v.is_boolean()) r.fail(r.full("smooth"), v, "true or false");
     m.smooth = v.get<bool>();
   }
-  m.smooth_tolerance = r.number("smooth_tolerance", 0, 10, false, "a fraction in [0, 10]", m.smooth_tolerance);
+  m.smooth_tolerance =
+      r.number("smooth_tolerance", 0, 10, false, "a fraction in [0, 10]", m.smooth_tolerance);
   r.rejectUnknown("smooth, smooth_tolerance");
 }
 
@@ -266,13 +268,16 @@ uint64_t seedField(FieldReader& r, const std::string& key, uint64_t def) {
 void parsePlacement(FieldReader& r, PlacementSpec& p) {
   p.enabled = boolean(r, "enabled", true);
   p.iterations = r.integer("iterations", 1, 1000000, "an integer in [1, 1000000]", p.iterations);
-  p.max_shift = r.number("max_shift", 0, 1, false, "a fraction of the pattern's size in [0, 1]", p.max_shift);
-  p.max_distance_change = r.number("max_distance_change", 0, 0.9, false,
-                                   "a fraction of the pattern's distance in [0, 0.9]", p.max_distance_change);
+  p.max_shift =
+      r.number("max_shift", 0, 1, false, "a fraction of the pattern's size in [0, 1]", p.max_shift);
+  p.max_distance_change =
+      r.number("max_distance_change", 0, 0.9, false,
+               "a fraction of the pattern's distance in [0, 0.9]", p.max_distance_change);
   if (r.has("scale")) {
     const char* allowed = "[min, max] with 0.1 <= min <= 1 <= max <= 10";
     auto sc = r.numbers("scale", 2, allowed);
-    if (!(sc[0] >= 0.1 && sc[0] <= 1 && sc[1] >= 1 && sc[1] <= 10)) r.fail(r.full("scale"), r.raw("scale"), allowed);
+    if (!(sc[0] >= 0.1 && sc[0] <= 1 && sc[1] >= 1 && sc[1] <= 10))
+      r.fail(r.full("scale"), r.raw("scale"), allowed);
     p.min_scale = sc[0];
     p.max_scale = sc[1];
   }
@@ -280,12 +285,15 @@ void parsePlacement(FieldReader& r, PlacementSpec& p) {
   p.t_end = r.number("t_end", 0, p.t_start, true, "a temperature in (0, t_start]", p.t_end);
   p.resolution = r.integer("resolution", 4, 4096, "an integer in [4, 4096]", p.resolution);
   p.seed = seedField(r, "seed", p.seed);
-  r.rejectUnknown("enabled, iterations, max_shift, max_distance_change, scale, t_start, t_end, resolution, seed");
+  r.rejectUnknown(
+      "enabled, iterations, max_shift, max_distance_change, scale, t_start, t_end, resolution, "
+      "seed");
 }
 
 void parseShape(FieldReader& r, ShapeSpec& s) {
   s.enabled = boolean(r, "enabled", true);
-  s.max_miss_fraction = r.number("max_miss_fraction", 0, 1, false, "a fraction in [0, 1]", s.max_miss_fraction);
+  s.max_miss_fraction =
+      r.number("max_miss_fraction", 0, 1, false, "a fraction in [0, 1]", s.max_miss_fraction);
   s.iterations = r.integer("iterations", 1, 1000, "an integer in [1, 1000]", s.iterations);
   r.rejectUnknown("enabled, max_miss_fraction, iterations");
 }
@@ -372,10 +380,14 @@ Scene loadScene(const std::string& path) {
 std::string sceneToJson(const Scene& s, const std::string& base_dir) {
   json j;
   const ObjectSpec& o = s.object;
-  j["object"] = {{"width", o.width},         {"height", o.height},
-                 {"cells", {o.nx, o.ny}},    {"thickness", o.thickness},
-                 {"ior", o.ior},             {"max_tilt_deg", o.max_tilt_deg},
-                 {"min_thickness", o.min_thickness}, {"heights", o.heights}};
+  j["object"] = {{"width", o.width},
+                 {"height", o.height},
+                 {"cells", {o.nx, o.ny}},
+                 {"thickness", o.thickness},
+                 {"ior", o.ior},
+                 {"max_tilt_deg", o.max_tilt_deg},
+                 {"min_thickness", o.min_thickness},
+                 {"heights", o.heights}};
   j["light"] = {{"type", s.light.type},
                 {"direction", {s.light.direction.x, s.light.direction.y, s.light.direction.z}}};
   j["patterns"] = json::array();
@@ -384,9 +396,12 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
     std::error_code ec;
     fs::path rel = fs::relative(p.image, base_dir, ec);
     if (!ec && !rel.empty()) img = rel.string();
-    json pj = {{"name", p.name},         {"image", img},
-               {"distance", p.distance}, {"size", {p.size_w, p.size_h}},
-               {"center", {p.center_x, p.center_y}}, {"weight", p.weight}};
+    json pj = {{"name", p.name},
+               {"image", img},
+               {"distance", p.distance},
+               {"size", {p.size_w, p.size_h}},
+               {"center", {p.center_x, p.center_y}},
+               {"weight", p.weight}};
     if (p.res_x > 0) pj["resolution"] = {p.res_x, p.res_y};
     j["patterns"].push_back(pj);
   }
@@ -394,20 +409,32 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                 {"max_depth", s.trace.max_depth},
                 {"seed", s.trace.seed},
                 {"min_flux", s.trace.min_flux}};
-  j["solver"] = {{"name", s.solver.name}, {"mode", s.solver.mode}, {"seed", s.solver.seed},
-                 {"iterations", s.solver.iterations}, {"smoothness", s.solver.smoothness},
+  j["solver"] = {{"name", s.solver.name},
+                 {"mode", s.solver.mode},
+                 {"seed", s.solver.seed},
+                 {"iterations", s.solver.iterations},
+                 {"smoothness", s.solver.smoothness},
                  {"guide_smoothness", s.solver.guide_smoothness}};
   if (s.solver.place_receivers)
-    j["solver"]["placement"] = {{"max_shift", s.solver.max_shift}, {"max_distance_change", s.solver.max_distance_change}};
+    j["solver"]["placement"] = {{"max_shift", s.solver.max_shift},
+                                {"max_distance_change", s.solver.max_distance_change}};
   j["mesh"] = {{"smooth", s.mesh.smooth}, {"smooth_tolerance", s.mesh.smooth_tolerance}};
   const PlacementSpec& pl = s.optimize.placement;
   const ShapeSpec& sh = s.optimize.shape;
-  j["optimize"] = {{"placement", {{"enabled", pl.enabled}, {"iterations", pl.iterations}, {"max_shift", pl.max_shift},
-                                  {"max_distance_change", pl.max_distance_change},
-                                  {"scale", {pl.min_scale, pl.max_scale}}, {"t_start", pl.t_start},
-                                  {"t_end", pl.t_end}, {"resolution", pl.resolution}, {"seed", pl.seed}}},
-                   {"shape", {{"enabled", sh.enabled}, {"max_miss_fraction", sh.max_miss_fraction},
-                              {"iterations", sh.iterations}}}};
+  j["optimize"] = {{"placement",
+                    {{"enabled", pl.enabled},
+                     {"iterations", pl.iterations},
+                     {"max_shift", pl.max_shift},
+                     {"max_distance_change", pl.max_distance_change},
+                     {"scale", {pl.min_scale, pl.max_scale}},
+                     {"t_start", pl.t_start},
+                     {"t_end", pl.t_end},
+                     {"resolution", pl.resolution},
+                     {"seed", pl.seed}}},
+                   {"shape",
+                    {{"enabled", sh.enabled},
+                     {"max_miss_fraction", sh.max_miss_fraction},
+                     {"iterations", sh.iterations}}}};
   return j.dump(2) + "\n";
 }
 

@@ -32,32 +32,34 @@ struct LightSpec {
 
 struct PatternSpec {
   std::string name;
-  std::string image;               ///< absolute path (resolved against the scene file)
-  double distance = 0;             ///< mm, facets' reference plane to the receiver plane
-  double size_w = 0, size_h = 0;   ///< mm, the target rectangle on the receiver
+  std::string image;              ///< absolute path (resolved against the scene file)
+  double distance = 0;            ///< mm, facets' reference plane to the receiver plane
+  double size_w = 0, size_h = 0;  ///< mm, the target rectangle on the receiver
   double center_x = 0, center_y = 0;
   double weight = 1;
-  int res_x = 0, res_y = 0;        ///< working grid; 0 = the cell grid's resolution
+  int res_x = 0, res_y = 0;  ///< working grid; 0 = the cell grid's resolution
 };
 
 struct TraceSpec {
-  int rays_per_cell = 16;   ///< stratified samples per cell area
-  int max_depth = 12;       ///< interfaces a path may cross before it counts as trapped
+  int rays_per_cell = 16;  ///< stratified samples per cell area
+  int max_depth = 12;      ///< interfaces a path may cross before it counts as trapped
   uint64_t seed = 1;
-  double min_flux = 1e-6;   ///< a branch carrying less than this fraction of its ray stops
+  double min_flux = 1e-6;  ///< a branch carrying less than this fraction of its ray stops
 };
 
 struct SolverSpec {
-  std::string name = "lbfgs";   ///< "lbfgs" (default) or "joint-pmf" (the seed's)
-  bool name_given = false;      ///< the scene names the solver
-  std::string mode = "sample";  ///< joint-pmf: "sample" (seeded, the seed paper's) or "mode" (argmax)
+  std::string name = "lbfgs";  ///< "lbfgs" (default) or "joint-pmf" (the seed's)
+  bool name_given = false;     ///< the scene names the solver
+  std::string mode =
+      "sample";  ///< joint-pmf: "sample" (seeded, the seed paper's) or "mode" (argmax)
   uint64_t seed = 1;
-  int iterations = 60;          ///< lbfgs: iterations per pyramid level
-  double smoothness = 0;        ///< lbfgs: weight of the neighbour term (smaller walls)
+  int iterations = 60;             ///< lbfgs: iterations per pyramid level
+  double smoothness = 0;           ///< lbfgs: weight of the neighbour term (smaller walls)
   double guide_smoothness = 0.03;  ///< lbfgs: neighbour weight of the finest level's first pass
   bool place_receivers = false;    ///< lbfgs: also move the receivers ("placement" present)
-  double max_shift = 0.15;         ///< lbfgs placement: largest shift, a fraction of the pattern's size
-  double max_distance_change = 0.2;  ///< lbfgs placement: largest change, a fraction of the distance
+  double max_shift = 0.15;  ///< lbfgs placement: largest shift, a fraction of the pattern's size
+  double max_distance_change =
+      0.2;  ///< lbfgs placement: largest change, a fraction of the distance
 };
 
 struct MeshSpec {
@@ -73,7 +75,7 @@ struct PlacementSpec {
   double max_distance_change = 0.2;  ///< |dz| at most this fraction of the pattern's distance
   double min_scale = 0.75, max_scale = 1.25;
   double t_start = 0.02, t_end = 1e-4;  ///< temperatures, geometric schedule, in cost units
-  int resolution = 32;               ///< the annealing works on a grid of at most this many cells per axis
+  int resolution = 32;  ///< the annealing works on a grid of at most this many cells per axis
   uint64_t seed = 1;
 };
 
@@ -81,8 +83,9 @@ struct PlacementSpec {
 /// light miss some patterns.
 struct ShapeSpec {
   bool enabled = false;
-  double max_miss_fraction = 0.1;  ///< light that may miss any one pattern (beyond the unoptimised design)
-  int iterations = 12;             ///< evaluations of the search for a good amount
+  double max_miss_fraction =
+      0.1;              ///< light that may miss any one pattern (beyond the unoptimised design)
+  int iterations = 12;  ///< evaluations of the search for a good amount
 };
 
 struct OptimizeSpec {

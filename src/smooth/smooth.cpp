@@ -40,7 +40,8 @@ TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
   std::vector<Point3> ctrl(size_t(gx) * gy);
   for (int j = 0; j < gy; ++j)
     for (int i = 0; i < gx; ++i) {
-      const double x = -0.5 * f.width + double(i) / k * f.dx(), y = -0.5 * f.height + double(j) / k * f.dy();
+      const double x = -0.5 * f.width + double(i) / k * f.dx(),
+                   y = -0.5 * f.height + double(j) / k * f.dy();
       double z = 0;
       int n = 0;
       const bool on_x = i % k == 0, on_y = j % k == 0;
@@ -66,10 +67,14 @@ TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
   if (sharp > 0) {
     for (int j = 0; j < gy; ++j)
       for (int i = 0; i + 1 < gx; ++i)
-        if (j % k == 0 && j > 0 && j + 1 < gy) crease_pairs.insert(crease_pairs.end(), {id(i, j), id(i + 1, j)}), crease_w.push_back(sharp);
+        if (j % k == 0 && j > 0 && j + 1 < gy)
+          crease_pairs.insert(crease_pairs.end(), {id(i, j), id(i + 1, j)}),
+              crease_w.push_back(sharp);
     for (int i = 0; i < gx; ++i)
       for (int j = 0; j + 1 < gy; ++j)
-        if (i % k == 0 && i > 0 && i + 1 < gx) crease_pairs.insert(crease_pairs.end(), {id(i, j), id(i, j + 1)}), crease_w.push_back(sharp);
+        if (i % k == 0 && i > 0 && i + 1 < gx)
+          crease_pairs.insert(crease_pairs.end(), {id(i, j), id(i, j + 1)}),
+              crease_w.push_back(sharp);
   }
   Far::TopologyDescriptor desc;
   desc.numVertices = int(ctrl.size());
@@ -161,9 +166,11 @@ TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
 double smoothMaxSlopeDeg(const TriMesh& solid) {
   double m = 0;
   for (const auto& t : solid.triangles) {
-    const Vec3 n = cross(solid.vertices[t[1]] - solid.vertices[t[0]], solid.vertices[t[2]] - solid.vertices[t[0]]);
+    const Vec3 n = cross(solid.vertices[t[1]] - solid.vertices[t[0]],
+                         solid.vertices[t[2]] - solid.vertices[t[0]]);
     const double l = length(n);
-    if (l > 0 && n.z / l > 1e-6) m = std::max(m, std::acos(std::clamp(n.z / l, -1.0, 1.0)) * 180.0 / M_PI);
+    if (l > 0 && n.z / l > 1e-6)
+      m = std::max(m, std::acos(std::clamp(n.z / l, -1.0, 1.0)) * 180.0 / M_PI);
   }
   return m;
 }

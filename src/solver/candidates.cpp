@@ -20,7 +20,8 @@ double requiredTiltDeg(const Vec3& d_in, const Vec3& d_out, double ior, double* 
   return std::acos(std::clamp(n.z, -1.0, 1.0)) * 180.0 / M_PI;
 }
 
-double feasibleDeflectionRadius(const Vec3& d_in, const Vec3& d_air, double ior, double max_tilt_deg) {
+double feasibleDeflectionRadius(const Vec3& d_in, const Vec3& d_air, double ior,
+                                double max_tilt_deg) {
   const double tx = d_air.x / d_air.z, ty = d_air.y / d_air.z;
   auto ok = [&](double r, double a) {
     const Vec3 d = normalize(Vec3{tx + r * std::cos(a), ty + r * std::sin(a), 1.0});
@@ -101,9 +102,10 @@ DirectionGrid buildCandidates(const Scene& scene, const std::vector<Receiver>& r
   g.v0 = std::floor(vlo / g.step) * g.step;
   const double nu = std::ceil((uhi - g.u0) / g.step) + 1, nv = std::ceil((vhi - g.v0) / g.step) + 1;
   if (nu * nv > double(max_candidates))
-    throw InputError(scene.path + ": patterns: the receivers' pixels are so fine for their distance that " +
-                     std::to_string(size_t(nu * nv)) + " candidate directions would be needed (at most " +
-                     std::to_string(max_candidates) + "); use a coarser pattern resolution");
+    throw InputError(
+        scene.path + ": patterns: the receivers' pixels are so fine for their distance that " +
+        std::to_string(size_t(nu * nv)) + " candidate directions would be needed (at most " +
+        std::to_string(max_candidates) + "); use a coarser pattern resolution");
   g.nu = int(nu);
   g.nv = int(nv);
   g.feasible.assign(size_t(g.nu) * g.nv, 0);

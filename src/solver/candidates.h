@@ -37,7 +37,8 @@ double requiredTiltDeg(const Vec3& d_in, const Vec3& d_out, double ior, double* 
 /// d_y/d_z) around t_0 of `d_air` (what a flat facet lets out: the light's own direction), can
 /// be produced from `d_in` (the light inside the glass): tilt within `max_tilt_deg`, no total
 /// internal reflection (64 angles, bisection, 0.5% margin).
-double feasibleDeflectionRadius(const Vec3& d_in, const Vec3& d_air, double ior, double max_tilt_deg);
+double feasibleDeflectionRadius(const Vec3& d_in, const Vec3& d_air, double ior,
+                                double max_tilt_deg);
 
 /// Per receiver: the fraction of its rectangle's pixels that some cell can throw light onto
 /// within the tilt limit (the straight-through landing area widened by the feasible radius).

@@ -17,7 +17,8 @@ void overlaps(double lo, double hi, int n, int& first, std::vector<double>& w) {
   first = std::max(0, int(std::floor(lo)));
   const int last = std::min(n - 1, int(std::ceil(hi)) - 1);
   const double len = hi - lo;
-  for (int p = first; p <= last; ++p) w.push_back((std::min(hi, p + 1.0) - std::max(lo, double(p))) / len);
+  for (int p = first; p <= last; ++p)
+    w.push_back((std::min(hi, p + 1.0) - std::max(lo, double(p))) / len);
 }
 
 }  // namespace

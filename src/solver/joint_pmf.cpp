@@ -41,7 +41,9 @@ class FixedPointImage {
   explicit FixedPointImage(size_t n) : acc_(new std::atomic<int64_t>[n]), n_(n) {
     for (size_t i = 0; i < n; ++i) acc_[i].store(0, std::memory_order_relaxed);
   }
-  void add(size_t i, double v) { acc_[i].fetch_add(std::llround(v * kScale), std::memory_order_relaxed); }
+  void add(size_t i, double v) {
+    acc_[i].fetch_add(std::llround(v * kScale), std::memory_order_relaxed);
+  }
   double get(size_t i) const { return double(acc_[i].load(std::memory_order_relaxed)) / kScale; }
   size_t size() const { return n_; }
 
@@ -117,9 +119,11 @@ DirectionField solveJointPmf(const Scene& scene, const std::vector<Target>& targ
         double xa, ya, xb, yb;
         r.toWorld(col, row, xa, ya);
         r.toWorld(col + 1, row + 1, xb, yb);
-        lit[k].push_back({std::min(xa, xb), std::max(xa, xb), std::min(ya, yb), std::max(ya, yb), px});
+        lit[k].push_back(
+            {std::min(xa, xb), std::max(xa, xb), std::min(ya, yb), std::max(ya, yb), px});
       }
-    const double per_pixel = (r.pixelWidth() / (dist[k] * g.step)) * (r.pixelHeight() / (dist[k] * g.step));
+    const double per_pixel =
+        (r.pixelWidth() / (dist[k] * g.step)) * (r.pixelHeight() / (dist[k] * g.step));
     const double load = double(lit[k].size()) * per_pixel;
     if (load < driver_load) {
       driver_load = load;
@@ -141,161 +145,176 @@ DirectionField solveJointPmf(const Scene& scene, const std::vector<Target>& targ
     return long(g.index(int(i), int(j)));
   };
 
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, ncells, 16), [&](const tbb::blocked_range<size_t>& br) {
-    std::vector<Weighted> cand;
-    for (size_t c = br.begin(); c < br.end(); ++c) {
-      const int ci = int(c % o.nx), cj = int(c / o.nx);
-      const double xc = -0.5 * o.width + (ci + 0.5) * o.cellWidth();
-      const double yc = -0.5 * o.height + (cj + 0.5) * o.cellHeight();
-      // The joint pmf (product) over the candidates landing on the drivers' lit pixels.
-      auto evaluateProduct = [&]() {
-        cand.clear();
-        {
-          const size_t s = driver;
-          for (const LitPixel& lp : lit[s]) {
-            const IndexRange ru = rangeFor(xc, lp.x0, lp.x1, dist[s], g.u0, g.step, g.nu);
-            if (ru.empty()) continue;
-            const IndexRange rv = rangeFor(yc, lp.y0, lp.y1, dist[s], g.v0, g.step, g.nv);
-            for (int j = rv.lo; j <= rv.hi; ++j)
-              for (int i = ru.lo; i <= ru.hi; ++i) {
-                const size_t gi = g.index(i, j);
-                if (!g.feasible[gi] || landing(s, xc, yc, i, j) != long(lp.pixel)) continue;
-                double p = 1.0;
-                for (size_t k = 0; k < np && p > 0.0; ++k) {
-                  const long px = landing(k, xc, yc, i, j);
-                  double f = px >= 0 ? targets[k].pmf.pixels[size_t(px)] : 0.0;
-                  f = std::max(f, floor_value[k]);
-                  if (!(f > 0.0)) p = 0.0;
-                  else p *= targets[k].receiver.weight == 1.0 ? f : std::pow(f, targets[k].receiver.weight);
-                }
-                if (!(p > 0.0)) continue;
-                cand.push_back({uint32_t(gi), p});
-                if (opts.reachable)
-                  for (size_t k = 0; k < np; ++k) {
-                    const long px = landing(k, xc, yc, i, j);
-                    if (px >= 0) reach[k][size_t(px)].store(1, std::memory_order_relaxed);
+  tbb::parallel_for(
+      tbb::blocked_range<size_t>(0, ncells, 16), [&](const tbb::blocked_range<size_t>& br) {
+        std::vector<Weighted> cand;
+        for (size_t c = br.begin(); c < br.end(); ++c) {
+          const int ci = int(c % o.nx), cj = int(c / o.nx);
+          const double xc = -0.5 * o.width + (ci + 0.5) * o.cellWidth();
+          const double yc = -0.5 * o.height + (cj + 0.5) * o.cellHeight();
+          // The joint pmf (product) over the candidates landing on the drivers' lit pixels.
+          auto evaluateProduct = [&]() {
+            cand.clear();
+            {
+              const size_t s = driver;
+              for (const LitPixel& lp : lit[s]) {
+                const IndexRange ru = rangeFor(xc, lp.x0, lp.x1, dist[s], g.u0, g.step, g.nu);
+                if (ru.empty()) continue;
+                const IndexRange rv = rangeFor(yc, lp.y0, lp.y1, dist[s], g.v0, g.step, g.nv);
+                for (int j = rv.lo; j <= rv.hi; ++j)
+                  for (int i = ru.lo; i <= ru.hi; ++i) {
+                    const size_t gi = g.index(i, j);
+                    if (!g.feasible[gi] || landing(s, xc, yc, i, j) != long(lp.pixel)) continue;
+                    double p = 1.0;
+                    for (size_t k = 0; k < np && p > 0.0; ++k) {
+                      const long px = landing(k, xc, yc, i, j);
+                      double f = px >= 0 ? targets[k].pmf.pixels[size_t(px)] : 0.0;
+                      f = std::max(f, floor_value[k]);
+                      if (!(f > 0.0))
+                        p = 0.0;
+                      else
+                        p *= targets[k].receiver.weight == 1.0
+                                 ? f
+                                 : std::pow(f, targets[k].receiver.weight);
+                    }
+                    if (!(p > 0.0)) continue;
+                    cand.push_back({uint32_t(gi), p});
+                    if (opts.reachable)
+                      for (size_t k = 0; k < np; ++k) {
+                        const long px = landing(k, xc, yc, i, j);
+                        if (px >= 0) reach[k][size_t(px)].store(1, std::memory_order_relaxed);
+                      }
                   }
               }
-          }
-        }
-      };
-      // The fallback (the patterns' weighted sum), every candidate of their union window.
-      auto evaluateSum = [&]() {
-        IndexRange uu{g.nu, -1}, uv{g.nv, -1};
-        for (size_t k = 0; k < np; ++k) {
-          const Receiver& r = targets[k].receiver;
-          IndexRange a = rangeFor(xc, r.cx - 0.5 * r.w, r.cx + 0.5 * r.w, dist[k], g.u0, g.step, g.nu);
-          IndexRange b = rangeFor(yc, r.cy - 0.5 * r.h, r.cy + 0.5 * r.h, dist[k], g.v0, g.step, g.nv);
-          uu = {std::min(uu.lo, a.lo), std::max(uu.hi, a.hi)};
-          uv = {std::min(uv.lo, b.lo), std::max(uv.hi, b.hi)};
-        }
-        cand.clear();
-        if (uu.empty() || uv.empty()) return;
-        for (int j = uv.lo; j <= uv.hi; ++j)
-          for (int i = uu.lo; i <= uu.hi; ++i) {
-            const size_t gi = g.index(i, j);
-            if (!g.feasible[gi]) continue;
-            double p = 0.0;
+            }
+          };
+          // The fallback (the patterns' weighted sum), every candidate of their union window.
+          auto evaluateSum = [&]() {
+            IndexRange uu{g.nu, -1}, uv{g.nv, -1};
+            for (size_t k = 0; k < np; ++k) {
+              const Receiver& r = targets[k].receiver;
+              IndexRange a =
+                  rangeFor(xc, r.cx - 0.5 * r.w, r.cx + 0.5 * r.w, dist[k], g.u0, g.step, g.nu);
+              IndexRange b =
+                  rangeFor(yc, r.cy - 0.5 * r.h, r.cy + 0.5 * r.h, dist[k], g.v0, g.step, g.nv);
+              uu = {std::min(uu.lo, a.lo), std::max(uu.hi, a.hi)};
+              uv = {std::min(uv.lo, b.lo), std::max(uv.hi, b.hi)};
+            }
+            cand.clear();
+            if (uu.empty() || uv.empty()) return;
+            for (int j = uv.lo; j <= uv.hi; ++j)
+              for (int i = uu.lo; i <= uu.hi; ++i) {
+                const size_t gi = g.index(i, j);
+                if (!g.feasible[gi]) continue;
+                double p = 0.0;
+                for (size_t k = 0; k < np; ++k) {
+                  const long px = landing(k, xc, yc, i, j);
+                  if (px >= 0) p += targets[k].receiver.weight * targets[k].pmf.pixels[size_t(px)];
+                }
+                if (p > 0.0) cand.push_back({uint32_t(gi), p});
+              }
+          };
+          /// Samples the weighted sum as a mixture: a pattern by weight, a pixel by its pmf, a
+          /// point in the pixel, the nearest feasible candidate towards it. -1 when 64 tries fail.
+          auto sampleSum = [&](Rng& rng) -> long {
+            for (int attempt = 0; attempt < 64; ++attempt) {
+              double x = rng.uniform() * weight_total;
+              size_t k = 0;
+              while (k + 1 < np && x >= targets[k].receiver.weight)
+                x -= targets[k].receiver.weight, ++k;
+              const double u = rng.uniform() * cdf[k].back();
+              const size_t px =
+                  size_t(std::upper_bound(cdf[k].begin(), cdf[k].end(), u) - cdf[k].begin());
+              const double fx = rng.uniform(), fy = rng.uniform();
+              if (px >= cdf[k].size()) continue;
+              const Receiver& r = targets[k].receiver;
+              double wx, wy;
+              r.toWorld(double(px % r.res_x) + fx, double(px / r.res_x) + fy, wx, wy);
+              const long gi = nearestCandidate(k, xc, yc, wx, wy);
+              if (gi >= 0) return gi;
+            }
+            return -1;
+          };
+          auto choose = [&](Rng& rng) -> uint32_t {
+            if (opts.sample) {
+              double total = 0;
+              for (const Weighted& w : cand) total += w.p;
+              double x = rng.uniform() * total;
+              for (const Weighted& w : cand) {
+                x -= w.p;
+                if (x < 0) return w.index;
+              }
+              return cand.back().index;
+            }
+            // The mode; ties go to the smallest deflection, then the lowest index.
+            const Weighted* best = &cand.front();
+            double best_dev = 1e300;
+            for (const Weighted& w : cand) {
+              const int i = int(w.index % g.nu), j = int(w.index / g.nu);
+              const double dev =
+                  std::pow(g.u(i) - du_straight, 2) + std::pow(g.v(j) - dv_straight, 2);
+              if (w.p > best->p ||
+                  (w.p == best->p &&
+                   (dev < best_dev || (dev == best_dev && w.index < best->index)))) {
+                best = &w;
+                best_dev = dev;
+              }
+            }
+            return best->index;
+          };
+          /// Adds `share` of the light along candidate gi to every pattern's expected image.
+          auto splat = [&](size_t gi, double share) {
+            expect_out.add(0, share);
+            const int i = int(gi % g.nu), j = int(gi / g.nu);
             for (size_t k = 0; k < np; ++k) {
               const long px = landing(k, xc, yc, i, j);
-              if (px >= 0) p += targets[k].receiver.weight * targets[k].pmf.pixels[size_t(px)];
+              if (px >= 0) expect[k].add(size_t(px), share);
             }
-            if (p > 0.0) cand.push_back({uint32_t(gi), p});
+          };
+          Rng rng(opts.seed, c);
+          evaluateProduct();
+          if (!cand.empty()) {
+            if (opts.expected) {
+              double total = 0;
+              for (const Weighted& w : cand) total += w.p;
+              for (const Weighted& w : cand)
+                splat(w.index, w.p / total * g.transmission[w.index] / double(ncells));
+            }
+            const uint32_t k = choose(rng);
+            field.dirs[c] = g.direction(int(k % g.nu), int(k / g.nu));
+            continue;
           }
-      };
-      /// Samples the weighted sum as a mixture: a pattern by weight, a pixel by its pmf, a
-      /// point in the pixel, the nearest feasible candidate towards it. -1 when 64 tries fail.
-      auto sampleSum = [&](Rng& rng) -> long {
-        for (int attempt = 0; attempt < 64; ++attempt) {
-          double x = rng.uniform() * weight_total;
-          size_t k = 0;
-          while (k + 1 < np && x >= targets[k].receiver.weight) x -= targets[k].receiver.weight, ++k;
-          const double u = rng.uniform() * cdf[k].back();
-          const size_t px = size_t(std::upper_bound(cdf[k].begin(), cdf[k].end(), u) - cdf[k].begin());
-          const double fx = rng.uniform(), fy = rng.uniform();
-          if (px >= cdf[k].size()) continue;
-          const Receiver& r = targets[k].receiver;
-          double wx, wy;
-          r.toWorld(double(px % r.res_x) + fx, double(px / r.res_x) + fy, wx, wy);
-          const long gi = nearestCandidate(k, xc, yc, wx, wy);
-          if (gi >= 0) return gi;
-        }
-        return -1;
-      };
-      auto choose = [&](Rng& rng) -> uint32_t {
-        if (opts.sample) {
-          double total = 0;
-          for (const Weighted& w : cand) total += w.p;
-          double x = rng.uniform() * total;
-          for (const Weighted& w : cand) {
-            x -= w.p;
-            if (x < 0) return w.index;
+          field.missing_mask[c] = 1;
+          long k = -1;
+          if (opts.sample) k = sampleSum(rng);
+          if (k < 0) {  // the mode, or a cell whose mixture samples all failed: every candidate
+            evaluateSum();
+            if (cand.empty()) {
+              field.missing_mask[c] = 2;  // keeps the flat facet (straight through)
+              continue;
+            }
+            k = long(choose(rng));
           }
-          return cand.back().index;
-        }
-        // The mode; ties go to the smallest deflection, then the lowest index.
-        const Weighted* best = &cand.front();
-        double best_dev = 1e300;
-        for (const Weighted& w : cand) {
-          const int i = int(w.index % g.nu), j = int(w.index / g.nu);
-          const double dev = std::pow(g.u(i) - du_straight, 2) + std::pow(g.v(j) - dv_straight, 2);
-          if (w.p > best->p || (w.p == best->p && (dev < best_dev || (dev == best_dev && w.index < best->index)))) {
-            best = &w;
-            best_dev = dev;
+          field.dirs[c] = g.direction(int(k % g.nu), int(k / g.nu));
+          if (opts.expected) {
+            // The mixture's expectation: every lit pixel of every pattern by weight and pmf, each
+            // reached through the nearest feasible candidate towards its centre.
+            cand.clear();
+            double total = 0;
+            for (size_t q = 0; q < np; ++q)
+              for (const LitPixel& lp : lit[q]) {
+                const long gi =
+                    nearestCandidate(q, xc, yc, 0.5 * (lp.x0 + lp.x1), 0.5 * (lp.y0 + lp.y1));
+                if (gi < 0) continue;
+                const double p = targets[q].receiver.weight * targets[q].pmf.pixels[lp.pixel];
+                cand.push_back({uint32_t(gi), p});
+                total += p;
+              }
+            for (const Weighted& w : cand)
+              splat(w.index, w.p / total * g.transmission[w.index] / double(ncells));
           }
         }
-        return best->index;
-      };
-      /// Adds `share` of the light along candidate gi to every pattern's expected image.
-      auto splat = [&](size_t gi, double share) {
-        expect_out.add(0, share);
-        const int i = int(gi % g.nu), j = int(gi / g.nu);
-        for (size_t k = 0; k < np; ++k) {
-          const long px = landing(k, xc, yc, i, j);
-          if (px >= 0) expect[k].add(size_t(px), share);
-        }
-      };
-      Rng rng(opts.seed, c);
-      evaluateProduct();
-      if (!cand.empty()) {
-        if (opts.expected) {
-          double total = 0;
-          for (const Weighted& w : cand) total += w.p;
-          for (const Weighted& w : cand) splat(w.index, w.p / total * g.transmission[w.index] / double(ncells));
-        }
-        const uint32_t k = choose(rng);
-        field.dirs[c] = g.direction(int(k % g.nu), int(k / g.nu));
-        continue;
-      }
-      field.missing_mask[c] = 1;
-      long k = -1;
-      if (opts.sample) k = sampleSum(rng);
-      if (k < 0) {  // the mode, or a cell whose mixture samples all failed: every candidate
-        evaluateSum();
-        if (cand.empty()) {
-          field.missing_mask[c] = 2;  // keeps the flat facet (straight through)
-          continue;
-        }
-        k = long(choose(rng));
-      }
-      field.dirs[c] = g.direction(int(k % g.nu), int(k / g.nu));
-      if (opts.expected) {
-        // The mixture's expectation: every lit pixel of every pattern by weight and pmf, each
-        // reached through the nearest feasible candidate towards its centre.
-        cand.clear();
-        double total = 0;
-        for (size_t q = 0; q < np; ++q)
-          for (const LitPixel& lp : lit[q]) {
-            const long gi = nearestCandidate(q, xc, yc, 0.5 * (lp.x0 + lp.x1), 0.5 * (lp.y0 + lp.y1));
-            if (gi < 0) continue;
-            const double p = targets[q].receiver.weight * targets[q].pmf.pixels[lp.pixel];
-            cand.push_back({uint32_t(gi), p});
-            total += p;
-          }
-        for (const Weighted& w : cand) splat(w.index, w.p / total * g.transmission[w.index] / double(ncells));
-      }
-    }
-  });
+      });
   if (opts.reachable) {
     opts.reachable->assign(targets.size(), {});
     for (size_t k = 0; k < targets.size(); ++k) {

@@ -1,13 +1,12 @@
 #include "solver/lbfgs_solver.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <deque>
-
-#include <tbb/blocked_range.h>
 
 #include "core/error.h"
 #include "optics/optics.h"
@@ -23,8 +22,8 @@ struct LevelImage {
   double x_left = 0, y_top = 0;  // world x of column 0's outer edge (+x side), y of row 0's (+y)
   double dist = 0;               // reference plane to receiver, mm
   double weight = 1, inv_norm = 1;
-  double len_x = 1, len_y = 1;   // footprint size in pixels (at least one pixel)
-  std::vector<double> target;    // unit sum
+  double len_x = 1, len_y = 1;  // footprint size in pixels (at least one pixel)
+  std::vector<double> target;   // unit sum
 };
 
 /// Overlaps of [lo, lo + len] (len >= 1) with the unit intervals [p, p + 1], p in [0, n), as
@@ -86,7 +85,8 @@ void blurTarget(std::vector<double>& img, int w, int h, double bx, double by) {
     std::vector<double> row(w);
     for (int y = 0; y < h; ++y) {
       double* p = &img[size_t(y) * w];
-      for (int x = 0; x < w; ++x) row[x] = mid * p[x] + side * ((x > 0 ? p[x - 1] : 0) + (x + 1 < w ? p[x + 1] : 0));
+      for (int x = 0; x < w; ++x)
+        row[x] = mid * p[x] + side * ((x > 0 ? p[x - 1] : 0) + (x + 1 < w ? p[x + 1] : 0));
       std::copy(row.begin(), row.end(), p);
     }
   }
@@ -95,8 +95,9 @@ void blurTarget(std::vector<double>& img, int w, int h, double bx, double by) {
     std::vector<double> col(h);
     for (int x = 0; x < w; ++x) {
       for (int y = 0; y < h; ++y)
-        col[y] = mid * img[size_t(y) * w + x] +
-                 side * ((y > 0 ? img[size_t(y - 1) * w + x] : 0) + (y + 1 < h ? img[size_t(y + 1) * w + x] : 0));
+        col[y] =
+            mid * img[size_t(y) * w + x] + side * ((y > 0 ? img[size_t(y - 1) * w + x] : 0) +
+                                                   (y + 1 < h ? img[size_t(y + 1) * w + x] : 0));
       for (int y = 0; y < h; ++y) img[size_t(y) * w + x] = col[y];
     }
   }
@@ -104,8 +105,8 @@ void blurTarget(std::vector<double>& img, int w, int h, double bx, double by) {
 
 /// t of cell c from the variables s (2 per cell): t = t_in + R s / sqrt(1 + |s|^2), inside the
 /// feasible disc of radius R whatever s is.
-void directionOf(const std::vector<double>& s, size_t c, double t_x, double t_y, double radius, double& tx,
-                 double& ty) {
+void directionOf(const std::vector<double>& s, size_t c, double t_x, double t_y, double radius,
+                 double& tx, double& ty) {
   const double sx = s[2 * c], sy = s[2 * c + 1];
   const double q = radius / std::sqrt(1.0 + sx * sx + sy * sy);
   tx = t_x + q * sx;
@@ -117,15 +118,19 @@ class Problem {
   /// `bounds`: when not empty, three per pattern (the largest shift in x and y and change of
   /// distance, mm), and the variables end with three per pattern moving its receiver within
   /// them (shift = bound * tanh(variable)).
-  Problem(const Scene& scene, const std::vector<LevelImage>& images, double t_x, double t_y, double radius,
-          double smoothness, const std::vector<double>& bounds = {})
-      : o_(scene.object), images_(images), tx_(t_x), ty_(t_y), radius_(radius), smooth_(smoothness),
+  Problem(const Scene& scene, const std::vector<LevelImage>& images, double t_x, double t_y,
+          double radius, double smoothness, const std::vector<double>& bounds = {})
+      : o_(scene.object),
+        images_(images),
+        tx_(t_x),
+        ty_(t_y),
+        radius_(radius),
+        smooth_(smoothness),
         bounds_(bounds) {
     n_ = size_t(o_.nx) * o_.ny;
     residual_.resize(images.size());
     move_.assign(3 * images.size(), 0.0);
   }
-
 
   double evaluate(const std::vector<double>& s, std::vector<double>& grad) {
     std::vector<double> t(2 * n_);
@@ -136,7 +141,8 @@ class Problem {
       for (size_t i = 0; i < 3 * nk; ++i) move_[i] = bounds_[i] * std::tanh(s[2 * n_ + i]);
     // Per cell and pattern: d loss / d (shift x, shift y, distance), summed in cell order below.
     std::vector<double> dmove(placing ? 3 * nk * n_ : 0, 0.0);
-    // Images and residuals, one pattern per task (cells in order: the same sums on any thread count).
+    // Images and residuals, one pattern per task (cells in order: the same sums on any thread
+    // count).
     std::vector<double> loss(images_.size(), 0.0);
     tbb::parallel_for(size_t(0), images_.size(), [&](size_t k) {
       const LevelImage& L = images_[k];
@@ -168,72 +174,75 @@ class Problem {
     grad.assign(2 * n_, 0.0);
     std::vector<double> off(n_, 0.0);
     double smooth_f = 0;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 256), [&](const tbb::blocked_range<size_t>& br) {
-      Overlap ox, oy;
-      for (size_t c = br.begin(); c < br.end(); ++c) {
-        double gx = 0, gy = 0;
-        const double share = 1.0 / double(n_);
-        for (size_t k = 0; k < images_.size(); ++k) {
-          const LevelImage& L = images_[k];
-          const std::vector<double>& r = residual_[k];
-          double lx, ly;
-          boxOf(k, c, t[2 * c], t[2 * c + 1], lx, ly);
-          overlap(lx, L.len_x, L.w, ox);
-          overlap(ly, L.len_y, L.h, oy);
-          double dlx = 0, dly = 0;
-          for (int b = 0; b < oy.count; ++b)
-            for (int a = 0; a < ox.count; ++a) {
-              const double rv = r[size_t(oy.first + b) * L.w + ox.first + a];
-              dlx += rv * ox.dw[a] * oy.w[b];
-              dly += rv * ox.w[a] * oy.dw[b];
-            }
-          // d loss / d (box corner), the data term and, off the canvas where the images see
-          // nothing, a quadratic pull back to its edge.
-          double glx = share * dlx, gly = share * dly;
-          const double mu = L.weight * L.inv_norm * share * share;
-          const double cxp = lx + 0.5 * L.len_x, cyp = ly + 0.5 * L.len_y;
-          const double ex = cxp < 0 ? cxp : (cxp > L.w ? cxp - L.w : 0.0);
-          const double ey = cyp < 0 ? cyp : (cyp > L.h ? cyp - L.h : 0.0);
-          if (ex != 0 || ey != 0) {
-            off[c] += mu * (ex * ex + ey * ey);
-            glx += 2 * mu * ex;
-            gly += 2 * mu * ey;
-          }
-          // Columns run towards -x and rows towards -y: d(lo)/dt = -dist / pixel.
-          const double dist = L.dist + move_[3 * k + 2];
-          gx += glx * (-dist / L.pw);
-          gy += gly * (-dist / L.ph);
-          if (placing) {
-            double* d = &dmove[(c * nk + k) * 3];
-            d[0] = glx / L.pw;
-            d[1] = gly / L.ph;
-            d[2] = -(glx * t[2 * c] / L.pw + gly * t[2 * c + 1] / L.ph);
-          }
-        }
-        if (smooth_ > 0) {
-          const int i = int(c % o_.nx), j = int(c / o_.nx);
-          auto pull = [&](size_t other) {
-            gx += 2 * smooth_ * (t[2 * c] - t[2 * other]);
-            gy += 2 * smooth_ * (t[2 * c + 1] - t[2 * other + 1]);
-          };
-          if (i > 0) pull(c - 1);
-          if (i + 1 < o_.nx) pull(c + 1);
-          if (j > 0) pull(c - o_.nx);
-          if (j + 1 < o_.ny) pull(c + o_.nx);
-        }
-        // Chain rule through t = t_in + R s / sqrt(1 + |s|^2).
-        const double sx = s[2 * c], sy = s[2 * c + 1];
-        const double q2 = 1.0 + sx * sx + sy * sy;
-        const double k3 = radius_ / (q2 * std::sqrt(q2));
-        grad[2 * c] = k3 * ((q2 - sx * sx) * gx - sx * sy * gy);
-        grad[2 * c + 1] = k3 * (-sx * sy * gx + (q2 - sy * sy) * gy);
-      }
-    });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 256),
+                      [&](const tbb::blocked_range<size_t>& br) {
+                        Overlap ox, oy;
+                        for (size_t c = br.begin(); c < br.end(); ++c) {
+                          double gx = 0, gy = 0;
+                          const double share = 1.0 / double(n_);
+                          for (size_t k = 0; k < images_.size(); ++k) {
+                            const LevelImage& L = images_[k];
+                            const std::vector<double>& r = residual_[k];
+                            double lx, ly;
+                            boxOf(k, c, t[2 * c], t[2 * c + 1], lx, ly);
+                            overlap(lx, L.len_x, L.w, ox);
+                            overlap(ly, L.len_y, L.h, oy);
+                            double dlx = 0, dly = 0;
+                            for (int b = 0; b < oy.count; ++b)
+                              for (int a = 0; a < ox.count; ++a) {
+                                const double rv = r[size_t(oy.first + b) * L.w + ox.first + a];
+                                dlx += rv * ox.dw[a] * oy.w[b];
+                                dly += rv * ox.w[a] * oy.dw[b];
+                              }
+                            // d loss / d (box corner), the data term and, off the canvas where the
+                            // images see nothing, a quadratic pull back to its edge.
+                            double glx = share * dlx, gly = share * dly;
+                            const double mu = L.weight * L.inv_norm * share * share;
+                            const double cxp = lx + 0.5 * L.len_x, cyp = ly + 0.5 * L.len_y;
+                            const double ex = cxp < 0 ? cxp : (cxp > L.w ? cxp - L.w : 0.0);
+                            const double ey = cyp < 0 ? cyp : (cyp > L.h ? cyp - L.h : 0.0);
+                            if (ex != 0 || ey != 0) {
+                              off[c] += mu * (ex * ex + ey * ey);
+                              glx += 2 * mu * ex;
+                              gly += 2 * mu * ey;
+                            }
+                            // Columns run towards -x and rows towards -y: d(lo)/dt = -dist / pixel.
+                            const double dist = L.dist + move_[3 * k + 2];
+                            gx += glx * (-dist / L.pw);
+                            gy += gly * (-dist / L.ph);
+                            if (placing) {
+                              double* d = &dmove[(c * nk + k) * 3];
+                              d[0] = glx / L.pw;
+                              d[1] = gly / L.ph;
+                              d[2] = -(glx * t[2 * c] / L.pw + gly * t[2 * c + 1] / L.ph);
+                            }
+                          }
+                          if (smooth_ > 0) {
+                            const int i = int(c % o_.nx), j = int(c / o_.nx);
+                            auto pull = [&](size_t other) {
+                              gx += 2 * smooth_ * (t[2 * c] - t[2 * other]);
+                              gy += 2 * smooth_ * (t[2 * c + 1] - t[2 * other + 1]);
+                            };
+                            if (i > 0) pull(c - 1);
+                            if (i + 1 < o_.nx) pull(c + 1);
+                            if (j > 0) pull(c - o_.nx);
+                            if (j + 1 < o_.ny) pull(c + o_.nx);
+                          }
+                          // Chain rule through t = t_in + R s / sqrt(1 + |s|^2).
+                          const double sx = s[2 * c], sy = s[2 * c + 1];
+                          const double q2 = 1.0 + sx * sx + sy * sy;
+                          const double k3 = radius_ / (q2 * std::sqrt(q2));
+                          grad[2 * c] = k3 * ((q2 - sx * sx) * gx - sx * sy * gy);
+                          grad[2 * c + 1] = k3 * (-sx * sy * gx + (q2 - sy * sy) * gy);
+                        }
+                      });
     if (smooth_ > 0) {
       for (int j = 0; j < o_.ny; ++j)
         for (int i = 0; i < o_.nx; ++i) {
           const size_t c = size_t(j) * o_.nx + i;
-          if (i + 1 < o_.nx) smooth_f += std::pow(t[2 * c] - t[2 * c + 2], 2) + std::pow(t[2 * c + 1] - t[2 * c + 3], 2);
+          if (i + 1 < o_.nx)
+            smooth_f +=
+                std::pow(t[2 * c] - t[2 * c + 2], 2) + std::pow(t[2 * c + 1] - t[2 * c + 3], 2);
           if (j + 1 < o_.ny) {
             const size_t u = c + o_.nx;
             smooth_f += std::pow(t[2 * c] - t[2 * u], 2) + std::pow(t[2 * c + 1] - t[2 * u + 1], 2);
@@ -296,7 +305,8 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
       for (size_t i = 0; i < n; ++i) d[i] -= alpha[m] * Y[m][i];
     }
     double gamma = 1.0;
-    if (!S.empty()) gamma = dotp(S.back(), Y.back()) / dotp(Y.back(), Y.back());
+    if (!S.empty())
+      gamma = dotp(S.back(), Y.back()) / dotp(Y.back(), Y.back());
     else {
       double gmax = 0;
       for (double v : g) gmax = std::max(gmax, std::abs(v));
@@ -356,12 +366,11 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
   return f;
 }
 
-
 /// Every pattern at one pyramid level (images shrunk by `factor`), each with a dark margin of
 /// opts.margin of its size on every side, so that light thrown off the pattern still feels
 /// the loss.
-std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
-                                  double factor) {
+std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target>& targets,
+                                    const LbfgsOptions& opts, double factor) {
   const ObjectSpec& o = scene.object;
   std::vector<LevelImage> out;
   for (const Target& t : targets) {
@@ -385,7 +394,8 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
     for (double v : img) total += v;
     L.target.assign(size_t(L.w) * L.h, 0.0);
     for (int y = 0; y < h0; ++y)
-      for (int x = 0; x < w0; ++x) L.target[size_t(y + my) * L.w + x + mx] = img[size_t(y) * w0 + x] / total;
+      for (int x = 0; x < w0; ++x)
+        L.target[size_t(y + my) * L.w + x + mx] = img[size_t(y) * w0 + x] / total;
     // A footprint narrower than a pixel is widened to one (so that it always has a gradient);
     // the target gets the blur that widening gives a uniform spread of light, [b/8, 1 - b/4,
     // b/8] per axis for a widening of b pixels, so that the widened model can still match it.
@@ -399,7 +409,8 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
 }
 
 /// Inverse of directionOf for one cell: the variables giving direction (tx, ty).
-void variablesOf(double tx, double ty, double t_x, double t_y, double radius, double& sx, double& sy) {
+void variablesOf(double tx, double ty, double t_x, double t_y, double radius, double& sx,
+                 double& sy) {
   double ux = (tx - t_x) / radius, uy = (ty - t_y) / radius;
   const double u2 = ux * ux + uy * uy;
   if (u2 > 0.998) {  // keep inside the open disc
@@ -413,7 +424,8 @@ void variablesOf(double tx, double ty, double t_x, double t_y, double radius, do
 }
 
 /// The bounds of the receivers' moves (x, y, distance, mm; three per pattern), or none.
-std::vector<double> receiverBounds(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts) {
+std::vector<double> receiverBounds(const Scene& scene, const std::vector<Target>& targets,
+                                   const LbfgsOptions& opts) {
   std::vector<double> bounds;
   if (opts.place_receivers)
     for (const Target& t : targets) {
@@ -427,15 +439,17 @@ std::vector<double> receiverBounds(const Scene& scene, const std::vector<Target>
 /// The variables of every cell of `scene`'s grid. Grids larger than kBaseCells per side are
 /// first solved at half the cells (recursively), interpolated, and refined on the finest
 /// opts.refine_levels levels of the image pyramid only.
-std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
-                                   double t_x, double t_y, double radius, LbfgsReport* report, int& evaluations) {
+std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>& targets,
+                                   const LbfgsOptions& opts, double t_x, double t_y, double radius,
+                                   LbfgsReport* report, int& evaluations) {
   constexpr int kBaseCells = 128;
   const ObjectSpec& o = scene.object;
   const size_t n = size_t(o.nx) * o.ny;
 
   // Pyramid depth: the coarsest level's smaller image side has about opts.coarsest_pixels.
   int min_side = 1 << 30;
-  for (const Target& t : targets) min_side = std::min({min_side, t.receiver.res_x, t.receiver.res_y});
+  for (const Target& t : targets)
+    min_side = std::min({min_side, t.receiver.res_x, t.receiver.res_y});
   // Levels shrink the images by sqrt(2) each: gentle steps keep the layout found on the
   // coarser level while the finer one adds detail.
   auto shrink = [](int l) { return std::pow(2.0, 0.5 * l); };
@@ -456,12 +470,14 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
     Scene half = scene;
     half.object.nx = std::max(1, (o.nx + 1) / 2);
     half.object.ny = std::max(1, (o.ny + 1) / 2);
-    const std::vector<double> sc = solveVariables(half, targets, opts, t_x, t_y, radius, report, evaluations);
+    const std::vector<double> sc =
+        solveVariables(half, targets, opts, t_x, t_y, radius, report, evaluations);
     const ObjectSpec& h = half.object;
     std::copy(sc.end() - long(bounds.size()), sc.end(), s.end() - long(bounds.size()));
     // Bilinear interpolation of the half grid's directions at this grid's cell centres.
     std::vector<double> tc(sc.size());
-    for (size_t c = 0; c < size_t(h.nx) * h.ny; ++c) directionOf(sc, c, t_x, t_y, radius, tc[2 * c], tc[2 * c + 1]);
+    for (size_t c = 0; c < size_t(h.nx) * h.ny; ++c)
+      directionOf(sc, c, t_x, t_y, radius, tc[2 * c], tc[2 * c + 1]);
     for (int j = 0; j < o.ny; ++j)
       for (int i = 0; i < o.nx; ++i) {
         const double fx = std::clamp((i + 0.5) * h.nx / double(o.nx) - 0.5, 0.0, h.nx - 1.0);
@@ -472,7 +488,8 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
         double t[2];
         for (int d = 0; d < 2; ++d) {
           auto at = [&](int x, int y) { return tc[2 * (size_t(y) * h.nx + x) + d]; };
-          t[d] = (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x1, y0)) + ay * ((1 - ax) * at(x0, y1) + ax * at(x1, y1));
+          t[d] = (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x1, y0)) +
+                 ay * ((1 - ax) * at(x0, y1) + ax * at(x1, y1));
         }
         const size_t c = size_t(j) * o.nx + i;
         variablesOf(t[0], t[1], t_x, t_y, radius, s[2 * c], s[2 * c + 1]);
@@ -488,7 +505,8 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
     if (l == finest && opts.guide_smoothness > 0) {
       // The finest level first settles with a pull towards neighbouring directions (it
       // untangles cells that landed in each other's way), then without it.
-      Problem guided(scene, images, t_x, t_y, radius, opts.smoothness + opts.guide_smoothness, bounds);
+      Problem guided(scene, images, t_x, t_y, radius, opts.smoothness + opts.guide_smoothness,
+                     bounds);
       minimise(guided, s, iterations, opts.history, evaluations);
     }
     Problem p(scene, images, t_x, t_y, radius, opts.smoothness, bounds);
@@ -500,19 +518,21 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
 
 }  // namespace
 
-double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
-                       const std::vector<double>& s, std::vector<double>& grad) {
+double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets,
+                       const LbfgsOptions& opts, const std::vector<double>& s,
+                       std::vector<double>& grad) {
   const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
   const Vec3& d_air = scene.light.direction;
-  const double radius = feasibleDeflectionRadius(d_in, d_air, scene.object.ior, scene.object.max_tilt_deg);
+  const double radius =
+      feasibleDeflectionRadius(d_in, d_air, scene.object.ior, scene.object.max_tilt_deg);
   const std::vector<LevelImage> images = levelImages(scene, targets, opts, 1.0);
   Problem p(scene, images, d_air.x / d_air.z, d_air.y / d_air.z, radius, opts.smoothness,
             receiverBounds(scene, targets, opts));
   return p.evaluate(s, grad);
 }
 
-DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
-                          LbfgsReport* report) {
+DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets,
+                          const LbfgsOptions& opts, LbfgsReport* report) {
   const ObjectSpec& o = scene.object;
   const Vec3 d_in = directionInGlass(scene.light.direction, o.ior);
   const Vec3& d_air = scene.light.direction;  // straight through: what a flat facet lets out
@@ -520,7 +540,8 @@ DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets
   const double radius = feasibleDeflectionRadius(d_in, d_air, o.ior, o.max_tilt_deg);
   if (report) report->max_deflection_tan = radius;
   int evaluations = 0;
-  const std::vector<double> s = solveVariables(scene, targets, opts, t_x, t_y, radius, report, evaluations);
+  const std::vector<double> s =
+      solveVariables(scene, targets, opts, t_x, t_y, radius, report, evaluations);
   if (report) report->evaluations = evaluations;
   const size_t n = size_t(o.nx) * o.ny;
   if (report && opts.place_receivers) {

@@ -18,13 +18,15 @@
 namespace caustica {
 
 struct LbfgsOptions {
-  int iterations = 60;       ///< L-BFGS iterations per pyramid level
-  int history = 8;           ///< correction pairs kept
-  int coarsest_pixels = 4;   ///< the pyramid starts where the smaller image side has this many pixels
-  double smoothness = 0.0;   ///< weight of sum over neighbours |t_c - t_c'|^2 (walls), see docs
+  int iterations = 60;  ///< L-BFGS iterations per pyramid level
+  int history = 8;      ///< correction pairs kept
+  int coarsest_pixels =
+      4;  ///< the pyramid starts where the smaller image side has this many pixels
+  double smoothness = 0.0;  ///< weight of sum over neighbours |t_c - t_c'|^2 (walls), see docs
   double guide_smoothness = 0.03;  ///< extra neighbour weight of a first pass on the finest level
-  double margin = 0.5;       ///< dark margin around every image, a fraction of its size per side
-  int refine_levels = 5;     ///< grids above 128 cells per side: pyramid levels run after interpolation
+  double margin = 0.5;  ///< dark margin around every image, a fraction of its size per side
+  int refine_levels =
+      5;  ///< grids above 128 cells per side: pyramid levels run after interpolation
   int refine_iterations = 20;  ///< L-BFGS iterations per level on those grids
   /// Also move every receiver, within max_shift of its size in x and y and
   /// max_distance_change of its distance (the screens then go where the report says).
@@ -42,13 +44,14 @@ struct LbfgsReport {
 
 /// Solves the refraction direction of every cell. `targets` on their receivers, the light and
 /// the tilt limit from `scene`.
-DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
-                          LbfgsReport* report = nullptr);
+DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets,
+                          const LbfgsOptions& opts, LbfgsReport* report = nullptr);
 
 /// The loss the finest pyramid level minimises and its gradient with respect to the solver's
 /// variables s (two per cell; s = 0 is straight through; with opts.place_receivers three more
 /// per pattern, 0 = in place), for tests and benchmarks.
-double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets, const LbfgsOptions& opts,
-                       const std::vector<double>& s, std::vector<double>& grad);
+double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets,
+                       const LbfgsOptions& opts, const std::vector<double>& s,
+                       std::vector<double>& grad);
 
 }  // namespace caustica

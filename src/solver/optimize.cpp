@@ -191,7 +191,8 @@ PlacementResult optimizePlacement(const Scene& scene, const std::vector<Target>&
   std::vector<Target> coarse_targets = targets;
   for (size_t k = 0; k < np; ++k) {
     Target& t = coarse_targets[k];
-    const double s = std::max(1.0, double(std::max(t.receiver.res_x, t.receiver.res_y)) / spec.resolution);
+    const double s =
+        std::max(1.0, double(std::max(t.receiver.res_x, t.receiver.res_y)) / spec.resolution);
     const int w = std::max(1, int(std::lround(t.receiver.res_x / s)));
     const int h = std::max(1, int(std::lround(t.receiver.res_y / s)));
     coarse.patterns[k].res_x = w;
@@ -237,12 +238,19 @@ PlacementResult optimizePlacement(const Scene& scene, const std::vector<Target>&
     const double sx = spec.max_shift * ps.size_w, sy = spec.max_shift * ps.size_h;
     const double sz = spec.max_distance_change * ps.distance;
     switch (which) {
-      case 0: q.dx = std::clamp(q.dx + step * reach * sx, -sx, sx); break;
-      case 1: q.dy = std::clamp(q.dy + step * reach * sy, -sy, sy); break;
-      case 2: q.dz = std::clamp(q.dz + step * reach * sz, -sz, sz); break;
+      case 0:
+        q.dx = std::clamp(q.dx + step * reach * sx, -sx, sx);
+        break;
+      case 1:
+        q.dy = std::clamp(q.dy + step * reach * sy, -sy, sy);
+        break;
+      case 2:
+        q.dz = std::clamp(q.dz + step * reach * sz, -sz, sz);
+        break;
       default: {
         const double lo = std::log(spec.min_scale), hi = std::log(spec.max_scale);
-        const double ls = std::clamp(std::log(q.scale) + step * reach * std::max(hi - lo, 1e-12), lo, hi);
+        const double ls =
+            std::clamp(std::log(q.scale) + step * reach * std::max(hi - lo, 1e-12), lo, hi);
         q.scale = std::exp(ls);
       }
     }
@@ -269,8 +277,9 @@ PlacementResult optimizePlacement(const Scene& scene, const std::vector<Target>&
 
 // ---- Step 2: shapes -------------------------------------------------------------------------
 
-ShapeResult optimizeShape(const Scene& scene, const std::vector<Target>& targets, const ShapeSpec& spec,
-                          const JointPmfOptions& solver, const SolveEvaluation& start) {
+ShapeResult optimizeShape(const Scene& scene, const std::vector<Target>& targets,
+                          const ShapeSpec& spec, const JointPmfOptions& solver,
+                          const SolveEvaluation& start) {
   const size_t np = targets.size();
   const ObjectSpec& o = scene.object;
   ShapeResult res;
@@ -322,7 +331,9 @@ ShapeResult optimizeShape(const Scene& scene, const std::vector<Target>& targets
         const double yc = -0.5 * o.height + (cj + 0.5) * o.cellHeight();
         const int iu = int(std::lround(((px - xc) / dk - grid.u0) / grid.step));
         const int iv = int(std::lround(((py - yc) / dk - grid.v0) / grid.step));
-        if (iu < 0 || iv < 0 || iu >= grid.nu || iv >= grid.nv || !grid.feasible[grid.index(iu, iv)]) continue;
+        if (iu < 0 || iv < 0 || iu >= grid.nu || iv >= grid.nv ||
+            !grid.feasible[grid.index(iu, iv)])
+          continue;
         const double u = grid.u(iu), v = grid.v(iv);
         double score = 0;
         landing.clear();
@@ -351,7 +362,8 @@ ShapeResult optimizeShape(const Scene& scene, const std::vector<Target>& targets
   // The extension each pattern would need: per pixel, the smallest distance some projection
   // asked for.
   std::vector<std::vector<double>> need(np);
-  for (size_t k = 0; k < np; ++k) need[k].assign(targets[k].pmf.pixels.size(), std::numeric_limits<double>::infinity());
+  for (size_t k = 0; k < np; ++k)
+    need[k].assign(targets[k].pmf.pixels.size(), std::numeric_limits<double>::infinity());
   for (const Projection& p : proj)
     for (const auto& [code, d] : p.landing) {
       if (code == SIZE_MAX) continue;  // this path would miss that pattern entirely
@@ -390,7 +402,8 @@ ShapeResult optimizeShape(const Scene& scene, const std::vector<Target>& targets
   auto tryRun = [&](const Setting& s) {
     if (res.evaluations >= spec.iterations) return false;
     ++res.evaluations;
-    SolveEvaluation ev = evaluateSolve(scene, targets, extended(s.radius, s.amount), solver, s.floor, false);
+    SolveEvaluation ev =
+        evaluateSolve(scene, targets, extended(s.radius, s.amount), solver, s.floor, false);
     res.trials.push_back({s.radius, s.amount, s.floor, ev.cost, allowed(ev)});
     const bool ok = allowed(ev);
     if (ok && ev.cost < cur_cost) {

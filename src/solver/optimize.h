@@ -39,12 +39,12 @@ double seedCost(const std::vector<Image>& model, double out, const std::vector<T
 /// One joint-pmf solve at full resolution and what the optimisation reads from it.
 struct SolveEvaluation {
   DirectionField field;
-  std::vector<Image> model;       ///< fast model of the solved facets (equal heights)
-  double out = 0;                 ///< light leaving the object (model units)
-  double cost = 0;                ///< seedCost of `model` against the targets
-  std::vector<double> cost_terms; ///< per pattern: e_k of seedCost
-  std::vector<double> rel_l2;     ///< per pattern (docs/metrics.md)
-  std::vector<double> dark;       ///< per pattern: light landing off its lit pixels / light out
+  std::vector<Image> model;        ///< fast model of the solved facets (equal heights)
+  double out = 0;                  ///< light leaving the object (model units)
+  double cost = 0;                 ///< seedCost of `model` against the targets
+  std::vector<double> cost_terms;  ///< per pattern: e_k of seedCost
+  std::vector<double> rel_l2;      ///< per pattern (docs/metrics.md)
+  std::vector<double> dark;        ///< per pattern: light landing off its lit pixels / light out
   std::vector<std::vector<uint8_t>> reachable;  ///< per pattern (only when asked)
   /// Per pattern: lit target pixels no candidate with a positive joint pmf lands on (the seed's
   /// green cells), as a mask.
@@ -74,23 +74,23 @@ PlacementResult optimizePlacement(const Scene& scene, const std::vector<Target>&
                                   const PlacementSpec& spec, const JointPmfOptions& solver);
 
 struct ShapeResult {
-  bool needed = false;         ///< some lit pixel was unreachable before the step
-  size_t missing_before = 0;   ///< lit pixels that cannot be reconstructed, all patterns
+  bool needed = false;        ///< some lit pixel was unreachable before the step
+  size_t missing_before = 0;  ///< lit pixels that cannot be reconstructed, all patterns
   size_t missing_after = 0;
-  size_t extension_pixels = 0; ///< pixels added to the patterns' regions (the seed's blue cells)
-  double max_radius_px = 0;    ///< the maximum adjustment: farthest projected missing cell
+  size_t extension_pixels = 0;  ///< pixels added to the patterns' regions (the seed's blue cells)
+  double max_radius_px = 0;     ///< the maximum adjustment: farthest projected missing cell
   double radius_px = 0, amount = 0, miss_floor = 0;  ///< the chosen adjustment
   int evaluations = 0;
   struct Trial {
     double radius_px, amount, miss_floor, cost;
     bool allowed;  ///< within max_miss_fraction for every pattern
   };
-  std::vector<Trial> trials;   ///< every evaluation, in order
-  std::vector<Target> solve_targets;  ///< the extended patterns the solver uses
+  std::vector<Trial> trials;                    ///< every evaluation, in order
+  std::vector<Target> solve_targets;            ///< the extended patterns the solver uses
   std::vector<std::vector<uint8_t>> extension;  ///< per pattern: 1 where the region was extended
   std::vector<double> dark_before, dark_after;  ///< per pattern (see SolveEvaluation::dark)
   double cost_before = 0, cost_after = 0;
-  SolveEvaluation best;        ///< the accepted solve (the unextended one when nothing helped)
+  SolveEvaluation best;  ///< the accepted solve (the unextended one when nothing helped)
 };
 
 /// Step 2 on the (placed) scene. Projects every missing pixel through the cells onto the other
@@ -98,7 +98,8 @@ struct ShapeResult {
 /// and the miss floor (spec.iterations evaluations, pattern search) for the lowest cost with no
 /// pattern losing more than spec.max_miss_fraction of the light to its dark area. Keeps the
 /// unextended solve unless a setting lowers the cost.
-ShapeResult optimizeShape(const Scene& scene, const std::vector<Target>& targets, const ShapeSpec& spec,
-                          const JointPmfOptions& solver, const SolveEvaluation& start);
+ShapeResult optimizeShape(const Scene& scene, const std::vector<Target>& targets,
+                          const ShapeSpec& spec, const JointPmfOptions& solver,
+                          const SolveEvaluation& start);
 
 }  // namespace caustica

@@ -78,8 +78,9 @@ Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
   RTCGeometry geom = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
   auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(
       geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), mesh.vertices.size()));
-  auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
-      geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), mesh.triangles.size()));
+  auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0,
+                                                            RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
+                                                            mesh.triangles.size()));
   m.verts.resize(mesh.vertices.size());
   for (size_t i = 0; i < mesh.vertices.size(); ++i) {
     const Vec3& v = mesh.vertices[i];
@@ -104,7 +105,8 @@ Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
     double len = length(n);
     m.normals[t] = len > 0 ? n / len : Vec3{0, 0, 1};
     double mag = 0;
-    for (int i = 0; i < 3; ++i) mag = std::max({mag, std::abs(a[i]), std::abs(b[i]), std::abs(c[i])});
+    for (int i = 0; i < 3; ++i)
+      mag = std::max({mag, std::abs(a[i]), std::abs(b[i]), std::abs(c[i])});
     // The origin handed to Embree is rounded to float and Embree intersects in float: offset
     // continuing rays by a bound on both (pbrt's gamma(7) for the hit, plus the rounding).
     m.err[t] = (gammaF(7) + 2 * kFloatEps) * mag * 3.0;
@@ -176,7 +178,8 @@ double Tracer::intersect(const Vec3& o, const Vec3& d, uint32_t* prim) const {
   return rh.ray.tfar;
 }
 
-void Tracer::hitsAlong(const Vec3& o, const Vec3& d, std::vector<double>& ts, size_t max_hits) const {
+void Tracer::hitsAlong(const Vec3& o, const Vec3& d, std::vector<double>& ts,
+                       size_t max_hits) const {
   ts.clear();
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
@@ -259,8 +262,10 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
       rtcIntersect1(m.scene, &ctx, &rh);
       ++acc.segments;
       if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
-        if (b.inside) acc.lost += b.q;
-        else if (b.depth == 0) acc.missed += b.q;
+        if (b.inside)
+          acc.lost += b.q;
+        else if (b.depth == 0)
+          acc.missed += b.q;
         else if (b.d.z > 0) {
           acc.forward += b.q;
           deposit(acc, b.o, b.d, b.q);
@@ -306,30 +311,31 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
   const int64_t grain = std::max<int64_t>(16, ncells / 512);
   std::atomic<int64_t> cells_done{0};
   std::mutex progress_mutex;
-  tbb::parallel_for(tbb::blocked_range<int64_t>(0, ncells, grain), [&](const tbb::blocked_range<int64_t>& r) {
-    Accum& acc = accums.local();
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    std::vector<Vec2> pts;
-    for (int64_t c = r.begin(); c < r.end(); ++c) {
-      const int ix = int(c % opts.nx), iy = int(c / opts.nx);
-      Rng rng(opts.seed, uint64_t(c));
-      stratified(spp, rng, pts);
-      for (const Vec2& s : pts) {
-        // Aperture point on z = 0; cell (0, 0) at (-width/2, -height/2).
-        const double x = -0.5 * opts.width + (ix + s.x) * cw;
-        const double y = -0.5 * opts.height + (iy + s.y) * ch;
-        const double back = (z_start - 0.0) / d_launch.z;
-        const Vec3 o{x + back * d_launch.x, y + back * d_launch.y, z_start};
-        trace_path(acc, ctx, {o, d_launch, q0, 0, opts.start_inside, UINT32_MAX});
-      }
-    }
-    const int64_t done = cells_done += r.size();
-    if (opts.progress) {
-      std::lock_guard<std::mutex> lock(progress_mutex);
-      opts.progress(double(done) / double(ncells));
-    }
-  });
+  tbb::parallel_for(tbb::blocked_range<int64_t>(0, ncells, grain),
+                    [&](const tbb::blocked_range<int64_t>& r) {
+                      Accum& acc = accums.local();
+                      RTCIntersectContext ctx;
+                      rtcInitIntersectContext(&ctx);
+                      std::vector<Vec2> pts;
+                      for (int64_t c = r.begin(); c < r.end(); ++c) {
+                        const int ix = int(c % opts.nx), iy = int(c / opts.nx);
+                        Rng rng(opts.seed, uint64_t(c));
+                        stratified(spp, rng, pts);
+                        for (const Vec2& s : pts) {
+                          // Aperture point on z = 0; cell (0, 0) at (-width/2, -height/2).
+                          const double x = -0.5 * opts.width + (ix + s.x) * cw;
+                          const double y = -0.5 * opts.height + (iy + s.y) * ch;
+                          const double back = (z_start - 0.0) / d_launch.z;
+                          const Vec3 o{x + back * d_launch.x, y + back * d_launch.y, z_start};
+                          trace_path(acc, ctx, {o, d_launch, q0, 0, opts.start_inside, UINT32_MAX});
+                        }
+                      }
+                      const int64_t done = cells_done += r.size();
+                      if (opts.progress) {
+                        std::lock_guard<std::mutex> lock(progress_mutex);
+                        opts.progress(double(done) / double(ncells));
+                      }
+                    });
 
   // Integer sums: the same totals in any order.
   Accum total = make_accum();
@@ -354,11 +360,13 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
   TraceResult res;
   for (size_t k = 0; k < nrec; ++k) {
     Image img(receivers[k].res_x, receivers[k].res_y);
-    for (size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = float(double(total.render[k][i]) / qtot);
+    for (size_t i = 0; i < img.pixels.size(); ++i)
+      img.pixels[i] = float(double(total.render[k][i]) / qtot);
     res.renders.push_back(std::move(img));
     if (opts.context) {
       Image ctxi(wide[k].res_x, wide[k].res_y);
-      for (size_t i = 0; i < ctxi.pixels.size(); ++i) ctxi.pixels[i] = float(double(total.context[k][i]) / qtot);
+      for (size_t i = 0; i < ctxi.pixels.size(); ++i)
+        ctxi.pixels[i] = float(double(total.context[k][i]) / qtot);
       res.context.push_back(std::move(ctxi));
     }
     res.budget.landed.push_back(double(total.landed[k]) / qtot);
@@ -391,7 +399,8 @@ uint64_t rawEmbreeUpRays(const Tracer& tracer, double width, double height, int 
     uint64_t local = 0;
     for (int j = r.begin(); j < r.end(); ++j)
       for (int i = 0; i < n_side; ++i) {
-        Vec3 o{-0.5 * width + (i + 0.5) * width / n_side, -0.5 * height + (j + 0.5) * height / n_side, z0};
+        Vec3 o{-0.5 * width + (i + 0.5) * width / n_side,
+               -0.5 * height + (j + 0.5) * height / n_side, z0};
         setRay(rh, o, {0, 0, 1});
         rtcIntersect1(scene, &ctx, &rh);
         local += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;

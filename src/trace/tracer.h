@@ -15,18 +15,18 @@
 namespace caustica {
 
 struct TraceOptions {
-  int rays_per_cell = 16;    ///< stratified samples per aperture cell
-  int max_depth = 12;        ///< interfaces a path may cross before its flux counts as trapped
-  uint64_t seed = 1;         ///< jitter seed; results do not depend on the thread count
-  double min_flux = 1e-6;    ///< branches below this fraction of a ray's flux stop (negligible)
-  double ior = 1.49;         ///< the mesh's refractive index (outside is air, 1.0)
-  Vec3 light_dir{0, 0, 1};   ///< unit, travelling towards +z
+  int rays_per_cell = 16;        ///< stratified samples per aperture cell
+  int max_depth = 12;            ///< interfaces a path may cross before its flux counts as trapped
+  uint64_t seed = 1;             ///< jitter seed; results do not depend on the thread count
+  double min_flux = 1e-6;        ///< branches below this fraction of a ray's flux stop (negligible)
+  double ior = 1.49;             ///< the mesh's refractive index (outside is air, 1.0)
+  Vec3 light_dir{0, 0, 1};       ///< unit, travelling towards +z
   double width = 0, height = 0;  ///< mm, the aperture, centred on the z axis
   int nx = 1, ny = 1;            ///< aperture cells
   /// Rays start inside the glass (travelling along the light refracted by the flat back face),
   /// just below the mesh: for tracing an open sheet of facets on its own.
   bool start_inside = false;
-  bool context = true;           ///< also gather a wider image (3x) around every rectangle
+  bool context = true;  ///< also gather a wider image (3x) around every rectangle
   /// Called now and then with the fraction of cells done (from any thread, one call at a time).
   std::function<void(double)> progress;
 };
@@ -44,16 +44,16 @@ struct FluxBudget {
   /// Flux of the branches that met an interior wall: a vertical triangle not on the mesh's
   /// outer sides (each meeting counts; a measure of the light the walls disturb).
   double wall_hits = 0;
-  std::vector<double> landed; ///< per receiver: landed inside its rectangle
+  std::vector<double> landed;  ///< per receiver: landed inside its rectangle
 };
 
 struct TraceResult {
   std::vector<Image> renders;  ///< per receiver: flux (fraction of incident) per pixel
   std::vector<Image> context;  ///< per receiver: the 3x wider view, same pixel count
   FluxBudget budget;
-  uint64_t paths = 0;          ///< rays sent
-  uint64_t segments = 0;       ///< rays traced by Embree (all branches)
-  uint64_t self_hits = 0;      ///< continuing rays that met the triangle they left (must be 0)
+  uint64_t paths = 0;      ///< rays sent
+  uint64_t segments = 0;   ///< rays traced by Embree (all branches)
+  uint64_t self_hits = 0;  ///< continuing rays that met the triangle they left (must be 0)
   double seconds = 0;
 };
 
@@ -75,7 +75,8 @@ class Tracer {
 
   /// Every hit along a ray, nearest first (distances), for probing a mesh's shape (thickness,
   /// heightfield tests). Stops after `max_hits`.
-  void hitsAlong(const Vec3& origin, const Vec3& dir, std::vector<double>& ts, size_t max_hits = 64) const;
+  void hitsAlong(const Vec3& origin, const Vec3& dir, std::vector<double>& ts,
+                 size_t max_hits = 64) const;
 
   const Box3& bounds() const { return bounds_; }
 

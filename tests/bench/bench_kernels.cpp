@@ -31,7 +31,9 @@ const Setup& defaultScene(int cells) {
   static std::map<int, std::unique_ptr<Setup>> cache;
   auto& s = cache[cells];
   if (!s) {
-    const std::string dir = (std::filesystem::temp_directory_path() / ("caustica-bench-kernels-" + std::to_string(cells))).string();
+    const std::string dir = (std::filesystem::temp_directory_path() /
+                             ("caustica-bench-kernels-" + std::to_string(cells)))
+                                .string();
     s = std::make_unique<Setup>();
     s->scene = loadScene(writeExample("default", dir));
     s->scene.object.nx = s->scene.object.ny = cells;
@@ -60,9 +62,12 @@ void BM_FastModel(benchmark::State& state) {
   const FacetField f = randomField(int(state.range(0)));
   std::vector<Vec3> dirs(f.cells());
   for (size_t c = 0; c < f.cells(); ++c)
-    dirs[c] = refract(d_in, -normalize(Vec3{-f.a[c], -f.b[c], 1.0}), s.scene.object.ior, 1.0).value_or(d_in);
-  for (auto _ : state) benchmark::DoNotOptimize(fastModel(f, dirs, d_in, s.scene.object.ior, s.receivers));
-  state.counters["cells_per_s"] = benchmark::Counter(double(f.cells()) * state.iterations(), benchmark::Counter::kIsRate);
+    dirs[c] = refract(d_in, -normalize(Vec3{-f.a[c], -f.b[c], 1.0}), s.scene.object.ior, 1.0)
+                  .value_or(d_in);
+  for (auto _ : state)
+    benchmark::DoNotOptimize(fastModel(f, dirs, d_in, s.scene.object.ior, s.receivers));
+  state.counters["cells_per_s"] =
+      benchmark::Counter(double(f.cells()) * state.iterations(), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_FastModel)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -78,7 +83,11 @@ void BM_LbfgsLossAndGradient(benchmark::State& state) {
   std::vector<double> x(2 * size_t(state.range(0)) * state.range(0), 0.1), g;
   for (auto _ : state) benchmark::DoNotOptimize(lbfgsFinestLoss(s.scene, s.targets, {}, x, g));
 }
-BENCHMARK(BM_LbfgsLossAndGradient)->Arg(128)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_LbfgsLossAndGradient)
+    ->Arg(128)
+    ->Arg(256)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_LbfgsSolve(benchmark::State& state) {
   const Setup& s = defaultScene(int(state.range(0)));
@@ -113,7 +122,11 @@ void BM_PolygonMeshTest(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(soupIsPolygonMesh(m, fast));
   state.counters["triangles"] = double(m.triangles.size());
 }
-BENCHMARK(BM_PolygonMeshTest)->Args({128, 0})->Args({128, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_PolygonMeshTest)
+    ->Args({128, 0})
+    ->Args({128, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace caustica

@@ -68,7 +68,8 @@ void BM_TracerVsRawEmbree(benchmark::State& state) {
     trace_s += secondsOf([&] { r = tracer.trace(rx, o); });
     segments += r.segments;
     paths += r.paths;
-    raw_s += secondsOf([&] { benchmark::DoNotOptimize(rawEmbreeUpRays(tracer, kSize, kSize, raw_side)); });
+    raw_s += secondsOf(
+        [&] { benchmark::DoNotOptimize(rawEmbreeUpRays(tracer, kSize, kSize, raw_side)); });
     raw_rays += uint64_t(raw_side) * raw_side;
   }
   const double seg_rate = segments / trace_s, raw_rate = raw_rays / raw_s;
@@ -86,7 +87,8 @@ void BM_Tracer(benchmark::State& state) {
   const TraceOptions o = options();
   uint64_t segments = 0;
   for (auto _ : state) segments += tracer.trace(rx, o).segments;
-  state.counters["segments_per_s"] = benchmark::Counter(double(segments), benchmark::Counter::kIsRate);
+  state.counters["segments_per_s"] =
+      benchmark::Counter(double(segments), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_Tracer)->Unit(benchmark::kMillisecond)->UseRealTime();
 

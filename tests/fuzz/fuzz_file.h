@@ -9,7 +9,8 @@
 #include <string>
 #include <vector>
 
-inline std::string fuzzFile(const uint8_t* data, size_t size, const std::vector<std::string>& exts) {
+inline std::string fuzzFile(const uint8_t* data, size_t size,
+                            const std::vector<std::string>& exts) {
   const std::string ext = size ? exts[data[0] % exts.size()] : exts[0];
   const std::string path = "/tmp/caustica-fuzz-" + std::to_string(::getpid()) + ext;
   FILE* f = std::fopen(path.c_str(), "wb");

@@ -4,7 +4,8 @@
 #include "image/image.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  const std::string path = fuzzFile(data, size, {".png", ".jpg", ".exr", ".tif", ".bmp", ".hdr", ".tga", ".pnm"});
+  const std::string path =
+      fuzzFile(data, size, {".png", ".jpg", ".exr", ".tif", ".bmp", ".hdr", ".tga", ".pnm"});
   try {
     caustica::ImageLoadOptions opts;
     opts.max_pixels = 1 << 20;  // keep each input cheap

@@ -8,7 +8,8 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   try {
-    caustica::parseScene(std::string(reinterpret_cast<const char*>(data), size), "fuzz.json", "/tmp");
+    caustica::parseScene(std::string(reinterpret_cast<const char*>(data), size), "fuzz.json",
+                         "/tmp");
   } catch (const caustica::InputError&) {
   }
   return 0;
