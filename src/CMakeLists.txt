@@ -1,44 +1,66 @@
-# The caustica library: one folder per pipeline stage. Heavy dependencies stay in their folder:
-# Embree in trace/, OpenImageIO in image/, CGAL in geometry/cgal_*.cpp, OpenMesh in meshio/.
-add_library(caustica_core STATIC
-  core/mesh.cpp
-  core/atomic_file.cpp
-  core/interrupt.cpp
-  scene/scene.cpp
-  image/image_io.cpp
-  image/targets.cpp
-  image/plot.cpp
-  metrics/metrics.cpp
-  meshio/mesh_io.cpp
-  trace/tracer.cpp
-  solver/candidates.cpp
-  solver/joint_pmf.cpp
-  solver/fast_model.cpp
-  solver/optimize.cpp
-  solver/lbfgs_solver.cpp
-  geometry/facets.cpp
-  geometry/solid.cpp
-  geometry/heights.cpp
-  export/export.cpp
-  report/report.cpp
-  smooth/smooth.cpp
-  pipeline/outputs.cpp
-  pipeline/trace_job.cpp
-  pipeline/report_job.cpp
-  pipeline/design.cpp
-  pipeline/smoothing.cpp
-  pipeline/optimization.cpp
-  examples/examples.cpp
-  bench/bench.cpp
-)
-target_include_directories(caustica_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(caustica_core
-  PUBLIC TBB::tbb nlohmann_json::nlohmann_json
-  PRIVATE caustica_warnings caustica_cgal embree PkgConfig::OIIO OpenMeshCore Eigen3::Eigen
-          PkgConfig::LIB3MF PkgConfig::QRENCODE ${OSD_CPU} Threads::Threads)
-target_include_directories(caustica_core PRIVATE ${OSD_INCLUDE})
+# The caustica libraries: one static library per folder, each linking only the folders it
+# builds on and its own third-party dependency, so the build enforces the layering:
+#
+#   core -> scene -> image (OpenImageIO) -> metrics
+#   core -> meshio                        trace (Embree) -> report
+#   geometry (Eigen; CGAL in geometry_check) -> smooth (OpenSubdiv), export (lib3mf, OpenMesh)
+#   solver -> pipeline (the design, its record and its JSON) <- examples (libqrencode)
+#
+# A folder's headers may include only the headers of the folders it links.
+function(caustica_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPENDS;PRIVATE" ${ARGN})
+  add_library(caustica_${name} STATIC ${ARG_SOURCES})
+  target_include_directories(caustica_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(caustica_${name} PUBLIC ${ARG_DEPENDS} PRIVATE caustica_warnings ${ARG_PRIVATE})
+endfunction()
 
+caustica_library(core
+  SOURCES core/mesh.cpp core/atomic_file.cpp core/interrupt.cpp
+  DEPENDS Threads::Threads)
+caustica_library(scene
+  SOURCES scene/scene.cpp
+  DEPENDS caustica_core PRIVATE nlohmann_json::nlohmann_json)
+caustica_library(image
+  SOURCES image/image_io.cpp image/targets.cpp image/bitmap_font.cpp
+  DEPENDS caustica_scene PRIVATE PkgConfig::OIIO)
+caustica_library(metrics
+  SOURCES metrics/metrics.cpp
+  DEPENDS caustica_image)
+caustica_library(meshio
+  SOURCES meshio/mesh_io.cpp
+  DEPENDS caustica_core)
+caustica_library(trace
+  SOURCES trace/tracer.cpp
+  DEPENDS caustica_image TBB::tbb PRIVATE embree)
 # CGAL (and its -frounding-math) stays in its own small library, away from the hot code.
-add_library(caustica_cgal STATIC geometry/cgal_validate.cpp)
-target_include_directories(caustica_cgal PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(caustica_cgal PRIVATE caustica_warnings CGAL::CGAL CGAL::TBB_support)
+caustica_library(geometry_check
+  SOURCES geometry/cgal_validate.cpp
+  DEPENDS caustica_core PRIVATE CGAL::CGAL CGAL::TBB_support)
+caustica_library(geometry
+  SOURCES geometry/facets.cpp geometry/solid.cpp geometry/heights.cpp
+  DEPENDS caustica_scene caustica_geometry_check PRIVATE Eigen3::Eigen)
+caustica_library(smooth
+  SOURCES smooth/smooth.cpp
+  DEPENDS caustica_geometry PRIVATE ${OSD_CPU})
+target_include_directories(caustica_smooth PRIVATE ${OSD_INCLUDE})
+caustica_library(export
+  SOURCES export/export.cpp
+  DEPENDS caustica_geometry caustica_meshio caustica_image TBB::tbb
+  PRIVATE PkgConfig::LIB3MF OpenMeshCore nlohmann_json::nlohmann_json)
+caustica_library(report
+  SOURCES report/report.cpp report/document.cpp report/chart.cpp
+  DEPENDS caustica_geometry caustica_trace)
+caustica_library(solver
+  SOURCES solver/candidates.cpp solver/joint_pmf.cpp solver/fast_model.cpp solver/optimize.cpp
+          solver/lbfgs_solver.cpp solver/seed_optimization.cpp solver/joint_pmf_entry.cpp
+          solver/registry.cpp
+  DEPENDS caustica_geometry caustica_metrics TBB::tbb)
+caustica_library(examples
+  SOURCES examples/examples.cpp
+  DEPENDS caustica_image PRIVATE PkgConfig::QRENCODE nlohmann_json::nlohmann_json)
+caustica_library(pipeline
+  SOURCES pipeline/outputs.cpp pipeline/serialize.cpp pipeline/report_content.cpp
+          pipeline/trace_job.cpp pipeline/report_job.cpp pipeline/design.cpp
+          pipeline/smoothing.cpp
+  DEPENDS caustica_solver caustica_trace caustica_export caustica_report caustica_smooth
+          caustica_examples nlohmann_json::nlohmann_json TBB::tbb)

@@ -1,21 +1,29 @@
+# Unit tests mirror src/ (tests/<folder>/ for src/<folder>/); tests/cli/ holds the end-to-end
+# tests that run the `caustica` executable.
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
 add_library(caustica_test_util STATIC test_util.cpp)
-target_link_libraries(caustica_test_util PUBLIC caustica_core nlohmann_json::nlohmann_json)
+target_include_directories(caustica_test_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(caustica_test_util PUBLIC caustica_pipeline nlohmann_json::nlohmann_json
+                      PRIVATE caustica_warnings)
 target_compile_definitions(caustica_test_util PUBLIC CAUSTICA_BINARY="$<TARGET_FILE:caustica>"
                            CAUSTICA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(caustica_test_util caustica)
 
 set(CAUSTICA_TESTS
-  test_scene test_images test_metrics test_meshio test_tracer test_solver test_solid test_cli
-  test_corpus test_heights test_export test_report test_smooth test_optimize test_lbfgs test_stability test_bench)
-foreach(name ${CAUSTICA_TESTS})
-  add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE caustica_test_util caustica_core caustica_cgal caustica_warnings
-                        GTest::gtest_main TBB::tbb PkgConfig::OIIO)
+  scene/test_scene image/test_images metrics/test_metrics meshio/test_meshio trace/test_tracer
+  solver/test_solver solver/test_lbfgs solver/test_optimize geometry/test_solid
+  geometry/test_heights export/test_export report/test_report smooth/test_smooth
+  cli/test_cli cli/test_corpus cli/test_stability cli/test_bench)
+foreach(path ${CAUSTICA_TESTS})
+  get_filename_component(name ${path} NAME)
+  add_executable(${name} ${path}.cpp)
+  target_link_libraries(${name} PRIVATE caustica_test_util caustica_warnings GTest::gtest_main
+                        TBB::tbb PkgConfig::OIIO)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
+target_link_libraries(test_bench PRIVATE caustica_bench)
 
 if(CAUSTICA_BUILD_BENCHMARKS)
   add_subdirectory(bench)

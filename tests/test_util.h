@@ -2,6 +2,7 @@
 #pragma once
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,19 @@ struct PatternDesc {
 std::string writeTestScene(const std::string& dir, double width, double height, int nx, int ny,
                            double thickness, const std::vector<PatternDesc>& patterns,
                            int rays_per_cell = 16, double max_tilt = 30.0);
+
+/// An image of `n` x `n` pixels lit (value 1) where `inside(col, row)`.
+template <class F>
+Image maskImage(int n, F inside) {
+  Image img(n, n, 0.f);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c)
+      if (inside(c, r)) img.at(c, r) = 1.f;
+  return img;
+}
+
+/// The whole file as JSON (throws on a missing or malformed file).
+nlohmann::json readJsonFile(const std::string& path);
 
 /// Path of the caustica binary built next to the tests.
 std::string causticaBinary();

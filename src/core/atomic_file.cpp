@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "core/error.h"
 
@@ -96,6 +97,13 @@ void ensureDirectory(const std::string& path) {
     throw IoError(path + ": cannot create output folder (" +
                   (ec ? ec.message() : std::string("not a folder")) + ")");
   if (::access(path.c_str(), W_OK) != 0) throw IoError(path + ": output folder is not writable");
+}
+
+std::string readFileBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
 }
 
 }  // namespace caustica

@@ -36,6 +36,9 @@ void writeFileAtomically(const std::string& path, const std::function<void(std::
 /// Makes `path` a usable output folder (creating it and its parents), or throws IoError.
 void ensureDirectory(const std::string& path);
 
+/// The whole file as bytes; empty when it cannot be read.
+std::string readFileBytes(const std::string& path);
+
 /// Removes every registered temporary file. Async-signal-safe (unlink only).
 void removeTemporariesNow() noexcept;
 

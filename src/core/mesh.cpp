@@ -77,4 +77,26 @@ void roundToFloat(TriMesh& mesh) {
     v = {static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z)};
 }
 
+std::vector<Face> faceKinds(const TriMesh& mesh) {
+  if (mesh.faces.size() == mesh.triangles.size()) return mesh.faces;
+  const Box3 b = boundingBox(mesh);
+  const double tol = 1e-6 * std::max(1.0, b.magnitude());
+  std::vector<Face> kinds(mesh.triangles.size(), Face::Front);
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const Vec3 &p0 = mesh.vertices[mesh.triangles[t][0]], &p1 = mesh.vertices[mesh.triangles[t][1]],
+               &p2 = mesh.vertices[mesh.triangles[t][2]];
+    const Vec3 n = cross(p1 - p0, p2 - p0);
+    const double len = length(n);
+    if (!(len > 0)) continue;
+    const double nz = n.z / len;
+    if (nz < -1e-6) kinds[t] = Face::Back;
+    if (std::abs(nz) > 1e-6) continue;
+    const Vec3 c = (p0 + p1 + p2) / 3.0;
+    const bool inside =
+        c.x > b.lo.x + tol && c.x < b.hi.x - tol && c.y > b.lo.y + tol && c.y < b.hi.y - tol;
+    kinds[t] = inside ? Face::Wall : Face::Side;
+  }
+  return kinds;
+}
+
 }  // namespace caustica

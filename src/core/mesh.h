@@ -10,9 +10,15 @@
 
 namespace caustica {
 
+/// What a triangle of a caustic solid is: part of the front (a facet, or a notch's floor), an
+/// interior wall between facets, an outer side wall, or the flat back face.
+enum class Face : uint8_t { Front, Wall, Side, Back };
+
 struct TriMesh {
   std::vector<Vec3> vertices;                      ///< mm
   std::vector<std::array<uint32_t, 3>> triangles;  ///< counter-clockwise seen from outside
+  /// Per triangle, when the builder knows it (buildSolid); empty for a mesh read from a file.
+  std::vector<Face> faces;
 };
 
 struct Box3 {
@@ -28,6 +34,11 @@ struct Box3 {
 };
 
 Box3 boundingBox(const TriMesh& mesh);
+
+/// Per triangle: `mesh.faces` when set; otherwise read from the shape: upward triangles (and
+/// degenerate ones) are Front, downward ones Back, vertical ones Side on the bounding box's
+/// sides and Wall inside it.
+std::vector<Face> faceKinds(const TriMesh& mesh);
 
 /// Signed volume (mm^3) by the divergence theorem; positive for a closed, outward mesh.
 double signedVolume(const TriMesh& mesh);

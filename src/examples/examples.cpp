@@ -7,7 +7,7 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
-#include "image/plot.h"
+#include "image/bitmap_font.h"
 
 namespace caustica {
 namespace {

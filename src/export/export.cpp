@@ -1,6 +1,7 @@
 #include "export/export.h"
 
 #include <lib3mf/Model/COM/NMR_DLLInterfaces.h>
+#include <tbb/parallel_for.h>
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
@@ -13,6 +14,7 @@
 #include "core/atomic_file.h"
 #include "core/error.h"
 #include "image/image.h"
+#include "meshio/mesh_io.h"
 
 namespace caustica {
 namespace {
@@ -33,13 +35,6 @@ OMesh toOpenMesh(const TriMesh& m) {
   return om;
 }
 
-std::string slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 /// Writes with OpenMesh into a temporary file, lets `edit` change the bytes (to state units),
 /// then writes the result atomically.
 void writeWithOpenMesh(const std::string& path, const TriMesh& mesh, OpenMesh::IO::Options opt,
@@ -56,7 +51,7 @@ void writeWithOpenMesh(const std::string& path, const TriMesh& mesh, OpenMesh::I
     TemporaryFile tmp(path);
     if (!OpenMesh::IO::write_mesh(om, tmp.path(), opt, 9))
       throw IoError(path + ": OpenMesh could not write the file");
-    bytes = slurp(tmp.path());
+    bytes = readFileBytes(tmp.path());
   }
   const std::string out = edit(std::move(bytes));
   writeFileAtomically(path,
@@ -206,6 +201,27 @@ HeightmapInfo writeHeightmap(const std::string& base, const FacetField& f, int s
        "back face"}};
   writeFileAtomically(base + ".json", [&](std::ostream& o) { o << j.dump(2) << '\n'; });
   return info;
+}
+
+const std::vector<MeshExporter>& meshExporters() {
+  static const std::vector<MeshExporter> list = {
+      {"stl", "stl", [](auto& p, auto& m, auto& o) { writeStl(p, m, o.ascii_stl); }},
+      {"obj", "obj", [](auto& p, auto& m, auto&) { writeObj(p, m); }},
+      {"ply", "ply", [](auto& p, auto& m, auto&) { writePly(p, m); }},
+      {"3mf", "3mf", [](auto& p, auto& m, auto& o) { write3mf(p, m, o.name); }},
+  };
+  return list;
+}
+
+std::vector<ExportedFile> exportMesh(const std::string& dir, const std::string& stem,
+                                     const TriMesh& mesh, const ExportOptions& opts) {
+  const std::vector<MeshExporter>& list = meshExporters();
+  std::vector<ExportedFile> files(list.size());
+  tbb::parallel_for(size_t(0), list.size(), [&](size_t i) {
+    files[i] = {list[i].format, stem + "." + list[i].extension};
+    list[i].write(dir + "/" + files[i].path, mesh, opts);
+  });
+  return files;
 }
 
 }  // namespace caustica

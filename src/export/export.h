@@ -3,12 +3,42 @@
 // and EXR with its scale beside it) for CNC relief workflows. STL lives in meshio/.
 #pragma once
 
+#include <functional>
 #include <string>
+#include <vector>
 
 #include "core/mesh.h"
 #include "geometry/facets.h"
 
 namespace caustica {
+
+/// A file written for a solid, by format ("stl", "obj", ...), relative to the output folder.
+struct ExportedFile {
+  std::string format;
+  std::string path;
+};
+
+struct ExportOptions {
+  bool ascii_stl = false;
+  std::string name = "caustica caustic object";  ///< the object's name where a format keeps one
+};
+
+/// A mesh format: its key, its file extension and its writer (atomic, mm).
+struct MeshExporter {
+  std::string format;
+  std::string extension;
+  std::function<void(const std::string& path, const TriMesh& mesh, const ExportOptions& opts)>
+      write;
+};
+
+/// Every mesh format caustica writes (STL, OBJ, PLY, 3MF). Adding a format is one line here
+/// and its writer; every stage that makes a solid writes every format.
+const std::vector<MeshExporter>& meshExporters();
+
+/// Writes `mesh` as DIR/STEM.<extension> in every format, in parallel (each writer sequential).
+/// Returns the files, relative to `dir`, in the list's order.
+std::vector<ExportedFile> exportMesh(const std::string& dir, const std::string& stem,
+                                     const TriMesh& mesh, const ExportOptions& opts);
 
 /// OBJ with a "# units: mm" comment (OpenMesh's writer).
 void writeObj(const std::string& path, const TriMesh& mesh);

@@ -226,7 +226,7 @@ class SolidBuilder {
 
   /// Emits a planar convex polygon (vertex loop, corners flagged) as triangles facing `out`.
   /// Loops whose sides carry extra collinear points are fanned from their centroid.
-  void emitPolygon(std::vector<LoopEntry> loop, const Vec3& out, bool is_wall) {
+  void emitPolygon(std::vector<LoopEntry> loop, const Vec3& out, Face face) {
     // Drop repeated vertices (zero-height wall ends collapse that way).
     std::vector<LoopEntry> clean;
     for (const LoopEntry& e : loop)
@@ -238,7 +238,8 @@ class SolidBuilder {
           cross(mesh_.vertices[b] - mesh_.vertices[a], mesh_.vertices[c] - mesh_.vertices[a]);
       if (dot(n, out) < 0) std::swap(b, c);
       mesh_.triangles.push_back({a, b, c});
-      if (is_wall) ++stats_.walls_triangles;
+      mesh_.faces.push_back(face);
+      if (face == Face::Wall) ++stats_.walls_triangles;
     };
     size_t corners = 0;
     bool inserted = false;
@@ -361,7 +362,7 @@ class SolidBuilder {
       if (k == 0)
         for (uint32_t v : columnBetween(gi0, gj0, zB0, zA0)) loop.push_back({v, Kind::Inserted});
       const size_t before = mesh_.triangles.size();
-      emitPolygon(loop, out, ca >= 0 && cb >= 0);
+      emitPolygon(loop, out, ca >= 0 && cb >= 0 ? Face::Wall : Face::Side);
       for (size_t t = before; t < mesh_.triangles.size(); ++t) {
         const auto& tri = mesh_.triangles[t];
         const double area = 0.5 * length(cross(mesh_.vertices[tri[1]] - mesh_.vertices[tri[0]],
@@ -418,7 +419,7 @@ class SolidBuilder {
         if (m != a && m != b) in_facet[m] = false;
         if (m == b) break;
       }
-      emitPolygon(floor, up, false);
+      emitPolygon(floor, up, Face::Front);
     }
     std::vector<LoopEntry> facet;
     for (size_t k = 0; k < n; ++k)
@@ -427,7 +428,7 @@ class SolidBuilder {
         if (e.kind == Kind::NotchPoint) e.kind = Kind::Corner;
         facet.push_back(e);
       }
-    emitPolygon(facet, up, false);
+    emitPolygon(facet, up, Face::Front);
   }
 
   void bottom() {
@@ -450,7 +451,7 @@ class SolidBuilder {
     for (LoopEntry& e : loop)
       for (uint32_t cv : corners)
         if (e.v == cv) e.kind = Kind::Corner;
-    emitPolygon(loop, {0, 0, -1}, false);
+    emitPolygon(loop, {0, 0, -1}, Face::Back);
   }
 
   const FacetField& f_;

@@ -28,4 +28,11 @@ std::vector<Target> loadTargets(const Scene& scene) {
   return targets;
 }
 
+std::vector<Receiver> receiversOf(const std::vector<Target>& targets) {
+  std::vector<Receiver> out;
+  out.reserve(targets.size());
+  for (const Target& t : targets) out.push_back(t.receiver);
+  return out;
+}
+
 }  // namespace caustica

@@ -14,6 +14,9 @@ struct Target {
   Image pmf;  ///< receiver.res_x x receiver.res_y, sums to 1
 };
 
+/// The targets' receivers, in order.
+std::vector<Receiver> receiversOf(const std::vector<Target>& targets);
+
 /// Loads and resamples every pattern's image. Throws InputError naming the pattern and file for
 /// missing, unreadable, all-zero or non-finite images.
 std::vector<Target> loadTargets(const Scene& scene);

@@ -239,182 +239,207 @@ TriMesh readOff(const std::string& path) {
   return mesh;
 }
 
-/// PLY (ASCII and binary, either byte order), read by caustica itself: OpenMesh 9's PLY reader
-/// loops forever on some malformed headers (found by fuzzing). Reads the vertex element's
-/// x, y, z and the face element's vertex index list; other elements and properties are skipped.
-TriMesh readPly(const std::string& path) {
-  const std::string data = readAll(path);
-  auto bad = [&](const std::string& what) { return InputError(path + ": malformed PLY: " + what); };
-  const size_t end = data.find("end_header");
-  if (data.rfind("ply", 0) != 0 || end == std::string::npos)
-    throw bad("needs 'ply' first and an 'end_header'");
-  size_t body = data.find('\n', end);
-  if (body == std::string::npos) throw bad("nothing after end_header");
-  ++body;
-  struct Property {
-    std::string name, type, count_type;  // count_type set for lists
-  };
-  struct Element {
-    std::string name;
-    double count = 0;
-    std::vector<Property> props;
-  };
-  std::vector<Element> elements;
+struct PlyProperty {
+  std::string name, type, count_type;  // count_type set for lists
+};
+
+struct PlyElement {
+  std::string name;
+  double count = 0;
+  std::vector<PlyProperty> props;
+};
+
+struct PlyHeader {
   std::string format;
-  std::istringstream header(data.substr(0, end));
-  std::string line;
-  std::getline(header, line);
+  std::vector<PlyElement> elements;
+  double claimed = 0;  ///< elements in all, as the header says
+};
+
+InputError malformedPly(const std::string& path, const std::string& what) {
+  return InputError(path + ": malformed PLY: " + what);
+}
+
+PlyHeader parsePlyHeader(const std::string& path, const std::string& text) {
   static const std::set<std::string> kTypes = {
       "char", "uchar", "short", "ushort", "int",   "uint",   "float",   "double",
       "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
-  double claimed = 0;
+  PlyHeader h;
+  std::istringstream header(text);
+  std::string line;
+  std::getline(header, line);
   while (std::getline(header, line)) {
     std::istringstream ls(line);
     std::string key;
     ls >> key;
     if (key == "format") {
       std::string version;
-      ls >> format >> version;
-      if (format != "ascii" && format != "binary_little_endian" && format != "binary_big_endian")
-        throw bad("unknown format '" + format.substr(0, 30) + "'");
+      ls >> h.format >> version;
+      if (h.format != "ascii" && h.format != "binary_little_endian" &&
+          h.format != "binary_big_endian")
+        throw malformedPly(path, "unknown format '" + h.format.substr(0, 30) + "'");
     } else if (key == "element") {
-      Element e;
+      PlyElement e;
       ls >> e.name >> e.count;
       if (!ls || e.count < 0 || e.count != std::floor(e.count))
-        throw bad("'" + line.substr(0, 60) + "'");
-      claimed += e.count;
-      elements.push_back(e);
+        throw malformedPly(path, "'" + line.substr(0, 60) + "'");
+      h.claimed += e.count;
+      h.elements.push_back(e);
     } else if (key == "property") {
-      if (elements.empty()) throw bad("a property before any element");
-      Property p;
+      if (h.elements.empty()) throw malformedPly(path, "a property before any element");
+      PlyProperty p;
       ls >> p.type;
       if (p.type == "list") {
         ls >> p.count_type >> p.type;
         if (!kTypes.count(p.count_type))
-          throw bad("unknown type '" + p.count_type.substr(0, 20) + "'");
+          throw malformedPly(path, "unknown type '" + p.count_type.substr(0, 20) + "'");
       }
       ls >> p.name;
-      if (!ls || !kTypes.count(p.type)) throw bad("'" + line.substr(0, 60) + "'");
-      elements.back().props.push_back(p);
+      if (!ls || !kTypes.count(p.type)) throw malformedPly(path, "'" + line.substr(0, 60) + "'");
+      h.elements.back().props.push_back(p);
     } else if (key != "comment" && key != "obj_info" && !key.empty()) {
-      throw bad("unknown keyword '" + key.substr(0, 40) + "'");
+      throw malformedPly(path, "unknown keyword '" + key.substr(0, 40) + "'");
     }
   }
-  if (format.empty()) throw bad("no format line");
-  if (claimed > double(data.size() - body) + 1)
-    throw InputError(path + ": header claims " + countText(claimed) +
-                     " elements but the file has only " + std::to_string(data.size()) + " bytes");
-  const bool ascii = format == "ascii";
-  const bool swap = format == "binary_big_endian";
-  size_t pos = body;
-  std::istringstream text(ascii ? data.substr(body) : std::string());
-  auto size_of = [](const std::string& t) -> size_t {
+  if (h.format.empty()) throw malformedPly(path, "no format line");
+  return h;
+}
+
+/// The values of a PLY body one by one, in its format (text, or binary in either byte order).
+class PlyValues {
+ public:
+  PlyValues(const std::string& path, const std::string& data, size_t body,
+            const std::string& format)
+      : path_(path),
+        data_(data),
+        pos_(body),
+        ascii_(format == "ascii"),
+        swap_(format == "binary_big_endian"),
+        text_(ascii_ ? data.substr(body) : std::string()) {}
+
+  double next(const std::string& t) {
+    if (ascii_) {
+      double v;
+      if (!(text_ >> v)) throw malformedPly(path_, "data ends early or is not numbers");
+      return v;
+    }
+    const size_t n = sizeOf(t);
+    if (pos_ + n > data_.size()) throw malformedPly(path_, "data ends early (truncated)");
+    unsigned char b[8];
+    std::memcpy(b, data_.data() + pos_, n);
+    pos_ += n;
+    if (swap_) std::reverse(b, b + n);
+    if (t == "char" || t == "int8") return double(int8_t(b[0]));
+    if (t == "uchar" || t == "uint8") return double(b[0]);
+    if (t == "short" || t == "int16") return as<int16_t>(b);
+    if (t == "ushort" || t == "uint16") return as<uint16_t>(b);
+    if (t == "int" || t == "int32") return as<int32_t>(b);
+    if (t == "uint" || t == "uint32") return as<uint32_t>(b);
+    if (t == "float" || t == "float32") return as<float>(b);
+    return as<double>(b);
+  }
+
+ private:
+  static size_t sizeOf(const std::string& t) {
     if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
     if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
     if (t == "double" || t == "float64") return 8;
     return 4;
-  };
-  auto read_value = [&](const std::string& t) -> double {
-    if (ascii) {
-      double v;
-      if (!(text >> v)) throw bad("data ends early or is not numbers");
-      return v;
+  }
+  template <class T>
+  static double as(const unsigned char* b) {
+    T v;
+    std::memcpy(&v, b, sizeof v);
+    return double(v);
+  }
+
+  const std::string& path_;
+  const std::string& data_;
+  size_t pos_;
+  bool ascii_, swap_;
+  std::istringstream text_;
+};
+
+/// Reads one element's items: vertices (x, y, z) and faces (their index list, fanned into
+/// triangles) go into `mesh`; everything else is read past.
+void readPlyElement(const std::string& path, const PlyElement& e, PlyValues& values,
+                    TriMesh& mesh) {
+  const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
+  int ix = -1, iy = -1, iz = -1, ilist = -1;
+  for (size_t k = 0; k < e.props.size(); ++k) {
+    const PlyProperty& p = e.props[k];
+    if (is_vertex && p.count_type.empty()) {
+      if (p.name == "x") ix = int(k);
+      if (p.name == "y") iy = int(k);
+      if (p.name == "z") iz = int(k);
     }
-    const size_t n = size_of(t);
-    if (pos + n > data.size()) throw bad("data ends early (truncated)");
-    unsigned char b[8];
-    std::memcpy(b, data.data() + pos, n);
-    pos += n;
-    if (swap) std::reverse(b, b + n);
-    if (t == "char" || t == "int8") return double(int8_t(b[0]));
-    if (t == "uchar" || t == "uint8") return double(b[0]);
-    if (t == "short" || t == "int16") {
-      int16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    if (t == "ushort" || t == "uint16") {
-      uint16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    if (t == "int" || t == "int32") {
-      int32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    if (t == "uint" || t == "uint32") {
-      uint32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    if (t == "float" || t == "float32") {
-      float v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    double v;
-    std::memcpy(&v, b, 8);
-    return v;
-  };
-  TriMesh mesh;
-  bool have_vertices = false, have_faces = false;
-  for (const Element& e : elements) {
-    const bool is_vertex = e.name == "vertex", is_face = e.name == "face";
-    int ix = -1, iy = -1, iz = -1, ilist = -1;
+    if (is_face && !p.count_type.empty() &&
+        (p.name == "vertex_indices" || p.name == "vertex_index"))
+      ilist = int(k);
+  }
+  if (is_vertex && (ix < 0 || iy < 0 || iz < 0))
+    throw malformedPly(path, "the vertex element needs x, y and z");
+  if (is_face && ilist < 0)
+    throw malformedPly(path, "the face element needs a vertex_indices list");
+  std::vector<uint32_t> face;
+  for (size_t item = 0; item < size_t(e.count); ++item) {
+    Vec3 v;
     for (size_t k = 0; k < e.props.size(); ++k) {
-      const Property& p = e.props[k];
-      if (is_vertex && p.count_type.empty()) {
-        if (p.name == "x") ix = int(k);
-        if (p.name == "y") iy = int(k);
-        if (p.name == "z") iz = int(k);
+      const PlyProperty& p = e.props[k];
+      if (p.count_type.empty()) {
+        const double val = values.next(p.type);
+        if (int(k) == ix) v.x = val;
+        if (int(k) == iy) v.y = val;
+        if (int(k) == iz) v.z = val;
+        continue;
       }
-      if (is_face && !p.count_type.empty() &&
-          (p.name == "vertex_indices" || p.name == "vertex_index"))
-        ilist = int(k);
+      const double n = values.next(p.count_type);
+      if (n < 0 || n > 1e6 || n != std::floor(n))
+        throw malformedPly(path, "a list length of " + std::to_string(n));
+      face.clear();
+      for (size_t m = 0; m < size_t(n); ++m) {
+        const double idx = values.next(p.type);
+        if (int(k) != ilist) continue;
+        if (idx < 0 || idx >= double(mesh.vertices.size()) || idx != std::floor(idx))
+          throw malformedPly(path, "face " + std::to_string(item) + " names a missing vertex");
+        face.push_back(uint32_t(idx));
+      }
+      if (int(k) != ilist) continue;
+      if (face.size() < 3)
+        throw malformedPly(path, "face " + std::to_string(item) + " has fewer than 3 vertices");
+      for (size_t m = 1; m + 1 < face.size(); ++m)
+        mesh.triangles.push_back({face[0], face[m], face[m + 1]});
     }
-    if (is_vertex && (ix < 0 || iy < 0 || iz < 0)) throw bad("the vertex element needs x, y and z");
-    if (is_face && ilist < 0) throw bad("the face element needs a vertex_indices list");
-    have_vertices |= is_vertex;
-    have_faces |= is_face;
-    std::vector<uint32_t> face;
-    for (size_t item = 0; item < size_t(e.count); ++item) {
-      Vec3 v;
-      for (size_t k = 0; k < e.props.size(); ++k) {
-        const Property& p = e.props[k];
-        if (!p.count_type.empty()) {
-          const double n = read_value(p.count_type);
-          if (n < 0 || n > 1e6 || n != std::floor(n))
-            throw bad("a list length of " + std::to_string(n));
-          face.clear();
-          for (size_t m = 0; m < size_t(n); ++m) {
-            const double idx = read_value(p.type);
-            if (int(k) == ilist) {
-              if (idx < 0 || idx >= double(mesh.vertices.size()) || idx != std::floor(idx))
-                throw bad("face " + std::to_string(item) + " names a missing vertex");
-              face.push_back(uint32_t(idx));
-            }
-          }
-          if (int(k) == ilist) {
-            if (face.size() < 3)
-              throw bad("face " + std::to_string(item) + " has fewer than 3 vertices");
-            for (size_t m = 1; m + 1 < face.size(); ++m)
-              mesh.triangles.push_back({face[0], face[m], face[m + 1]});
-          }
-        } else {
-          const double val = read_value(p.type);
-          if (int(k) == ix) v.x = val;
-          if (int(k) == iy) v.y = val;
-          if (int(k) == iz) v.z = val;
-        }
-      }
-      if (is_vertex) {
-        checkVertex(path, v, 0);
-        mesh.vertices.push_back(v);
-      }
+    if (is_vertex) {
+      checkVertex(path, v, 0);
+      mesh.vertices.push_back(v);
     }
   }
-  if (!have_vertices || !have_faces) throw bad("needs a vertex and a face element");
+}
+
+/// PLY (ASCII and binary, either byte order), read by caustica itself: OpenMesh 9's PLY reader
+/// loops forever on some malformed headers (found by fuzzing). Reads the vertex element's
+/// x, y, z and the face element's vertex index list; other elements and properties are skipped.
+TriMesh readPly(const std::string& path) {
+  const std::string data = readAll(path);
+  const size_t end = data.find("end_header");
+  if (data.rfind("ply", 0) != 0 || end == std::string::npos)
+    throw malformedPly(path, "needs 'ply' first and an 'end_header'");
+  size_t body = data.find('\n', end);
+  if (body == std::string::npos) throw malformedPly(path, "nothing after end_header");
+  ++body;
+  const PlyHeader h = parsePlyHeader(path, data.substr(0, end));
+  if (h.claimed > double(data.size() - body) + 1)
+    throw InputError(path + ": header claims " + countText(h.claimed) +
+                     " elements but the file has only " + std::to_string(data.size()) + " bytes");
+  PlyValues values(path, data, body, h.format);
+  TriMesh mesh;
+  bool have_vertices = false, have_faces = false;
+  for (const PlyElement& e : h.elements) {
+    readPlyElement(path, e, values, mesh);
+    have_vertices |= e.name == "vertex";
+    have_faces |= e.name == "face";
+  }
+  if (!have_vertices || !have_faces) throw malformedPly(path, "needs a vertex and a face element");
   if (mesh.triangles.empty()) throw InputError(path + ": mesh has no faces");
   return mesh;
 }

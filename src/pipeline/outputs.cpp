@@ -58,6 +58,15 @@ StageResult evaluateTrace(const std::string& name, TraceResult tr,
   return s;
 }
 
+StageResult traceStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
+                       const std::vector<Target>& targets, bool start_inside,
+                       std::ostream* progress) {
+  const Tracer tracer(mesh);
+  return evaluateTrace(
+      name, tracer.trace(receiversOf(targets), traceOptionsFor(scene, start_inside, progress)),
+      targets);
+}
+
 StageResult evaluateModel(const std::string& name, std::vector<Image> renders,
                           const std::vector<Target>& targets) {
   StageResult s;
@@ -101,55 +110,6 @@ void writeStageImages(const std::string& dir, const StageResult& stage,
       writePngRgb(base + "_context.png", c.width, c.height, rgb);
     }
   }
-}
-
-nlohmann::json meshJson(const MeshCheck& m) {
-  return {{"closed", m.closed},
-          {"manifold", m.manifold && m.polygon_mesh},
-          {"outward", m.outward},
-          {"self_intersections", m.self_intersections},
-          {"degenerate_faces", m.degenerate_faces},
-          {"components", m.components},
-          {"volume_mm3", m.volume_mm3},
-          {"area_mm2", m.area_mm2},
-          {"vertices", m.vertices},
-          {"triangles", m.triangles}};
-}
-
-nlohmann::json stageJson(const StageResult& s, const std::vector<Target>& targets) {
-  nlohmann::json j;
-  j["name"] = s.name;
-  j["seconds"] = s.seconds;
-  j["traced"] = s.traced;
-  if (s.trace_reused) j["trace_reused"] = true;
-  j["patterns"] = nlohmann::json::array();
-  for (size_t k = 0; k < s.patterns.size(); ++k) {
-    const PatternMetrics& m = s.patterns[k];
-    j["patterns"].push_back({{"name", targets[k].receiver.name},
-                             {"rel_l2", m.rel_l2},
-                             {"rmse", m.rmse},
-                             {"psnr", m.psnr},
-                             {"ssim", m.ssim},
-                             {"efficiency", m.efficiency}});
-  }
-  if (s.traced) {
-    const FluxBudget& b = s.budget;
-    nlohmann::json landed = nlohmann::json::object();
-    for (size_t k = 0; k < b.landed.size(); ++k) landed[targets[k].receiver.name] = b.landed[k];
-    j["trace_seconds"] = s.trace_seconds;
-    j["paths"] = s.paths;
-    j["segments"] = s.segments;
-    j["flux"] = {{"incident", b.incident},     {"missed", b.missed},
-                 {"entered", b.entered},       {"reflected_back", b.reflected_back},
-                 {"forward", b.forward},       {"trapped", b.trapped},
-                 {"negligible", b.negligible}, {"lost_in_glass", b.lost_in_glass},
-                 {"wall_hits", b.wall_hits},   {"landed", landed}};
-  }
-  return j;
-}
-
-void writeJson(const std::string& path, const nlohmann::json& j) {
-  writeFileAtomically(path, [&](std::ostream& out) { out << j.dump(2) << '\n'; });
 }
 
 std::string formatStageTable(const std::vector<StageResult>& stages,

@@ -1,8 +1,7 @@
 // What every command writes and prints about a traced stage: metrics per pattern, the flux
-// budget, images (render, error, context), and the metrics JSON.
+// budget and images (render, error, context). Serialised by pipeline/serialize.h.
 #pragma once
 
-#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -35,6 +34,12 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
 StageResult evaluateTrace(const std::string& name, TraceResult tr,
                           const std::vector<Target>& targets);
 
+/// Traces `mesh` in the scene's frame and measures it against the targets: the stage called
+/// `name`. `start_inside` for an open sheet of facets; with `progress`, shown there.
+StageResult traceStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
+                       const std::vector<Target>& targets, bool start_inside = false,
+                       std::ostream* progress = nullptr);
+
 /// Metrics of the fast model's images (flux as a fraction of the light inside the glass).
 StageResult evaluateModel(const std::string& name, std::vector<Image> renders,
                           const std::vector<Target>& targets);
@@ -45,14 +50,6 @@ void writeTargetImages(const std::string& dir, const std::vector<Target>& target
 /// DIR/<pattern>_render.exr (linear flux), _render.png, _error.png and _context.png.
 void writeStageImages(const std::string& dir, const StageResult& stage,
                       const std::vector<Target>& targets);
-
-/// The CGAL mesh check as metrics.json holds it.
-nlohmann::json meshJson(const MeshCheck& m);
-
-nlohmann::json stageJson(const StageResult& stage, const std::vector<Target>& targets);
-
-/// Writes JSON to `path` atomically, pretty-printed.
-void writeJson(const std::string& path, const nlohmann::json& j);
 
 /// A fixed-width table: stage, seconds, then rel_l2 / ssim / efficiency per pattern.
 std::string formatStageTable(const std::vector<StageResult>& stages,

@@ -1,13 +1,13 @@
-#include <chrono>
-
 #include "core/atomic_file.h"
 #include "meshio/mesh_io.h"
 #include "pipeline/jobs.h"
+#include "pipeline/serialize.h"
+#include "solver/registry.h"
 
 namespace caustica {
 
 TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
-  const Scene scene = loadScene(opts.scene);
+  const Scene scene = loadScene(opts.scene, solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   TriMesh mesh = readMesh(opts.mesh);
   TraceJobResult res;
@@ -17,13 +17,7 @@ TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
     log << "note: " << opts.mesh << " is oriented inward; traced with its triangles flipped\n";
   }
   ensureDirectory(opts.out_dir);
-  std::vector<Receiver> receivers;
-  for (const Target& t : targets) receivers.push_back(t.receiver);
-  Tracer tracer(mesh);
-  res.stage = evaluateTrace(
-      "trace",
-      tracer.trace(receivers, traceOptionsFor(scene, false, opts.progress ? &log : nullptr)),
-      targets);
+  res.stage = traceStage("trace", mesh, scene, targets, false, opts.progress ? &log : nullptr);
   writeTargetImages(opts.out_dir, targets);
   writeStageImages(opts.out_dir, res.stage, targets);
   nlohmann::json j;
@@ -31,7 +25,7 @@ TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
   j["scene"] = opts.scene;
   j["triangles"] = mesh.triangles.size();
   j["flipped"] = res.flipped;
-  j["stages"] = nlohmann::json::array({stageJson(res.stage, targets)});
+  j["stages"] = nlohmann::json::array({toJson(res.stage, targets)});
   writeJson(opts.out_dir + "/metrics.json", j);
   log << formatStageTable({res.stage}, targets);
   return res;

@@ -1,10 +1,10 @@
 // The mesh quality report: what a fabricator needs to accept a mesh (validity, thickness,
-// steps, tilts, triangle quality, millability, printing notes) and, given a scene, how well it
-// throws its patterns. Written as report.json, one self-contained report.html (images
-// embedded) and report.md. Works on any mesh, broken ones too.
+// steps, tilts, triangle quality, millability, printing notes), as typed data. Works on any
+// mesh, broken ones too. The report files are written from a Document (report/document.h);
+// pipeline/report_content.cpp assembles it, pipeline/serialize.h writes report.json.
 #pragma once
 
-#include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,18 +22,42 @@ struct ReportOptions {
   const MeshCheck* check = nullptr;
 };
 
-/// Mesh and fabrication sections of the report (CGAL checks, probes with Embree).
-nlohmann::json analyseMesh(const TriMesh& mesh, const ReportOptions& opts);
-
-/// One traced stage for the fidelity section: its metrics (as metrics.json holds a stage) and
-/// per pattern the image files (target, render, error), relative to the report's folder.
-struct FidelityStage {
-  nlohmann::json metrics;
-  std::vector<std::vector<std::string>> images;  ///< per pattern: target, render, error paths
+/// Front area in one 2-degree bin of facet tilt.
+struct TiltBin {
+  double from_deg = 0, to_deg = 0, area_fraction = 0;
 };
 
-/// Writes DIR/report.json, DIR/report.html and DIR/report.md.
-void writeReport(const std::string& dir, const std::string& title,
-                 const nlohmann::json& mesh_and_fab, const std::vector<FidelityStage>& fidelity);
+/// What a ball-end tool milling from above leaves (grey morphology on the probed top surface).
+struct MillingCheck {
+  double tool_radius_mm = 0, probe_pitch_mm = 0, milling_pitch_mm = 0;
+  double uncut_area_fraction = 0, max_uncut_depth_mm = 0;
+  std::string note;
+};
+
+struct FabricationReport {
+  std::optional<double> min_thickness_mm;  ///< empty when no probe crossed the mesh twice
+  double max_step_mm = 0, mean_step_mm = 0;
+  double front_area_mm2 = 0, wall_area_mm2 = 0, wall_area_fraction = 0;
+  double critical_angle_deg = 0, front_beyond_critical_fraction = 0;
+  std::vector<TiltBin> tilt_histogram;  ///< non-empty bins only
+  double min_triangle_angle_deg = 180, max_aspect_ratio = 0;
+  size_t zero_area_triangles = 0;
+  bool heightfield = false;  ///< every vertical probe that hit crossed the surface twice
+  int probe_grid = 0;
+  size_t probes_hit = 0, probes_not_two_crossings = 0;
+  std::optional<MillingCheck> milling;
+  std::vector<std::string> notes;  ///< for the fabricator, in words
+};
+
+struct MeshReport {
+  MeshCheck check;
+  FabricationReport fabrication;
+};
+
+/// Mesh and fabrication sections of the report (CGAL checks, probes with Embree).
+MeshReport analyseMesh(const TriMesh& mesh, const ReportOptions& opts);
+
+/// "outward", "inward" or "unknown (not closed)".
+std::string orientationOf(const MeshCheck& c);
 
 }  // namespace caustica

@@ -1,5 +1,6 @@
 #include "scene/scene.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -118,6 +119,85 @@ class FieldReader {
   std::set<std::string> seen_;
 };
 
+/// The scene file's reader as the solvers see it (scene/settings.h).
+class JsonSettingsReader final : public SettingsReader {
+ public:
+  JsonSettingsReader(const json& obj, std::string path, const std::string& file)
+      : r_(obj, path, file), file_(file) {}
+
+  bool has(const std::string& key) const override { return r_.has(key); }
+  double number(const std::string& key, double lo, double hi, bool lo_open, const char* allowed,
+                double def) override {
+    return r_.number(key, lo, hi, lo_open, allowed, def);
+  }
+  int integer(const std::string& key, int lo, int hi, const char* allowed, int def) override {
+    return r_.integer(key, lo, hi, allowed, def);
+  }
+  std::string choice(const std::string& key, const std::vector<std::string>& choices,
+                     const std::string& def) override {
+    std::string allowed;
+    for (size_t i = 0; i < choices.size(); ++i)
+      allowed += (i == 0                    ? ""
+                  : i + 1 == choices.size() ? " or "
+                                            : ", ") +
+                 ("\"" + choices[i] + "\"");
+    const std::string v = r_.string(key, allowed.c_str(), def);
+    if (std::find(choices.begin(), choices.end(), v) == choices.end())
+      r_.fail(r_.full(key), v, allowed);
+    return v;
+  }
+  bool boolean(const std::string& key, bool def) override {
+    if (!r_.has(key)) return def;
+    const json& v = r_.raw(key);
+    if (!v.is_boolean()) r_.fail(r_.full(key), v, "true or false");
+    return v.get<bool>();
+  }
+  uint64_t unsignedInteger(const std::string& key, uint64_t def) override {
+    if (!r_.has(key)) return def;
+    const json& v = r_.raw(key);
+    if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<int64_t>() >= 0))
+      r_.fail(r_.full(key), v, "a non-negative integer");
+    return v.get<uint64_t>();
+  }
+  std::unique_ptr<SettingsReader> object(const std::string& key) override {
+    const json& v = r_.raw(key);
+    return std::make_unique<JsonSettingsReader>(v, r_.full(key), file_);
+  }
+  void rejectUnknown(const std::string& known) const override { r_.rejectUnknown(known.c_str()); }
+
+  FieldReader& fields() { return r_; }
+
+ private:
+  FieldReader r_;
+  const std::string& file_;
+};
+
+/// Writes settings into a JSON object.
+class JsonSettingsWriter final : public SettingsWriter {
+ public:
+  explicit JsonSettingsWriter(json& j) : j_(j) {}
+  void number(const std::string& key, double v) override { j_[key] = v; }
+  void integer(const std::string& key, int64_t v) override { j_[key] = v; }
+  void string(const std::string& key, const std::string& v) override { j_[key] = v; }
+  void boolean(const std::string& key, bool v) override { j_[key] = v; }
+  SettingsWriter& object(const std::string& key) override {
+    j_[key] = json::object();
+    child_ = std::make_unique<JsonSettingsWriter>(j_[key]);
+    return *child_;
+  }
+
+ private:
+  json& j_;
+  std::unique_ptr<JsonSettingsWriter> child_;
+};
+
+json settingsJson(const SolverSpec& s) {
+  json j = json::object();
+  JsonSettingsWriter w(j);
+  if (s.settings) s.settings->write(w);
+  return j;
+}
+
 void parseObject(FieldReader& r, ObjectSpec& o) {
   o.width = r.number("width", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
   o.height = r.number("height", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
@@ -208,35 +288,15 @@ void parseTrace(FieldReader& r, TraceSpec& t) {
   r.rejectUnknown("rays_per_cell, max_depth, seed, min_flux");
 }
 
-void parseSolver(FieldReader& r, SolverSpec& s, const std::string& source) {
-  s.name_given = r.has("name");
-  s.name = r.string("name", "\"joint-pmf\" or \"lbfgs\"", s.name);
-  if (s.name != "joint-pmf" && s.name != "lbfgs")
-    r.fail(r.full("name"), s.name, "\"joint-pmf\" or \"lbfgs\"");
-  s.mode = r.string("mode", "\"sample\" or \"mode\"", s.mode);
-  if (s.mode != "sample" && s.mode != "mode")
-    r.fail(r.full("mode"), s.mode, "\"sample\" or \"mode\"");
-  if (r.has("seed")) {
-    const json& v = r.raw("seed");
-    if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<int64_t>() >= 0))
-      r.fail(r.full("seed"), v, "a non-negative integer");
-    s.seed = v.get<uint64_t>();
-  }
-  s.iterations = r.integer("iterations", 1, 100000, "an integer in [1, 100000]", s.iterations);
-  s.smoothness = r.number("smoothness", 0, 1e6, false, "a weight in [0, 1000000]", s.smoothness);
-  s.guide_smoothness =
-      r.number("guide_smoothness", 0, 1e6, false, "a weight in [0, 1000000]", s.guide_smoothness);
-  if (r.has("placement")) {
-    FieldReader pr(r.raw("placement"), r.full("placement"), source);
-    s.place_receivers = true;
-    s.max_shift = pr.number("max_shift", 0, 1, false, "a fraction of the pattern's size in [0, 1]",
-                            s.max_shift);
-    s.max_distance_change =
-        pr.number("max_distance_change", 0, 0.9, false,
-                  "a fraction of the pattern's distance in [0, 0.9]", s.max_distance_change);
-    pr.rejectUnknown("max_shift, max_distance_change");
-  }
-  r.rejectUnknown("name, mode, seed, iterations, smoothness, guide_smoothness, placement");
+void parseSolver(JsonSettingsReader& r, SolverSpec& s, const SolverCatalog& solvers) {
+  FieldReader& f = r.fields();
+  s.name_given = f.has("name");
+  const std::vector<std::string> names = solvers.names();
+  s.name = r.choice("name", names, names.front());
+  s.seed = r.unsignedInteger("seed", s.seed);
+  s.settings = solvers.parse(s.name, r);
+  r.rejectUnknown("name, seed, " + solvers.fields(s.name) + " (the settings of solver \"" + s.name +
+                  "\")");
 }
 
 void parseMesh(FieldReader& r, MeshSpec& m) {
@@ -312,7 +372,8 @@ void parseOptimize(FieldReader& r, OptimizeSpec& o, const std::string& source) {
 
 }  // namespace
 
-Scene parseScene(const std::string& text, const std::string& source, const std::string& base_dir) {
+Scene parseScene(const std::string& text, const std::string& source, const std::string& base_dir,
+                 const SolverCatalog& solvers) {
   json root;
   try {
     root = json::parse(text);
@@ -348,9 +409,10 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
     FieldReader r(top.raw("trace"), "trace", source);
     parseTrace(r, scene.trace);
   }
-  if (top.has("solver")) {
-    FieldReader r(top.raw("solver"), "solver", source);
-    parseSolver(r, scene.solver, source);
+  {
+    const json no_solver = json::object();
+    JsonSettingsReader r(top.has("solver") ? top.raw("solver") : no_solver, "solver", source);
+    parseSolver(r, scene.solver, solvers);
   }
   if (top.has("mesh")) {
     FieldReader r(top.raw("mesh"), "mesh", source);
@@ -364,7 +426,7 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
   return scene;
 }
 
-Scene loadScene(const std::string& path) {
+Scene loadScene(const std::string& path, const SolverCatalog& solvers) {
   std::error_code ec;
   if (!fs::exists(path, ec)) throw InputError(path + ": scene file does not exist");
   if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not a scene file");
@@ -374,7 +436,7 @@ Scene loadScene(const std::string& path) {
   ss << in.rdbuf();
   if (ss.str().size() > (64u << 20)) throw InputError(path + ": scene file is larger than 64 MiB");
   fs::path base = fs::absolute(fs::path(path)).parent_path();
-  return parseScene(ss.str(), path, base.string());
+  return parseScene(ss.str(), path, base.string(), solvers);
 }
 
 std::string sceneToJson(const Scene& s, const std::string& base_dir) {
@@ -409,15 +471,9 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                 {"max_depth", s.trace.max_depth},
                 {"seed", s.trace.seed},
                 {"min_flux", s.trace.min_flux}};
-  j["solver"] = {{"name", s.solver.name},
-                 {"mode", s.solver.mode},
-                 {"seed", s.solver.seed},
-                 {"iterations", s.solver.iterations},
-                 {"smoothness", s.solver.smoothness},
-                 {"guide_smoothness", s.solver.guide_smoothness}};
-  if (s.solver.place_receivers)
-    j["solver"]["placement"] = {{"max_shift", s.solver.max_shift},
-                                {"max_distance_change", s.solver.max_distance_change}};
+  j["solver"] = settingsJson(s.solver);
+  j["solver"]["name"] = s.solver.name;
+  j["solver"]["seed"] = s.solver.seed;
   j["mesh"] = {{"smooth", s.mesh.smooth}, {"smooth_tolerance", s.mesh.smooth_tolerance}};
   const PlacementSpec& pl = s.optimize.placement;
   const ShapeSpec& sh = s.optimize.shape;
@@ -436,6 +492,23 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                      {"max_miss_fraction", sh.max_miss_fraction},
                      {"iterations", sh.iterations}}}};
   return j.dump(2) + "\n";
+}
+
+void setSolver(Scene& scene, const SolverCatalog& solvers, const std::string& name) {
+  const json none = json::object();
+  JsonSettingsReader r(none, "solver", scene.path);
+  scene.solver.name = name;
+  scene.solver.settings = solvers.parse(name, r);
+}
+
+void overrideSolverSetting(Scene& scene, const SolverCatalog& solvers, const std::string& field,
+                           const std::string& value, const std::string& option) {
+  json j = settingsJson(scene.solver);
+  j[field] = value;
+  JsonSettingsReader r(j, "solver", option);
+  scene.solver.settings = solvers.parse(scene.solver.name, r);
+  r.rejectUnknown(solvers.fields(scene.solver.name) + " (the settings of solver \"" +
+                  scene.solver.name + "\")");
 }
 
 }  // namespace caustica

@@ -4,10 +4,12 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "core/vec.h"
+#include "scene/settings.h"
 
 namespace caustica {
 
@@ -48,18 +50,11 @@ struct TraceSpec {
 };
 
 struct SolverSpec {
-  std::string name = "lbfgs";  ///< "lbfgs" (default) or "joint-pmf" (the seed's)
-  bool name_given = false;     ///< the scene names the solver
-  std::string mode =
-      "sample";  ///< joint-pmf: "sample" (seeded, the seed paper's) or "mode" (argmax)
-  uint64_t seed = 1;
-  int iterations = 60;             ///< lbfgs: iterations per pyramid level
-  double smoothness = 0;           ///< lbfgs: weight of the neighbour term (smaller walls)
-  double guide_smoothness = 0.03;  ///< lbfgs: neighbour weight of the finest level's first pass
-  bool place_receivers = false;    ///< lbfgs: also move the receivers ("placement" present)
-  double max_shift = 0.15;  ///< lbfgs placement: largest shift, a fraction of the pattern's size
-  double max_distance_change =
-      0.2;  ///< lbfgs placement: largest change, a fraction of the distance
+  std::string name;         ///< a name from the solver registry (solver/registry.h)
+  bool name_given = false;  ///< the scene names the solver
+  uint64_t seed = 1;        ///< for solvers that sample
+  /// The named solver's own settings (never null in a parsed scene).
+  std::shared_ptr<const SolverSettings> settings;
 };
 
 struct MeshSpec {
@@ -109,15 +104,23 @@ struct Scene {
   double receiverZ(size_t k) const { return object.thickness + patterns[k].distance; }
 };
 
-/// Reads and checks a scene file. Throws InputError naming the file and field on bad input,
-/// IoError when the file cannot be read.
-Scene loadScene(const std::string& path);
+/// Reads and checks a scene file; `solvers` parses the "solver" section's own fields. Throws
+/// InputError naming the file and field on bad input, IoError when the file cannot be read.
+Scene loadScene(const std::string& path, const SolverCatalog& solvers);
 
 /// Parses scene JSON text; relative image paths are resolved against `base_dir`.
 Scene parseScene(const std::string& json_text, const std::string& source_name,
-                 const std::string& base_dir);
+                 const std::string& base_dir, const SolverCatalog& solvers);
 
 /// The scene as JSON (image paths as given, made relative to `base_dir` when possible).
 std::string sceneToJson(const Scene& scene, const std::string& base_dir);
+
+/// Switches the scene to the solver called `name`, with that solver's default settings.
+void setSolver(Scene& scene, const SolverCatalog& solvers, const std::string& name);
+
+/// Sets the solver's string setting `field` to `value`, checked as the scene file's would be;
+/// `option` (e.g. "--mode") names the source in messages.
+void overrideSolverSetting(Scene& scene, const SolverCatalog& solvers, const std::string& field,
+                           const std::string& value, const std::string& option);
 
 }  // namespace caustica

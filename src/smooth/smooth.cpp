@@ -31,12 +31,12 @@ double creaseSharpness(double amount, int level) {
   return (1.0 - std::clamp(amount, 0.0, 1.0)) * std::max(1, level);
 }
 
-TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
-  const int k = std::max(1, opts.control_per_cell);
-  const int gx = f.nx * k + 1, gy = f.ny * k + 1;  // control points per side
-  auto id = [&](int i, int j) { return j * gx + i; };
-  // Control heights: inside a cell on the facet plane; on a cell boundary the mean of the
-  // facets meeting there (so the control surface is continuous).
+namespace {
+
+/// The control grid (k points per cell side): inside a cell on the facet plane; on a cell
+/// boundary the mean of the facets meeting there (so the control surface is continuous).
+std::vector<Point3> controlGrid(const FacetField& f, int k) {
+  const int gx = f.nx * k + 1, gy = f.ny * k + 1;
   std::vector<Point3> ctrl(size_t(gx) * gy);
   for (int j = 0; j < gy; ++j)
     for (int i = 0; i < gx; ++i) {
@@ -47,48 +47,65 @@ TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
       const bool on_x = i % k == 0, on_y = j % k == 0;
       for (int dj = (on_y ? -1 : 0); dj <= 0; ++dj)
         for (int di = (on_x ? -1 : 0); di <= 0; ++di) {
-          const int ci = (on_x ? i / k : i / k) + di, cj = (on_y ? j / k : j / k) + dj;
+          const int ci = i / k + di, cj = j / k + dj;
           if (ci < 0 || cj < 0 || ci >= f.nx || cj >= f.ny) continue;
           z += f.zAt(size_t(cj) * f.nx + ci, x, y);
           ++n;
         }
-      ctrl[id(i, j)] = {{x, y, z / n}};
+      ctrl[size_t(j) * gx + i] = {{x, y, z / n}};
     }
-  std::vector<int> verts_per_face, face_verts;
+  return ctrl;
+}
+
+/// OpenSubdiv's description of the control grid's quads, with creases of `sharp` on the
+/// interior cell boundaries. The vectors keep the arrays the descriptor points into.
+struct ControlMesh {
+  std::vector<int> verts_per_face, face_verts, crease_pairs;
+  std::vector<float> crease_w;
+  Far::TopologyDescriptor desc;
+};
+
+void describe(ControlMesh& cm, int gx, int gy, int k, float sharp) {
+  auto id = [&](int i, int j) { return j * gx + i; };
   for (int j = 0; j + 1 < gy; ++j)
     for (int i = 0; i + 1 < gx; ++i) {
-      verts_per_face.push_back(4);
-      face_verts.insert(face_verts.end(), {id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)});
+      cm.verts_per_face.push_back(4);
+      cm.face_verts.insert(cm.face_verts.end(),
+                           {id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)});
     }
-  // Creases on the interior cell boundaries.
-  std::vector<int> crease_pairs;
-  std::vector<float> crease_w;
-  const float sharp = float(creaseSharpness(opts.amount, opts.level));
   if (sharp > 0) {
     for (int j = 0; j < gy; ++j)
       for (int i = 0; i + 1 < gx; ++i)
         if (j % k == 0 && j > 0 && j + 1 < gy)
-          crease_pairs.insert(crease_pairs.end(), {id(i, j), id(i + 1, j)}),
-              crease_w.push_back(sharp);
+          cm.crease_pairs.insert(cm.crease_pairs.end(), {id(i, j), id(i + 1, j)}),
+              cm.crease_w.push_back(sharp);
     for (int i = 0; i < gx; ++i)
       for (int j = 0; j + 1 < gy; ++j)
         if (i % k == 0 && i > 0 && i + 1 < gx)
-          crease_pairs.insert(crease_pairs.end(), {id(i, j), id(i, j + 1)}),
-              crease_w.push_back(sharp);
+          cm.crease_pairs.insert(cm.crease_pairs.end(), {id(i, j), id(i, j + 1)}),
+              cm.crease_w.push_back(sharp);
   }
-  Far::TopologyDescriptor desc;
-  desc.numVertices = int(ctrl.size());
-  desc.numFaces = int(verts_per_face.size());
-  desc.numVertsPerFace = verts_per_face.data();
-  desc.vertIndicesPerFace = face_verts.data();
-  desc.numCreases = int(crease_w.size());
-  desc.creaseVertexIndexPairs = crease_pairs.data();
-  desc.creaseWeights = crease_w.data();
+  cm.desc.numVertices = gx * gy;
+  cm.desc.numFaces = int(cm.verts_per_face.size());
+  cm.desc.numVertsPerFace = cm.verts_per_face.data();
+  cm.desc.vertIndicesPerFace = cm.face_verts.data();
+  cm.desc.numCreases = int(cm.crease_w.size());
+  cm.desc.creaseVertexIndexPairs = cm.crease_pairs.data();
+  cm.desc.creaseWeights = cm.crease_w.data();
+}
+
+/// The limit surface's heights on the refined regular grid (rx x ry points).
+std::vector<double> limitHeights(const FacetField& f, const SmoothOptions& opts, int& rx, int& ry) {
+  const int k = std::max(1, opts.control_per_cell);
+  const int gx = f.nx * k + 1, gy = f.ny * k + 1;  // control points per side
+  const std::vector<Point3> ctrl = controlGrid(f, k);
+  ControlMesh cm;
+  describe(cm, gx, gy, k, float(creaseSharpness(opts.amount, opts.level)));
   Sdc::Options sdc;
   sdc.SetVtxBoundaryInterpolation(Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER);
   using Factory = Far::TopologyRefinerFactory<Far::TopologyDescriptor>;
   std::unique_ptr<Far::TopologyRefiner> refiner(
-      Factory::Create(desc, Factory::Options(Sdc::SCHEME_CATMARK, sdc)));
+      Factory::Create(cm.desc, Factory::Options(Sdc::SCHEME_CATMARK, sdc)));
   CAUSTICA_CHECK(refiner != nullptr, "OpenSubdiv could not build the control mesh");
   Far::TopologyRefiner::UniformOptions uo(opts.level);
   uo.fullTopologyInLastLevel = true;
@@ -110,7 +127,8 @@ TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
 
   // The refined grid is regular: recover it by position (xy stay on the uniform grid).
   const int m = 1 << opts.level;
-  const int rx = (gx - 1) * m + 1, ry = (gy - 1) * m + 1;
+  rx = (gx - 1) * m + 1;
+  ry = (gy - 1) * m + 1;
   std::vector<double> top(size_t(rx) * ry, 0.0);
   std::vector<int> seen(size_t(rx) * ry, 0);
   for (int v = 0; v < last.GetNumVertices(); ++v) {
@@ -122,11 +140,15 @@ TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
     ++seen[size_t(j) * rx + i];
   }
   for (int s : seen) CAUSTICA_CHECK(s == 1, "limit points do not form the refined grid");
+  return top;
+}
 
-  // The solid: top grid, four sides down to z = 0, the back (fanned from its centre).
+/// The solid under a heightfield of rx x ry points over the facets' rectangle: the top grid,
+/// four sides down to z = 0, the back (fanned from its centre), every triangle tagged.
+TriMesh solidUnder(const std::vector<double>& top, int rx, int ry, double width, double height) {
   TriMesh mesh;
-  auto X = [&](int i) { return -0.5 * f.width + double(i) / (rx - 1) * f.width; };
-  auto Y = [&](int j) { return -0.5 * f.height + double(j) / (ry - 1) * f.height; };
+  auto X = [&](int i) { return -0.5 * width + double(i) / (rx - 1) * width; };
+  auto Y = [&](int j) { return -0.5 * height + double(j) / (ry - 1) * height; };
   for (int j = 0; j < ry; ++j)
     for (int i = 0; i < rx; ++i) {
       const double z = top[size_t(j) * rx + i];
@@ -139,6 +161,7 @@ TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
       mesh.triangles.push_back({tv(i, j), tv(i + 1, j), tv(i + 1, j + 1)});
       mesh.triangles.push_back({tv(i, j), tv(i + 1, j + 1), tv(i, j + 1)});
     }
+  mesh.faces.assign(mesh.triangles.size(), Face::Front);
   // Border loop counter-clockwise from above, with a bottom vertex under each top vertex.
   std::vector<uint32_t> ring;
   for (int i = 0; i < rx - 1; ++i) ring.push_back(tv(i, 0));
@@ -159,8 +182,17 @@ TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
     mesh.triangles.push_back({ring[r], below[r], below[s]});
     mesh.triangles.push_back({ring[r], below[s], ring[s]});
     mesh.triangles.push_back({centre, below[s], below[r]});  // back, facing -z
+    mesh.faces.insert(mesh.faces.end(), {Face::Side, Face::Side, Face::Back});
   }
   return mesh;
+}
+
+}  // namespace
+
+TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
+  int rx = 0, ry = 0;
+  const std::vector<double> top = limitHeights(f, opts, rx, ry);
+  return solidUnder(top, rx, ry, f.width, f.height);
 }
 
 double smoothMaxSlopeDeg(const TriMesh& solid) {

@@ -11,19 +11,9 @@
 #include "image/targets.h"
 #include "scene/scene.h"
 #include "solver/candidates.h"
+#include "solver/solver.h"
 
 namespace caustica {
-
-struct DirectionField {
-  int nx = 0, ny = 0;
-  std::vector<Vec3> dirs;  ///< per cell: unit direction leaving the facet (air)
-  /// Cells whose joint pmf is zero everywhere (the seed's missing cells); they fall back to the
-  /// weighted sum of the patterns' pmfs.
-  size_t missing = 0;
-  /// Missing cells that cannot reach a lit pixel of any pattern; they keep a flat facet.
-  size_t unreachable = 0;
-  std::vector<uint8_t> missing_mask;  ///< per cell: 0 ok, 1 missing, 2 unreachable
-};
 
 struct JointPmfOptions {
   bool sample = true;  ///< seeded sampling (the seed's); false: the most probable direction

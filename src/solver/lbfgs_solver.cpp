@@ -5,12 +5,15 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <deque>
 
 #include "core/error.h"
 #include "optics/optics.h"
 #include "solver/candidates.h"
+#include "solver/optimize.h"
+#include "solver/registry.h"
 
 namespace caustica {
 namespace {
@@ -139,10 +142,34 @@ class Problem {
     const size_t nk = images_.size();
     if (placing)
       for (size_t i = 0; i < 3 * nk; ++i) move_[i] = bounds_[i] * std::tanh(s[2 * n_ + i]);
+    double f = dataLoss(t);
     // Per cell and pattern: d loss / d (shift x, shift y, distance), summed in cell order below.
     std::vector<double> dmove(placing ? 3 * nk * n_ : 0, 0.0);
-    // Images and residuals, one pattern per task (cells in order: the same sums on any thread
-    // count).
+    grad.assign(2 * n_, 0.0);
+    std::vector<double> off(n_, 0.0);
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, n_, 256), [&](const tbb::blocked_range<size_t>& br) {
+          for (size_t c = br.begin(); c < br.end(); ++c)
+            cellGradient(c, s, t, grad, off[c], placing ? &dmove[c * nk * 3] : nullptr);
+        });
+    const double smooth_f = smooth_ > 0 ? smoothLoss(t) : 0.0;
+    for (double v : off) f += v;
+    if (placing) {
+      grad.resize(2 * n_ + 3 * nk, 0.0);
+      for (size_t i = 0; i < 3 * nk; ++i) {
+        double g = 0;
+        for (size_t c = 0; c < n_; ++c) g += dmove[c * 3 * nk + i];
+        const double th = std::tanh(s[2 * n_ + i]);
+        grad[2 * n_ + i] = g * bounds_[i] * (1 - th * th);
+      }
+    }
+    return f + smooth_ * smooth_f;
+  }
+
+ private:
+  /// The images of the boxes and their residuals against the targets, one pattern per task
+  /// (cells in order: the same sums on any thread count); returns the data term.
+  double dataLoss(const std::vector<double>& t) {
     std::vector<double> loss(images_.size(), 0.0);
     tbb::parallel_for(size_t(0), images_.size(), [&](size_t k) {
       const LevelImage& L = images_[k];
@@ -170,99 +197,89 @@ class Problem {
     });
     double f = 0;
     for (double v : loss) f += v;
-    // Gradient per cell: with respect to its box's corner, then t, then s.
-    grad.assign(2 * n_, 0.0);
-    std::vector<double> off(n_, 0.0);
-    double smooth_f = 0;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 256),
-                      [&](const tbb::blocked_range<size_t>& br) {
-                        Overlap ox, oy;
-                        for (size_t c = br.begin(); c < br.end(); ++c) {
-                          double gx = 0, gy = 0;
-                          const double share = 1.0 / double(n_);
-                          for (size_t k = 0; k < images_.size(); ++k) {
-                            const LevelImage& L = images_[k];
-                            const std::vector<double>& r = residual_[k];
-                            double lx, ly;
-                            boxOf(k, c, t[2 * c], t[2 * c + 1], lx, ly);
-                            overlap(lx, L.len_x, L.w, ox);
-                            overlap(ly, L.len_y, L.h, oy);
-                            double dlx = 0, dly = 0;
-                            for (int b = 0; b < oy.count; ++b)
-                              for (int a = 0; a < ox.count; ++a) {
-                                const double rv = r[size_t(oy.first + b) * L.w + ox.first + a];
-                                dlx += rv * ox.dw[a] * oy.w[b];
-                                dly += rv * ox.w[a] * oy.dw[b];
-                              }
-                            // d loss / d (box corner), the data term and, off the canvas where the
-                            // images see nothing, a quadratic pull back to its edge.
-                            double glx = share * dlx, gly = share * dly;
-                            const double mu = L.weight * L.inv_norm * share * share;
-                            const double cxp = lx + 0.5 * L.len_x, cyp = ly + 0.5 * L.len_y;
-                            const double ex = cxp < 0 ? cxp : (cxp > L.w ? cxp - L.w : 0.0);
-                            const double ey = cyp < 0 ? cyp : (cyp > L.h ? cyp - L.h : 0.0);
-                            if (ex != 0 || ey != 0) {
-                              off[c] += mu * (ex * ex + ey * ey);
-                              glx += 2 * mu * ex;
-                              gly += 2 * mu * ey;
-                            }
-                            // Columns run towards -x and rows towards -y: d(lo)/dt = -dist / pixel.
-                            const double dist = L.dist + move_[3 * k + 2];
-                            gx += glx * (-dist / L.pw);
-                            gy += gly * (-dist / L.ph);
-                            if (placing) {
-                              double* d = &dmove[(c * nk + k) * 3];
-                              d[0] = glx / L.pw;
-                              d[1] = gly / L.ph;
-                              d[2] = -(glx * t[2 * c] / L.pw + gly * t[2 * c + 1] / L.ph);
-                            }
-                          }
-                          if (smooth_ > 0) {
-                            const int i = int(c % o_.nx), j = int(c / o_.nx);
-                            auto pull = [&](size_t other) {
-                              gx += 2 * smooth_ * (t[2 * c] - t[2 * other]);
-                              gy += 2 * smooth_ * (t[2 * c + 1] - t[2 * other + 1]);
-                            };
-                            if (i > 0) pull(c - 1);
-                            if (i + 1 < o_.nx) pull(c + 1);
-                            if (j > 0) pull(c - o_.nx);
-                            if (j + 1 < o_.ny) pull(c + o_.nx);
-                          }
-                          // Chain rule through t = t_in + R s / sqrt(1 + |s|^2).
-                          const double sx = s[2 * c], sy = s[2 * c + 1];
-                          const double q2 = 1.0 + sx * sx + sy * sy;
-                          const double k3 = radius_ / (q2 * std::sqrt(q2));
-                          grad[2 * c] = k3 * ((q2 - sx * sx) * gx - sx * sy * gy);
-                          grad[2 * c + 1] = k3 * (-sx * sy * gx + (q2 - sy * sy) * gy);
-                        }
-                      });
-    if (smooth_ > 0) {
-      for (int j = 0; j < o_.ny; ++j)
-        for (int i = 0; i < o_.nx; ++i) {
-          const size_t c = size_t(j) * o_.nx + i;
-          if (i + 1 < o_.nx)
-            smooth_f +=
-                std::pow(t[2 * c] - t[2 * c + 2], 2) + std::pow(t[2 * c + 1] - t[2 * c + 3], 2);
-          if (j + 1 < o_.ny) {
-            const size_t u = c + o_.nx;
-            smooth_f += std::pow(t[2 * c] - t[2 * u], 2) + std::pow(t[2 * c + 1] - t[2 * u + 1], 2);
-          }
-        }
-    }
-    for (double v : off) f += v;
-    if (placing) {
-      grad.resize(2 * n_ + 3 * nk, 0.0);
-      for (size_t i = 0; i < 3 * nk; ++i) {
-        double g = 0;
-        for (size_t c = 0; c < n_; ++c) g += dmove[c * 3 * nk + i];
-        const double th = std::tanh(s[2 * n_ + i]);
-        grad[2 * n_ + i] = g * bounds_[i] * (1 - th * th);
-      }
-    }
-    return f + smooth_ * smooth_f;
+    return f;
   }
 
- private:
+  /// Cell c's gradient: with respect to its box's corner on every pattern, then t, then s.
+  /// `off` receives its off-canvas penalty; `dmove` (3 per pattern) d loss / d receiver move.
+  void cellGradient(size_t c, const std::vector<double>& s, const std::vector<double>& t,
+                    std::vector<double>& grad, double& off, double* dmove) const {
+    Overlap ox, oy;
+    double gx = 0, gy = 0;
+    const double share = 1.0 / double(n_);
+    for (size_t k = 0; k < images_.size(); ++k) {
+      const LevelImage& L = images_[k];
+      const std::vector<double>& r = residual_[k];
+      double lx, ly;
+      boxOf(k, c, t[2 * c], t[2 * c + 1], lx, ly);
+      overlap(lx, L.len_x, L.w, ox);
+      overlap(ly, L.len_y, L.h, oy);
+      double dlx = 0, dly = 0;
+      for (int b = 0; b < oy.count; ++b)
+        for (int a = 0; a < ox.count; ++a) {
+          const double rv = r[size_t(oy.first + b) * L.w + ox.first + a];
+          dlx += rv * ox.dw[a] * oy.w[b];
+          dly += rv * ox.w[a] * oy.dw[b];
+        }
+      // d loss / d (box corner), the data term and, off the canvas where the images see
+      // nothing, a quadratic pull back to its edge.
+      double glx = share * dlx, gly = share * dly;
+      const double mu = L.weight * L.inv_norm * share * share;
+      const double cxp = lx + 0.5 * L.len_x, cyp = ly + 0.5 * L.len_y;
+      const double ex = cxp < 0 ? cxp : (cxp > L.w ? cxp - L.w : 0.0);
+      const double ey = cyp < 0 ? cyp : (cyp > L.h ? cyp - L.h : 0.0);
+      if (ex != 0 || ey != 0) {
+        off += mu * (ex * ex + ey * ey);
+        glx += 2 * mu * ex;
+        gly += 2 * mu * ey;
+      }
+      // Columns run towards -x and rows towards -y: d(lo)/dt = -dist / pixel.
+      const double dist = L.dist + move_[3 * k + 2];
+      gx += glx * (-dist / L.pw);
+      gy += gly * (-dist / L.ph);
+      if (dmove) {
+        double* d = &dmove[k * 3];
+        d[0] = glx / L.pw;
+        d[1] = gly / L.ph;
+        d[2] = -(glx * t[2 * c] / L.pw + gly * t[2 * c + 1] / L.ph);
+      }
+    }
+    if (smooth_ > 0) {
+      const int i = int(c % o_.nx), j = int(c / o_.nx);
+      auto pull = [&](size_t other) {
+        gx += 2 * smooth_ * (t[2 * c] - t[2 * other]);
+        gy += 2 * smooth_ * (t[2 * c + 1] - t[2 * other + 1]);
+      };
+      if (i > 0) pull(c - 1);
+      if (i + 1 < o_.nx) pull(c + 1);
+      if (j > 0) pull(c - o_.nx);
+      if (j + 1 < o_.ny) pull(c + o_.nx);
+    }
+    // Chain rule through t = t_in + R s / sqrt(1 + |s|^2).
+    const double sx = s[2 * c], sy = s[2 * c + 1];
+    const double q2 = 1.0 + sx * sx + sy * sy;
+    const double k3 = radius_ / (q2 * std::sqrt(q2));
+    grad[2 * c] = k3 * ((q2 - sx * sx) * gx - sx * sy * gy);
+    grad[2 * c + 1] = k3 * (-sx * sy * gx + (q2 - sy * sy) * gy);
+  }
+
+  /// sum over neighbouring cells of |t_c - t_c'|^2.
+  double smoothLoss(const std::vector<double>& t) const {
+    double smooth_f = 0;
+    for (int j = 0; j < o_.ny; ++j)
+      for (int i = 0; i < o_.nx; ++i) {
+        const size_t c = size_t(j) * o_.nx + i;
+        if (i + 1 < o_.nx)
+          smooth_f +=
+              std::pow(t[2 * c] - t[2 * c + 2], 2) + std::pow(t[2 * c + 1] - t[2 * c + 3], 2);
+        if (j + 1 < o_.ny) {
+          const size_t u = c + o_.nx;
+          smooth_f += std::pow(t[2 * c] - t[2 * u], 2) + std::pow(t[2 * c + 1] - t[2 * u + 1], 2);
+        }
+      }
+    return smooth_f;
+  }
+
   /// The low corner (in continuous pixel coordinates) of cell c's footprint box on pattern k's
   /// image, its receiver moved by move_.
   void boxOf(size_t k, size_t c, double tx, double ty, double& lx, double& ly) const {
@@ -563,6 +580,90 @@ DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets
     field.dirs[c] = normalize(Vec3{tx, ty, 1.0});
   }
   return field;
+}
+
+namespace {
+
+/// The scene's "solver" fields for lbfgs.
+class LbfgsSettings final : public SolverSettings {
+ public:
+  LbfgsOptions options;
+
+  void write(SettingsWriter& w) const override {
+    w.integer("iterations", options.iterations);
+    w.number("smoothness", options.smoothness);
+    w.number("guide_smoothness", options.guide_smoothness);
+    if (options.place_receivers) {
+      SettingsWriter& p = w.object("placement");
+      p.number("max_shift", options.max_shift);
+      p.number("max_distance_change", options.max_distance_change);
+    }
+  }
+};
+
+std::shared_ptr<const SolverSettings> parseLbfgs(SettingsReader& r) {
+  auto s = std::make_shared<LbfgsSettings>();
+  LbfgsOptions& o = s->options;
+  o.iterations = r.integer("iterations", 1, 100000, "an integer in [1, 100000]", o.iterations);
+  o.smoothness = r.number("smoothness", 0, 1e6, false, "a weight in [0, 1000000]", o.smoothness);
+  o.guide_smoothness =
+      r.number("guide_smoothness", 0, 1e6, false, "a weight in [0, 1000000]", o.guide_smoothness);
+  if (r.has("placement")) {
+    std::unique_ptr<SettingsReader> p = r.object("placement");
+    o.place_receivers = true;
+    o.max_shift = p->number("max_shift", 0, 1, false, "a fraction of the pattern's size in [0, 1]",
+                            o.max_shift);
+    o.max_distance_change =
+        p->number("max_distance_change", 0, 0.9, false,
+                  "a fraction of the pattern's distance in [0, 0.9]", o.max_distance_change);
+    p->rejectUnknown("max_shift, max_distance_change");
+  }
+  return s;
+}
+
+SolveResult solveWithLbfgs(const SolveInput& in) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const LbfgsOptions& lo = dynamic_cast<const LbfgsSettings&>(*in.scene.solver.settings).options;
+  in.log << "[solve] lbfgs (coarse to fine, " << lo.iterations << " iterations per level)\n";
+  LbfgsReport rep;
+  SolveResult res;
+  res.field = solveLbfgs(in.scene, in.targets, lo, &rep);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  in.log << "        " << rep.evaluations << " loss evaluations, " << seconds << " s\n";
+  res.details = {{"loss_per_level", rep.loss_per_level},
+                 {"evaluations", int64_t(rep.evaluations)},
+                 {"max_deflection_tan", rep.max_deflection_tan}};
+  if (lo.place_receivers) {
+    // The receivers moved: every later stage uses them, and the scene with them (which no
+    // longer asks to move them) says where the screens go.
+    for (const auto& m : rep.receiver_moves) res.moves.push_back({m[0], m[1], m[2], 1.0});
+    Scene placed = placedScene(in.scene, res.moves);
+    auto settled = std::make_shared<LbfgsSettings>();
+    settled->options = lo;
+    settled->options.place_receivers = false;
+    placed.solver.settings = settled;
+    for (size_t k = 0; k < res.moves.size(); ++k) {
+      const PatternSpec& p = placed.patterns[k];
+      const Placement& m = res.moves[k];
+      in.log << "        " << p.name << " moved by (" << m.dx << ", " << m.dy << ") mm, distance "
+             << p.distance << " mm (" << (m.dz >= 0 ? "+" : "") << m.dz << ")\n";
+    }
+    res.placed_scene = std::move(placed);
+  }
+  return res;
+}
+
+}  // namespace
+
+SolverEntry lbfgsSolverEntry() {
+  return {"lbfgs",
+          "every cell's direction at once by L-BFGS on the footprint model, coarse to fine; "
+          "solver.placement also moves the receivers",
+          "iterations, smoothness, guide_smoothness, placement",
+          parseLbfgs,
+          false,
+          solveWithLbfgs};
 }
 
 }  // namespace caustica

@@ -13,7 +13,7 @@
 
 #include "image/targets.h"
 #include "scene/scene.h"
-#include "solver/joint_pmf.h"
+#include "solver/solver.h"
 
 namespace caustica {
 

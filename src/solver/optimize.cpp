@@ -17,12 +17,6 @@
 namespace caustica {
 namespace {
 
-std::vector<Receiver> receiversOf(const std::vector<Target>& targets) {
-  std::vector<Receiver> r;
-  for (const Target& t : targets) r.push_back(t.receiver);
-  return r;
-}
-
 /// Chamfer distance (1, sqrt 2) in pixels from every pixel to the nearest lit one; +inf when
 /// nothing is lit.
 std::vector<double> distanceToLit(const Image& img) {
@@ -122,8 +116,8 @@ double seedCost(const std::vector<Image>& model, double out, const std::vector<T
   return std::sqrt(num / den);
 }
 
-/// rel_l2 as docs/metrics.md defines it (both images at unit sum over the rectangle).
-std::vector<double> relL2(const std::vector<Image>& model, const std::vector<Target>& targets) {
+std::vector<double> modelRelL2(const std::vector<Image>& model,
+                               const std::vector<Target>& targets) {
   std::vector<double> out;
   for (size_t k = 0; k < targets.size(); ++k) {
     double se = 0;
@@ -156,7 +150,7 @@ SolveEvaluation evaluateSolve(const Scene& scene, const std::vector<Target>& tar
   }
   ev.out = out;
   ev.cost = seedCost(ev.model, out, targets, &ev.cost_terms);
-  ev.rel_l2 = relL2(ev.model, targets);
+  ev.rel_l2 = modelRelL2(ev.model, targets);
   for (size_t k = 0; k < targets.size(); ++k) {
     double lit = 0;
     for (size_t i = 0; i < targets[k].pmf.pixels.size(); ++i)
@@ -277,11 +271,209 @@ PlacementResult optimizePlacement(const Scene& scene, const std::vector<Target>&
 
 // ---- Step 2: shapes -------------------------------------------------------------------------
 
+namespace {
+
+constexpr double kMissed = 1e9;
+
+/// Where the ray that would reconstruct a missing pixel lands on the other patterns: the cell
+/// (of a sampled subset) whose landings are nearest the others' lit regions.
+struct Projection {
+  double score = std::numeric_limits<double>::infinity();
+  std::vector<std::pair<size_t, double>> landing;  // (pattern << 40 | pixel, or SIZE_MAX), distance
+};
+
+Projection projectPixel(const Scene& scene, const std::vector<Target>& targets,
+                        const DirectionGrid& grid, const std::vector<std::vector<double>>& dist,
+                        size_t k, size_t pixel, int stride) {
+  const ObjectSpec& o = scene.object;
+  const size_t np = targets.size();
+  const double z_ref = scene.referenceZ();
+  const Receiver& rk = targets[k].receiver;
+  double px, py;
+  rk.toWorld(double(pixel % rk.res_x) + 0.5, double(pixel / rk.res_x) + 0.5, px, py);
+  const double dk = rk.z - z_ref;
+  Projection best;
+  std::vector<std::pair<size_t, double>> landing;
+  for (int cj = stride / 2; cj < o.ny; cj += stride)
+    for (int ci = stride / 2; ci < o.nx; ci += stride) {
+      const double xc = -0.5 * o.width + (ci + 0.5) * o.cellWidth();
+      const double yc = -0.5 * o.height + (cj + 0.5) * o.cellHeight();
+      const int iu = int(std::lround(((px - xc) / dk - grid.u0) / grid.step));
+      const int iv = int(std::lround(((py - yc) / dk - grid.v0) / grid.step));
+      if (iu < 0 || iv < 0 || iu >= grid.nu || iv >= grid.nv || !grid.feasible[grid.index(iu, iv)])
+        continue;
+      const double u = grid.u(iu), v = grid.v(iv);
+      double score = 0;
+      landing.clear();
+      for (size_t j = 0; j < np && score < best.score; ++j) {
+        if (j == k) continue;
+        const Receiver& rj = targets[j].receiver;
+        const double dj = rj.z - z_ref;
+        int col, row;
+        if (!rj.pixelOf(xc + dj * u, yc + dj * v, col, row)) {
+          score = std::max(score, kMissed);
+          landing.push_back({SIZE_MAX, kMissed});
+          continue;
+        }
+        const size_t pix = size_t(row) * rj.res_x + col;
+        const double d = dist[j][pix];
+        score = std::max(score, d);
+        if (d > 0) landing.push_back({j * (size_t(1) << 40) + pix, d});
+      }
+      if (score < best.score) {
+        best.score = score;
+        best.landing = landing;
+      }
+    }
+  return best;
+}
+
+/// Projects every missing pixel through the cells: where its ray lands dark on the other
+/// patterns, those need extending by that distance. Per pattern and pixel: the smallest
+/// distance some projection asked for (+inf where none did).
+std::vector<std::vector<double>> extensionNeeds(const Scene& scene,
+                                                const std::vector<Target>& targets,
+                                                const SolveEvaluation& start, double& max_radius) {
+  const size_t np = targets.size();
+  const ObjectSpec& o = scene.object;
+  const DirectionGrid grid = buildCandidates(scene, receiversOf(targets));
+  std::vector<std::vector<double>> dist(np);
+  for (size_t k = 0; k < np; ++k) dist[k] = distanceToLit(targets[k].pmf);
+  std::vector<std::pair<size_t, size_t>> missing;  // (pattern, pixel)
+  for (size_t k = 0; k < np; ++k)
+    for (size_t i = 0; i < start.missing[k].size(); ++i)
+      if (start.missing[k][i]) missing.push_back({k, i});
+  const int stride = std::max(1, int(std::ceil(std::sqrt(double(o.nx) * o.ny / 2048.0))));
+  std::vector<Projection> proj(missing.size());
+  tbb::parallel_for(size_t(0), missing.size(), [&](size_t m) {
+    proj[m] = projectPixel(scene, targets, grid, dist, missing[m].first, missing[m].second, stride);
+  });
+  std::vector<std::vector<double>> need(np);
+  for (size_t k = 0; k < np; ++k)
+    need[k].assign(targets[k].pmf.pixels.size(), std::numeric_limits<double>::infinity());
+  for (const Projection& p : proj)
+    for (const auto& [code, d] : p.landing) {
+      if (code == SIZE_MAX) continue;  // this path would miss that pattern entirely
+      const size_t j = code >> 40, pix = code & ((size_t(1) << 40) - 1);
+      need[j][pix] = std::min(need[j][pix], d);
+      max_radius = std::max(max_radius, d);
+    }
+  return need;
+}
+
+/// The search for a good extension, spec.iterations evaluations in all: radii from the maximum
+/// adjustment down at full brightness, then the brightness and the miss floor at the best
+/// radius, then the brightness refined.
+class ShapeSearch {
+ public:
+  struct Setting {
+    double radius, amount, floor;
+  };
+
+  ShapeSearch(const Scene& scene, const std::vector<Target>& targets, const ShapeSpec& spec,
+              const JointPmfOptions& solver, const SolveEvaluation& start,
+              const std::vector<std::vector<double>>& need, ShapeResult& res)
+      : scene_(scene),
+        targets_(targets),
+        spec_(spec),
+        solver_(solver),
+        start_(start),
+        need_(need),
+        res_(res),
+        best_cost_(start.cost),
+        cur_{res.max_radius_px, 1.0, 0.0} {
+    for (const Target& t : targets) mean_lit_.push_back(meanLit(t.pmf));
+  }
+
+  /// The setting that lowered the cost most, if any did (its solve is in res.best).
+  std::optional<Setting> run() {
+    for (double r : radii()) tryRun({r, 1.0, 0.0});
+    const double r_best = cur_.radius;
+    for (double a : {0.1, 0.3, 3.0}) tryRun({r_best, a, 0.0});
+    for (double f : {0.02, 0.05, 0.1}) tryRun({r_best, cur_.amount, f});
+    for (double m = 1.5; res_.evaluations < spec_.iterations && m > 1.01; m = std::sqrt(m)) {
+      const Setting c = cur_;
+      tryRun({c.radius, c.amount * m, c.floor});
+      tryRun({c.radius, c.amount / m, c.floor});
+    }
+    return chosen_;
+  }
+
+  double bestCost() const { return best_cost_; }
+
+  /// The targets with every pixel that needs at most `radius` brightened by `amount` times
+  /// the pattern's mean lit value.
+  std::vector<Target> extended(double radius, double amount) const {
+    std::vector<Target> t = targets_;
+    for (size_t k = 0; k < t.size(); ++k) {
+      for (size_t i = 0; i < need_[k].size(); ++i)
+        if (need_[k][i] <= radius) t[k].pmf.pixels[i] += float(amount * mean_lit_[k]);
+      normalizeToUnitSum(t[k].pmf);
+    }
+    return t;
+  }
+
+ private:
+  /// Radii: the distinct distances the projections asked for, at most four (quantiles).
+  std::vector<double> radii() const {
+    std::vector<double> asked;
+    for (const auto& n : need_)
+      for (double d : n)
+        if (std::isfinite(d)) asked.push_back(d);
+    std::sort(asked.begin(), asked.end());
+    asked.erase(std::unique(asked.begin(), asked.end()), asked.end());
+    std::vector<double> radii;
+    for (double q : {1.0, 0.5, 0.25, 0.0}) {
+      const double r = asked[size_t(std::lround(q * double(asked.size() - 1)))];
+      if (radii.empty() || r < radii.back()) radii.push_back(r);
+    }
+    return radii;
+  }
+
+  bool allowed(const SolveEvaluation& ev) const {
+    for (size_t k = 0; k < targets_.size(); ++k)
+      if (ev.dark[k] > start_.dark[k] + spec_.max_miss_fraction) return false;
+    return true;
+  }
+
+  void tryRun(const Setting& s) {
+    if (res_.evaluations >= spec_.iterations) return;
+    ++res_.evaluations;
+    SolveEvaluation ev =
+        evaluateSolve(scene_, targets_, extended(s.radius, s.amount), solver_, s.floor, false);
+    const bool ok = allowed(ev);
+    res_.trials.push_back({s.radius, s.amount, s.floor, ev.cost, ok});
+    if (ok && ev.cost < cur_cost_) {
+      cur_ = s;
+      cur_cost_ = ev.cost;
+    }
+    if (ok && ev.cost < best_cost_) {
+      best_cost_ = ev.cost;
+      res_.best = std::move(ev);
+      chosen_ = s;
+    }
+  }
+
+  const Scene& scene_;
+  const std::vector<Target>& targets_;
+  const ShapeSpec& spec_;
+  const JointPmfOptions& solver_;
+  const SolveEvaluation& start_;
+  const std::vector<std::vector<double>>& need_;
+  ShapeResult& res_;
+  std::vector<double> mean_lit_;
+  double best_cost_;
+  Setting cur_;
+  double cur_cost_ = std::numeric_limits<double>::infinity();
+  std::optional<Setting> chosen_;
+};
+
+}  // namespace
+
 ShapeResult optimizeShape(const Scene& scene, const std::vector<Target>& targets,
                           const ShapeSpec& spec, const JointPmfOptions& solver,
                           const SolveEvaluation& start) {
   const size_t np = targets.size();
-  const ObjectSpec& o = scene.object;
   ShapeResult res;
   res.cost_before = res.cost_after = start.cost;
   res.dark_before = res.dark_after = start.dark;
@@ -296,157 +488,18 @@ ShapeResult optimizeShape(const Scene& scene, const std::vector<Target>& targets
   if (res.missing_before == 0) return res;  // every lit pixel is reachable: nothing to extend
   res.needed = true;
 
-  // Project every missing pixel through the cells: for each, the cell (and candidate direction)
-  // whose ray lands closest to the other patterns' lit regions; where it lands dark, those
-  // patterns need extending by that distance.
-  const DirectionGrid grid = buildCandidates(scene, receiversOf(targets));
-  std::vector<std::vector<double>> dist(np);
-  for (size_t k = 0; k < np; ++k) dist[k] = distanceToLit(targets[k].pmf);
-  struct Missing {
-    size_t k, pixel;
-  };
-  std::vector<Missing> missing;
-  for (size_t k = 0; k < np; ++k)
-    for (size_t i = 0; i < start.missing[k].size(); ++i)
-      if (start.missing[k][i]) missing.push_back({k, i});
-  const int stride = std::max(1, int(std::ceil(std::sqrt(double(o.nx) * o.ny / 2048.0))));
-  const double z_ref = scene.referenceZ();
-  constexpr double kMissed = 1e9;
-  struct Projection {
-    double score = std::numeric_limits<double>::infinity();
-    std::vector<std::pair<size_t, double>> landing;  // (pattern, pixel or SIZE_MAX), distance
-  };
-  std::vector<Projection> proj(missing.size());
-  tbb::parallel_for(size_t(0), missing.size(), [&](size_t m) {
-    const Missing& ms = missing[m];
-    const Receiver& rk = targets[ms.k].receiver;
-    double px, py;
-    rk.toWorld(double(ms.pixel % rk.res_x) + 0.5, double(ms.pixel / rk.res_x) + 0.5, px, py);
-    const double dk = rk.z - z_ref;
-    Projection best;
-    std::vector<std::pair<size_t, double>> landing;
-    for (int cj = stride / 2; cj < o.ny; cj += stride)
-      for (int ci = stride / 2; ci < o.nx; ci += stride) {
-        const double xc = -0.5 * o.width + (ci + 0.5) * o.cellWidth();
-        const double yc = -0.5 * o.height + (cj + 0.5) * o.cellHeight();
-        const int iu = int(std::lround(((px - xc) / dk - grid.u0) / grid.step));
-        const int iv = int(std::lround(((py - yc) / dk - grid.v0) / grid.step));
-        if (iu < 0 || iv < 0 || iu >= grid.nu || iv >= grid.nv ||
-            !grid.feasible[grid.index(iu, iv)])
-          continue;
-        const double u = grid.u(iu), v = grid.v(iv);
-        double score = 0;
-        landing.clear();
-        for (size_t j = 0; j < np && score < best.score; ++j) {
-          if (j == ms.k) continue;
-          const Receiver& rj = targets[j].receiver;
-          const double dj = rj.z - z_ref;
-          int col, row;
-          if (!rj.pixelOf(xc + dj * u, yc + dj * v, col, row)) {
-            score = std::max(score, kMissed);
-            landing.push_back({SIZE_MAX, kMissed});
-            continue;
-          }
-          const size_t pix = size_t(row) * rj.res_x + col;
-          const double d = dist[j][pix];
-          score = std::max(score, d);
-          if (d > 0) landing.push_back({j * (size_t(1) << 40) + pix, d});
-        }
-        if (score < best.score) {
-          best.score = score;
-          best.landing = landing;
-        }
-      }
-    proj[m] = std::move(best);
-  });
-  // The extension each pattern would need: per pixel, the smallest distance some projection
-  // asked for.
-  std::vector<std::vector<double>> need(np);
-  for (size_t k = 0; k < np; ++k)
-    need[k].assign(targets[k].pmf.pixels.size(), std::numeric_limits<double>::infinity());
-  for (const Projection& p : proj)
-    for (const auto& [code, d] : p.landing) {
-      if (code == SIZE_MAX) continue;  // this path would miss that pattern entirely
-      const size_t j = code >> 40, pix = code & ((size_t(1) << 40) - 1);
-      need[j][pix] = std::min(need[j][pix], d);
-      res.max_radius_px = std::max(res.max_radius_px, d);
-    }
-
-  std::vector<double> mean_lit(np);
-  for (size_t k = 0; k < np; ++k) mean_lit[k] = meanLit(targets[k].pmf);
-  auto extended = [&](double radius, double amount) {
-    std::vector<Target> t = targets;
-    for (size_t k = 0; k < np; ++k) {
-      for (size_t i = 0; i < need[k].size(); ++i)
-        if (need[k][i] <= radius) t[k].pmf.pixels[i] += float(amount * mean_lit[k]);
-      normalizeToUnitSum(t[k].pmf);
-    }
-    return t;
-  };
-  auto allowed = [&](const SolveEvaluation& ev) {
-    for (size_t k = 0; k < np; ++k)
-      if (ev.dark[k] > start.dark[k] + spec.max_miss_fraction) return false;
-    return true;
-  };
-
-  // The search for a good amount, spec.iterations evaluations in all: radii from the maximum
-  // adjustment down at full brightness, then the brightness and the miss floor at the best
-  // radius, then the brightness refined.
-  struct Setting {
-    double radius, amount, floor;
-  };
-  double best_cost = start.cost;
-  std::optional<Setting> chosen;
-  Setting cur{res.max_radius_px, 1.0, 0.0};
-  double cur_cost = std::numeric_limits<double>::infinity();
-  auto tryRun = [&](const Setting& s) {
-    if (res.evaluations >= spec.iterations) return false;
-    ++res.evaluations;
-    SolveEvaluation ev =
-        evaluateSolve(scene, targets, extended(s.radius, s.amount), solver, s.floor, false);
-    res.trials.push_back({s.radius, s.amount, s.floor, ev.cost, allowed(ev)});
-    const bool ok = allowed(ev);
-    if (ok && ev.cost < cur_cost) {
-      cur = s;
-      cur_cost = ev.cost;
-    }
-    if (ok && ev.cost < best_cost) {
-      best_cost = ev.cost;
-      res.best = std::move(ev);
-      chosen = s;
-      return true;
-    }
-    return false;
-  };
-  // Radii: the distinct distances the projections asked for, at most four (quantiles).
-  std::vector<double> asked;
-  for (const auto& n : need)
-    for (double d : n)
-      if (std::isfinite(d)) asked.push_back(d);
-  std::sort(asked.begin(), asked.end());
-  asked.erase(std::unique(asked.begin(), asked.end()), asked.end());
-  std::vector<double> radii;
-  for (double q : {1.0, 0.5, 0.25, 0.0}) {
-    const double r = asked[size_t(std::lround(q * double(asked.size() - 1)))];
-    if (radii.empty() || r < radii.back()) radii.push_back(r);
-  }
-  for (double r : radii) tryRun({r, 1.0, 0.0});
-  const double r_best = cur.radius;
-  for (double a : {0.1, 0.3, 3.0}) tryRun({r_best, a, 0.0});
-  for (double f : {0.02, 0.05, 0.1}) tryRun({r_best, cur.amount, f});
-  for (double m = 1.5; res.evaluations < spec.iterations && m > 1.01; m = std::sqrt(m)) {
-    const Setting c = cur;
-    tryRun({c.radius, c.amount * m, c.floor});
-    tryRun({c.radius, c.amount / m, c.floor});
-  }
+  const std::vector<std::vector<double>> need =
+      extensionNeeds(scene, targets, start, res.max_radius_px);
+  ShapeSearch search(scene, targets, spec, solver, start, need, res);
+  const std::optional<ShapeSearch::Setting> chosen = search.run();
   if (!chosen) return res;  // no setting lowered the cost: the unextended solve stays
 
   res.radius_px = chosen->radius;
   res.amount = chosen->amount;
   res.miss_floor = chosen->floor;
-  res.cost_after = best_cost;
+  res.cost_after = search.bestCost();
   res.dark_after = res.best.dark;
-  res.solve_targets = extended(chosen->radius, chosen->amount);
+  res.solve_targets = search.extended(chosen->radius, chosen->amount);
   res.extension_pixels = 0;
   for (size_t k = 0; k < np; ++k)
     for (size_t i = 0; i < need[k].size(); ++i)

@@ -17,11 +17,6 @@
 
 namespace caustica {
 
-/// Where pattern k is moved to: centre + (dx, dy) mm, distance + dz mm, size times `scale`.
-struct Placement {
-  double dx = 0, dy = 0, dz = 0, scale = 1;
-};
-
 /// The scene with each pattern moved.
 Scene placedScene(const Scene& scene, const std::vector<Placement>& placement);
 
@@ -35,6 +30,10 @@ std::vector<Target> placedTargets(const std::vector<Target>& targets, const Scen
 /// render over the rectangle).
 double seedCost(const std::vector<Image>& model, double out, const std::vector<Target>& targets,
                 std::vector<double>* per_pattern = nullptr);
+
+/// rel_l2 of model images against the targets as docs/metrics.md defines it (both images at
+/// unit sum over the rectangle), per pattern.
+std::vector<double> modelRelL2(const std::vector<Image>& model, const std::vector<Target>& targets);
 
 /// One joint-pmf solve at full resolution and what the optimisation reads from it.
 struct SolveEvaluation {

@@ -51,16 +51,20 @@ struct Accum {
   std::vector<Branch> stack;
 };
 
-}  // namespace
-
-struct Tracer::Impl {
-  RTCDevice device = nullptr;
+/// The mesh as the tracer holds it: Embree's scene and, per triangle, what a hit needs.
+struct TracerMesh {
   RTCScene scene = nullptr;
   std::vector<Vec3> verts;
   std::vector<std::array<uint32_t, 3>> tris;
   std::vector<Vec3> normals;  ///< unit, from the winding (outward for an outward mesh)
   std::vector<double> err;    ///< per triangle: bound on a hit point's float rounding, mm
-  std::vector<uint8_t> wall;  ///< per triangle: an interior vertical wall
+  std::vector<uint8_t> wall;  ///< per triangle: an interior wall between facets
+};
+
+}  // namespace
+
+struct Tracer::Impl : TracerMesh {
+  RTCDevice device = nullptr;
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -111,16 +115,10 @@ Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
     // continuing rays by a bound on both (pbrt's gamma(7) for the hit, plus the rounding).
     m.err[t] = (gammaF(7) + 2 * kFloatEps) * mag * 3.0;
   }
-  // Interior walls: vertical triangles whose centre is inside the mesh's footprint (the outer
-  // side walls lie on its bounding box).
+  // Interior walls between facets, as the solid's builder tagged them (or read from the shape).
+  const std::vector<Face> kinds = faceKinds(mesh);
   m.wall.assign(m.tris.size(), 0);
-  const double tol = 1e-6 * std::max(1.0, bounds_.magnitude());
-  for (size_t t = 0; t < m.tris.size(); ++t) {
-    if (std::abs(m.normals[t].z) > 1e-6) continue;
-    const Vec3 c = (m.verts[m.tris[t][0]] + m.verts[m.tris[t][1]] + m.verts[m.tris[t][2]]) / 3.0;
-    m.wall[t] = c.x > bounds_.lo.x + tol && c.x < bounds_.hi.x - tol && c.y > bounds_.lo.y + tol &&
-                c.y < bounds_.hi.y - tol;
-  }
+  for (size_t t = 0; t < m.tris.size(); ++t) m.wall[t] = kinds[t] == Face::Wall;
   rtcCommitGeometry(geom);
   rtcAttachGeometry(m.scene, geom);
   rtcReleaseGeometry(geom);
@@ -197,150 +195,172 @@ void Tracer::hitsAlong(const Vec3& o, const Vec3& d, std::vector<double>& ts,
   }
 }
 
-TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOptions& opts) const {
-  const auto t0 = std::chrono::steady_clock::now();
-  const Impl& m = *impl_;
-  const size_t nrec = receivers.size();
-  const double zmax = bounds_.hi.z;
-  for (const Receiver& r : receivers)
-    if (!(r.z > zmax))
-      throw InputError("receiver '" + r.name + "' at z = " + std::to_string(r.z) +
-                       " mm lies inside the mesh's bounding box (top at z = " +
-                       std::to_string(zmax) + " mm): its distance must be larger");
-  std::vector<Receiver> wide(nrec);
-  for (size_t k = 0; k < nrec; ++k) wide[k] = receivers[k].widened(3.0);
+namespace {
 
-  const int64_t ncells = int64_t(opts.nx) * opts.ny;
-  const int spp = opts.rays_per_cell;
-  const uint64_t nrays = uint64_t(ncells) * spp;
-  CAUSTICA_CHECK(nrays > 0, "no rays to trace");
-  const Quanta q0 = static_cast<Quanta>(kTotalQuanta / double(nrays));
-  CAUSTICA_CHECK(q0 > 0, "too many rays for the flux quantum");
-  const Quanta qmin = static_cast<Quanta>(std::ceil(opts.min_flux * double(q0)));
-  const double ior = opts.ior;
-  const Vec3 d_launch = opts.start_inside ? directionInGlass(opts.light_dir, ior) : opts.light_dir;
-  // Start every ray on a plane just below the mesh, on the line through its aperture point.
-  const double margin = std::max(1e-3, 1e-4 * std::max(1.0, bounds_.magnitude()));
-  const double z_start = bounds_.lo.z - margin;
-  const double cw = opts.width / opts.nx, ch = opts.height / opts.ny;
+/// One trace: the light's paths through the mesh from every aperture cell, split at every
+/// interface, deposited on the receivers, summed in integer quanta.
+class PathTracer {
+ public:
+  PathTracer(const TracerMesh& mesh, const Box3& bounds, const std::vector<Receiver>& receivers,
+             const TraceOptions& opts)
+      : m_(mesh), receivers_(receivers), opts_(opts), nrec_(receivers.size()) {
+    for (const Receiver& r : receivers)
+      if (!(r.z > bounds.hi.z))
+        throw InputError("receiver '" + r.name + "' at z = " + std::to_string(r.z) +
+                         " mm lies inside the mesh's bounding box (top at z = " +
+                         std::to_string(bounds.hi.z) + " mm): its distance must be larger");
+    wide_.resize(nrec_);
+    for (size_t k = 0; k < nrec_; ++k) wide_[k] = receivers[k].widened(3.0);
+    ncells_ = int64_t(opts.nx) * opts.ny;
+    nrays_ = uint64_t(ncells_) * opts.rays_per_cell;
+    CAUSTICA_CHECK(nrays_ > 0, "no rays to trace");
+    q0_ = static_cast<Quanta>(kTotalQuanta / double(nrays_));
+    CAUSTICA_CHECK(q0_ > 0, "too many rays for the flux quantum");
+    qmin_ = static_cast<Quanta>(std::ceil(opts.min_flux * double(q0_)));
+    d_launch_ = opts.start_inside ? directionInGlass(opts.light_dir, opts.ior) : opts.light_dir;
+    // Start every ray on a plane just below the mesh, on the line through its aperture point.
+    const double margin = std::max(1e-3, 1e-4 * std::max(1.0, bounds.magnitude()));
+    z_start_ = bounds.lo.z - margin;
+  }
 
-  auto make_accum = [&] {
+  TraceResult run() const {
+    tbb::enumerable_thread_specific<Accum> accums([this] { return emptyAccum(); });
+    const int64_t grain = std::max<int64_t>(16, ncells_ / 512);
+    std::atomic<int64_t> cells_done{0};
+    std::mutex progress_mutex;
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, ncells_, grain),
+                      [&](const tbb::blocked_range<int64_t>& r) {
+                        traceCells(accums.local(), r.begin(), r.end());
+                        const int64_t done = cells_done += r.size();
+                        if (opts_.progress) {
+                          std::lock_guard<std::mutex> lock(progress_mutex);
+                          opts_.progress(double(done) / double(ncells_));
+                        }
+                      });
+    // Integer sums: the same totals in any order.
+    Accum total = emptyAccum();
+    for (const Accum& a : accums) add(total, a);
+    return result(total);
+  }
+
+ private:
+  Accum emptyAccum() const {
     Accum a;
-    a.render.assign(nrec, {});
-    a.context.assign(nrec, {});
-    for (size_t k = 0; k < nrec; ++k) {
-      a.render[k].assign(size_t(receivers[k].res_x) * receivers[k].res_y, 0);
-      if (opts.context) a.context[k].assign(size_t(receivers[k].res_x) * receivers[k].res_y, 0);
+    a.render.assign(nrec_, {});
+    a.context.assign(nrec_, {});
+    for (size_t k = 0; k < nrec_; ++k) {
+      a.render[k].assign(size_t(receivers_[k].res_x) * receivers_[k].res_y, 0);
+      if (opts_.context) a.context[k].assign(size_t(receivers_[k].res_x) * receivers_[k].res_y, 0);
     }
-    a.landed.assign(nrec, 0);
+    a.landed.assign(nrec_, 0);
     return a;
-  };
-  tbb::enumerable_thread_specific<Accum> accums(make_accum);
+  }
 
-  auto deposit = [&](Accum& acc, const Vec3& o, const Vec3& d, Quanta q) {
-    for (size_t k = 0; k < nrec; ++k) {
-      const double s = (receivers[k].z - o.z) / d.z;
+  /// The paths of cells [c0, c1): stratified aperture points, seeded per cell.
+  void traceCells(Accum& acc, int64_t c0, int64_t c1) const {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    std::vector<Vec2> pts;
+    const double cw = opts_.width / opts_.nx, ch = opts_.height / opts_.ny;
+    for (int64_t c = c0; c < c1; ++c) {
+      const int ix = int(c % opts_.nx), iy = int(c / opts_.nx);
+      Rng rng(opts_.seed, uint64_t(c));
+      stratified(opts_.rays_per_cell, rng, pts);
+      for (const Vec2& s : pts) {
+        // Aperture point on z = 0; cell (0, 0) at (-width/2, -height/2).
+        const double x = -0.5 * opts_.width + (ix + s.x) * cw;
+        const double y = -0.5 * opts_.height + (iy + s.y) * ch;
+        const double back = (z_start_ - 0.0) / d_launch_.z;
+        const Vec3 o{x + back * d_launch_.x, y + back * d_launch_.y, z_start_};
+        tracePath(acc, ctx, {o, d_launch_, q0_, 0, opts_.start_inside, UINT32_MAX});
+      }
+    }
+  }
+
+  /// Flux leaving the mesh towards +z: onto every receiver it crosses.
+  void deposit(Accum& acc, const Vec3& o, const Vec3& d, Quanta q) const {
+    for (size_t k = 0; k < nrec_; ++k) {
+      const double s = (receivers_[k].z - o.z) / d.z;
       const double x = o.x + s * d.x, y = o.y + s * d.y;
       int col, row;
-      if (receivers[k].pixelOf(x, y, col, row)) {
-        acc.render[k][size_t(row) * receivers[k].res_x + col] += q;
+      if (receivers_[k].pixelOf(x, y, col, row)) {
+        acc.render[k][size_t(row) * receivers_[k].res_x + col] += q;
         acc.landed[k] += q;
       }
-      if (opts.context && wide[k].pixelOf(x, y, col, row))
-        acc.context[k][size_t(row) * wide[k].res_x + col] += q;
+      if (opts_.context && wide_[k].pixelOf(x, y, col, row))
+        acc.context[k][size_t(row) * wide_[k].res_x + col] += q;
     }
-  };
+  }
 
-  auto trace_path = [&](Accum& acc, RTCIntersectContext& ctx, const Branch& start) {
+  /// A branch that met nothing: where its flux went.
+  void escape(Accum& acc, const Branch& b) const {
+    if (b.inside)
+      acc.lost += b.q;
+    else if (b.depth == 0)
+      acc.missed += b.q;
+    else if (b.d.z > 0) {
+      acc.forward += b.q;
+      deposit(acc, b.o, b.d, b.q);
+    } else {
+      acc.reflected_back += b.q;
+    }
+  }
+
+  /// Snell refraction and Fresnel reflection at the hit of `b` on triangle `prim`: the two
+  /// branches go on the stack (total internal reflection: the reflected one only).
+  void split(Accum& acc, const Branch& b, uint32_t prim, double u, double v) const {
+    const auto& tri = m_.tris[prim];
+    const Vec3 p = m_.verts[tri[0]] * (1 - u - v) + m_.verts[tri[1]] * u + m_.verts[tri[2]] * v;
+    const Vec3& n = m_.normals[prim];
+    const bool entering = dot(b.d, n) < 0;
+    const Vec3 nf = entering ? n : -n;  // faces the incoming side
+    const double n1 = entering ? 1.0 : opts_.ior, n2 = entering ? opts_.ior : 1.0;
+    const auto t = refract(b.d, nf, n1, n2);
+    double refl = 1.0;
+    if (t) refl = fresnelReflectance(-dot(b.d, nf), -dot(*t, nf), n1, n2);
+    const Quanta qt = t ? static_cast<Quanta>(std::llround(double(b.q) * (1.0 - refl))) : 0;
+    const Quanta qr = b.q - qt;
+    const double off = m_.err[prim];
+    auto push = [&](const Vec3& dir, Quanta q, bool same_side, bool inside) {
+      if (q <= 0) return;
+      if (q < qmin_) {
+        acc.negligible += q;
+        return;
+      }
+      const Vec3 o = p + nf * (same_side ? off : -off);
+      acc.stack.push_back({o, normalize(dir), q, b.depth + 1, inside, prim});
+    };
+    push(reflect(b.d, nf), qr, true, !entering);
+    if (t) push(*t, qt, false, entering);
+  }
+
+  void tracePath(Accum& acc, RTCIntersectContext& ctx, const Branch& start) const {
     acc.stack.clear();
     acc.stack.push_back(start);
     RTCRayHit rh;
     while (!acc.stack.empty()) {
-      Branch b = acc.stack.back();
+      const Branch b = acc.stack.back();
       acc.stack.pop_back();
       setRay(rh, b.o, b.d);
-      rtcIntersect1(m.scene, &ctx, &rh);
+      rtcIntersect1(m_.scene, &ctx, &rh);
       ++acc.segments;
       if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
-        if (b.inside)
-          acc.lost += b.q;
-        else if (b.depth == 0)
-          acc.missed += b.q;
-        else if (b.d.z > 0) {
-          acc.forward += b.q;
-          deposit(acc, b.o, b.d, b.q);
-        } else {
-          acc.reflected_back += b.q;
-        }
+        escape(acc, b);
         continue;
       }
       const uint32_t prim = rh.hit.primID;
       if (prim == b.from_prim) ++acc.self_hits;  // a planar triangle cannot be met twice
-      if (m.wall[prim]) acc.wall_hits += b.q;
-      if (b.depth >= opts.max_depth) {
+      if (m_.wall[prim]) acc.wall_hits += b.q;
+      if (b.depth >= opts_.max_depth) {
         acc.trapped += b.q;
         continue;
       }
-      const auto& tri = m.tris[prim];
-      const double u = rh.hit.u, v = rh.hit.v;
-      const Vec3 p = m.verts[tri[0]] * (1 - u - v) + m.verts[tri[1]] * u + m.verts[tri[2]] * v;
-      const Vec3& n = m.normals[prim];
-      const bool entering = dot(b.d, n) < 0;
-      const Vec3 nf = entering ? n : -n;  // faces the incoming side
-      const double n1 = entering ? 1.0 : ior, n2 = entering ? ior : 1.0;
-      const auto t = refract(b.d, nf, n1, n2);
-      double refl = 1.0;
-      if (t) refl = fresnelReflectance(-dot(b.d, nf), -dot(*t, nf), n1, n2);
-      const Quanta qt = t ? static_cast<Quanta>(std::llround(double(b.q) * (1.0 - refl))) : 0;
-      const Quanta qr = b.q - qt;
-      const double off = m.err[prim];
-      auto push = [&](const Vec3& dir, Quanta q, bool same_side, bool inside) {
-        if (q <= 0) return;
-        if (q < qmin) {
-          acc.negligible += q;
-          return;
-        }
-        const Vec3 o = p + nf * (same_side ? off : -off);
-        acc.stack.push_back({o, normalize(dir), q, b.depth + 1, inside, prim});
-      };
-      push(reflect(b.d, nf), qr, true, !entering);
-      if (t) push(*t, qt, false, entering);
+      split(acc, b, prim, rh.hit.u, rh.hit.v);
     }
-  };
+  }
 
-  const int64_t grain = std::max<int64_t>(16, ncells / 512);
-  std::atomic<int64_t> cells_done{0};
-  std::mutex progress_mutex;
-  tbb::parallel_for(tbb::blocked_range<int64_t>(0, ncells, grain),
-                    [&](const tbb::blocked_range<int64_t>& r) {
-                      Accum& acc = accums.local();
-                      RTCIntersectContext ctx;
-                      rtcInitIntersectContext(&ctx);
-                      std::vector<Vec2> pts;
-                      for (int64_t c = r.begin(); c < r.end(); ++c) {
-                        const int ix = int(c % opts.nx), iy = int(c / opts.nx);
-                        Rng rng(opts.seed, uint64_t(c));
-                        stratified(spp, rng, pts);
-                        for (const Vec2& s : pts) {
-                          // Aperture point on z = 0; cell (0, 0) at (-width/2, -height/2).
-                          const double x = -0.5 * opts.width + (ix + s.x) * cw;
-                          const double y = -0.5 * opts.height + (iy + s.y) * ch;
-                          const double back = (z_start - 0.0) / d_launch.z;
-                          const Vec3 o{x + back * d_launch.x, y + back * d_launch.y, z_start};
-                          trace_path(acc, ctx, {o, d_launch, q0, 0, opts.start_inside, UINT32_MAX});
-                        }
-                      }
-                      const int64_t done = cells_done += r.size();
-                      if (opts.progress) {
-                        std::lock_guard<std::mutex> lock(progress_mutex);
-                        opts.progress(double(done) / double(ncells));
-                      }
-                    });
-
-  // Integer sums: the same totals in any order.
-  Accum total = make_accum();
-  for (Accum& a : accums) {
-    for (size_t k = 0; k < nrec; ++k) {
+  void add(Accum& total, const Accum& a) const {
+    for (size_t k = 0; k < nrec_; ++k) {
       for (size_t i = 0; i < a.render[k].size(); ++i) total.render[k][i] += a.render[k][i];
       for (size_t i = 0; i < a.context[k].size(); ++i) total.context[k][i] += a.context[k][i];
       total.landed[k] += a.landed[k];
@@ -356,34 +376,56 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
     total.self_hits += a.self_hits;
   }
 
-  const double qtot = double(q0) * double(nrays);
-  TraceResult res;
-  for (size_t k = 0; k < nrec; ++k) {
-    Image img(receivers[k].res_x, receivers[k].res_y);
-    for (size_t i = 0; i < img.pixels.size(); ++i)
-      img.pixels[i] = float(double(total.render[k][i]) / qtot);
-    res.renders.push_back(std::move(img));
-    if (opts.context) {
-      Image ctxi(wide[k].res_x, wide[k].res_y);
-      for (size_t i = 0; i < ctxi.pixels.size(); ++i)
-        ctxi.pixels[i] = float(double(total.context[k][i]) / qtot);
-      res.context.push_back(std::move(ctxi));
+  /// Images and the flux budget as fractions of the flux sent.
+  TraceResult result(const Accum& total) const {
+    const double qtot = double(q0_) * double(nrays_);
+    TraceResult res;
+    for (size_t k = 0; k < nrec_; ++k) {
+      Image img(receivers_[k].res_x, receivers_[k].res_y);
+      for (size_t i = 0; i < img.pixels.size(); ++i)
+        img.pixels[i] = float(double(total.render[k][i]) / qtot);
+      res.renders.push_back(std::move(img));
+      if (opts_.context) {
+        Image ctxi(wide_[k].res_x, wide_[k].res_y);
+        for (size_t i = 0; i < ctxi.pixels.size(); ++i)
+          ctxi.pixels[i] = float(double(total.context[k][i]) / qtot);
+        res.context.push_back(std::move(ctxi));
+      }
+      res.budget.landed.push_back(double(total.landed[k]) / qtot);
     }
-    res.budget.landed.push_back(double(total.landed[k]) / qtot);
+    FluxBudget& fb = res.budget;
+    fb.incident = 1.0;
+    fb.missed = double(total.missed) / qtot;
+    fb.entered = double(Quanta(q0_) * Quanta(nrays_) - total.missed) / qtot;
+    fb.reflected_back = double(total.reflected_back) / qtot;
+    fb.forward = double(total.forward) / qtot;
+    fb.trapped = double(total.trapped) / qtot;
+    fb.negligible = double(total.negligible) / qtot;
+    fb.lost_in_glass = double(total.lost) / qtot;
+    fb.wall_hits = double(total.wall_hits) / qtot;
+    res.paths = nrays_;
+    res.segments = total.segments;
+    res.self_hits = total.self_hits;
+    return res;
   }
-  FluxBudget& fb = res.budget;
-  fb.incident = 1.0;
-  fb.missed = double(total.missed) / qtot;
-  fb.entered = double(Quanta(q0) * Quanta(nrays) - total.missed) / qtot;
-  fb.reflected_back = double(total.reflected_back) / qtot;
-  fb.forward = double(total.forward) / qtot;
-  fb.trapped = double(total.trapped) / qtot;
-  fb.negligible = double(total.negligible) / qtot;
-  fb.lost_in_glass = double(total.lost) / qtot;
-  fb.wall_hits = double(total.wall_hits) / qtot;
-  res.paths = nrays;
-  res.segments = total.segments;
-  res.self_hits = total.self_hits;
+
+  const TracerMesh& m_;
+  const std::vector<Receiver>& receivers_;
+  const TraceOptions& opts_;
+  size_t nrec_;
+  std::vector<Receiver> wide_;
+  int64_t ncells_ = 0;
+  uint64_t nrays_ = 0;
+  Quanta q0_ = 0, qmin_ = 0;
+  Vec3 d_launch_;
+  double z_start_ = 0;
+};
+
+}  // namespace
+
+TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOptions& opts) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  TraceResult res = PathTracer(*impl_, bounds_, receivers, opts).run();
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }

@@ -1,5 +1,5 @@
 find_package(benchmark REQUIRED)
 add_executable(bench_tracer bench_tracer.cpp)
-target_link_libraries(bench_tracer PRIVATE caustica_core caustica_warnings benchmark::benchmark TBB::tbb)
+target_link_libraries(bench_tracer PRIVATE caustica_bench caustica_warnings benchmark::benchmark TBB::tbb)
 add_executable(bench_kernels bench_kernels.cpp)
-target_link_libraries(bench_kernels PRIVATE caustica_core caustica_cgal caustica_warnings benchmark::benchmark TBB::tbb)
+target_link_libraries(bench_kernels PRIVATE caustica_pipeline caustica_warnings benchmark::benchmark TBB::tbb)

@@ -17,6 +17,7 @@
 #include "solver/fast_model.h"
 #include "solver/joint_pmf.h"
 #include "solver/lbfgs_solver.h"
+#include "solver/registry.h"
 
 namespace caustica {
 namespace {
@@ -35,7 +36,7 @@ const Setup& defaultScene(int cells) {
                              ("caustica-bench-kernels-" + std::to_string(cells)))
                                 .string();
     s = std::make_unique<Setup>();
-    s->scene = loadScene(writeExample("default", dir));
+    s->scene = loadScene(writeExample("default", dir), solverCatalog());
     s->scene.object.nx = s->scene.object.ny = cells;
     s->targets = loadTargets(s->scene);
     for (const Target& t : s->targets) s->receivers.push_back(t.receiver);

@@ -11,6 +11,7 @@
 #include "solver/candidates.h"
 #include "solver/fast_model.h"
 #include "solver/joint_pmf.h"
+#include "solver/registry.h"
 #include "test_util.h"
 
 namespace caustica {
@@ -30,7 +31,7 @@ struct Solved {
 
 Solved solve(const std::string& scene_path, bool sample, uint64_t seed = 3) {
   Solved s;
-  s.scene = loadScene(scene_path);
+  s.scene = loadScene(scene_path, solverCatalog());
   s.targets = loadTargets(s.scene);
   for (auto& t : s.targets) s.receivers.push_back(t.receiver);
   s.grid = buildCandidates(s.scene, s.receivers);

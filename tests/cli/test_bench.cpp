@@ -1,6 +1,5 @@
 // The bench suite through the CLI at its smoke scale: every run succeeds, and the CSV, JSON,
 // plots and markdown summary agree with each other.
-#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,7 +9,8 @@
 #include <set>
 #include <sstream>
 
-#include "bench/bench.h"
+#include "bench.h"
+#include "core/atomic_file.h"
 #include "test_util.h"
 
 namespace caustica {
@@ -20,12 +20,7 @@ using testing::causticaBinary;
 using testing::runCommand;
 using testing::TempDir;
 
-std::string readText(const std::string& path) {
-  std::ifstream in(path);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+std::string readText(const std::string& path) { return readFileBytes(path); }
 
 TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
   TempDir dir;
@@ -52,8 +47,15 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
   }
   for (const BenchRun& r : suite) EXPECT_TRUE(ids.count(r.id())) << r.id();
   EXPECT_FALSE(j["pareto_front"].empty());
-  EXPECT_GT(j["tracer"]["raw_rtcIntersect1_rays_per_s"].get<double>(), 0);
-  EXPECT_GT(j["tracer"]["segments_per_s"].get<double>(), 0);
+  // The tracer fixture's paths cross the facet sheet once and reach a receiver or miss it: every
+  // path is traced as one to max_depth segments (a count, not a timing).
+  const double per_path = j["tracer"]["segments_per_path"];
+  EXPECT_GE(per_path, 1.0);
+  EXPECT_LE(per_path, 12.0);
+  EXPECT_NEAR(j["tracer"]["ratio"].get<double>(),
+              j["tracer"]["segments_per_s"].get<double>() /
+                  j["tracer"]["raw_rtcIntersect1_rays_per_s"].get<double>(),
+              1e-9);
 
   // The CSV has a row per run, stage and pattern, every run among them.
   std::ifstream csv(dir.file("b/bench.csv"));
@@ -69,14 +71,23 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
   EXPECT_EQ(csv_runs, ids);
   EXPECT_GE(rows, int(4 * suite.size()));  // four stages at least
 
-  // The plots are real images, beside the bench output and beside the doc.
+  // The plots are SVG, beside the bench output and beside the doc: a marker per run on the
+  // error-against-time plot, every configuration in its legend.
   for (const char* f :
-       {"b/error_vs_time.png", "b/scaling.png", "b/tracer.png", "doc/bench/error_vs_time.png"}) {
-    auto in = OIIO::ImageInput::open(dir.file(f));
-    ASSERT_TRUE(in) << f;
-    EXPECT_GE(in->spec().width, 200) << f;
-    EXPECT_GE(in->spec().height, 100) << f;
+       {"b/error_vs_time.svg", "b/scaling.svg", "b/tracer.svg", "doc/bench/error_vs_time.svg"}) {
+    const std::string svg = readText(dir.file(f));
+    EXPECT_EQ(svg.rfind("<svg xmlns=\"http://www.w3.org/2000/svg\"", 0), 0u) << f;
+    EXPECT_EQ(svg.substr(svg.size() - 7), "</svg>\n") << f;
   }
+  const std::string evt = readText(dir.file("b/error_vs_time.svg"));
+  size_t markers = 0;
+  for (size_t p = evt.find("width=\"8.0\""); p != std::string::npos;
+       p = evt.find("width=\"8.0\"", p + 1))
+    ++markers;
+  EXPECT_GE(markers, suite.size());  // one per run, and the Pareto front's on top
+  for (const char* cfg : {"joint-pmf", "joint-pmf+opt", "lbfgs", "lbfgs+place", "Pareto front"})
+    EXPECT_NE(evt.find(std::string(">") + cfg + "<"), std::string::npos) << cfg;
+  EXPECT_NE(readText(dir.file("b/scaling.svg")).find("Time against cells"), std::string::npos);
   const std::string doc = readText(dir.file("doc/benchmarks.md"));
   for (const BenchRun& r : suite) EXPECT_NE(doc.find(r.scene), std::string::npos) << r.scene;
   EXPECT_NE(doc.find("caustica bench"), std::string::npos);

@@ -42,6 +42,18 @@ MeshCheck expectValid(const FacetField& f, const std::string& what, SolidStats* 
   EXPECT_EQ(c.components, 1u) << what;
   EXPECT_NEAR(c.volume_mm3, plannedVolume(f), 2e-3 * plannedVolume(f)) << what;
   EXPECT_NEAR(signedVolume(m), c.volume_mm3, 1e-6 * c.volume_mm3) << what;
+  // The builder's tags are what the shape says (walls inside, sides on the outline, back down).
+  EXPECT_EQ(m.faces.size(), m.triangles.size()) << what;
+  TriMesh untagged = m;
+  untagged.faces.clear();
+  const std::vector<Face> shape = faceKinds(untagged);
+  size_t differ = 0, walls = 0;
+  for (size_t t = 0; t < shape.size() && t < m.faces.size(); ++t) {
+    differ += shape[t] != m.faces[t];
+    walls += m.faces[t] == Face::Wall;
+  }
+  EXPECT_EQ(differ, 0u) << what;
+  if (stats) EXPECT_EQ(walls, stats->walls_triangles) << what;
   return c;
 }
 

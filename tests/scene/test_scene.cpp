@@ -6,6 +6,7 @@
 #include "core/error.h"
 #include "scene/receiver.h"
 #include "scene/scene.h"
+#include "solver/registry.h"
 
 namespace caustica {
 namespace {
@@ -17,7 +18,9 @@ nlohmann::json goodScene() {
   })");
 }
 
-Scene parse(const nlohmann::json& j) { return parseScene(j.dump(), "scene.json", "/base"); }
+Scene parse(const nlohmann::json& j) {
+  return parseScene(j.dump(), "scene.json", "/base", solverCatalog());
+}
 
 TEST(Scene, DefaultsAndFrame) {
   const Scene s = parse(goodScene());
@@ -188,8 +191,22 @@ INSTANTIATE_TEST_SUITE_P(
                 "trace.max_depth: 0"},
         BadCase{"solver name", [](auto& j) { j["solver"] = {{"name", "magic"}}; },
                 "solver.name: \"magic\""},
-        BadCase{"solver mode", [](auto& j) { j["solver"] = {{"mode", "best"}}; },
-                "solver.mode: \"best\""}),
+        BadCase{"solver mode",
+                [](auto& j) {
+                  j["solver"] = {{"name", "joint-pmf"}, {"mode", "best"}};
+                },
+                "solver.mode: \"best\""},
+        // A solver's settings belong to it: lbfgs has no mode, joint-pmf no placement.
+        BadCase{"setting of another solver",
+                [](auto& j) {
+                  j["solver"] = {{"name", "lbfgs"}, {"mode", "mode"}};
+                },
+                "solver.mode: unknown field (allowed here: name, seed, iterations"},
+        BadCase{"placement on joint-pmf",
+                [](auto& j) {
+                  j["solver"] = {{"name", "joint-pmf"}, {"placement", nlohmann::json::object()}};
+                },
+                "solver.placement: unknown field (allowed here: name, seed, mode"}),
     [](const ::testing::TestParamInfo<BadCase>& info) {
       std::string n = info.param.what;
       for (char& c : n)
@@ -198,8 +215,8 @@ INSTANTIATE_TEST_SUITE_P(
     });
 
 TEST(Scene, MalformedJsonIsABadInput) {
-  EXPECT_THROW(parseScene("{\"object\": ", "s.json", "/"), InputError);
-  EXPECT_THROW(parseScene("[1, 2]", "s.json", "/"), InputError);
+  EXPECT_THROW(parseScene("{\"object\": ", "s.json", "/", solverCatalog()), InputError);
+  EXPECT_THROW(parseScene("[1, 2]", "s.json", "/", solverCatalog()), InputError);
 }
 
 TEST(Scene, NaNAndInfinityAreRejected) {
@@ -207,19 +224,19 @@ TEST(Scene, NaNAndInfinityAreRejected) {
   EXPECT_THROW(
       parseScene(R"({"object": {"width": 1e999, "height": 3, "cells": [2,2], "thickness": 4},
       "patterns": [{"name": "a", "image": "a.png", "distance": 1, "size": [1, 1]}]})",
-                 "s.json", "/"),
+                 "s.json", "/", solverCatalog()),
       InputError);
 }
 
 TEST(Scene, MissingFileIsABadInput) {
-  EXPECT_THROW(loadScene("/nonexistent/scene.json"), InputError);
+  EXPECT_THROW(loadScene("/nonexistent/scene.json", solverCatalog()), InputError);
 }
 
 TEST(Scene, RoundTripsThroughJson) {
   auto j = goodScene();
   j["patterns"][0]["weight"] = 2.5;
   const Scene a = parse(j);
-  const Scene b = parseScene(sceneToJson(a, "/base"), "again.json", "/base");
+  const Scene b = parseScene(sceneToJson(a, "/base"), "again.json", "/base", solverCatalog());
   EXPECT_EQ(b.patterns[0].image, a.patterns[0].image);
   EXPECT_EQ(b.patterns[0].weight, 2.5);
   EXPECT_EQ(b.object.nx, 32);

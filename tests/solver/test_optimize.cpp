@@ -11,6 +11,7 @@
 
 #include "image/targets.h"
 #include "solver/optimize.h"
+#include "solver/registry.h"
 #include "test_util.h"
 
 namespace caustica {
@@ -18,17 +19,8 @@ namespace {
 
 using testing::PatternDesc;
 using testing::TempDir;
+constexpr auto mask = [](int n, auto inside) { return testing::maskImage(n, inside); };
 using testing::writeTestScene;
-
-/// An image of `n` x `n` pixels lit (value 1) where `inside(col, row)`.
-template <class F>
-Image mask(int n, F inside) {
-  Image img(n, n, 0.f);
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      if (inside(c, r)) img.at(c, r) = 1.f;
-  return img;
-}
 
 JointPmfOptions sampling(uint64_t seed = 1) {
   JointPmfOptions o;
@@ -62,7 +54,7 @@ std::string dotAndBar(const std::string& dir) {
 
 TEST(Placement, AnnealingNeverRaisesItsCostAndHelpsCrossedBars) {
   TempDir dir;
-  const Scene scene = loadScene(crossedBars(dir.path()));
+  const Scene scene = loadScene(crossedBars(dir.path()), solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   PlacementSpec spec;
   spec.iterations = 150;
@@ -85,7 +77,7 @@ TEST(Placement, AnnealingNeverRaisesItsCostAndHelpsCrossedBars) {
 
 TEST(Placement, MovedReceiversFollowThePlacement) {
   TempDir dir;
-  const Scene scene = loadScene(crossedBars(dir.path()));
+  const Scene scene = loadScene(crossedBars(dir.path()), solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   const Scene placed = placedScene(scene, {{1, -2, 10, 1.5}, {}});
   const std::vector<Target> moved = placedTargets(targets, placed);
@@ -99,7 +91,7 @@ TEST(Placement, MovedReceiversFollowThePlacement) {
 
 TEST(SeedCost, ZeroForAPerfectModelAndCountsLightOffTheRectangle) {
   TempDir dir;
-  const Scene scene = loadScene(crossedBars(dir.path()));
+  const Scene scene = loadScene(crossedBars(dir.path()), solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   std::vector<Image> model = {targets[0].pmf, targets[1].pmf};
   std::vector<double> terms;
@@ -112,7 +104,7 @@ TEST(SeedCost, ZeroForAPerfectModelAndCountsLightOffTheRectangle) {
 
 TEST(Shape, ExtensionReconstructsTheSeedsMissingCell) {
   TempDir dir;
-  const Scene scene = loadScene(dotAndBar(dir.path()));
+  const Scene scene = loadScene(dotAndBar(dir.path()), solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   const SolveEvaluation start = evaluateSolve(scene, targets, targets, sampling(), 0.0, true);
   // The dot (rows 2-4, columns 10-12 of "a") cannot be reconstructed, and gets no light.
@@ -156,7 +148,7 @@ TEST(Shape, NotNeededWhenEveryPixelIsReachable) {
   TempDir dir;
   const std::string path =
       writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"flat", 100, 20, 20, {}}});
-  const Scene scene = loadScene(path);
+  const Scene scene = loadScene(path, solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   const SolveEvaluation start = evaluateSolve(scene, targets, targets, sampling(), 0.0, true);
   const ShapeResult sr = optimizeShape(scene, targets, ShapeSpec{}, sampling(), start);
@@ -167,7 +159,7 @@ TEST(Shape, NotNeededWhenEveryPixelIsReachable) {
 
 TEST(Optimize, SameResultOnOneAndTwoThreads) {
   TempDir dir;
-  const Scene scene = loadScene(dotAndBar(dir.path()));
+  const Scene scene = loadScene(dotAndBar(dir.path()), solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   PlacementSpec spec;
   spec.iterations = 40;
@@ -231,7 +223,7 @@ TEST(Optimize, DesignRunsBothStepsFromTheSceneAndReportsThem) {
       EXPECT_TRUE(std::isfinite(p["traced_rel_l2"].get<double>()));
     }
   // The adjusted scene holds the receivers the later stages used, and loads.
-  const Scene adjusted = loadScene(out + "/scene_adjusted.json");
+  const Scene adjusted = loadScene(out + "/scene_adjusted.json", solverCatalog());
   const auto& rec = m["optimization"]["placement"]["receivers"];
   for (size_t k = 0; k < adjusted.patterns.size(); ++k) {
     EXPECT_DOUBLE_EQ(adjusted.patterns[k].distance, rec[k]["distance"].get<double>());
@@ -321,9 +313,11 @@ TEST(Optimize, LbfgsPlacementWritesTheAdjustedScene) {
       << log;
   nlohmann::json m;
   std::ifstream(out + "/metrics.json") >> m;
-  const Scene before = loadScene(path);
-  const Scene adjusted = loadScene(out + "/scene_adjusted.json");
-  EXPECT_FALSE(adjusted.solver.place_receivers);
+  const Scene before = loadScene(path, solverCatalog());
+  const Scene adjusted = loadScene(out + "/scene_adjusted.json", solverCatalog());
+  nlohmann::json adjusted_json;
+  std::ifstream(out + "/scene_adjusted.json") >> adjusted_json;
+  EXPECT_FALSE(adjusted_json["solver"].contains("placement")) << adjusted_json.dump(2);
   const auto& rec = m["solver_details"]["receivers"];
   ASSERT_EQ(rec.size(), before.patterns.size());
   for (size_t k = 0; k < before.patterns.size(); ++k) {

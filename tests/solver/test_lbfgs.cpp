@@ -14,40 +14,23 @@
 #include "solver/joint_pmf.h"
 #include "solver/lbfgs_solver.h"
 #include "solver/optimize.h"
+#include "solver/registry.h"
 #include "test_util.h"
 
 namespace caustica {
 namespace {
 
 using testing::TempDir;
+constexpr auto mask = [](int n, auto inside) { return testing::maskImage(n, inside); };
 using testing::writeTestScene;
-
-template <class F>
-Image mask(int n, F inside) {
-  Image img(n, n, 0.f);
-  for (int r = 0; r < n; ++r)
-    for (int c = 0; c < n; ++c)
-      if (inside(c, r)) img.at(c, r) = 1.f;
-  return img;
-}
 
 /// rel_l2 of the fast model of `field` against every target.
 std::vector<double> modelRelL2(const Scene& scene, const std::vector<Target>& targets,
                                const DirectionField& field) {
-  std::vector<Receiver> rs;
-  for (const Target& t : targets) rs.push_back(t.receiver);
+  const std::vector<Receiver> rs = receiversOf(targets);
   const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
   const FacetField f = facetsFromDirections(scene.object, d_in, field.dirs, scene.referenceZ());
-  const std::vector<Image> model = fastModel(f, field.dirs, d_in, scene.object.ior, rs);
-  std::vector<double> out;
-  for (size_t k = 0; k < targets.size(); ++k) {
-    double se = 0;
-    for (float v : model[k].pixels) se += v;
-    std::vector<double> one;
-    seedCost({model[k]}, se, {targets[k]}, &one);
-    out.push_back(one[0]);
-  }
-  return out;
+  return modelRelL2(fastModel(f, field.dirs, d_in, scene.object.ior, rs), targets);
 }
 
 TEST(Lbfgs, GradientMatchesFiniteDifferences) {
@@ -58,7 +41,7 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
   });
   const std::string path = writeTestScene(dir.path(), 20, 20, 12, 12, 5,
                                           {{"ring", 100, 20, 20, ring}, {"flat", 200, 24, 24, {}}});
-  const Scene scene = loadScene(path);
+  const Scene scene = loadScene(path, solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   LbfgsOptions opts;
   opts.smoothness = 1e-3;
@@ -88,7 +71,7 @@ TEST(Lbfgs, UniformTargetOverTheApertureStaysFlat) {
   TempDir dir;
   const std::string path =
       writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"flat", 100, 20, 20, {}}});
-  const Scene scene = loadScene(path);
+  const Scene scene = loadScene(path, solverCatalog());
   const DirectionField f = solveLbfgs(scene, loadTargets(scene), {});
   // Every landing point within a quarter pixel (pixels are 1.25 mm) of straight through.
   for (const Vec3& d : f.dirs) {
@@ -105,7 +88,7 @@ TEST(Lbfgs, ShiftedSquareDeflectsEveryCellByTheShift) {
       32, [](int c, int r) { return c >= 6 && c < 22 && r >= 8 && r < 24; });  // 1.25 mm pixels
   const std::string path =
       writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"shifted", 100, 40, 40, shifted}});
-  const Scene scene = loadScene(path);
+  const Scene scene = loadScene(path, solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   const DirectionField f = solveLbfgs(scene, targets, {});
   // Lit x range: 20 - 22 * 1.25 = -7.5 to 20 - 6 * 1.25 = 12.5, i.e. the aperture moved +2.5 mm.
@@ -121,7 +104,7 @@ TEST(Lbfgs, NeverExceedsTheTiltLimit) {
   const Image spot = mask(16, [](int c, int r) { return c < 3 && r < 3; });
   const std::string path = writeTestScene(dir.path(), 20, 20, 12, 12, 5,
                                           {{"far", 60, 200, 200, spot}}, 16, /*max_tilt=*/10.0);
-  const Scene scene = loadScene(path);
+  const Scene scene = loadScene(path, solverCatalog());
   const DirectionField f = solveLbfgs(scene, loadTargets(scene), {});
   const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
   const FacetField facets = facetsFromDirections(scene.object, d_in, f.dirs, scene.referenceZ());
@@ -136,7 +119,7 @@ TEST(Lbfgs, SingleStarConvergesAtGridsThatAreNotPowersOfTwo) {
   TempDir dir;
   const std::string scene_path = writeExample("single", dir.file("scene"));
   for (int cells : {63, 64, 96, 127}) {
-    Scene scene = loadScene(scene_path);
+    Scene scene = loadScene(scene_path, solverCatalog());
     scene.object.nx = scene.object.ny = cells;
     LbfgsReport rep;
     solveLbfgs(scene, loadTargets(scene), {}, &rep);
@@ -148,7 +131,7 @@ TEST(Lbfgs, SingleStarConvergesAtGridsThatAreNotPowersOfTwo) {
 TEST(Lbfgs, SameDirectionsOnOneAndTwoThreads) {
   TempDir dir;
   const std::string scene_path = writeExample("default", dir.file("scene"));
-  const Scene scene = loadScene(scene_path);
+  const Scene scene = loadScene(scene_path, solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   auto run = [&](int threads) {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
@@ -168,7 +151,7 @@ TEST(Lbfgs, SameDirectionsOnOneAndTwoThreads) {
 // the screens lowers the loss.
 TEST(Lbfgs, ReceiverPlacementGradientBoundsDeterminismAndGain) {
   TempDir dir;
-  Scene scene = loadScene(writeExample("four-bars", dir.file("scene")));
+  Scene scene = loadScene(writeExample("four-bars", dir.file("scene")), solverCatalog());
   scene.object.nx = scene.object.ny = 24;
   const std::vector<Target> targets = loadTargets(scene);
   LbfgsOptions opts;
@@ -217,7 +200,7 @@ TEST(Lbfgs, ReceiverPlacementGradientBoundsDeterminismAndGain) {
 
 TEST(Lbfgs, HalvesTheJointPmfErrorOnTheDefaultScene) {
   TempDir dir;
-  const Scene scene = loadScene(writeExample("default", dir.file("scene")));
+  const Scene scene = loadScene(writeExample("default", dir.file("scene")), solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
   std::vector<Receiver> rs;
   for (const Target& t : targets) rs.push_back(t.receiver);

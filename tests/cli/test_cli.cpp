@@ -16,10 +16,7 @@ using testing::causticaBinary;
 using testing::runCommand;
 using testing::TempDir;
 
-nlohmann::json readJson(const std::string& path) {
-  std::ifstream in(path);
-  return nlohmann::json::parse(in);
-}
+nlohmann::json readJson(const std::string& path) { return testing::readJsonFile(path); }
 
 TEST(Cli, DesignWritesAValidStlWhoseTraceMatchesTheTarget) {
   TempDir dir;

@@ -34,13 +34,16 @@ TEST(Corpus, EveryBadInputGivesItsMessageAndWritesNothing) {
     std::ofstream(earlier) << "an earlier run's output";
     const std::string args = c["args"];
     std::string text;
-    const int code = runCommand("cd " + kCorpus + " && " + causticaBinary() + " " + args + " -o " + out.path(), &text);
+    const int code = runCommand(
+        "cd " + kCorpus + " && " + causticaBinary() + " " + args + " -o " + out.path(), &text);
     EXPECT_EQ(code, c["exit"].get<int>()) << args << "\n" << text;
     EXPECT_NE(text.find(c["message"].get<std::string>()), std::string::npos)
-        << args << ": expected '" << c["message"].get<std::string>() << "' in:\n" << text;
+        << args << ": expected '" << c["message"].get<std::string>() << "' in:\n"
+        << text;
     EXPECT_EQ(readFile(earlier), "an earlier run's output") << args;
     size_t entries = 0;
-    for (const auto& e : fs::recursive_directory_iterator(out.path())) entries += e.is_regular_file();
+    for (const auto& e : fs::recursive_directory_iterator(out.path()))
+      entries += e.is_regular_file();
     EXPECT_EQ(entries, 1u) << args << ": wrote files on bad input";
   }
 }
@@ -48,7 +51,11 @@ TEST(Corpus, EveryBadInputGivesItsMessageAndWritesNothing) {
 TEST(Corpus, OneByOneImageIsAValidUniformTarget) {
   TempDir out;
   std::string text;
-  EXPECT_EQ(runCommand("cd " + kCorpus + " && " + causticaBinary() + " design scenes/one_by_one_image.json -o " + out.path(), &text), 0) << text;
+  EXPECT_EQ(runCommand("cd " + kCorpus + " && " + causticaBinary() +
+                           " design scenes/one_by_one_image.json -o " + out.path(),
+                       &text),
+            0)
+      << text;
   EXPECT_TRUE(fs::exists(out.file("object.stl")));
 }
 

@@ -8,6 +8,7 @@
 #include "image/image.h"
 #include "image/targets.h"
 #include "scene/scene.h"
+#include "solver/registry.h"
 #include "test_util.h"
 
 namespace caustica {
@@ -96,7 +97,7 @@ TEST(Targets, AllBlackImageNamesThePattern) {
   const Scene s =
       parseScene(R"({"object": {"width": 10, "height": 10, "cells": [4, 4], "thickness": 3},
      "patterns": [{"name": "dark", "image": "black.png", "distance": 50, "size": [10, 10]}]})",
-                 "s.json", dir.path());
+                 "s.json", dir.path(), solverCatalog());
   try {
     loadTargets(s);
     FAIL();
@@ -112,7 +113,7 @@ TEST(Targets, NormalisedOnTheWorkingGrid) {
   const Scene s =
       parseScene(R"({"object": {"width": 10, "height": 10, "cells": [8, 6], "thickness": 3},
      "patterns": [{"name": "w", "image": "w.png", "distance": 50, "size": [10, 10]}]})",
-                 "s.json", dir.path());
+                 "s.json", dir.path(), solverCatalog());
   const auto t = loadTargets(s);
   EXPECT_EQ(t[0].pmf.width, 8);
   EXPECT_EQ(t[0].pmf.height, 6);

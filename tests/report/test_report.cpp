@@ -20,7 +20,7 @@ using testing::TempDir;
 
 const std::string kBroken = CAUSTICA_SOURCE_DIR "/meshes/broken/";
 
-nlohmann::json reportOf(const std::string& name) {
+MeshReport reportOf(const std::string& name) {
   ReportOptions ro;
   ro.probe_grid = 32;
   return analyseMesh(readMesh(kBroken + name), ro);
@@ -31,36 +31,38 @@ TEST(Report, CountsOnBrokenMeshesAgreeWithCgal) {
                            "self_intersecting.obj", "degenerate.stl", "non_manifold.ply"}) {
     const TriMesh m = readMesh(kBroken + name);
     const MeshCheck c = checkMesh(m);
-    const auto r = reportOf(name)["mesh"];
-    EXPECT_EQ(r["closed"].get<bool>(), c.closed) << name;
-    EXPECT_EQ(r["border_edges"].get<size_t>(), c.border_edges) << name;
-    EXPECT_EQ(r["components"].get<size_t>(), c.components) << name;
-    EXPECT_EQ(r["self_intersections"].get<size_t>(), c.self_intersections) << name;
-    EXPECT_EQ(r["degenerate_faces"].get<size_t>(), c.degenerate_faces) << name;
-    EXPECT_EQ(r["non_manifold_edges"].get<size_t>(), c.non_manifold_edges) << name;
+    const MeshCheck r = reportOf(name).check;
+    EXPECT_EQ(r.closed, c.closed) << name;
+    EXPECT_EQ(r.border_edges, c.border_edges) << name;
+    EXPECT_EQ(r.components, c.components) << name;
+    EXPECT_EQ(r.self_intersections, c.self_intersections) << name;
+    EXPECT_EQ(r.degenerate_faces, c.degenerate_faces) << name;
+    EXPECT_EQ(r.non_manifold_edges, c.non_manifold_edges) << name;
   }
   // And the defects are the ones each file was made with.
-  EXPECT_TRUE(reportOf("good_cube.stl")["mesh"]["valid_solid"].get<bool>());
-  EXPECT_NEAR(reportOf("good_cube.stl")["mesh"]["volume_mm3"].get<double>(), 1000.0, 1e-9);
-  EXPECT_EQ(reportOf("open_box.stl")["mesh"]["border_edges"], 3);
-  EXPECT_EQ(reportOf("flipped.stl")["mesh"]["orientation"], "inward");
-  EXPECT_EQ(reportOf("two_parts.stl")["mesh"]["components"], 2);
-  EXPECT_GT(reportOf("self_intersecting.obj")["mesh"]["self_intersections"].get<size_t>(), 0u);
-  EXPECT_EQ(reportOf("degenerate.stl")["mesh"]["degenerate_faces"], 1);
-  EXPECT_EQ(reportOf("non_manifold.ply")["mesh"]["non_manifold_edges"], 1);
+  EXPECT_TRUE(reportOf("good_cube.stl").check.validSolid());
+  EXPECT_NEAR(reportOf("good_cube.stl").check.volume_mm3, 1000.0, 1e-9);
+  EXPECT_EQ(reportOf("open_box.stl").check.border_edges, 3u);
+  EXPECT_EQ(orientationOf(reportOf("flipped.stl").check), "inward");
+  EXPECT_EQ(reportOf("two_parts.stl").check.components, 2u);
+  EXPECT_GT(reportOf("self_intersecting.obj").check.self_intersections, 0u);
+  EXPECT_EQ(reportOf("degenerate.stl").check.degenerate_faces, 1u);
+  EXPECT_EQ(reportOf("non_manifold.ply").check.non_manifold_edges, 1u);
   for (const char* name : {"open_box.stl", "flipped.stl", "two_parts.stl", "self_intersecting.obj",
                            "degenerate.stl", "non_manifold.ply"})
-    EXPECT_FALSE(reportOf(name)["mesh"]["valid_solid"].get<bool>()) << name;
+    EXPECT_FALSE(reportOf(name).check.validSolid()) << name;
 }
 
 TEST(Report, FabricationOfACube) {
-  const auto f = reportOf("good_cube.stl")["fabrication"];
-  EXPECT_TRUE(f["heightfield"].get<bool>());
-  EXPECT_NEAR(f["min_thickness_mm"].get<double>(), 10.0, 1e-4);
-  EXPECT_EQ(f["max_step_mm"].get<double>(), 0.0);  // the cube's sides are outer sides, not walls
-  EXPECT_NEAR(f["min_triangle_angle_deg"].get<double>(), 45.0, 1e-9);
-  EXPECT_EQ(f["tilt_histogram"].size(), 1u);  // the flat top: all in [0, 2) degrees
-  EXPECT_NEAR(f["milling"]["uncut_area_fraction"].get<double>(), 0.0, 1e-12);
+  const FabricationReport f = reportOf("good_cube.stl").fabrication;
+  EXPECT_TRUE(f.heightfield);
+  ASSERT_TRUE(f.min_thickness_mm.has_value());
+  EXPECT_NEAR(*f.min_thickness_mm, 10.0, 1e-4);
+  EXPECT_EQ(f.max_step_mm, 0.0);  // the cube's sides are outer sides, not walls
+  EXPECT_NEAR(f.min_triangle_angle_deg, 45.0, 1e-9);
+  EXPECT_EQ(f.tilt_histogram.size(), 1u);  // the flat top: all in [0, 2) degrees
+  ASSERT_TRUE(f.milling.has_value());
+  EXPECT_NEAR(f.milling->uncut_area_fraction, 0.0, 1e-12);
 }
 
 TEST(Report, CliOnEveryBrokenMeshWritesOneSelfContainedHtml) {

@@ -1,0 +1,571 @@
+#include "bench.h"
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "core/rng.h"
+#include "examples/examples.h"
+#include "geometry/facets.h"
+#include "pipeline/outputs.h"
+#include "pipeline/serialize.h"
+#include "report/chart.h"
+#include "trace/tracer.h"
+#include "tracer_fixture.h"
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace caustica {
+namespace {
+
+const std::vector<std::string> kScenes = {"single",        "default", "similar", "four-bars",
+                                          "rotating-star", "text",    "qr"};
+
+struct RunResult {
+  BenchRun run;
+  bool ok = false;
+  std::string error;
+  double wall_s = 0, peak_mb = 0;
+  json metrics;
+  // From metrics.json: the STL stage's means over patterns, and seconds.
+  double rel_l2 = NAN, ssim = NAN, efficiency = NAN, total_s = NAN, solve_s = NAN, optimize_s = 0;
+  size_t patterns = 0;
+};
+
+std::string lastLines(const std::string& text, size_t n) {
+  size_t pos = text.size();
+  for (size_t k = 0; k <= n && pos > 0; ++k) pos = text.rfind('\n', pos - 1);
+  return pos == std::string::npos ? text : text.substr(pos + 1);
+}
+
+/// The scene of one run: the bundled example with the run's grid, rays, solver and steps.
+std::string writeRunScene(const BenchRun& r, const std::string& scene_dir,
+                          const std::string& run_dir) {
+  json j = json::parse(readFileBytes(scene_dir + "/scene.json"));
+  j["object"]["cells"] = {r.cells, r.cells};
+  j["trace"]["rays_per_cell"] = r.rays_per_cell;
+  j["solver"] = {{"name", r.solver}};
+  if (r.optimize && r.solver == "lbfgs")
+    j["solver"]["placement"] = json::object();  // lbfgs moves the receivers
+  else if (r.optimize)
+    j["optimize"] = {{"placement", json::object()}, {"shape", json::object()}};
+  for (auto& p : j["patterns"])
+    p["image"] = fs::absolute(scene_dir + "/" + p["image"].get<std::string>()).string();
+  ensureDirectory(run_dir);
+  const std::string path = run_dir + "/scene.json";
+  writeFileAtomically(path, [&](std::ostream& o) { o << j.dump(2) << "\n"; });
+  return path;
+}
+
+/// Runs `caustica design` on the scene as a child process; its output goes to `log_path`.
+RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::string& run_dir) {
+  RunResult res;
+  res.run = r;
+  const std::string exe = fs::read_symlink("/proc/self/exe").string();
+  const std::string out = run_dir + "/out", log_path = run_dir + "/log.txt";
+  std::vector<std::string> args = {exe, "design", scene_path, "-o", out};
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, 1, 2);
+  const auto t0 = std::chrono::steady_clock::now();
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, exe.c_str(), &fa, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) throw IoError("bench: cannot start " + exe + ": " + std::strerror(rc));
+  int status = 0;
+  struct rusage ru {};
+  while (wait4(pid, &status, 0, &ru) < 0 && errno == EINTR) {
+  }
+  res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  res.peak_mb = double(ru.ru_maxrss) / 1024.0;
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    res.error = "exit " +
+                std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status)) +
+                ": " + lastLines(readFileBytes(log_path), 2);
+    return res;
+  }
+  res.metrics = json::parse(readFileBytes(out + "/metrics.json"));
+  res.ok = true;
+  res.total_s = res.metrics["seconds_total"].get<double>();
+  if (res.metrics.contains("optimization"))
+    res.optimize_s = res.metrics["optimization"]["seconds"].get<double>();
+  for (const json& s : res.metrics["stages"]) {
+    if (s["name"] == "model") res.solve_s = s["seconds"].get<double>();
+    if (s["name"] != "stl") continue;
+    double e = 0, q = 0, f = 0;
+    for (const json& p : s["patterns"]) {
+      e += p["rel_l2"].get<double>();
+      q += p["ssim"].get<double>();
+      f += p["efficiency"].get<double>();
+    }
+    res.patterns = s["patterns"].size();
+    res.rel_l2 = e / res.patterns;
+    res.ssim = q / res.patterns;
+    res.efficiency = f / res.patterns;
+  }
+  return res;
+}
+
+std::string machineName() {
+  std::ifstream in("/proc/cpuinfo");
+  std::string line, model = "unknown CPU";
+  while (std::getline(in, line))
+    if (line.rfind("model name", 0) == 0) {
+      model = line.substr(line.find(':') + 2);
+      break;
+    }
+  const double mem =
+      double(::sysconf(_SC_PHYS_PAGES)) * double(::sysconf(_SC_PAGE_SIZE)) / 1073741824.0;
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%s, %u logical cores, %.0f GiB", model.c_str(),
+                std::thread::hardware_concurrency(), mem);
+  return buf;
+}
+
+/// Least-squares slope of log(y) against log(x).
+double logLogSlope(const std::vector<double>& x, const std::vector<double>& y) {
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  const double n = double(x.size());
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double a = std::log(x[i]), b = std::log(y[i]);
+    sx += a;
+    sy += b;
+    sxx += a * a;
+    sxy += a * b;
+  }
+  const double d = n * sxx - sx * sx;
+  return d > 0 ? (n * sxy - sx * sy) / d : NAN;
+}
+
+struct Throughput {
+  double segments_per_s = 0, paths_per_s = 0, raw_rays_per_s = 0;
+  double segments_per_path = 0;  ///< a count: what the rates are made of
+};
+
+/// The tracer on the fixture's faceted sheet beside raw rtcIntersect1 on the same mesh.
+Throughput measureTracer() {
+  const TracerFixture fx;
+  Throughput t;
+  double trace_s = 0, raw_s = 0;
+  uint64_t segments = 0, paths = 0, raw = 0;
+  for (int rep = 0; rep < 3; ++rep) {
+    auto t0 = std::chrono::steady_clock::now();
+    const TraceResult tr = fx.tracer.trace(fx.receivers, fx.options);
+    trace_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    segments += tr.segments;
+    paths += tr.paths;
+    t0 = std::chrono::steady_clock::now();
+    fx.rawRays();
+    raw_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    raw += uint64_t(TracerFixture::kRawSide) * TracerFixture::kRawSide;
+  }
+  t.segments_per_s = segments / trace_s;
+  t.paths_per_s = paths / trace_s;
+  t.raw_rays_per_s = raw / raw_s;
+  t.segments_per_path = double(segments) / double(paths);
+  return t;
+}
+
+std::string colourOf(const std::string& config) {
+  if (config == "lbfgs") return "#1a73d9";
+  if (config == "lbfgs+place") return "#1aa64d";
+  if (config == "joint-pmf+opt") return "#e6801a";
+  return "#bf2626";
+}
+
+/// `colour` lightened towards white (a solver's solve-time curve beside its design curve).
+std::string lighter(const std::string& colour) {
+  unsigned r = 0, g = 0, b = 0;
+  std::sscanf(colour.c_str(), "#%02x%02x%02x", &r, &g, &b);
+  char buf[8];
+  std::snprintf(buf, sizeof buf, "#%02x%02x%02x", unsigned(r * 0.6 + 102), unsigned(g * 0.6 + 102),
+                unsigned(b * 0.6 + 102));
+  return buf;
+}
+
+std::string fmt(double v, int digits = 3) {
+  if (!std::isfinite(v)) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+  return buf;
+}
+
+}  // namespace
+
+std::string BenchRun::config() const {
+  if (solver == "lbfgs") return optimize ? "lbfgs+place" : "lbfgs";
+  return optimize ? "joint-pmf+opt" : "joint-pmf";
+}
+
+std::string BenchRun::id() const {
+  return scene + "_" + config() + "_" + std::to_string(cells) + "_r" +
+         std::to_string(rays_per_cell);
+}
+
+std::vector<BenchRun> benchSuite(const std::string& suite) {
+  std::vector<BenchRun> runs;
+  auto configs = [&](const std::string& scene, int cells, int rays) {
+    runs.push_back({scene, "joint-pmf", false, cells, rays});
+    runs.push_back({scene, "joint-pmf", true, cells, rays});
+    runs.push_back({scene, "lbfgs", false, cells, rays});
+    runs.push_back({scene, "lbfgs", true, cells, rays});
+  };
+  if (suite == "smoke") {
+    runs.push_back({"single", "joint-pmf", false, 16, 4});
+    runs.push_back({"single", "lbfgs", false, 16, 4});
+    runs.push_back({"default", "joint-pmf", true, 16, 4});
+    runs.push_back({"default", "lbfgs", false, 24, 4});
+    runs.push_back({"default", "lbfgs", true, 24, 4});
+    return runs;
+  }
+  if (suite == "quick") {
+    for (const std::string& s : kScenes) configs(s, 64, 16);
+    // The scaling series; joint-pmf's 256^2 run (some 45 s) is left to the full suite.
+    runs.push_back({"default", "joint-pmf", false, 128, 16});
+    runs.push_back({"default", "lbfgs", false, 128, 16});
+    runs.push_back({"default", "lbfgs", false, 256, 16});
+    return runs;
+  }
+  if (suite == "full") {
+    for (int cells : {64, 128, 256})
+      for (const std::string& s : kScenes) configs(s, cells, 16);
+    runs.push_back({"default", "joint-pmf", false, 512, 16});
+    runs.push_back({"default", "lbfgs", false, 512, 16});
+    for (int rays : {4, 64}) {
+      runs.push_back({"default", "joint-pmf", false, 128, rays});
+      runs.push_back({"default", "lbfgs", false, 128, rays});
+    }
+    return runs;
+  }
+  throw InputError("--suite: '" + suite + "' is not allowed: smoke, quick or full");
+}
+
+namespace {
+
+/// Every run of the suite, each a `caustica design` process; the bundled scenes written once.
+std::vector<RunResult> runSuite(const std::vector<BenchRun>& runs, const std::string& dir,
+                                std::ostream& log) {
+  std::map<std::string, std::string> scene_dirs;
+  std::vector<RunResult> results;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    const BenchRun& r = runs[i];
+    if (!scene_dirs.count(r.scene)) {
+      const std::string sd = dir + "/scenes/" + r.scene;
+      writeExample(r.scene, sd);
+      scene_dirs[r.scene] = sd;
+    }
+    const std::string run_dir = dir + "/runs/" + r.id();
+    const std::string scene_path = writeRunScene(r, scene_dirs[r.scene], run_dir);
+    RunResult res = runOne(r, scene_path, run_dir);
+    char line[256];
+    if (res.ok)
+      std::snprintf(line, sizeof line,
+                    "[%2zu/%zu] %-40s %7.2f s  rel_l2 %.3f  ssim %.3f  eff %.3f  %6.0f MB\n", i + 1,
+                    runs.size(), r.id().c_str(), res.total_s, res.rel_l2, res.ssim, res.efficiency,
+                    res.peak_mb);
+    else
+      std::snprintf(line, sizeof line, "[%2zu/%zu] %-40s FAILED (%s)\n", i + 1, runs.size(),
+                    r.id().c_str(), res.error.c_str());
+    log << line << std::flush;
+    results.push_back(std::move(res));
+  }
+  return results;
+}
+
+/// bench.csv: one row per run, stage and pattern.
+void writeCsv(const std::string& path, const std::vector<RunResult>& results) {
+  std::ostringstream csv;
+  csv << "run,scene,config,cells,rays_per_cell,ok,wall_s,total_s,peak_mb,stage,stage_s,pattern,"
+         "rel_l2,ssim,efficiency\n";
+  for (const RunResult& r : results) {
+    const std::string head = r.run.id() + "," + r.run.scene + "," + r.run.config() + "," +
+                             std::to_string(r.run.cells) + "," +
+                             std::to_string(r.run.rays_per_cell) + "," + (r.ok ? "1" : "0") + "," +
+                             fmt(r.wall_s, 6) + "," + fmt(r.total_s, 6) + "," + fmt(r.peak_mb, 6);
+    if (!r.ok) {
+      csv << head << ",,,,,,\n";
+      continue;
+    }
+    for (const json& s : r.metrics["stages"])
+      for (const json& p : s["patterns"])
+        csv << head << "," << s["name"].get<std::string>() << ","
+            << fmt(s["seconds"].get<double>(), 6) << "," << p["name"].get<std::string>() << ","
+            << fmt(p["rel_l2"].get<double>(), 6) << "," << fmt(p["ssim"].get<double>(), 6) << ","
+            << fmt(p["efficiency"].get<double>(), 6) << "\n";
+  }
+  const std::string text = csv.str();
+  writeFileAtomically(path, [&](std::ostream& o) { o << text; });
+}
+
+json runJson(const RunResult& r) {
+  json rj = {{"id", r.run.id()},
+             {"scene", r.run.scene},
+             {"config", r.run.config()},
+             {"cells", r.run.cells},
+             {"rays_per_cell", r.run.rays_per_cell},
+             {"ok", r.ok},
+             {"wall_s", r.wall_s},
+             {"peak_mb", r.peak_mb}};
+  if (!r.ok) {
+    rj["error"] = r.error;
+    return rj;
+  }
+  rj["total_s"] = r.total_s;
+  rj["solve_s"] = r.solve_s;
+  rj["optimize_s"] = r.optimize_s;
+  rj["mean_rel_l2"] = r.rel_l2;
+  rj["mean_ssim"] = r.ssim;
+  rj["mean_efficiency"] = r.efficiency;
+  rj["stages"] = r.metrics["stages"];
+  return rj;
+}
+
+/// What the suite measured beyond the runs: scaling fits, the tracer, the Pareto front, and
+/// the series the plots show.
+struct Summary {
+  json fits = json::object();
+  std::vector<ChartSeries> scaling, error_vs_time;
+  std::vector<std::string> pareto;
+  Throughput tracer;
+};
+
+/// Time against cells on the default scene, per solver, with the fitted exponents.
+void fitScaling(const std::vector<RunResult>& results, Summary& sum) {
+  for (const std::string cfg : {"joint-pmf", "lbfgs"}) {
+    ChartSeries s, solve;
+    for (const RunResult& r : results)
+      if (r.ok && r.run.scene == "default" && r.run.config() == cfg && r.run.rays_per_cell == 16) {
+        s.x.push_back(double(r.run.cells) * r.run.cells);
+        s.y.push_back(r.total_s);
+        solve.x.push_back(double(r.run.cells) * r.run.cells);
+        solve.y.push_back(r.solve_s);
+      }
+    if (s.x.size() < 2) continue;
+    const double k = logLogSlope(s.x, s.y), ks = logLogSlope(solve.x, solve.y);
+    sum.fits[cfg] = {{"design_exponent", k},
+                     {"solve_exponent", ks},
+                     {"cells", s.x},
+                     {"design_s", s.y},
+                     {"solve_s", solve.y}};
+    s.label = cfg + ": design M^" + fmt(k, 2);
+    s.colour = colourOf(cfg);
+    solve.label = cfg + ": solve M^" + fmt(ks, 2);
+    solve.colour = lighter(s.colour);
+    solve.dashed = true;
+    sum.scaling.push_back(s);
+    sum.scaling.push_back(solve);
+  }
+}
+
+/// Error against time, a point set per configuration; the Pareto front over every run.
+void errorAgainstTime(const std::vector<RunResult>& results, Summary& sum) {
+  std::vector<const RunResult*> ok;
+  for (const RunResult& r : results)
+    if (r.ok) ok.push_back(&r);
+  std::sort(ok.begin(), ok.end(), [](auto* a, auto* b) { return a->total_s < b->total_s; });
+  for (const std::string cfg : {"joint-pmf", "joint-pmf+opt", "lbfgs", "lbfgs+place"}) {
+    ChartSeries s;
+    s.label = cfg;
+    s.colour = colourOf(cfg);
+    s.line = false;
+    for (const RunResult* r : ok)
+      if (r->run.config() == cfg) {
+        s.x.push_back(r->total_s);
+        s.y.push_back(r->rel_l2);
+      }
+    if (!s.x.empty()) sum.error_vs_time.push_back(s);
+  }
+  ChartSeries front;
+  front.label = "Pareto front";
+  front.filled = true;
+  double best = 1e300;
+  for (const RunResult* r : ok)
+    if (r->rel_l2 < best) {
+      best = r->rel_l2;
+      front.x.push_back(r->total_s);
+      front.y.push_back(r->rel_l2);
+      sum.pareto.push_back(r->run.id());
+    }
+  sum.error_vs_time.push_back(front);
+}
+
+json benchJson(const BenchOptions& opts, const std::string& machine, double seconds,
+               const std::vector<RunResult>& results, const Summary& sum) {
+  json bj;
+  bj["suite"] = opts.suite;
+  bj["machine"] = machine;
+  bj["seconds"] = seconds;
+  bj["runs"] = json::array();
+  for (const RunResult& r : results) bj["runs"].push_back(runJson(r));
+  bj["scaling"] = sum.fits;
+  const Throughput& tp = sum.tracer;
+  bj["tracer"] = {{"segments_per_s", tp.segments_per_s},
+                  {"paths_per_s", tp.paths_per_s},
+                  {"raw_rtcIntersect1_rays_per_s", tp.raw_rays_per_s},
+                  {"ratio", tp.segments_per_s / tp.raw_rays_per_s},
+                  {"segments_per_path", tp.segments_per_path}};
+  bj["pareto_front"] = sum.pareto;
+  return bj;
+}
+
+const std::vector<std::string> kPlots = {"error_vs_time.svg", "scaling.svg", "tracer.svg"};
+
+void writePlots(const std::string& dir, const std::string& suite, const Summary& sum) {
+  ChartSpec ps;
+  ps.title = "Error against time (" + suite + " suite, stl stage)";
+  ps.x_label = "design seconds";
+  ps.y_label = "mean rel_l2";
+  ps.log_x = true;
+  writeSvg(dir + "/error_vs_time.svg", lineChartSvg(ps, sum.error_vs_time));
+  ChartSpec sc;
+  sc.title = "Time against cells, default scene";
+  sc.x_label = "cells M";
+  sc.y_label = "seconds";
+  sc.log_x = sc.log_y = true;
+  writeSvg(dir + "/scaling.svg", lineChartSvg(sc, sum.scaling));
+  const Throughput& tp = sum.tracer;
+  ChartSpec tps;
+  tps.title = "Tracer against raw Embree, 256 x 256 faceted sheet";
+  tps.x_label = "million per second";
+  tps.height = 240;
+  tps.notes = {"ratio tracer segments / raw rays: " +
+               fmt(tp.segments_per_s / tp.raw_rays_per_s, 3)};
+  writeSvg(dir + "/tracer.svg",
+           barChartSvg(tps, {{"tracer segments", tp.segments_per_s / 1e6, "#1a73d9"},
+                             {"tracer paths", tp.paths_per_s / 1e6, "#66a6f2"},
+                             {"raw rtcIntersect1", tp.raw_rays_per_s / 1e6, "#4d4d4d"}}));
+}
+
+void docRuns(std::ostream& md, const std::vector<RunResult>& results) {
+  md << "## Runs\n\n`solve s` is the model stage: the solve (with the optimisation steps, where "
+        "run) and the facet heights.\n\n| scene | solver | cells | rays/cell | design s | "
+        "solve s | rel_l2 | ssim | efficiency | peak MB |\n"
+     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  for (const RunResult& r : results) {
+    md << "| " << r.run.scene << " | " << r.run.config() << " | " << r.run.cells << "² | "
+       << r.run.rays_per_cell << " | ";
+    if (!r.ok) {
+      md << "failed: " << r.error << " | | | | | |\n";
+      continue;
+    }
+    md << fmt(r.total_s) << " | " << fmt(r.solve_s) << " | " << fmt(r.rel_l2) << " | "
+       << fmt(r.ssim) << " | " << fmt(r.efficiency) << " | " << fmt(r.peak_mb, 4) << " |\n";
+  }
+  // lbfgs against joint-pmf + both steps, scene by scene at the same grid.
+  md << "\n## lbfgs against joint-pmf with both optimisation steps\n\n`lbfgs+place` also moves "
+        "the receivers (`solver.placement`), as joint-pmf's step 1 does.\n\n"
+     << "| scene | cells | solver | rel_l2 / joint-pmf+opt's | time / joint-pmf+opt's |\n"
+        "| --- | --- | --- | --- | --- |\n";
+  for (const std::string cfg : {"lbfgs", "lbfgs+place"})
+    for (const RunResult& a : results)
+      for (const RunResult& b : results)
+        if (a.ok && b.ok && a.run.config() == cfg && b.run.config() == "joint-pmf+opt" &&
+            a.run.scene == b.run.scene && a.run.cells == b.run.cells &&
+            a.run.rays_per_cell == b.run.rays_per_cell)
+          md << "| " << a.run.scene << " | " << a.run.cells << "² | " << cfg << " | "
+             << fmt(a.rel_l2 / b.rel_l2) << " | " << fmt(a.total_s / b.total_s) << " |\n";
+}
+
+void docMeasures(std::ostream& md, const Summary& sum) {
+  md << "\n## Scaling\n\nLeast-squares slopes of log(seconds) against log(cells) on the default "
+        "scene:\n\n| solver | design exponent | solve exponent |\n| --- | --- | --- |\n";
+  for (auto& [cfg, f] : sum.fits.items())
+    md << "| " << cfg << " | " << fmt(f["design_exponent"].get<double>()) << " | "
+       << fmt(f["solve_exponent"].get<double>()) << " |\n";
+  const Throughput& tp = sum.tracer;
+  md << "\n![scaling](bench/scaling.svg)\n\n## Error against time\n\nEvery run of the suite; the "
+        "Pareto front (no run both faster and more accurate) is marked.\n\n"
+        "![error against time](bench/error_vs_time.svg)\n\n"
+     << "## Tracer throughput\n\nA 256 x 256-cell faceted sheet (random tilts up to 0.3), 4 rays "
+        "per cell from inside the glass, against raw `rtcIntersect1` rays straight up through the "
+        "same mesh: tracer "
+     << fmt(tp.segments_per_s / 1e6) << " M segments/s (" << fmt(tp.paths_per_s / 1e6)
+     << " M paths/s), raw Embree " << fmt(tp.raw_rays_per_s / 1e6) << " M rays/s, ratio "
+     << fmt(tp.segments_per_s / tp.raw_rays_per_s) << ".\n\n![tracer](bench/tracer.svg)\n\n"
+     << "## Kernels (Google Benchmark)\n\n`build/bin/bench_tracer` (tracer against raw Embree) and "
+        "`build/bin/bench_kernels` (fast model, joint pmf, lbfgs loss and gradient, wall "
+        "construction, CGAL check, the polygon-mesh precondition by sorted arrays against CGAL's "
+        "test) measure the hot kernels alone; run them with `--benchmark_min_time=2`.\n";
+}
+
+/// The markdown summary (docs/benchmarks.md), with the plots copied beside it.
+void writeDoc(const BenchOptions& opts, const std::string& machine, double seconds,
+              const std::vector<RunResult>& results, const Summary& sum, std::ostream& log) {
+  const fs::path doc(opts.doc);
+  const fs::path img_dir = doc.parent_path() / "bench";
+  ensureDirectory(img_dir.string());
+  for (const std::string& name : kPlots)
+    fs::copy_file(opts.out_dir + "/" + name, img_dir / name, fs::copy_options::overwrite_existing);
+  std::time_t now = std::time(nullptr);
+  char date[32];
+  std::strftime(date, sizeof date, "%Y-%m-%d", std::gmtime(&now));
+  std::ostringstream md;
+  md << "# Benchmarks\n\nGenerated by `build/bin/caustica bench --suite " << opts.suite << " --doc "
+     << opts.doc << "` on " << date << ", on " << machine
+     << " (Release build). The suite is defined in `apps/bench/bench.cpp`; every run is a "
+        "separate `caustica design` process on a bundled scene (`caustica example NAME`) with "
+        "the run's cell grid, rays per cell and solver; `joint-pmf+opt` is the seed's joint pmf "
+        "with both optimisation steps, `lbfgs+place` lbfgs moving the receivers too. Errors are "
+        "the means over the patterns at the `stl` stage (the written STL, re-traced with Embree). "
+        "Seconds are the whole design (solve, mesh, CGAL check, traces, exports, report). The "
+        "suite took "
+     << fmt(seconds, 4) << " s.\n\n";
+  docRuns(md, results);
+  docMeasures(md, sum);
+  const std::string text = md.str();
+  writeFileAtomically(opts.doc, [&](std::ostream& o) { o << text; });
+  log << "bench: wrote " << opts.doc << " and " << img_dir.string() << "/*.svg\n";
+}
+
+}  // namespace
+
+int runBench(const BenchOptions& opts, std::ostream& log) {
+  const std::vector<BenchRun> runs = benchSuite(opts.suite);
+  const std::string& dir = opts.out_dir;
+  ensureDirectory(dir);
+  const std::string machine = machineName();
+  log << "bench: suite " << opts.suite << ", " << runs.size() << " runs, on " << machine << "\n";
+  const auto t_start = std::chrono::steady_clock::now();
+  const std::vector<RunResult> results = runSuite(runs, dir, log);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  Summary sum;
+  sum.tracer = measureTracer();
+  fitScaling(results, sum);
+  errorAgainstTime(results, sum);
+  writeCsv(dir + "/bench.csv", results);
+  writeJson(dir + "/bench.json", benchJson(opts, machine, seconds, results, sum));
+  writePlots(dir, opts.suite, sum);
+  int failed = 0;
+  for (const RunResult& r : results) failed += !r.ok;
+  log << "bench: " << results.size() - failed << " of " << results.size() << " runs ok in "
+      << fmt(seconds, 4) << " s; wrote " << dir
+      << "/bench.csv, bench.json, error_vs_time.svg, scaling.svg, tracer.svg\n";
+  if (!opts.doc.empty()) writeDoc(opts, machine, seconds, results, sum, log);
+  return failed;
+}
+
+}  // namespace caustica

@@ -1,0 +1,319 @@
+#include "pipeline/serialize.h"
+
+#include <filesystem>
+
+#include "core/atomic_file.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace caustica {
+namespace {
+
+/// Per pattern name: value.
+json byPattern(const std::vector<double>& v, const std::vector<Target>& targets) {
+  json j = json::object();
+  for (size_t k = 0; k < v.size() && k < targets.size(); ++k) j[targets[k].receiver.name] = v[k];
+  return j;
+}
+
+json figureJson(const decltype(SolverFigure::value)& v) {
+  return std::visit([](const auto& x) { return json(x); }, v);
+}
+
+json solverDetails(const DesignRecord& r) {
+  const SolveResult& s = r.solve;
+  json j = json::object();
+  for (const SolverFigure& f : s.details) j[f.key] = figureJson(f.value);
+  if (!s.moves.empty()) {
+    json placed = json::array();
+    for (size_t k = 0; k < s.moves.size(); ++k) {
+      const PatternSpec& p = r.scene.patterns[k];
+      placed.push_back({{"name", p.name},
+                        {"dx_mm", s.moves[k].dx},
+                        {"dy_mm", s.moves[k].dy},
+                        {"dz_mm", s.moves[k].dz},
+                        {"center", {p.center_x, p.center_y}},
+                        {"distance", p.distance}});
+    }
+    j["receivers"] = placed;
+    j["adjusted_scene"] = "scene_adjusted.json";
+  }
+  return j;
+}
+
+json heightsJson(const HeightComparison& h, const std::vector<Target>& targets) {
+  json j = {{"used", h.used}, {"compared", h.compared}};
+  for (const HeightModeSummary& m : h.modes)
+    j[m.mode] = {{"wall_area_mm2", m.solid.wall_area},
+                 {"max_step_mm", m.solid.max_step},
+                 {"mean_step_mm", m.solid.mean_step},
+                 {"flux_hitting_walls", m.flux_hitting_walls},
+                 {"notches", m.solid.notches},
+                 {"min_corner_z_mm", m.min_corner_z_mm},
+                 {"closed_rel_l2", byPattern(m.closed_rel_l2, targets)}};
+  return j;
+}
+
+json geometryJson(const DesignRecord& r) {
+  const FacetField& f = r.facets;
+  double mean_height = 0;
+  for (double z : f.z0) mean_height += z / double(f.cells());
+  const SolidStats& s = r.solid_stats;
+  return {{"max_tilt_deg", maxTiltDeg(f)},
+          {"heights", r.scene.object.heights},
+          {"mean_facet_height_mm", mean_height},
+          {"min_corner_z_mm", f.minCornerZ()},
+          {"wall_area_mm2", s.wall_area},
+          {"side_area_mm2", s.side_area},
+          {"max_step_mm", s.max_step},
+          {"mean_step_mm", s.mean_step},
+          {"crossings", s.crossings},
+          {"notches", s.notches}};
+}
+
+json exportsJson(const DesignRecord& r) {
+  json j = json::object();
+  for (const ExportedFile& e : r.exports) j[e.format] = e.path;
+  const HeightmapInfo& hm = r.heightmap;
+  j["heightmap"] = {{"png", "heightmap.png"},
+                    {"exr", "heightmap.exr"},
+                    {"scale", "heightmap.json"},
+                    {"size_px", {hm.width, hm.height}},
+                    {"pixel_mm", hm.pixel_mm}};
+  return j;
+}
+
+json placementJson(const PlacementSummary& p) {
+  const PlacementResult& a = p.annealing;
+  json receivers = json::array();
+  for (const PlacementSummary::Receiver& q : p.receivers)
+    receivers.push_back({{"name", q.name},
+                         {"dx_mm", q.move.dx},
+                         {"dy_mm", q.move.dy},
+                         {"dz_mm", q.move.dz},
+                         {"scale", q.move.scale},
+                         {"center", {q.center_x, q.center_y}},
+                         {"distance", q.distance},
+                         {"size", {q.size_w, q.size_h}}});
+  return {{"annealing",
+           {{"iterations", a.iterations},
+            {"accepted", a.accepted},
+            {"improved", a.improved},
+            {"cells", {a.cells_x, a.cells_y}},
+            {"cost_before", a.coarse_cost_before},
+            {"cost_after", a.coarse_cost_after}}},
+          {"full_resolution_cost", p.full_resolution_cost},
+          {"kept", p.kept},
+          {"receivers", receivers}};
+}
+
+json shapeJson(const ShapeSummary& s) {
+  json trials = json::array();
+  for (const auto& t : s.trials)
+    trials.push_back({{"radius_px", t.radius_px},
+                      {"amount", t.amount},
+                      {"miss_floor", t.miss_floor},
+                      {"cost", t.cost},
+                      {"allowed", t.allowed}});
+  return {{"needed", s.needed},
+          {"missing_before", s.missing_before},
+          {"missing_after", s.missing_after},
+          {"max_radius_px", s.max_radius_px},
+          {"radius_px", s.radius_px},
+          {"amount", s.amount},
+          {"miss_floor", s.miss_floor},
+          {"extension_pixels", s.extension_pixels},
+          {"evaluations", s.evaluations},
+          {"max_miss_fraction", s.max_miss_fraction},
+          {"dark_before", s.dark_before},
+          {"dark_after", s.dark_after},
+          {"trials", trials}};
+}
+
+}  // namespace
+
+json toJson(const MeshCheck& m) {
+  const Box3& b = m.bounds;
+  return {{"vertices", m.vertices},
+          {"triangles", m.triangles},
+          {"valid_solid", m.validSolid()},
+          {"problem", m.problem()},
+          {"polygon_mesh", m.polygon_mesh},
+          {"closed", m.closed},
+          {"border_edges", m.border_edges},
+          {"non_manifold_edges", m.non_manifold_edges},
+          {"non_manifold_vertices", m.non_manifold_vertices},
+          // 2-manifold as a polygon mesh: CGAL's counts after orienting a soup do not make it one.
+          {"manifold", m.manifold && m.polygon_mesh},
+          {"outward", m.outward},
+          {"orientation", orientationOf(m)},
+          {"self_intersections", m.self_intersections},
+          {"self_intersections_capped", m.self_intersection_capped},
+          {"degenerate_faces", m.degenerate_faces},
+          {"components", m.components},
+          {"analysed_after_orienting", m.analysed_after_orienting},
+          {"volume_mm3", m.volume_mm3},
+          {"area_mm2", m.area_mm2},
+          {"bbox_min_mm", {b.lo.x, b.lo.y, b.lo.z}},
+          {"bbox_max_mm", {b.hi.x, b.hi.y, b.hi.z}}};
+}
+
+json toJson(const StageResult& s, const std::vector<Target>& targets) {
+  json j;
+  j["name"] = s.name;
+  j["seconds"] = s.seconds;
+  j["traced"] = s.traced;
+  if (s.trace_reused) j["trace_reused"] = true;
+  j["patterns"] = json::array();
+  for (size_t k = 0; k < s.patterns.size(); ++k) {
+    const PatternMetrics& m = s.patterns[k];
+    j["patterns"].push_back({{"name", targets[k].receiver.name},
+                             {"rel_l2", m.rel_l2},
+                             {"rmse", m.rmse},
+                             {"psnr", m.psnr},
+                             {"ssim", m.ssim},
+                             {"efficiency", m.efficiency}});
+  }
+  if (s.traced) {
+    const FluxBudget& b = s.budget;
+    j["trace_seconds"] = s.trace_seconds;
+    j["paths"] = s.paths;
+    j["segments"] = s.segments;
+    j["flux"] = {{"incident", b.incident},     {"missed", b.missed},
+                 {"entered", b.entered},       {"reflected_back", b.reflected_back},
+                 {"forward", b.forward},       {"trapped", b.trapped},
+                 {"negligible", b.negligible}, {"lost_in_glass", b.lost_in_glass},
+                 {"wall_hits", b.wall_hits},   {"landed", byPattern(b.landed, targets)}};
+  }
+  return j;
+}
+
+json toJson(const OptimizationReport& o) {
+  json j;
+  j["steps"] = json::array();
+  for (const OptimizationStep& s : o.steps) {
+    json pats = json::array();
+    for (const OptimizationStep::Pattern& p : s.patterns)
+      pats.push_back({{"name", p.name},
+                      {"model_rel_l2", p.model_rel_l2},
+                      {"cost_term", p.cost_term},
+                      {"traced_rel_l2", p.traced_rel_l2},
+                      {"dark_fraction", p.dark_fraction},
+                      {"missing_pixels", p.missing_pixels},
+                      {"map", p.map}});
+    j["steps"].push_back({{"name", s.name},
+                          {"cost", s.cost},
+                          {"seconds", s.seconds},
+                          {"missing_pixels", s.missing_pixels},
+                          {"patterns", pats}});
+  }
+  if (o.placement) {
+    j["placement"] = placementJson(*o.placement);
+    j["adjusted_scene"] = "scene_adjusted.json";
+  }
+  if (o.shape) j["shape"] = shapeJson(*o.shape);
+  j["seconds"] = o.seconds;
+  return j;
+}
+
+json toJson(const SmoothingReport& s, const std::vector<Target>& targets) {
+  json j;
+  j["tolerance"] = s.tolerance;
+  j["table"] = json::array();
+  for (const SmoothingRow& r : s.table)
+    j["table"].push_back({{"amount", r.amount},
+                          {"crease_sharpness", r.crease_sharpness},
+                          {"rel_l2", byPattern(r.rel_l2, targets)},
+                          {"ssim", byPattern(r.ssim, targets)},
+                          {"max_slope_deg", r.max_slope_deg},
+                          {"triangles", r.triangles},
+                          {"within_tolerance", r.within_tolerance}});
+  j["chosen_amount"] = s.chosen_amount ? json(*s.chosen_amount) : json(nullptr);
+  if (s.mesh) j["mesh"] = toJson(*s.mesh);
+  if (!s.files.empty()) {
+    j["file"] = s.files.front().path;
+    j["files"] = json::object();
+    for (const ExportedFile& e : s.files) j["files"][e.format] = e.path;
+  }
+  j["plot"] = s.plot;
+  return j;
+}
+
+json toJson(const FabricationReport& f) {
+  json hist = json::array();
+  for (const TiltBin& b : f.tilt_histogram)
+    hist.push_back(
+        {{"from_deg", b.from_deg}, {"to_deg", b.to_deg}, {"area_fraction", b.area_fraction}});
+  json milling;
+  if (f.milling)
+    milling = {{"tool", "ball end, 3-axis from above"},
+               {"tool_radius_mm", f.milling->tool_radius_mm},
+               {"probe_pitch_mm", f.milling->probe_pitch_mm},
+               {"milling_pitch_mm", f.milling->milling_pitch_mm},
+               {"uncut_area_fraction", f.milling->uncut_area_fraction},
+               {"max_uncut_depth_mm", f.milling->max_uncut_depth_mm},
+               {"note", f.milling->note}};
+  return {{"min_thickness_mm", f.min_thickness_mm ? json(*f.min_thickness_mm) : json(nullptr)},
+          {"max_step_mm", f.max_step_mm},
+          {"mean_step_mm", f.mean_step_mm},
+          {"front_area_mm2", f.front_area_mm2},
+          {"wall_area_mm2", f.wall_area_mm2},
+          {"wall_area_fraction", f.wall_area_fraction},
+          {"critical_angle_deg", f.critical_angle_deg},
+          {"front_beyond_critical_fraction", f.front_beyond_critical_fraction},
+          {"tilt_histogram", hist},
+          {"min_triangle_angle_deg", f.min_triangle_angle_deg},
+          {"max_aspect_ratio", f.max_aspect_ratio},
+          {"zero_area_triangles", f.zero_area_triangles},
+          {"heightfield", f.heightfield},
+          {"probes",
+           {{"grid", f.probe_grid},
+            {"hit", f.probes_hit},
+            {"not_two_crossings", f.probes_not_two_crossings}}},
+          {"milling", milling},
+          {"notes", f.notes}};
+}
+
+json metricsJson(const DesignRecord& r) {
+  const ObjectSpec& obj = r.scene.object;
+  json j;
+  j["solver"] = r.scene.solver.name;
+  const json details = solverDetails(r);
+  if (!details.empty()) j["solver_details"] = details;
+  j["seed"] = r.scene.solver.seed;
+  j["cells"] = {obj.nx, obj.ny};
+  j["seconds_total"] = r.seconds_total;
+  j["warnings"] = r.warnings;
+  j["missing_cells"] = r.solve.field.missing;
+  j["unreachable_cells"] = r.solve.field.unreachable;
+  j["candidates"] = r.grid.nu * size_t(r.grid.nv);
+  j["stages"] = json::array();
+  for (const StageResult& s : r.stages) j["stages"].push_back(toJson(s, r.targets));
+  j["mesh"] = toJson(r.check);
+  j["geometry"] = geometryJson(r);
+  j["heights"] = heightsJson(r.heights, r.targets);
+  if (r.solve.optimization) j["optimization"] = toJson(*r.solve.optimization);
+  if (r.smoothing) j["smoothing"] = toJson(*r.smoothing, r.targets);
+  j["exports"] = exportsJson(r);
+  j["scene"] = json::parse(sceneToJson(r.scene, fs::absolute(r.scene_path).parent_path().string()));
+  return j;
+}
+
+json reportJson(const ReportInput& in) {
+  json j;
+  j["title"] = in.title;
+  j["mesh"] = toJson(in.mesh.check);
+  j["fabrication"] = toJson(in.mesh.fabrication);
+  j["fidelity"] = json::array();
+  for (const StageResult* s : in.stages) j["fidelity"].push_back(toJson(*s, *in.targets));
+  if (in.smoothing) j["smoothing"] = toJson(*in.smoothing, *in.targets);
+  if (in.optimization) j["optimization"] = toJson(*in.optimization);
+  return j;
+}
+
+void writeJson(const std::string& path, const json& j) {
+  writeFileAtomically(path, [&](std::ostream& out) { out << j.dump(2) << '\n'; });
+}
+
+}  // namespace caustica

@@ -1,0 +1,41 @@
+// Every JSON file caustica writes about a run (metrics.json, report.json, the trace job's
+// metrics) is made here from the typed records, and nowhere else: the one header that names
+// JSON. The scene file's own reader and writer live in scene/scene.cpp.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "pipeline/record.h"
+#include "report/report.h"
+#include "solver/seed_optimization.h"
+
+namespace caustica {
+
+nlohmann::json toJson(const MeshCheck& check);
+nlohmann::json toJson(const StageResult& stage, const std::vector<Target>& targets);
+nlohmann::json toJson(const OptimizationReport& report);
+nlohmann::json toJson(const SmoothingReport& report, const std::vector<Target>& targets);
+nlohmann::json toJson(const FabricationReport& report);
+
+/// metrics.json of a design.
+nlohmann::json metricsJson(const DesignRecord& record);
+
+/// What a report is about: the mesh, and optionally its traced stages and the design's steps.
+struct ReportInput {
+  std::string title;
+  MeshReport mesh;
+  const std::vector<Target>* targets = nullptr;  ///< with `stages`
+  std::vector<const StageResult*> stages;        ///< the fidelity section, in order
+  const SmoothingReport* smoothing = nullptr;
+  const OptimizationReport* optimization = nullptr;
+};
+
+/// report.json.
+nlohmann::json reportJson(const ReportInput& in);
+
+/// Writes JSON to `path` atomically, pretty-printed.
+void writeJson(const std::string& path, const nlohmann::json& j);
+
+}  // namespace caustica

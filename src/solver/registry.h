@@ -1,0 +1,44 @@
+// The solver registry: every solver caustica knows, in one list (registry.cpp). Adding a solver
+// is one file that defines its entry and one line there; the scene parser, `caustica design
+// --solver`, its help text, the design and the bench all read this list.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "scene/settings.h"
+#include "solver/solver.h"
+
+namespace caustica {
+
+struct SolverEntry {
+  std::string name;     ///< as the scene's solver.name and --solver spell it
+  std::string summary;  ///< one line, for --help and the docs
+  std::string fields;   ///< its own fields of the scene's "solver" section, for messages
+  /// Reads its fields of the "solver" section (defaults for the absent ones).
+  std::function<std::shared_ptr<const SolverSettings>(SettingsReader&)> parse;
+  /// Runs the scene's optimize section (the seed's two-step optimisation) itself.
+  bool optimizes = false;
+  /// Solves; `in.scene.solver.settings` are the ones `parse` made.
+  std::function<SolveResult(const SolveInput&)> solve;
+};
+
+/// Every solver, the default (the scene's solver.name when absent) first.
+const std::vector<SolverEntry>& solverRegistry();
+
+/// The entry called `name`; throws InputError naming `field` and the allowed names.
+const SolverEntry& findSolver(const std::string& name, const std::string& field = "solver.name");
+
+/// The registry as the scene parser sees it.
+const SolverCatalog& solverCatalog();
+
+/// "joint-pmf or lbfgs": the names for messages and help.
+std::string solverNameList();
+
+// The entries, each defined beside its solver.
+SolverEntry lbfgsSolverEntry();
+SolverEntry jointPmfSolverEntry();
+
+}  // namespace caustica
