@@ -26,6 +26,7 @@
 #include "pipeline/outputs.h"
 #include "pipeline/serialize.h"
 #include "report/chart.h"
+#include "solver/registry.h"
 #include "trace/tracer.h"
 #include "tracer_fixture.h"
 
@@ -64,10 +65,7 @@ std::string writeRunScene(const BenchRun& r, const std::string& scene_dir,
   j["object"]["cells"] = {r.cells, r.cells};
   j["trace"]["rays_per_cell"] = r.rays_per_cell;
   j["solver"] = {{"name", r.solver}};
-  if (r.optimize && r.solver == "lbfgs")
-    j["solver"]["placement"] = json::object();  // lbfgs moves the receivers
-  else if (r.optimize)
-    j["optimize"] = {{"placement", json::object()}, {"shape", json::object()}};
+  if (r.optimize) j.merge_patch(json::parse(findSolver(r.solver).bench_variant_scene));
   for (auto& p : j["patterns"])
     p["image"] = fs::absolute(scene_dir + "/" + p["image"].get<std::string>()).string();
   ensureDirectory(run_dir);
@@ -189,11 +187,22 @@ Throughput measureTracer() {
   return t;
 }
 
+/// Every configuration the registry's solvers give: each solver, then its bench variant.
+std::vector<std::string> benchConfigs() {
+  std::vector<std::string> out;
+  for (const SolverEntry& e : solverRegistry()) {
+    out.push_back(e.name);
+    if (!e.bench_variant.empty()) out.push_back(e.name + e.bench_variant);
+  }
+  return out;
+}
+
 std::string colourOf(const std::string& config) {
-  if (config == "lbfgs") return "#1a73d9";
-  if (config == "lbfgs+place") return "#1aa64d";
-  if (config == "joint-pmf+opt") return "#e6801a";
-  return "#bf2626";
+  static const char* palette[] = {"#1a73d9", "#1aa64d", "#bf2626", "#e6801a",
+                                  "#7b3fb8", "#8c564b", "#e377c2", "#17becf"};
+  const std::vector<std::string> configs = benchConfigs();
+  const auto it = std::find(configs.begin(), configs.end(), config);
+  return palette[size_t(it - configs.begin()) % 8];
 }
 
 /// `colour` lightened towards white (a solver's solve-time curve beside its design curve).
@@ -216,8 +225,7 @@ std::string fmt(double v, int digits = 3) {
 }  // namespace
 
 std::string BenchRun::config() const {
-  if (solver == "lbfgs") return optimize ? "lbfgs+place" : "lbfgs";
-  return optimize ? "joint-pmf+opt" : "joint-pmf";
+  return optimize ? solver + findSolver(solver).bench_variant : solver;
 }
 
 std::string BenchRun::id() const {
@@ -228,10 +236,10 @@ std::string BenchRun::id() const {
 std::vector<BenchRun> benchSuite(const std::string& suite) {
   std::vector<BenchRun> runs;
   auto configs = [&](const std::string& scene, int cells, int rays) {
-    runs.push_back({scene, "joint-pmf", false, cells, rays});
-    runs.push_back({scene, "joint-pmf", true, cells, rays});
-    runs.push_back({scene, "lbfgs", false, cells, rays});
-    runs.push_back({scene, "lbfgs", true, cells, rays});
+    for (const SolverEntry& e : solverRegistry()) {
+      runs.push_back({scene, e.name, false, cells, rays});
+      if (!e.bench_variant.empty()) runs.push_back({scene, e.name, true, cells, rays});
+    }
   };
   if (suite == "smoke") {
     runs.push_back({"single", "joint-pmf", false, 16, 4});
@@ -354,7 +362,8 @@ struct Summary {
 
 /// Time against cells on the default scene, per solver, with the fitted exponents.
 void fitScaling(const std::vector<RunResult>& results, Summary& sum) {
-  for (const std::string cfg : {"joint-pmf", "lbfgs"}) {
+  for (const SolverEntry& e : solverRegistry()) {
+    const std::string& cfg = e.name;
     ChartSeries s, solve;
     for (const RunResult& r : results)
       if (r.ok && r.run.scene == "default" && r.run.config() == cfg && r.run.rays_per_cell == 16) {
@@ -386,7 +395,7 @@ void errorAgainstTime(const std::vector<RunResult>& results, Summary& sum) {
   for (const RunResult& r : results)
     if (r.ok) ok.push_back(&r);
   std::sort(ok.begin(), ok.end(), [](auto* a, auto* b) { return a->total_s < b->total_s; });
-  for (const std::string cfg : {"joint-pmf", "joint-pmf+opt", "lbfgs", "lbfgs+place"}) {
+  for (const std::string& cfg : benchConfigs()) {
     ChartSeries s;
     s.label = cfg;
     s.colour = colourOf(cfg);

@@ -17,10 +17,11 @@ struct BenchOptions {
 
 /// One run of the suite, as the bench plans it.
 struct BenchRun {
-  std::string scene;      ///< a bundled example name
-  std::string solver;     ///< joint-pmf or lbfgs
-  bool optimize = false;  ///< joint-pmf: the seed's two-step optimisation; lbfgs: solver.placement
-  int cells = 64;         ///< per side
+  std::string scene;   ///< a bundled example name
+  std::string solver;  ///< joint-pmf or lbfgs
+  bool optimize =
+      false;       ///< the solver's bench variant (its registry entry: joint-pmf+opt, lbfgs+place)
+  int cells = 64;  ///< per side
   int rays_per_cell = 16;
   std::string id() const;
   std::string config() const;  ///< "joint-pmf", "joint-pmf+opt", "lbfgs" or "lbfgs+place"

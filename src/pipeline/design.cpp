@@ -5,6 +5,7 @@
 #include <tbb/parallel_invoke.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -161,6 +162,10 @@ std::vector<double> traceDirections(const Scene& scene, const std::vector<Target
 /// them and DIR/scene_adjusted.json says where the screens go.
 void solveDirections(DesignRecord& r, std::ostream& log) {
   const SolverEntry& solver = findSolver(r.scene.solver.name);
+  if (std::find(solver.lights.begin(), solver.lights.end(), r.scene.light.kind) ==
+      solver.lights.end())
+    throw InputError(r.scene.path + ": light.type: \"" + r.scene.light.typeName() +
+                     "\" is not a light the " + solver.name + " solver designs for");
   const SolveInput in{r.scene, r.targets, r.out_dir, log, traceDirections};
   r.solve = solver.solve(in);
   if (r.solve.placed_scene) {

@@ -32,7 +32,7 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
   t.seed = scene.trace.seed;
   t.min_flux = scene.trace.min_flux;
   t.ior = scene.object.ior;
-  t.light_dir = scene.light.direction;
+  t.light = scene.light;
   t.width = scene.object.width;
   t.height = scene.object.height;
   t.nx = scene.object.nx;

@@ -220,9 +220,10 @@ void parseObject(FieldReader& r, ObjectSpec& o) {
   r.rejectUnknown("width, height, cells, thickness, ior, max_tilt_deg, min_thickness, heights");
 }
 
-void parseLight(FieldReader& r, LightSpec& l) {
-  l.type = r.string("type", "\"directional\"", std::string("directional"));
-  if (l.type != "directional") r.fail(r.full("type"), l.type, "\"directional\"");
+void parseLight(FieldReader& r, Light& l) {
+  const std::string type = r.string("type", "\"directional\"", std::string("directional"));
+  if (type != "directional") r.fail(r.full("type"), type, "\"directional\"");
+  l.kind = Light::Kind::Directional;
   if (r.has("direction")) {
     const char* allowed = "[x, y, z] with z > 0 (the light travels towards +z), not all zero";
     auto d = r.numbers("direction", 3, allowed);
@@ -450,7 +451,7 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                  {"max_tilt_deg", o.max_tilt_deg},
                  {"min_thickness", o.min_thickness},
                  {"heights", o.heights}};
-  j["light"] = {{"type", s.light.type},
+  j["light"] = {{"type", s.light.typeName()},
                 {"direction", {s.light.direction.x, s.light.direction.y, s.light.direction.z}}};
   j["patterns"] = json::array();
   for (const PatternSpec& p : s.patterns) {

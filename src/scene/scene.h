@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/vec.h"
+#include "optics/light.h"
 #include "scene/settings.h"
 
 namespace caustica {
@@ -25,11 +26,6 @@ struct ObjectSpec {
 
   double cellWidth() const { return width / nx; }
   double cellHeight() const { return height / ny; }
-};
-
-struct LightSpec {
-  std::string type = "directional";
-  Vec3 direction{0, 0, 1};  ///< unit, travelling towards +z
 };
 
 struct PatternSpec {
@@ -91,7 +87,7 @@ struct OptimizeSpec {
 struct Scene {
   std::string path;  ///< the scene file, for messages
   ObjectSpec object;
-  LightSpec light;
+  Light light;  ///< the scene file's "light" section
   std::vector<PatternSpec> patterns;
   TraceSpec trace;
   SolverSpec solver;

@@ -23,6 +23,11 @@ struct SolverEntry {
   bool optimizes = false;
   /// Solves; `in.scene.solver.settings` are the ones `parse` made.
   std::function<SolveResult(const SolveInput&)> solve;
+  /// The bench's second configuration of this solver: the suffix of its name ("+place") and
+  /// the scene fields it sets, as JSON text merged into the run's scene; empty: none.
+  std::string bench_variant, bench_variant_scene;
+  /// The kinds of light it designs for (the design refuses a scene with another).
+  std::vector<Light::Kind> lights = {Light::Kind::Directional};
 };
 
 /// Every solver, the default (the scene's solver.name when absent) first.

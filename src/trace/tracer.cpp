@@ -217,7 +217,6 @@ class PathTracer {
     q0_ = static_cast<Quanta>(kTotalQuanta / double(nrays_));
     CAUSTICA_CHECK(q0_ > 0, "too many rays for the flux quantum");
     qmin_ = static_cast<Quanta>(std::ceil(opts.min_flux * double(q0_)));
-    d_launch_ = opts.start_inside ? directionInGlass(opts.light_dir, opts.ior) : opts.light_dir;
     // Start every ray on a plane just below the mesh, on the line through its aperture point.
     const double margin = std::max(1e-3, 1e-4 * std::max(1.0, bounds.magnitude()));
     z_start_ = bounds.lo.z - margin;
@@ -270,11 +269,19 @@ class PathTracer {
         // Aperture point on z = 0; cell (0, 0) at (-width/2, -height/2).
         const double x = -0.5 * opts_.width + (ix + s.x) * cw;
         const double y = -0.5 * opts_.height + (iy + s.y) * ch;
-        const double back = (z_start_ - 0.0) / d_launch_.z;
-        const Vec3 o{x + back * d_launch_.x, y + back * d_launch_.y, z_start_};
-        tracePath(acc, ctx, {o, d_launch_, q0_, 0, opts_.start_inside, UINT32_MAX});
+        const Vec3 d = launchDirection(x, y);
+        const double back = (z_start_ - 0.0) / d.z;
+        const Vec3 o{x + back * d.x, y + back * d.y, z_start_};
+        tracePath(acc, ctx, {o, d, q0_, 0, opts_.start_inside, UINT32_MAX});
       }
     }
+  }
+
+  /// The ray through aperture point (x, y): the light reaching it, refracted by the flat back
+  /// face when the trace starts inside the glass (an open sheet of facets).
+  Vec3 launchDirection(double x, double y) const {
+    const Vec3 d = opts_.light.incidentAt(x, y);
+    return opts_.start_inside ? directionInGlass(d, opts_.ior) : d;
   }
 
   /// Flux leaving the mesh towards +z: onto every receiver it crosses.
@@ -417,7 +424,6 @@ class PathTracer {
   int64_t ncells_ = 0;
   uint64_t nrays_ = 0;
   Quanta q0_ = 0, qmin_ = 0;
-  Vec3 d_launch_;
   double z_start_ = 0;
 };
 

@@ -1,4 +1,4 @@
-// Forward light tracing through a triangle mesh with Embree: a directional light over the
+// Forward light tracing through a triangle mesh with Embree: the scene's light over the
 // object's aperture, exact Snell refraction and unpolarised Fresnel splitting at every
 // interface, flux gathered on each receiver plane. Embree types never leave trace/.
 #pragma once
@@ -10,6 +10,7 @@
 
 #include "core/mesh.h"
 #include "image/image.h"
+#include "optics/light.h"
 #include "scene/receiver.h"
 
 namespace caustica {
@@ -20,7 +21,7 @@ struct TraceOptions {
   uint64_t seed = 1;             ///< jitter seed; results do not depend on the thread count
   double min_flux = 1e-6;        ///< branches below this fraction of a ray's flux stop (negligible)
   double ior = 1.49;             ///< the mesh's refractive index (outside is air, 1.0)
-  Vec3 light_dir{0, 0, 1};       ///< unit, travelling towards +z
+  Light light;                   ///< every ray is launched through light.incidentAt
   double width = 0, height = 0;  ///< mm, the aperture, centred on the z axis
   int nx = 1, ny = 1;            ///< aperture cells
   /// Rays start inside the glass (travelling along the light refracted by the flat back face),

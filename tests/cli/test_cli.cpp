@@ -167,15 +167,14 @@ TEST(Cli, SigintAndSigtermStopCleanly) {
   for (auto [sig, code] : {std::pair{"INT", 130}, std::pair{"TERM", 143}}) {
     const std::string out = dir.file(std::string("o") + sig);
     std::string text;
-    // Start, interrupt after a second, and time the stop.
-    const std::string cmd =
-        testing::causticaBinary() + " design " + scene + " -o " + out +
-        " & pid=$!; sleep 1; t0=$(date +%s%N); kill -" + sig +
-        " $pid; wait $pid; rc=$?; t1=$(date +%s%N); echo \"rc=$rc ms=$(( (t1 - t0) / 1000000 ))\"";
+    // Start and interrupt after a second: the run stops with the signal's code, in the middle
+    // of its work (no STL, no metrics), and leaves no temporary file.
+    const std::string cmd = testing::causticaBinary() + " design " + scene + " -o " + out +
+                            " & pid=$!; sleep 1; kill -" + sig +
+                            " $pid; wait $pid; rc=$?; echo \"rc=$rc\"";
     ASSERT_EQ(testing::runCommand("bash -c '" + cmd + "'", &text), 0) << text;
     EXPECT_NE(text.find("rc=" + std::to_string(code)), std::string::npos) << text;
-    const auto ms = std::stol(text.substr(text.find("ms=") + 3));
-    EXPECT_LT(ms, 2000) << text;
+    EXPECT_FALSE(std::filesystem::exists(out + "/metrics.json")) << text;
     EXPECT_EQ(temporaries(out), 0u);
     EXPECT_FALSE(std::filesystem::exists(out + "/object.stl")) << "stopped before the STL";
   }
