@@ -65,7 +65,12 @@ std::string writeRunScene(const BenchRun& r, const std::string& scene_dir,
   j["object"]["cells"] = {r.cells, r.cells};
   j["trace"]["rays_per_cell"] = r.rays_per_cell;
   j["solver"] = {{"name", r.solver}};
-  if (r.optimize) j.merge_patch(json::parse(findSolver(r.solver).bench_variant_scene));
+  if (r.optimize) {
+    const SolverEntry& e = findSolver(r.solver, "bench run " + r.id());
+    if (e.bench_variant_scene.empty())
+      throw InputError("bench run " + r.id() + ": solver " + r.solver + " has no bench variant");
+    j.merge_patch(json::parse(e.bench_variant_scene));
+  }
   for (auto& p : j["patterns"])
     p["image"] = fs::absolute(scene_dir + "/" + p["image"].get<std::string>()).string();
   ensureDirectory(run_dir);

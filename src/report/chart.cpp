@@ -245,7 +245,9 @@ std::string barChartSvg(const ChartSpec& spec, const std::vector<Bar>& bars) {
     svg.text(x0 - 10, y + bar_h / 2 + 5, b.label, 13, "end");
     const double len = vmax > 0 ? (x1 - x0) * b.value / vmax : 0;
     svg.rect(x0, y, x0 + std::max(len, 1.0), y + bar_h, b.colour);
-    svg.text(x0 + len + 8, y + bar_h / 2 + 5, tickLabel(b.value), 13);
+    char value[32];
+    std::snprintf(value, sizeof value, "%.3g", b.value);
+    svg.text(x0 + len + 8, y + bar_h / 2 + 5, value, 13);
     y += bar_h + gap;
   }
   svg.text(x0, y + 6, spec.x_label, 13);

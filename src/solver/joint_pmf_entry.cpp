@@ -53,13 +53,17 @@ SolveResult solveWithJointPmf(const SolveInput& in) {
 }  // namespace
 
 SolverEntry jointPmfSolverEntry() {
-  return {"joint-pmf",
-          "the seed's method: every cell's direction drawn from the joint pmf of the patterns; "
-          "the scene's optimize section adds the seed's two-step optimisation",
-          "mode",
-          parseJointPmf,
-          true,
-          solveWithJointPmf};
+  SolverEntry e{
+      "joint-pmf",
+      "the seed's method: every cell's direction drawn from the joint pmf of the patterns; "
+      "the scene's optimize section adds the seed's two-step optimisation",
+      "mode",
+      parseJointPmf,
+      true,
+      solveWithJointPmf};
+  e.bench_variant = "+opt";
+  e.bench_variant_scene = R"({"optimize": {"placement": {}, "shape": {}}})";
+  return e;
 }
 
 }  // namespace caustica

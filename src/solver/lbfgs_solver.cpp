@@ -657,13 +657,16 @@ SolveResult solveWithLbfgs(const SolveInput& in) {
 }  // namespace
 
 SolverEntry lbfgsSolverEntry() {
-  return {"lbfgs",
-          "every cell's direction at once by L-BFGS on the footprint model, coarse to fine; "
-          "solver.placement also moves the receivers",
-          "iterations, smoothness, guide_smoothness, placement",
-          parseLbfgs,
-          false,
-          solveWithLbfgs};
+  SolverEntry e{"lbfgs",
+                "every cell's direction at once by L-BFGS on the footprint model, coarse to fine; "
+                "solver.placement also moves the receivers",
+                "iterations, smoothness, guide_smoothness, placement",
+                parseLbfgs,
+                false,
+                solveWithLbfgs};
+  e.bench_variant = "+place";
+  e.bench_variant_scene = R"({"solver": {"placement": {}}})";
+  return e;
 }
 
 }  // namespace caustica

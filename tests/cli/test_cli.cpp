@@ -167,10 +167,13 @@ TEST(Cli, SigintAndSigtermStopCleanly) {
   for (auto [sig, code] : {std::pair{"INT", 130}, std::pair{"TERM", 143}}) {
     const std::string out = dir.file(std::string("o") + sig);
     std::string text;
-    // Start and interrupt after a second: the run stops with the signal's code, in the middle
-    // of its work (no STL, no metrics), and leaves no temporary file.
+    // Start, and interrupt once the design has made its output folder (its handlers are in
+    // place by then: a signal before them would find SIGINT ignored, as a background job's
+    // is): the run stops with the signal's code in the middle of its work (no STL, no
+    // metrics) and leaves no temporary file.
     const std::string cmd = testing::causticaBinary() + " design " + scene + " -o " + out +
-                            " & pid=$!; sleep 1; kill -" + sig +
+                            " & pid=$!; for i in $(seq 600); do [ -d " + out +
+                            " ] && break; sleep 0.05; done; sleep 0.5; kill -" + sig +
                             " $pid; wait $pid; rc=$?; echo \"rc=$rc\"";
     ASSERT_EQ(testing::runCommand("bash -c '" + cmd + "'", &text), 0) << text;
     EXPECT_NE(text.find("rc=" + std::to_string(code)), std::string::npos) << text;

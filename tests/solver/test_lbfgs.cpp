@@ -33,6 +33,18 @@ std::vector<double> modelRelL2(const Scene& scene, const std::vector<Target>& ta
   return modelRelL2(fastModel(f, field.dirs, d_in, scene.object.ior, rs), targets);
 }
 
+/// d loss / d s_i by central differences (step 1e-6).
+double centralDifference(const Scene& scene, const std::vector<Target>& targets,
+                         const LbfgsOptions& opts, const std::vector<double>& s, size_t i) {
+  const double h = 1e-6;
+  std::vector<double> sp = s, sm = s, scratch;
+  sp[i] += h;
+  sm[i] -= h;
+  return (lbfgsFinestLoss(scene, targets, opts, sp, scratch) -
+          lbfgsFinestLoss(scene, targets, opts, sm, scratch)) /
+         (2 * h);
+}
+
 TEST(Lbfgs, GradientMatchesFiniteDifferences) {
   TempDir dir;
   const Image ring = mask(16, [](int c, int r) {
@@ -48,18 +60,12 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
   Rng rng(5);
   std::vector<double> s(2 * 144);
   for (double& v : s) v = 0.6 * (2 * rng.uniform() - 1);
-  std::vector<double> g, scratch;
+  std::vector<double> g;
   lbfgsFinestLoss(scene, targets, opts, s, g);
   int checked = 0, agreeing = 0;
   for (int trial = 0; trial < 40; ++trial) {
     const size_t i = size_t(rng.below(s.size()));
-    const double h = 1e-6;
-    std::vector<double> sp = s, sm = s;
-    sp[i] += h;
-    sm[i] -= h;
-    const double fd = (lbfgsFinestLoss(scene, targets, opts, sp, scratch) -
-                       lbfgsFinestLoss(scene, targets, opts, sm, scratch)) /
-                      (2 * h);
+    const double fd = centralDifference(scene, targets, opts, s, i);
     // The loss is piecewise quadratic: a kink between the two probes is rare but possible.
     ++checked;
     agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
@@ -160,18 +166,12 @@ TEST(Lbfgs, ReceiverPlacementGradientBoundsDeterminismAndGain) {
   Rng rng(9);
   std::vector<double> s(2 * n + 3 * nk);
   for (double& v : s) v = 0.4 * (2 * rng.uniform() - 1);
-  std::vector<double> g, scratch;
+  std::vector<double> g;
   lbfgsFinestLoss(scene, targets, opts, s, g);
   ASSERT_EQ(g.size(), s.size());
   int agreeing = 0;
   for (size_t i = 2 * n; i < s.size(); ++i) {
-    const double h = 1e-6;
-    std::vector<double> sp = s, sm = s;
-    sp[i] += h;
-    sm[i] -= h;
-    const double fd = (lbfgsFinestLoss(scene, targets, opts, sp, scratch) -
-                       lbfgsFinestLoss(scene, targets, opts, sm, scratch)) /
-                      (2 * h);
+    const double fd = centralDifference(scene, targets, opts, s, i);
     agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
   }
   EXPECT_GE(agreeing, int(3 * nk) - 1) << agreeing << " of " << 3 * nk;
