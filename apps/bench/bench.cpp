@@ -49,6 +49,8 @@ struct RunResult {
   json metrics;
   // From metrics.json: the STL stage's means over patterns, and seconds.
   double rel_l2 = NAN, ssim = NAN, efficiency = NAN, total_s = NAN, solve_s = NAN, optimize_s = 0;
+  double noise = NAN, leak = NAN;  ///< the STL stage's mean noise floor and leak
+  int rays_per_cell = 0;           ///< the STL stage's (the design raises it for the noise rule)
   size_t patterns = 0;
 };
 
@@ -118,16 +120,21 @@ RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::st
   for (const json& s : res.metrics["stages"]) {
     if (s["name"] == "model") res.solve_s = s["seconds"].get<double>();
     if (s["name"] != "stl") continue;
-    double e = 0, q = 0, f = 0;
+    double e = 0, q = 0, f = 0, n = 0, l = 0;
     for (const json& p : s["patterns"]) {
       e += p["rel_l2"].get<double>();
       q += p["ssim"].get<double>();
       f += p["efficiency"].get<double>();
+      n += p["noise_floor"].is_number() ? p["noise_floor"].get<double>() : NAN;
+      l += p["leak"].get<double>();
     }
     res.patterns = s["patterns"].size();
     res.rel_l2 = e / res.patterns;
     res.ssim = q / res.patterns;
     res.efficiency = f / res.patterns;
+    res.noise = n / res.patterns;
+    res.leak = l / res.patterns;
+    res.rays_per_cell = s["rays_per_cell"].get<int>();
   }
   return res;
 }
@@ -311,23 +318,26 @@ std::vector<RunResult> runSuite(const std::vector<BenchRun>& runs, const std::st
 /// bench.csv: one row per run, stage and pattern.
 void writeCsv(const std::string& path, const std::vector<RunResult>& results) {
   std::ostringstream csv;
-  csv << "run,scene,config,cells,rays_per_cell,ok,wall_s,total_s,peak_mb,stage,stage_s,pattern,"
-         "rel_l2,ssim,efficiency\n";
+  csv << "run,scene,config,cells,rays_per_cell,ok,wall_s,total_s,peak_mb,stage,stage_s,"
+         "stage_rays_per_cell,pattern,rel_l2,noise_floor,ssim,leak,efficiency\n";
   for (const RunResult& r : results) {
     const std::string head = r.run.id() + "," + r.run.scene + "," + r.run.config() + "," +
                              std::to_string(r.run.cells) + "," +
                              std::to_string(r.run.rays_per_cell) + "," + (r.ok ? "1" : "0") + "," +
                              fmt(r.wall_s, 6) + "," + fmt(r.total_s, 6) + "," + fmt(r.peak_mb, 6);
     if (!r.ok) {
-      csv << head << ",,,,,,\n";
+      csv << head << ",,,,,,,,,\n";
       continue;
     }
     for (const json& s : r.metrics["stages"])
       for (const json& p : s["patterns"])
         csv << head << "," << s["name"].get<std::string>() << ","
-            << fmt(s["seconds"].get<double>(), 6) << "," << p["name"].get<std::string>() << ","
-            << fmt(p["rel_l2"].get<double>(), 6) << "," << fmt(p["ssim"].get<double>(), 6) << ","
-            << fmt(p["efficiency"].get<double>(), 6) << "\n";
+            << fmt(s["seconds"].get<double>(), 6) << ","
+            << (s.contains("rays_per_cell") ? std::to_string(s["rays_per_cell"].get<int>()) : "")
+            << "," << p["name"].get<std::string>() << "," << fmt(p["rel_l2"].get<double>(), 6)
+            << "," << (p["noise_floor"].is_number() ? fmt(p["noise_floor"].get<double>(), 6) : "")
+            << "," << fmt(p["ssim"].get<double>(), 6) << "," << fmt(p["leak"].get<double>(), 6)
+            << "," << fmt(p["efficiency"].get<double>(), 6) << "\n";
   }
   const std::string text = csv.str();
   writeFileAtomically(path, [&](std::ostream& o) { o << text; });
@@ -352,6 +362,9 @@ json runJson(const RunResult& r) {
   rj["mean_rel_l2"] = r.rel_l2;
   rj["mean_ssim"] = r.ssim;
   rj["mean_efficiency"] = r.efficiency;
+  rj["mean_noise_floor"] = r.noise;
+  rj["mean_leak"] = r.leak;
+  rj["stl_rays_per_cell"] = r.rays_per_cell;
   rj["stages"] = r.metrics["stages"];
   return rj;
 }
@@ -476,17 +489,18 @@ void writePlots(const std::string& dir, const std::string& suite, const Summary&
 void docRuns(std::ostream& md, const std::vector<RunResult>& results) {
   md << "## Runs\n\n`solve s` is the model stage: the solve (with the optimisation steps, where "
         "run) and the facet heights.\n\n| scene | solver | cells | rays/cell | design s | "
-        "solve s | rel_l2 | ssim | efficiency | peak MB |\n"
-     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+        "solve s | rel_l2 | noise floor | ssim | leak | efficiency | stl rays/cell | peak MB |\n"
+     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
   for (const RunResult& r : results) {
     md << "| " << r.run.scene << " | " << r.run.config() << " | " << r.run.cells << "² | "
        << r.run.rays_per_cell << " | ";
     if (!r.ok) {
-      md << "failed: " << r.error << " | | | | | |\n";
+      md << "failed: " << r.error << " | | | | | | | | |\n";
       continue;
     }
     md << fmt(r.total_s) << " | " << fmt(r.solve_s) << " | " << fmt(r.rel_l2) << " | "
-       << fmt(r.ssim) << " | " << fmt(r.efficiency) << " | " << fmt(r.peak_mb, 4) << " |\n";
+       << fmt(r.noise, 2) << " | " << fmt(r.ssim) << " | " << fmt(100 * r.leak, 3) << "% | "
+       << fmt(r.efficiency) << " | " << r.rays_per_cell << " | " << fmt(r.peak_mb, 4) << " |\n";
   }
   // lbfgs against joint-pmf + both steps, scene by scene at the same grid.
   md << "\n## lbfgs against joint-pmf with both optimisation steps\n\n`lbfgs+place` also moves "
@@ -543,7 +557,11 @@ void writeDoc(const BenchOptions& opts, const std::string& machine, double secon
         "separate `caustica design` process on a bundled scene (`caustica example NAME`) with "
         "the run's cell grid, rays per cell and solver; `joint-pmf+opt` is the seed's joint pmf "
         "with both optimisation steps, `lbfgs+place` lbfgs moving the receivers too. Errors are "
-        "the means over the patterns at the `stl` stage (the written STL, re-traced with Embree). "
+        "the means over the patterns at the `stl` stage (the written STL, re-traced with Embree), "
+        "converged: the design raises the rays per cell from the run's `rays/cell` (x4 a step, "
+        "`stl rays/cell` is where it stopped) until every pattern's noise floor (two independent "
+        "halves of the rays compared) is at most 0.2 of its rel_l2; `leak` is the share of the "
+        "light landing where the target is dark. "
         "Seconds are the whole design (solve, mesh, CGAL check, traces, exports, report). The "
         "suite took "
      << fmt(seconds, 4) << " s.\n\n";

@@ -35,7 +35,13 @@ struct ImageLoadOptions {
 /// multiplies. Throws InputError for missing, unreadable, empty, oversized or non-finite images.
 Image loadLuminance(const std::string& path, const ImageLoadOptions& opts = {});
 
-/// Area-resamples `src` to `w` x `h` with OpenImageIO (box filter), clamping ringing to >= 0.
+/// Exact area resampling of `src` to `w` x `h`: every output pixel is the mean of the input
+/// area it covers (pixels as squares; an input pixel split between two outputs shares its
+/// value by area), separable, in double precision. Flux is kept: the sum scales by
+/// (w h) / (src.width src.height). Values are taken as linear light.
+std::vector<double> areaResample(const Image& src, int w, int h);
+
+/// areaResample as an image (float), negative values (none for non-negative input) clamped.
 Image resample(const Image& src, int w, int h);
 
 /// Writes a float EXR (linear values), atomically.

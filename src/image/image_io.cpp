@@ -110,19 +110,37 @@ Image loadLuminance(const std::string& path, const ImageLoadOptions& opts) {
   return img;
 }
 
+std::vector<double> areaResample(const Image& src, int w, int h) {
+  auto weights = [](int n_in, int n_out) {
+    // Per output pixel: (input pixel, weight) pairs, weights summing to 1.
+    std::vector<std::vector<std::pair<int, double>>> wt(n_out);
+    const double scale = double(n_in) / n_out;
+    for (int o = 0; o < n_out; ++o) {
+      const double lo = o * scale, hi = (o + 1) * scale;
+      for (int i = int(std::floor(lo)); i < int(std::ceil(hi)) && i < n_in; ++i) {
+        const double a = std::max(lo, double(i)), b = std::min(hi, i + 1.0);
+        if (b > a) wt[o].push_back({i, (b - a) / scale});
+      }
+    }
+    return wt;
+  };
+  const auto wx = weights(src.width, w), wy = weights(src.height, h);
+  std::vector<double> rows(size_t(src.height) * w, 0.0), out(size_t(w) * h, 0.0);
+  for (int y = 0; y < src.height; ++y)
+    for (int x = 0; x < w; ++x)
+      for (const auto& [i, a] : wx[x]) rows[size_t(y) * w + x] += a * src.at(i, y);
+  for (int y = 0; y < h; ++y)
+    for (const auto& [j, b] : wy[y])
+      for (int x = 0; x < w; ++x) out[size_t(y) * w + x] += b * rows[size_t(j) * w + x];
+  return out;
+}
+
 Image resample(const Image& src, int w, int h) {
   if (src.width == w && src.height == h) return src;
-  OIIO::ImageSpec sspec(src.width, src.height, 1, OIIO::TypeDesc::FLOAT);
-  OIIO::ImageBuf in(sspec, const_cast<float*>(src.pixels.data()));
-  OIIO::ImageSpec dspec(w, h, 1, OIIO::TypeDesc::FLOAT);
-  OIIO::ImageBuf out(dspec);
-  // A box filter as wide as one source pixel mapped to the destination keeps flux local.
-  float fw = std::max(1.f, std::max(float(src.width) / w, float(src.height) / h));
-  if (!OIIO::ImageBufAlgo::resize(out, in, "box", fw))
-    throw InternalError("image resampling failed: " + out.geterror());
+  CAUSTICA_CHECK(w > 0 && h > 0 && src.width > 0 && src.height > 0, "resampling an empty image");
+  const std::vector<double> v = areaResample(src, w, h);
   Image dst(w, h);
-  out.get_pixels(OIIO::ROI(0, w, 0, h, 0, 1, 0, 1), OIIO::TypeDesc::FLOAT, dst.pixels.data());
-  for (float& v : dst.pixels) v = std::max(v, 0.f);
+  for (size_t i = 0; i < v.size(); ++i) dst.pixels[i] = float(std::max(v[i], 0.0));
   return dst;
 }
 

@@ -56,6 +56,27 @@ std::vector<double> blur(const std::vector<double>& src, int w, int h,
   return out;
 }
 
+/// Leak and dark-to-lit ratio of `render` where `target` is dark.
+void darkAreas(const Image& render, const Image& target, PatternMetrics& m) {
+  const double threshold = kDarkFraction * target.maxValue();
+  double dark = 0, lit = 0, total = 0;
+  size_t n_dark = 0, n_lit = 0;
+  for (size_t i = 0; i < render.pixels.size(); ++i) {
+    const double e = render.pixels[i];
+    total += e;
+    if (target.pixels[i] < threshold) {
+      dark += e;
+      ++n_dark;
+    } else {
+      lit += e;
+      ++n_lit;
+    }
+  }
+  m.leak = total > 0 ? dark / total : 0.0;
+  m.dark_to_lit =
+      n_dark && n_lit && lit > 0 ? (dark / double(n_dark)) / (lit / double(n_lit)) : 0.0;
+}
+
 }  // namespace
 
 double ssim(const Image& a, const Image& b) {
@@ -107,7 +128,24 @@ PatternMetrics compareImages(const Image& render, const Image& target, double en
   m.psnr = m.rmse > 0 ? std::min(100.0, -20.0 * std::log10(m.rmse)) : 100.0;
   m.ssim = ssim(e, t);
   m.efficiency = entered > 0 ? se / entered : 0.0;
+  darkAreas(render, target, m);
   return m;
+}
+
+double noiseFloor(const Image& render, const Image& half, const Image& target) {
+  CAUSTICA_CHECK(
+      render.pixels.size() == half.pixels.size() && render.pixels.size() == target.pixels.size(),
+      "noise floor of images of different sizes");
+  const double sb = half.sum(), sa = render.sum() - sb, st = target.sum();
+  if (!(sa > 0) || !(sb > 0) || !(st > 0)) return std::numeric_limits<double>::quiet_NaN();
+  double num = 0, den = 0;
+  for (size_t i = 0; i < render.pixels.size(); ++i) {
+    const double b = half.pixels[i], a = double(render.pixels[i]) - b;
+    const double d = a / sa - b / sb, t = target.pixels[i] / st;
+    num += d * d;
+    den += t * t;
+  }
+  return 0.5 * std::sqrt(num / den);
 }
 
 Image signedError(const Image& render, const Image& target) {

@@ -152,7 +152,7 @@ std::vector<double> traceDirections(const Scene& scene, const std::vector<Target
                                     const DirectionField& field) {
   const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
   const FacetField f = facetsFromDirections(scene.object, d_in, field.dirs, scene.referenceZ());
-  const StageResult s = traceStage("traced", facetSheet(f), scene, targets, true);
+  const StageResult s = traceStage("traced", facetSheet(f), scene, targets, {true});
   std::vector<double> out;
   for (const PatternMetrics& m : s.patterns) out.push_back(m.rel_l2);
   return out;
@@ -239,8 +239,8 @@ std::ostream* progressLog(const DesignOptions& opts, std::ostream& log) {
 void traceFacetSheet(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   log << "[facets] tracing the open facet sheet\n";
-  StageResult s =
-      traceStage("facets", facetSheet(r.facets), r.scene, r.targets, true, progressLog(opts, log));
+  StageResult s = convergedStage("facets", facetSheet(r.facets), r.scene, r.targets,
+                                 {true, progressLog(opts, log)}, r.warnings, log);
   s.seconds = since(t0);
   r.stages.push_back(std::move(s));
 }
@@ -266,7 +266,8 @@ void closeAndTrace(DesignRecord& r, const DesignOptions& opts, std::ostream& log
   r.solid = closedSolid(r.facets, r.solid_stats, r.check);
   log << "        " << r.solid.triangles.size() << " triangles, built and checked in " << since(t0)
       << " s\n";
-  StageResult s = traceStage("closed", r.solid, r.scene, r.targets, false, progressLog(opts, log));
+  StageResult s = convergedStage("closed", r.solid, r.scene, r.targets,
+                                 {false, progressLog(opts, log)}, r.warnings, log);
   s.seconds = since(t0);
   r.stages.push_back(std::move(s));
 }
@@ -301,7 +302,8 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
     s.name = "stl";
     s.trace_reused = true;
   } else {
-    s = traceStage("stl", back, r.scene, r.targets, false, progressLog(opts, log));
+    s = traceStage("stl", back, r.scene, r.targets,
+                   {false, progressLog(opts, log), r.stages.back().rays_per_cell});
   }
   s.seconds = since(t0);
   r.stages.push_back(std::move(s));
@@ -313,7 +315,7 @@ void smooth(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   ExportOptions eo;
   eo.ascii_stl = opts.ascii_stl;
   SmoothingResult sr =
-      runSmoothing(r.facets, r.scene, r.targets, r.stages.back().patterns, r.out_dir, eo, log);
+      runSmoothing(r.facets, r.scene, r.targets, r.stages.back(), r.out_dir, eo, log);
   r.smoothing = std::move(sr.report);
   if (sr.stage) r.stages.push_back(std::move(*sr.stage));
 }
@@ -340,7 +342,8 @@ void compareHeights(DesignRecord& r, const DesignOptions& opts, std::ostream& lo
   MeshCheck other_check;
   const FacetField other_facets = facetsForMode(other, r);
   const TriMesh other_solid = closedSolid(other_facets, other_stats, other_check);
-  const StageResult other_stage = traceStage("closed", other_solid, r.scene, r.targets);
+  const StageResult other_stage = traceStage("closed", other_solid, r.scene, r.targets,
+                                             {false, nullptr, r.stages[2].rays_per_cell});
   r.heights.compared = true;
   r.heights.modes = {modeSummary(obj.heights, r.solid_stats, r.stages[2], r.facets),
                      modeSummary(other, other_stats, other_stage, other_facets)};

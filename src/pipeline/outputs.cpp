@@ -1,6 +1,8 @@
 #include "pipeline/outputs.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <sstream>
@@ -51,20 +53,82 @@ StageResult evaluateTrace(const std::string& name, TraceResult tr,
   s.paths = tr.paths;
   s.segments = tr.segments;
   s.self_hits = tr.self_hits;
-  for (size_t k = 0; k < targets.size(); ++k)
-    s.patterns.push_back(compareImages(tr.renders[k], targets[k].pmf, tr.budget.entered));
+  for (size_t k = 0; k < targets.size(); ++k) {
+    PatternMetrics m = compareImages(tr.renders[k], targets[k].pmf, tr.budget.entered);
+    m.noise = noiseFloor(tr.renders[k], tr.half[k], targets[k].pmf);
+    s.patterns.push_back(m);
+  }
   s.renders = std::move(tr.renders);
   s.context = std::move(tr.context);
   return s;
 }
 
 StageResult traceStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
-                       const std::vector<Target>& targets, bool start_inside,
-                       std::ostream* progress) {
+                       const std::vector<Target>& targets, const StageTrace& how) {
   const Tracer tracer(mesh);
-  return evaluateTrace(
-      name, tracer.trace(receiversOf(targets), traceOptionsFor(scene, start_inside, progress)),
-      targets);
+  TraceOptions opts = traceOptionsFor(scene, how.start_inside, how.progress);
+  if (how.rays_per_cell > 0) opts.rays_per_cell = how.rays_per_cell;
+  StageResult s = evaluateTrace(name, tracer.trace(receiversOf(targets), opts), targets);
+  s.rays_per_cell = opts.rays_per_cell;
+  return s;
+}
+
+namespace {
+
+/// The factor (a power of 4) by which the rays of `s` must grow for every pattern's noise floor
+/// to reach `ratio` of its rel_l2 (noise falls as 1 / sqrt(rays)); 1 when it is there already.
+int raysFactor(const StageResult& s, double ratio) {
+  double worst = 1;
+  for (const PatternMetrics& m : s.patterns) {
+    if (!std::isfinite(m.noise) || m.noise <= ratio * m.rel_l2) continue;
+    // rel_l2^2 ~ signal^2 + noise^2: aim at the signal that stays once the noise is gone.
+    const double signal =
+        std::sqrt(std::max(m.rel_l2 * m.rel_l2 - m.noise * m.noise, 0.25 * m.rel_l2 * m.rel_l2));
+    worst = std::max(worst, std::pow(m.noise / (ratio * signal), 2));
+  }
+  int f = 1;
+  while (f < worst && f < (1 << 20)) f *= 4;
+  return f;
+}
+
+}  // namespace
+
+StageResult convergedStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
+                           const std::vector<Target>& targets, const StageTrace& how,
+                           std::vector<std::string>& warnings, std::ostream& log) {
+  const TraceSpec& spec = scene.trace;
+  StageTrace t = how;
+  if (t.rays_per_cell <= 0) t.rays_per_cell = spec.rays_per_cell;
+  StageResult s = traceStage(name, mesh, scene, targets, t);
+  double seconds = s.seconds;
+  while (spec.noise_ratio > 0) {
+    const int f = raysFactor(s, spec.noise_ratio);
+    if (f == 1) break;
+    if (t.rays_per_cell >= spec.max_rays_per_cell) {
+      std::string w =
+          name + " stage: at trace.max_rays_per_cell (" + std::to_string(spec.max_rays_per_cell) +
+          " rays per cell) the noise floor is still above trace.noise_ratio of rel_l2 for";
+      for (size_t k = 0; k < s.patterns.size(); ++k)
+        if (s.patterns[k].noise > spec.noise_ratio * s.patterns[k].rel_l2) {
+          char buf[160];
+          std::snprintf(buf, sizeof buf, " %s (noise %.4f, rel_l2 %.4f)",
+                        targets[k].receiver.name.c_str(), s.patterns[k].noise,
+                        s.patterns[k].rel_l2);
+          w += buf;
+        }
+      log << "warning: " << w << "\n";
+      warnings.push_back(w);
+      break;
+    }
+    t.rays_per_cell = int(std::min<int64_t>(int64_t(t.rays_per_cell) * f, spec.max_rays_per_cell));
+    log << "        " << name << ": noise floor above " << spec.noise_ratio
+        << " of rel_l2; re-tracing with " << t.rays_per_cell << " rays per cell\n";
+    s = traceStage(name, mesh, scene, targets, t);
+    seconds += s.seconds;
+  }
+  s.seconds = seconds;
+  s.trace_seconds = seconds;
+  return s;
 }
 
 StageResult evaluateModel(const std::string& name, std::vector<Image> renders,
@@ -116,18 +180,25 @@ std::string formatStageTable(const std::vector<StageResult>& stages,
                              const std::vector<Target>& targets) {
   std::ostringstream os;
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%-8s %8s", "stage", "seconds");
+  std::snprintf(buf, sizeof buf, "%-8s %8s %5s", "stage", "seconds", "rays");
   os << buf;
   for (const Target& t : targets) {
-    std::snprintf(buf, sizeof buf, "  %-26.26s", (t.receiver.name + " rel_l2/ssim/eff").c_str());
+    std::snprintf(buf, sizeof buf, "  %-34.34s",
+                  (t.receiver.name + " rel_l2 (noise) / ssim / leak").c_str());
     os << buf;
   }
   os << '\n';
   for (const StageResult& s : stages) {
-    std::snprintf(buf, sizeof buf, "%-8s %8.2f", s.name.c_str(), s.seconds);
+    if (s.traced)
+      std::snprintf(buf, sizeof buf, "%-8s %8.2f %5d", s.name.c_str(), s.seconds, s.rays_per_cell);
+    else
+      std::snprintf(buf, sizeof buf, "%-8s %8.2f %5s", s.name.c_str(), s.seconds, "-");
     os << buf;
     for (const PatternMetrics& m : s.patterns) {
-      std::snprintf(buf, sizeof buf, "  %7.4f / %6.4f / %6.4f   ", m.rel_l2, m.ssim, m.efficiency);
+      char noise[16] = "  -   ";
+      if (std::isfinite(m.noise)) std::snprintf(noise, sizeof noise, "%6.4f", m.noise);
+      std::snprintf(buf, sizeof buf, "  %6.4f (%s) / %6.4f / %6.4f   ", m.rel_l2, noise, m.ssim,
+                    m.leak);
       os << buf;
     }
     os << '\n';

@@ -23,12 +23,21 @@ struct StageResult {
   std::vector<PatternMetrics> patterns;
   FluxBudget budget;
   uint64_t paths = 0, segments = 0, self_hits = 0;
+  int rays_per_cell = 0;  ///< the trace's rays per aperture cell
   std::vector<Image> renders, context;
 };
 
 /// Tracing settings from the scene; `start_inside` for an open sheet of facets. With `log`,
 /// progress is shown there (a percentage, at most every half second, for long traces).
 TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream* log = nullptr);
+
+/// How a stage is traced: from inside the glass (an open sheet of facets) or outside, with
+/// progress on a log, with this many rays per cell (0: the scene's trace.rays_per_cell).
+struct StageTrace {
+  bool start_inside = false;
+  std::ostream* progress = nullptr;
+  int rays_per_cell = 0;
+};
 
 /// Metrics of a traced stage against the targets.
 StageResult evaluateTrace(const std::string& name, TraceResult tr,
@@ -37,8 +46,14 @@ StageResult evaluateTrace(const std::string& name, TraceResult tr,
 /// Traces `mesh` in the scene's frame and measures it against the targets: the stage called
 /// `name`. `start_inside` for an open sheet of facets; with `progress`, shown there.
 StageResult traceStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
-                       const std::vector<Target>& targets, bool start_inside = false,
-                       std::ostream* progress = nullptr);
+                       const std::vector<Target>& targets, const StageTrace& how = {});
+
+/// traceStage, with the rays per cell raised (x4 a step, to the scene's
+/// trace.max_rays_per_cell) until every pattern's noise floor is at most trace.noise_ratio of
+/// its rel_l2. Where the limit stops it first, a warning says so (in `warnings`).
+StageResult convergedStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
+                           const std::vector<Target>& targets, const StageTrace& how,
+                           std::vector<std::string>& warnings, std::ostream& log);
 
 /// Metrics of the fast model's images (flux as a fraction of the light inside the glass).
 StageResult evaluateModel(const std::string& name, std::vector<Image> renders,

@@ -89,11 +89,18 @@ void fidelitySection(Document& d, const ReportInput& in) {
     for (size_t k = 0; k < s->patterns.size(); ++k) {
       const PatternMetrics& m = s->patterns[k];
       rows.push_back({s->name, formatNumber(s->seconds, 3), (*in.targets)[k].receiver.name,
-                      formatNumber(m.rel_l2), formatNumber(m.ssim), formatNumber(m.efficiency)});
+                      formatNumber(m.rel_l2), formatNumber(m.noise, 2), formatNumber(m.ssim),
+                      formatNumber(100 * m.leak, 3) + "%", formatNumber(m.efficiency),
+                      s->traced ? std::to_string(s->rays_per_cell) : "model"});
     }
-  d.table({"stage", "seconds", "pattern", "rel_l2", "ssim", "efficiency"}, rows);
+  d.table({"stage", "seconds", "pattern", "rel_l2", "noise floor", "ssim", "leak", "efficiency",
+           "rays per cell"},
+          rows);
   d.paragraph(
-      "Per stage and pattern: target, render, signed error (red too bright, blue too dark).");
+      "The noise floor is the part of rel_l2 the trace's own Monte Carlo noise makes (two "
+      "independent halves of the rays compared); leak is the share of the pattern's light that "
+      "lands where the target is dark (under 2% of its maximum). Per stage and pattern: target, "
+      "render, signed error (red too bright, blue too dark).");
   for (const StageResult* s : in.stages) {
     d.heading(3, s->name);
     for (const Target& t : *in.targets) {

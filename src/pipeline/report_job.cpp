@@ -23,7 +23,8 @@ MeshReport runReportJob(const ReportJobOptions& opts, std::ostream& log) {
   if (scene) {
     targets = loadTargets(*scene);
     if (signedVolume(mesh) < 0) flipOrientation(mesh);
-    traced = traceStage("trace", mesh, *scene, targets);
+    std::vector<std::string> warnings;
+    traced = convergedStage("trace", mesh, *scene, targets, {}, warnings, log);
     writeTargetImages(opts.out_dir + "/targets", targets);
     writeStageImages(opts.out_dir + "/trace", traced, targets);
     in.targets = &targets;

@@ -1,5 +1,6 @@
 #include "pipeline/serialize.h"
 
+#include <cmath>
 #include <filesystem>
 
 #include "core/atomic_file.h"
@@ -168,16 +169,21 @@ json toJson(const StageResult& s, const std::vector<Target>& targets) {
   j["patterns"] = json::array();
   for (size_t k = 0; k < s.patterns.size(); ++k) {
     const PatternMetrics& m = s.patterns[k];
-    j["patterns"].push_back({{"name", targets[k].receiver.name},
-                             {"rel_l2", m.rel_l2},
-                             {"rmse", m.rmse},
-                             {"psnr", m.psnr},
-                             {"ssim", m.ssim},
-                             {"efficiency", m.efficiency}});
+    j["patterns"].push_back(
+        {{"name", targets[k].receiver.name},
+         {"rel_l2", m.rel_l2},
+         {"rmse", m.rmse},
+         {"psnr", m.psnr},
+         {"ssim", m.ssim},
+         {"efficiency", m.efficiency},
+         {"noise_floor", std::isfinite(m.noise) ? json(m.noise) : json(nullptr)},
+         {"leak", m.leak},
+         {"dark_to_lit", m.dark_to_lit}});
   }
   if (s.traced) {
     const FluxBudget& b = s.budget;
     j["trace_seconds"] = s.trace_seconds;
+    j["rays_per_cell"] = s.rays_per_cell;
     j["paths"] = s.paths;
     j["segments"] = s.segments;
     j["flux"] = {{"incident", b.incident},     {"missed", b.missed},

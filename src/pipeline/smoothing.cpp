@@ -45,14 +45,16 @@ std::string tradeOffSvg(const SmoothingReport& r, const std::vector<Target>& tar
 
 /// One amount: the solid, its trace, and whether it stays within the tolerance.
 SmoothingRow tryAmount(double amount, const FacetField& facets, const Scene& scene,
-                       const std::vector<Target>& targets,
-                       const std::vector<PatternMetrics>& faceted, TriMesh& solid) {
+                       const std::vector<Target>& targets, const StageResult& faceted_stage,
+                       TriMesh& solid) {
+  const std::vector<PatternMetrics>& faceted = faceted_stage.patterns;
   SmoothOptions so;
   so.amount = amount;
   solid = smoothSolid(facets, so);
   roundToFloat(solid);
   weldExact(solid);
-  const StageResult st = traceStage("smoothed", solid, scene, targets);
+  const StageResult st =
+      traceStage("smoothed", solid, scene, targets, {false, nullptr, faceted_stage.rays_per_cell});
   SmoothingRow row;
   row.amount = amount;
   row.crease_sharpness = creaseSharpness(amount, so.level);
@@ -75,9 +77,9 @@ SmoothingRow tryAmount(double amount, const FacetField& facets, const Scene& sce
 }  // namespace
 
 SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene,
-                             const std::vector<Target>& targets,
-                             const std::vector<PatternMetrics>& faceted, const std::string& out_dir,
-                             const ExportOptions& exports, std::ostream& log) {
+                             const std::vector<Target>& targets, const StageResult& faceted,
+                             const std::string& out_dir, const ExportOptions& exports,
+                             std::ostream& log) {
   SmoothingResult out;
   SmoothingReport& rep = out.report;
   rep.tolerance = scene.mesh.smooth_tolerance;
@@ -99,7 +101,8 @@ SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene,
                           "); nothing was written");
     rep.mesh = check;
     rep.files = exportMesh(out_dir, "object_smooth", chosen, exports);
-    out.stage = traceStage("smoothed", readMesh(out_dir + "/object_smooth.stl"), scene, targets);
+    out.stage = traceStage("smoothed", readMesh(out_dir + "/object_smooth.stl"), scene, targets,
+                           {false, nullptr, faceted.rays_per_cell});
     out.stage->seconds = since(t0);
     log << "        smoothing amount " << *rep.chosen_amount
         << " kept (object_smooth.stl, .obj, .ply, .3mf)\n";
@@ -108,7 +111,7 @@ SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene,
            "written\n";
   }
   rep.plot = "smoothing.svg";
-  writeSvg(out_dir + "/" + rep.plot, tradeOffSvg(rep, targets, faceted));
+  writeSvg(out_dir + "/" + rep.plot, tradeOffSvg(rep, targets, faceted.patterns));
   return out;
 }
 

@@ -22,8 +22,8 @@ struct SmoothingResult {
 /// out_dir/object_smooth.* in every export format, the STL read back and traced. Also writes
 /// out_dir/smoothing.svg.
 SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene,
-                             const std::vector<Target>& targets,
-                             const std::vector<PatternMetrics>& faceted, const std::string& out_dir,
-                             const ExportOptions& exports, std::ostream& log);
+                             const std::vector<Target>& targets, const StageResult& faceted,
+                             const std::string& out_dir, const ExportOptions& exports,
+                             std::ostream& log);
 
 }  // namespace caustica

@@ -17,7 +17,9 @@ TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
     log << "note: " << opts.mesh << " is oriented inward; traced with its triangles flipped\n";
   }
   ensureDirectory(opts.out_dir);
-  res.stage = traceStage("trace", mesh, scene, targets, false, opts.progress ? &log : nullptr);
+  std::vector<std::string> warnings;
+  res.stage = convergedStage("trace", mesh, scene, targets, {false, opts.progress ? &log : nullptr},
+                             warnings, log);
   writeTargetImages(opts.out_dir, targets);
   writeStageImages(opts.out_dir, res.stage, targets);
   nlohmann::json j;
@@ -25,6 +27,8 @@ TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
   j["scene"] = opts.scene;
   j["triangles"] = mesh.triangles.size();
   j["flipped"] = res.flipped;
+  j["warnings"] = warnings;
+  j["warnings"] = warnings;
   j["stages"] = nlohmann::json::array({toJson(res.stage, targets)});
   writeJson(opts.out_dir + "/metrics.json", j);
   log << formatStageTable({res.stage}, targets);

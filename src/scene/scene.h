@@ -39,10 +39,14 @@ struct PatternSpec {
 };
 
 struct TraceSpec {
-  int rays_per_cell = 16;  ///< stratified samples per cell area
+  int rays_per_cell = 16;  ///< stratified samples per cell area (the least a stage is traced with)
   int max_depth = 12;      ///< interfaces a path may cross before it counts as trapped
   uint64_t seed = 1;
   double min_flux = 1e-6;  ///< a branch carrying less than this fraction of its ray stops
+  /// The design traces the facets and closed stages with more rays (x4 a step) until every
+  /// pattern's noise floor is at most this fraction of its rel_l2; 0 traces once.
+  double noise_ratio = 0.2;
+  int max_rays_per_cell = 1024;  ///< the most rays per cell that raising may reach
 };
 
 struct SolverSpec {

@@ -53,14 +53,15 @@ SolveResult solveWithJointPmf(const SolveInput& in) {
 }  // namespace
 
 SolverEntry jointPmfSolverEntry() {
-  SolverEntry e{
-      "joint-pmf",
+  SolverEntry e;
+  e.name = "joint-pmf";
+  e.summary =
       "the seed's method: every cell's direction drawn from the joint pmf of the patterns; "
-      "the scene's optimize section adds the seed's two-step optimisation",
-      "mode",
-      parseJointPmf,
-      true,
-      solveWithJointPmf};
+      "the scene's optimize section adds the seed's two-step optimisation";
+  e.fields = "mode";
+  e.parse = parseJointPmf;
+  e.optimizes = true;
+  e.solve = solveWithJointPmf;
   e.bench_variant = "+opt";
   e.bench_variant_scene = R"({"optimize": {"placement": {}, "shape": {}}})";
   return e;

@@ -55,33 +55,6 @@ void overlap(double lo, double len, int n, Overlap& o) {
   }
 }
 
-/// Area-weighted resampling of `src` to w x h (every output pixel the mean of the input area it
-/// covers), separable.
-std::vector<double> areaResample(const Image& src, int w, int h) {
-  auto weights = [](int n_in, int n_out) {
-    // Per output pixel: (input pixel, weight) pairs, weights summing to 1.
-    std::vector<std::vector<std::pair<int, double>>> wt(n_out);
-    const double scale = double(n_in) / n_out;
-    for (int o = 0; o < n_out; ++o) {
-      const double lo = o * scale, hi = (o + 1) * scale;
-      for (int i = int(std::floor(lo)); i < int(std::ceil(hi)) && i < n_in; ++i) {
-        const double a = std::max(lo, double(i)), b = std::min(hi, i + 1.0);
-        if (b > a) wt[o].push_back({i, (b - a) / scale});
-      }
-    }
-    return wt;
-  };
-  const auto wx = weights(src.width, w), wy = weights(src.height, h);
-  std::vector<double> rows(size_t(src.height) * w, 0.0), out(size_t(w) * h, 0.0);
-  for (int y = 0; y < src.height; ++y)
-    for (int x = 0; x < w; ++x)
-      for (const auto& [i, a] : wx[x]) rows[size_t(y) * w + x] += a * src.at(i, y);
-  for (int y = 0; y < h; ++y)
-    for (const auto& [j, b] : wy[y])
-      for (int x = 0; x < w; ++x) out[size_t(y) * w + x] += b * rows[size_t(j) * w + x];
-  return out;
-}
-
 void blurTarget(std::vector<double>& img, int w, int h, double bx, double by) {
   if (bx > 0) {
     const double side = bx / 8, mid = 1 - bx / 4;
@@ -657,13 +630,15 @@ SolveResult solveWithLbfgs(const SolveInput& in) {
 }  // namespace
 
 SolverEntry lbfgsSolverEntry() {
-  SolverEntry e{"lbfgs",
-                "every cell's direction at once by L-BFGS on the footprint model, coarse to fine; "
-                "solver.placement also moves the receivers",
-                "iterations, smoothness, guide_smoothness, placement",
-                parseLbfgs,
-                false,
-                solveWithLbfgs};
+  SolverEntry e;
+  e.name = "lbfgs";
+  e.summary =
+      "every cell's direction at once by L-BFGS on the footprint model, coarse to fine; "
+      "solver.placement also moves the receivers";
+  e.fields = "iterations, smoothness, guide_smoothness, placement";
+  e.parse = parseLbfgs;
+  e.optimizes = false;
+  e.solve = solveWithLbfgs;
   e.bench_variant = "+place";
   e.bench_variant_scene = R"({"solver": {"placement": {}}})";
   return e;

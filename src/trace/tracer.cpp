@@ -44,6 +44,8 @@ struct Branch {
 
 struct Accum {
   std::vector<std::vector<Quanta>> render, context;
+  std::vector<std::vector<Quanta>> half;  ///< render of the odd-numbered samples of every cell
+  bool odd = false;                       ///< the path being traced is an odd-numbered sample
   Quanta missed = 0, reflected_back = 0, forward = 0, trapped = 0, negligible = 0, lost = 0;
   Quanta wall_hits = 0;
   std::vector<Quanta> landed;
@@ -247,8 +249,10 @@ class PathTracer {
     Accum a;
     a.render.assign(nrec_, {});
     a.context.assign(nrec_, {});
+    a.half.assign(nrec_, {});
     for (size_t k = 0; k < nrec_; ++k) {
       a.render[k].assign(size_t(receivers_[k].res_x) * receivers_[k].res_y, 0);
+      a.half[k].assign(size_t(receivers_[k].res_x) * receivers_[k].res_y, 0);
       if (opts_.context) a.context[k].assign(size_t(receivers_[k].res_x) * receivers_[k].res_y, 0);
     }
     a.landed.assign(nrec_, 0);
@@ -265,7 +269,9 @@ class PathTracer {
       const int ix = int(c % opts_.nx), iy = int(c / opts_.nx);
       Rng rng(opts_.seed, uint64_t(c));
       stratified(opts_.rays_per_cell, rng, pts);
-      for (const Vec2& s : pts) {
+      for (size_t si = 0; si < pts.size(); ++si) {
+        const Vec2& s = pts[si];
+        acc.odd = si % 2 == 1;
         // Aperture point on z = 0; cell (0, 0) at (-width/2, -height/2).
         const double x = -0.5 * opts_.width + (ix + s.x) * cw;
         const double y = -0.5 * opts_.height + (iy + s.y) * ch;
@@ -292,6 +298,7 @@ class PathTracer {
       int col, row;
       if (receivers_[k].pixelOf(x, y, col, row)) {
         acc.render[k][size_t(row) * receivers_[k].res_x + col] += q;
+        if (acc.odd) acc.half[k][size_t(row) * receivers_[k].res_x + col] += q;
         acc.landed[k] += q;
       }
       if (opts_.context && wide_[k].pixelOf(x, y, col, row))
@@ -369,6 +376,7 @@ class PathTracer {
   void add(Accum& total, const Accum& a) const {
     for (size_t k = 0; k < nrec_; ++k) {
       for (size_t i = 0; i < a.render[k].size(); ++i) total.render[k][i] += a.render[k][i];
+      for (size_t i = 0; i < a.half[k].size(); ++i) total.half[k][i] += a.half[k][i];
       for (size_t i = 0; i < a.context[k].size(); ++i) total.context[k][i] += a.context[k][i];
       total.landed[k] += a.landed[k];
     }
@@ -392,6 +400,10 @@ class PathTracer {
       for (size_t i = 0; i < img.pixels.size(); ++i)
         img.pixels[i] = float(double(total.render[k][i]) / qtot);
       res.renders.push_back(std::move(img));
+      Image half(receivers_[k].res_x, receivers_[k].res_y);
+      for (size_t i = 0; i < half.pixels.size(); ++i)
+        half.pixels[i] = float(double(total.half[k][i]) / qtot);
+      res.half.push_back(std::move(half));
       if (opts_.context) {
         Image ctxi(wide_[k].res_x, wide_[k].res_y);
         for (size_t i = 0; i < ctxi.pixels.size(); ++i)

@@ -51,6 +51,9 @@ struct FluxBudget {
 struct TraceResult {
   std::vector<Image> renders;  ///< per receiver: flux (fraction of incident) per pixel
   std::vector<Image> context;  ///< per receiver: the 3x wider view, same pixel count
+  /// Per receiver: the flux of every cell's odd-numbered samples, an independent half of the
+  /// rays (the noise floor compares it with the other half, renders - half).
+  std::vector<Image> half;
   FluxBudget budget;
   uint64_t paths = 0;      ///< rays sent
   uint64_t segments = 0;   ///< rays traced by Embree (all branches)

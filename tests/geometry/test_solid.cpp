@@ -53,7 +53,9 @@ MeshCheck expectValid(const FacetField& f, const std::string& what, SolidStats* 
     walls += m.faces[t] == Face::Wall;
   }
   EXPECT_EQ(differ, 0u) << what;
-  if (stats) EXPECT_EQ(walls, stats->walls_triangles) << what;
+  if (stats) {
+    EXPECT_EQ(walls, stats->walls_triangles) << what;
+  }
   return c;
 }
 
@@ -241,7 +243,9 @@ TEST(Validate, FastPolygonMeshTestAgreesWithCgal) {
     }
     const bool fast = soupIsPolygonMesh(m, true), cgal = soupIsPolygonMesh(m, false);
     EXPECT_TRUE(!fast || cgal) << "trial " << trial << " kind " << kind;
-    if (kind == 5) EXPECT_TRUE(fast && cgal);
+    if (kind == 5) {
+      EXPECT_TRUE(fast && cgal);
+    }
     fast_yes += fast;
     cgal_yes += cgal;
     ++cases;

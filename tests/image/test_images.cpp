@@ -2,9 +2,11 @@
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 
 #include "core/error.h"
+#include "core/rng.h"
 #include "image/image.h"
 #include "image/targets.h"
 #include "scene/scene.h"
@@ -69,6 +71,52 @@ TEST(Images, ResamplingKeepsFluxWhereItWas) {
   EXPECT_EQ(bx, 3);
   EXPECT_EQ(by, 0);
   for (float v : dst.pixels) EXPECT_GE(v, 0.f);
+}
+
+// Every output pixel is the mean of the input area it covers. 120 -> 40 px: each output the
+// mean of 3 x 3 inputs, so an edge on a multiple of 3 stays sharp (a box filter as wide as 3
+// output pixels turned it into 0.33 / 0.67 ramps two pixels each side).
+TEST(Images, ResamplingIsExactAreaAveraging) {
+  Image src(120, 120, 0.f);
+  for (int y = 0; y < 120; ++y)
+    for (int x = 0; x < 60; ++x) src.at(x, y) = 1.f;
+  const Image dst = resample(src, 40, 40);
+  for (int y = 0; y < 40; ++y)
+    for (int x = 0; x < 40; ++x) ASSERT_EQ(dst.at(x, y), x < 20 ? 1.f : 0.f) << x << ", " << y;
+
+  // A ratio that is not an integer: 5 -> 2 px, output 0 covers inputs 0, 1 and half of 2.
+  Image row(5, 1, 0.f);
+  const float in[5] = {1, 2, 4, 8, 16};
+  for (int x = 0; x < 5; ++x) row.at(x, 0) = in[x];
+  const Image two = resample(row, 2, 1);
+  EXPECT_FLOAT_EQ(two.at(0, 0), (1 + 2 + 0.5f * 4) / 2.5f);
+  EXPECT_FLOAT_EQ(two.at(1, 0), (0.5f * 4 + 8 + 16) / 2.5f);
+}
+
+// Property: over seeded random images and sizes, down or up, the flux is kept (the sum scales
+// by the pixel-count ratio) and each output lies within the range of the inputs it covers.
+TEST(Images, ResamplingKeepsFluxOnRandomImages) {
+  for (uint64_t seed = 0; seed < 200; ++seed) {
+    Rng rng(seed, 13);
+    const int sw = 1 + int(rng.below(40)), sh = 1 + int(rng.below(40));
+    const int dw = 1 + int(rng.below(40)), dh = 1 + int(rng.below(40));
+    Image src(sw, sh, 0.f);
+    double sum = 0, lo = 1e30, hi = -1e30;
+    for (float& v : src.pixels) {
+      v = float(rng.uniform());
+      sum += v;
+      lo = std::min(lo, double(v));
+      hi = std::max(hi, double(v));
+    }
+    const std::vector<double> out = areaResample(src, dw, dh);
+    double out_sum = 0;
+    for (double v : out) {
+      out_sum += v;
+      EXPECT_GE(v, lo - 1e-9) << seed;
+      EXPECT_LE(v, hi + 1e-9) << seed;
+    }
+    EXPECT_NEAR(out_sum, sum * double(dw) * dh / (double(sw) * sh), 1e-9 * sum * dw * dh) << seed;
+  }
 }
 
 TEST(Images, BadFilesAreClearErrors) {

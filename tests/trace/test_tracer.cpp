@@ -166,6 +166,27 @@ TEST(Tracer, NoiseFallsWithMoreRaysPerCell) {
   }
 }
 
+// A slab lights its receiver uniformly: all of a render's rel_l2 against the uniform target is
+// Monte Carlo noise, so the noise floor from the two half-ray images must match it, and fall as
+// 1 / sqrt(rays).
+TEST(Tracer, NoiseFloorMeasuresTheNoise) {
+  Tracer tracer(makeBox(20, 20, 5));
+  const Image uniform(29, 29, 1.f);
+  double first = 0;
+  for (int spp : {4, 16, 64, 256}) {
+    TraceResult res = tracer.trace({square("u", 30, 20, 29)}, options(20, 20, 8, spp));
+    ASSERT_EQ(res.half.size(), 1u);
+    const double rel = compareImages(res.renders[0], uniform, res.budget.entered).rel_l2;
+    const double noise = noiseFloor(res.renders[0], res.half[0], uniform);
+    EXPECT_GT(noise, 0.6 * rel) << spp;
+    EXPECT_LT(noise, 1.5 * rel) << spp;
+    if (spp == 4) first = noise;
+    if (spp == 256) {
+      EXPECT_NEAR(noise / first, 1.0 / 8.0, 0.5 / 8.0);  // sqrt(64) = 8
+    }
+  }
+}
+
 TEST(Tracer, OneAndTwoThreadsGiveIdenticalImages) {
   const FacetField f = randomFacets(5, 32, 20, 0.5);
   Tracer tracer(facetSheet(f));
