@@ -27,3 +27,6 @@ find_package(OpenMesh CONFIG REQUIRED)
 # OpenSubdiv: its CMake config names static libraries Debian does not ship; find the shared one.
 find_library(OSD_CPU osdCPU REQUIRED)
 find_path(OSD_INCLUDE opensubdiv/far/topologyRefiner.h REQUIRED)
+
+# zbar: the tests decode the QR scene's renders with a real decoder.
+pkg_check_modules(ZBAR REQUIRED IMPORTED_TARGET zbar)

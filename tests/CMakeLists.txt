@@ -15,7 +15,7 @@ set(CAUSTICA_TESTS
   scene/test_scene image/test_images metrics/test_metrics meshio/test_meshio trace/test_tracer
   solver/test_solver solver/test_lbfgs solver/test_optimize geometry/test_solid
   geometry/test_heights export/test_export report/test_report smooth/test_smooth
-  cli/test_cli cli/test_corpus cli/test_stability cli/test_bench)
+  cli/test_cli cli/test_corpus cli/test_stability cli/test_bench cli/test_qr)
 foreach(path ${CAUSTICA_TESTS})
   get_filename_component(name ${path} NAME)
   add_executable(${name} ${path}.cpp)
@@ -24,6 +24,7 @@ foreach(path ${CAUSTICA_TESTS})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
 target_link_libraries(test_bench PRIVATE caustica_bench)
+target_link_libraries(test_qr PRIVATE PkgConfig::ZBAR)
 
 if(CAUSTICA_BUILD_BENCHMARKS)
   add_subdirectory(bench)
