@@ -63,14 +63,22 @@ StageResult evaluateTrace(const std::string& name, TraceResult tr,
   return s;
 }
 
-StageResult traceStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
-                       const std::vector<Target>& targets, const StageTrace& how) {
-  const Tracer tracer(mesh);
+namespace {
+
+StageResult traceWith(const Tracer& tracer, const std::string& name, const Scene& scene,
+                      const std::vector<Target>& targets, const StageTrace& how) {
   TraceOptions opts = traceOptionsFor(scene, how.start_inside, how.progress);
   if (how.rays_per_cell > 0) opts.rays_per_cell = how.rays_per_cell;
   StageResult s = evaluateTrace(name, tracer.trace(receiversOf(targets), opts), targets);
   s.rays_per_cell = opts.rays_per_cell;
   return s;
+}
+
+}  // namespace
+
+StageResult traceStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
+                       const std::vector<Target>& targets, const StageTrace& how) {
+  return traceWith(Tracer(mesh), name, scene, targets, how);
 }
 
 namespace {
@@ -99,7 +107,8 @@ StageResult convergedStage(const std::string& name, const TriMesh& mesh, const S
   const TraceSpec& spec = scene.trace;
   StageTrace t = how;
   if (t.rays_per_cell <= 0) t.rays_per_cell = spec.rays_per_cell;
-  StageResult s = traceStage(name, mesh, scene, targets, t);
+  const Tracer tracer(mesh);  // one BVH for every pass
+  StageResult s = traceWith(tracer, name, scene, targets, t);
   double seconds = s.seconds;
   while (spec.noise_ratio > 0) {
     const int f = raysFactor(s, spec.noise_ratio);
@@ -123,7 +132,7 @@ StageResult convergedStage(const std::string& name, const TriMesh& mesh, const S
     t.rays_per_cell = int(std::min<int64_t>(int64_t(t.rays_per_cell) * f, spec.max_rays_per_cell));
     log << "        " << name << ": noise floor above " << spec.noise_ratio
         << " of rel_l2; re-tracing with " << t.rays_per_cell << " rays per cell\n";
-    s = traceStage(name, mesh, scene, targets, t);
+    s = traceWith(tracer, name, scene, targets, t);
     seconds += s.seconds;
   }
   s.seconds = seconds;

@@ -10,6 +10,7 @@
 #include <deque>
 
 #include "core/error.h"
+#include "metrics/metrics.h"
 #include "optics/optics.h"
 #include "solver/candidates.h"
 #include "solver/optimize.h"
@@ -25,8 +26,9 @@ struct LevelImage {
   double x_left = 0, y_top = 0;  // world x of column 0's outer edge (+x side), y of row 0's (+y)
   double dist = 0;               // reference plane to receiver, mm
   double weight = 1, inv_norm = 1;
-  double len_x = 1, len_y = 1;  // footprint size in pixels (at least one pixel)
-  std::vector<double> target;   // unit sum
+  double len_x = 1, len_y = 1;       // footprint size in pixels (at least one pixel)
+  std::vector<double> target;        // unit sum
+  std::vector<double> pixel_weight;  // per pixel, with opts.dark_weight (empty: all 1)
 };
 
 /// Overlaps of [lo, lo + len] (len >= 1) with the unit intervals [p, p + 1], p in [0, n), as
@@ -163,8 +165,9 @@ class Problem {
       double sum = 0;
       for (size_t i = 0; i < e.size(); ++i) {
         const double d = e[i] - L.target[i];
-        sum += d * d;
-        r[i] = 2.0 * L.weight * L.inv_norm * d;
+        const double m = L.pixel_weight.empty() ? 1.0 : L.pixel_weight[i];
+        sum += m * d * d;
+        r[i] = 2.0 * L.weight * L.inv_norm * m * d;
       }
       loss[k] = L.weight * L.inv_norm * sum;
     });
@@ -393,6 +396,12 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
     double norm = 0;
     for (double v : L.target) norm += v * v;
     L.inv_norm = norm > 0 ? 1.0 / norm : 0.0;
+    if (opts.dark_weight > 0) {
+      const double dark = kDarkFraction * *std::max_element(L.target.begin(), L.target.end());
+      L.pixel_weight.resize(L.target.size());
+      for (size_t i = 0; i < L.target.size(); ++i)
+        L.pixel_weight[i] = L.target[i] < dark ? 1.0 + opts.dark_weight : 1.0;
+    }
     out.push_back(std::move(L));
   }
   return out;
@@ -566,6 +575,7 @@ class LbfgsSettings final : public SolverSettings {
     w.integer("iterations", options.iterations);
     w.number("smoothness", options.smoothness);
     w.number("guide_smoothness", options.guide_smoothness);
+    if (options.dark_weight > 0) w.number("dark_weight", options.dark_weight);
     if (options.place_receivers) {
       SettingsWriter& p = w.object("placement");
       p.number("max_shift", options.max_shift);
@@ -581,6 +591,7 @@ std::shared_ptr<const SolverSettings> parseLbfgs(SettingsReader& r) {
   o.smoothness = r.number("smoothness", 0, 1e6, false, "a weight in [0, 1000000]", o.smoothness);
   o.guide_smoothness =
       r.number("guide_smoothness", 0, 1e6, false, "a weight in [0, 1000000]", o.guide_smoothness);
+  o.dark_weight = r.number("dark_weight", 0, 1e6, false, "a weight in [0, 1000000]", o.dark_weight);
   if (r.has("placement")) {
     std::unique_ptr<SettingsReader> p = r.object("placement");
     o.place_receivers = true;
@@ -635,7 +646,7 @@ SolverEntry lbfgsSolverEntry() {
   e.summary =
       "every cell's direction at once by L-BFGS on the footprint model, coarse to fine; "
       "solver.placement also moves the receivers";
-  e.fields = "iterations, smoothness, guide_smoothness, placement";
+  e.fields = "iterations, smoothness, guide_smoothness, dark_weight, placement";
   e.parse = parseLbfgs;
   e.optimizes = false;
   e.solve = solveWithLbfgs;

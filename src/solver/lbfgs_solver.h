@@ -24,6 +24,10 @@ struct LbfgsOptions {
       4;  ///< the pyramid starts where the smaller image side has this many pixels
   double smoothness = 0.0;  ///< weight of sum over neighbours |t_c - t_c'|^2 (walls), see docs
   double guide_smoothness = 0.03;  ///< extra neighbour weight of a first pass on the finest level
+  /// Extra weight of the squared error where the (level's) target is dark, under
+  /// kDarkFraction of its max: 0 weighs every pixel alike; larger keeps dark areas darker at
+  /// some cost in rel_l2 (docs/solvers.md).
+  double dark_weight = 0.0;
   double margin = 0.5;  ///< dark margin around every image, a fraction of its size per side
   int refine_levels =
       5;  ///< grids above 128 cells per side: pyramid levels run after interpolation

@@ -189,6 +189,13 @@ INSTANTIATE_TEST_SUITE_P(
                 "trace.seed: -3"},
         BadCase{"depth zero", [](auto& j) { j["trace"] = {{"max_depth", 0}}; },
                 "trace.max_depth: 0"},
+        BadCase{"noise ratio above one", [](auto& j) { j["trace"] = {{"noise_ratio", 2}}; },
+                "trace.noise_ratio: 2 is not allowed: a fraction in [0, 1]"},
+        BadCase{"ray limit under the rays",
+                [](auto& j) {
+                  j["trace"] = {{"rays_per_cell", 64}, {"max_rays_per_cell", 16}};
+                },
+                "trace.max_rays_per_cell: 16 is not allowed: at least trace.rays_per_cell (64)"},
         BadCase{"solver name", [](auto& j) { j["solver"] = {{"name", "magic"}}; },
                 "solver.name: \"magic\""},
         BadCase{"solver mode",

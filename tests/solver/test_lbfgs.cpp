@@ -55,22 +55,26 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
                                           {{"ring", 100, 20, 20, ring}, {"flat", 200, 24, 24, {}}});
   const Scene scene = loadScene(path, solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
-  LbfgsOptions opts;
-  opts.smoothness = 1e-3;
-  Rng rng(5);
-  std::vector<double> s(2 * 144);
-  for (double& v : s) v = 0.6 * (2 * rng.uniform() - 1);
-  std::vector<double> g;
-  lbfgsFinestLoss(scene, targets, opts, s, g);
-  int checked = 0, agreeing = 0;
-  for (int trial = 0; trial < 40; ++trial) {
-    const size_t i = size_t(rng.below(s.size()));
-    const double fd = centralDifference(scene, targets, opts, s, i);
-    // The loss is piecewise quadratic: a kink between the two probes is rare but possible.
-    ++checked;
-    agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
+  // Plain, and with the dark pixels weighed more (solver.dark_weight).
+  for (double dark_weight : {0.0, 8.0}) {
+    LbfgsOptions opts;
+    opts.smoothness = 1e-3;
+    opts.dark_weight = dark_weight;
+    Rng rng(5);
+    std::vector<double> s(2 * 144);
+    for (double& v : s) v = 0.6 * (2 * rng.uniform() - 1);
+    std::vector<double> g;
+    lbfgsFinestLoss(scene, targets, opts, s, g);
+    int checked = 0, agreeing = 0;
+    for (int trial = 0; trial < 40; ++trial) {
+      const size_t i = size_t(rng.below(s.size()));
+      const double fd = centralDifference(scene, targets, opts, s, i);
+      // The loss is piecewise quadratic: a kink between the two probes is rare but possible.
+      ++checked;
+      agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
+    }
+    EXPECT_GE(agreeing, checked - 2) << agreeing << " of " << checked << ", dark " << dark_weight;
   }
-  EXPECT_GE(agreeing, checked - 2) << agreeing << " of " << checked;
 }
 
 TEST(Lbfgs, UniformTargetOverTheApertureStaysFlat) {
