@@ -57,13 +57,11 @@ void addDesign(CLI::App& app, Commands& c) {
   }
   c.solver_opt = cmd->add_option("--solver", c.solver, help)->check(CLI::IsMember(names));
   c.seed_opt = cmd->add_option("--seed", c.seed, "solver seed (overrides solver.seed)");
-  c.mode_opt = cmd->add_option("--mode", c.mode,
-                               "joint-pmf: sample (seeded) or mode (argmax); overrides solver.mode")
-                   ->check(CLI::IsMember({"sample", "mode"}));
+  c.mode_opt = cmd->add_option(
+      "--mode", c.mode, "joint-pmf: sample (seeded) or mode (argmax); overrides solver.mode");
   c.optimize_opt = cmd->add_option("--optimize", c.optimize,
                                    "the seed's two-step optimisation: none, placement, shape or "
-                                   "both (overrides optimize.*.enabled)")
-                       ->check(CLI::IsMember({"none", "placement", "shape", "both"}));
+                                   "both (overrides optimize.*.enabled)");
   cmd->add_flag("--compare-heights", d.compare_heights,
                 "compare both facet-height modes above 128 x 128 cells too (a second solid, "
                 "check and trace)");

@@ -129,6 +129,25 @@ TEST(Cli, BadInputExitsTwoAndWritesNothing) {
   EXPECT_FALSE(std::filesystem::exists(dir.file("thin/object.stl")));
 }
 
+// The solver's own settings on the command line are checked by the solver's entry, as in the
+// scene file: a value it does not allow, or a setting another solver has, is exit 2 naming it.
+TEST(Cli, SolverSettingsOnTheCommandLineAreChecked) {
+  TempDir dir;
+  ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("s")), 0);
+  const std::string design =
+      causticaBinary() + " design " + dir.file("s/scene.json") + " -o " + dir.file("o");
+  std::string out;
+  EXPECT_EQ(runCommand(design + " --solver joint-pmf --mode best", &out), 2) << out;
+  EXPECT_NE(out.find("--mode: solver.mode: \"best\" is not allowed: \"sample\" or \"mode\""),
+            std::string::npos)
+      << out;
+  EXPECT_EQ(runCommand(design + " --mode mode", &out), 2) << out;  // the scene names lbfgs
+  EXPECT_NE(out.find("solver.mode: unknown field"), std::string::npos) << out;
+  EXPECT_EQ(runCommand(design + " --optimize sometimes", &out), 2) << out;
+  EXPECT_NE(out.find("--optimize: 'sometimes' is not allowed"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("o/object.stl")));
+}
+
 TEST(Cli, UnwritableOutputIsAnIoError) {
   std::string out;
   EXPECT_EQ(runCommand(causticaBinary() + " example single -o /proc/caustica-cannot-write", &out),
