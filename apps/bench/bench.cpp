@@ -23,6 +23,8 @@
 #include "core/rng.h"
 #include "examples/examples.h"
 #include "geometry/facets.h"
+#include "image/image.h"
+#include "metrics/metrics.h"
 #include "pipeline/outputs.h"
 #include "pipeline/serialize.h"
 #include "report/chart.h"
@@ -51,8 +53,31 @@ struct RunResult {
   double rel_l2 = NAN, ssim = NAN, efficiency = NAN, total_s = NAN, solve_s = NAN, optimize_s = 0;
   double noise = NAN, leak = NAN;  ///< the STL stage's mean noise floor and leak
   int rays_per_cell = 0;           ///< the STL stage's (the design raises it for the noise rule)
+  /// The STL stage's mean rel_l2 with render and image both area-resampled to 64 px across
+  /// (kCommonPixels): grids compared at one resolution.
+  double rel_l2_common = NAN;
   size_t patterns = 0;
 };
+
+constexpr int kCommonPixels = 64;
+
+/// Mean over the run's patterns of rel_l2 at a common resolution: the STL stage's render and the
+/// pattern's own image, each area-resampled to kCommonPixels across.
+double commonRelL2(const std::string& scene_path, const std::string& out) {
+  const json scene = json::parse(readFileBytes(scene_path));
+  double sum = 0;
+  size_t n = 0;
+  for (const json& p : scene["patterns"]) {
+    const std::string name = p["name"].get<std::string>();
+    const Image render = loadLuminance(out + "/stl/" + name + "_render.exr");
+    const Image image = loadLuminance(p["image"].get<std::string>());
+    const int w = kCommonPixels;
+    const int h = std::max(1, int(std::lround(double(w) * render.height / render.width)));
+    sum += compareImages(resample(render, w, h), resample(image, w, h), 1.0).rel_l2;
+    ++n;
+  }
+  return n ? sum / double(n) : NAN;
+}
 
 std::string lastLines(const std::string& text, size_t n) {
   size_t pos = text.size();
@@ -136,6 +161,7 @@ RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::st
     res.leak = l / res.patterns;
     res.rays_per_cell = s["rays_per_cell"].get<int>();
   }
+  res.rel_l2_common = commonRelL2(scene_path, out);
   return res;
 }
 
@@ -365,6 +391,7 @@ json runJson(const RunResult& r) {
   rj["mean_noise_floor"] = r.noise;
   rj["mean_leak"] = r.leak;
   rj["stl_rays_per_cell"] = r.rays_per_cell;
+  rj["mean_rel_l2_at_64px"] = r.rel_l2_common;
   rj["stages"] = r.metrics["stages"];
   return rj;
 }
@@ -517,6 +544,28 @@ void docRuns(std::ostream& md, const std::vector<RunResult>& results) {
              << fmt(a.rel_l2 / b.rel_l2) << " | " << fmt(a.total_s / b.total_s) << " |\n";
 }
 
+/// The resolution sweep: the default scene's runs of each solver by cells, compared at one
+/// resolution as well as at their own.
+void docSweep(std::ostream& md, const std::vector<RunResult>& results) {
+  md << "\n## Resolution sweep\n\nThe default scene at every grid the suite runs, the STL "
+        "stage's mean rel_l2 at its own resolution (one pixel per cell) and at a common "
+     << kCommonPixels
+     << " px (the render and the pattern's own image both area-resampled): a finer grid "
+        "must not look worse at the common resolution.\n\n| solver | cells | rel_l2 | rel_l2 at "
+     << kCommonPixels << " px | ssim | leak |\n| --- | --- | --- | --- | --- | --- |\n";
+  for (const std::string& cfg : benchConfigs()) {
+    std::vector<const RunResult*> v;
+    for (const RunResult& r : results)
+      if (r.ok && r.run.scene == "default" && r.run.config() == cfg && r.run.rays_per_cell == 16)
+        v.push_back(&r);
+    std::sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->run.cells < b->run.cells; });
+    for (const RunResult* r : v)
+      md << "| " << cfg << " | " << r->run.cells << "² | " << fmt(r->rel_l2) << " | "
+         << fmt(r->rel_l2_common) << " | " << fmt(r->ssim) << " | " << fmt(100 * r->leak, 3)
+         << "% |\n";
+  }
+}
+
 void docMeasures(std::ostream& md, const Summary& sum) {
   md << "\n## Scaling\n\nLeast-squares slopes of log(seconds) against log(cells) on the default "
         "scene:\n\n| solver | design exponent | solve exponent |\n| --- | --- | --- |\n";
@@ -566,6 +615,7 @@ void writeDoc(const BenchOptions& opts, const std::string& machine, double secon
         "suite took "
      << fmt(seconds, 4) << " s.\n\n";
   docRuns(md, results);
+  docSweep(md, results);
   docMeasures(md, sum);
   const std::string text = md.str();
   writeFileAtomically(opts.doc, [&](std::ostream& o) { o << text; });

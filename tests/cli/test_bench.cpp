@@ -43,6 +43,10 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
     EXPECT_TRUE(std::isfinite(ssim) && ssim <= 1) << r.dump();
     EXPECT_GT(t, 0);
     EXPECT_GT(r["peak_mb"].get<double>(), 1);
+    // At the common 64 px the render and the image are compared at one resolution: a real
+    // error, larger than zero and below a black render's 1.
+    const double common = r["mean_rel_l2_at_64px"];
+    EXPECT_TRUE(common > 0 && common < 1) << r.dump();
     ids.insert(r["id"]);
   }
   for (const BenchRun& r : suite) EXPECT_TRUE(ids.count(r.id())) << r.id();
