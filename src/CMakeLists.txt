@@ -18,7 +18,7 @@ caustica_library(core
   SOURCES core/mesh.cpp core/atomic_file.cpp core/interrupt.cpp
   DEPENDS Threads::Threads)
 caustica_library(scene
-  SOURCES scene/scene.cpp
+  SOURCES scene/scene.cpp scene/illumination.cpp
   DEPENDS caustica_core PRIVATE nlohmann_json::nlohmann_json)
 caustica_library(image
   SOURCES image/image_io.cpp image/targets.cpp image/bitmap_font.cpp
@@ -53,7 +53,7 @@ caustica_library(report
 caustica_library(solver
   SOURCES solver/candidates.cpp solver/joint_pmf.cpp solver/fast_model.cpp solver/optimize.cpp
           solver/lbfgs_solver.cpp solver/seed_optimization.cpp solver/joint_pmf_entry.cpp
-          solver/registry.cpp
+          solver/registry.cpp solver/pillbox.cpp
   DEPENDS caustica_geometry caustica_metrics TBB::tbb)
 caustica_library(examples
   SOURCES examples/examples.cpp

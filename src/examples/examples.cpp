@@ -108,13 +108,15 @@ struct PatternDef {
   Image image = {};
 };
 
+const nlohmann::json kParallelLight = {{"type", "directional"}, {"direction", {0, 0, 1}}};
+
 std::string writeScene(const std::string& dir, const nlohmann::json& object,
                        const std::vector<PatternDef>& pats, double size, int image_px,
-                       const nlohmann::json& trace) {
+                       const nlohmann::json& trace, const nlohmann::json& light = kParallelLight) {
   ensureDirectory(dir);
   nlohmann::json j;
   j["object"] = object;
-  j["light"] = {{"type", "directional"}, {"direction", {0, 0, 1}}};
+  j["light"] = light;
   j["patterns"] = nlohmann::json::array();
   for (const PatternDef& p : pats) {
     writeGreyPng(dir + "/" + p.name + ".png",
@@ -160,7 +162,8 @@ void writeGreyPng(const std::string& path, const Image& img) {
 }
 
 std::vector<std::string> exampleNames() {
-  return {"default", "single", "four-bars", "rotating-star", "similar", "text", "qr"};
+  return {"default", "single", "four-bars", "rotating-star", "similar", "text",
+          "qr",      "lamp",   "sun"};
 }
 
 std::string writeExample(const std::string& name, const std::string& dir) {
@@ -211,6 +214,21 @@ std::string writeExample(const std::string& name, const std::string& dir) {
                       {{"qr_caustica", nullptr, 150.0, qrImage("caustica", 4)},
                        {"qr_2026", nullptr, 300.0, qrImage("2026", 4)}},
                       40.0, 128, trace);
+  if (name == "lamp")
+    // A torch or a bare LED 300 mm behind the object: the beams diverge, so the star is
+    // thrown larger than the object (60 mm at 200 mm, where straight-through light covers 66).
+    return writeScene(dir, object, {{"star", star(5, 0.9, 0.4, 0.0), 200.0}}, 60.0, 128, trace,
+                      {{"type", "point"}, {"position", {0, 0, -300}}});
+  if (name == "sun") {
+    // A sun-catcher: the sun's 0.53 degree disc blurs every detail by 1.4 mm at 150 mm, so
+    // the cells are 1.67 mm (48 over 80 mm), about what the sun can show there.
+    nlohmann::json window = object;
+    window["width"] = window["height"] = 80;
+    window["cells"] = {48, 48};
+    return writeScene(
+        dir, window, {{"star", star(5, 0.9, 0.4, 0.0), 150.0}}, 80.0, 128, trace,
+        {{"type", "directional"}, {"direction", {0, 0, 1}}, {"angular_diameter_deg", 0.53}});
+  }
   std::string names;
   for (const std::string& n : exampleNames()) names += (names.empty() ? "" : ", ") + n;
   throw InputError("example '" + name + "' is not allowed: one of " + names);

@@ -17,9 +17,10 @@ double FacetField::minCornerZ() const {
   return m;
 }
 
-FacetField facetsFromDirections(const ObjectSpec& obj, const Vec3& d_in,
+FacetField facetsFromDirections(const ObjectSpec& obj, const Illumination& light,
                                 const std::vector<Vec3>& d_out, double z_ref) {
   CAUSTICA_CHECK(d_out.size() == size_t(obj.nx) * obj.ny, "one direction per cell");
+  CAUSTICA_CHECK(light.cells.size() == d_out.size(), "the light's cells are the object's");
   FacetField f;
   f.nx = obj.nx;
   f.ny = obj.ny;
@@ -29,7 +30,7 @@ FacetField facetsFromDirections(const ObjectSpec& obj, const Vec3& d_in,
   f.a.resize(f.cells());
   f.b.resize(f.cells());
   for (size_t c = 0; c < f.cells(); ++c) {
-    const Vec3 n = facetNormalFor(d_in, d_out[c], obj.ior, 1.0);
+    const Vec3 n = facetNormalFor(light.cells[c].d_in, d_out[c], obj.ior, 1.0);
     CAUSTICA_CHECK(n.z > 0, "facet normal must point up");
     f.a[c] = -n.x / n.z;
     f.b[c] = -n.y / n.z;

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "core/mesh.h"
+#include "scene/illumination.h"
 #include "scene/scene.h"
 
 namespace caustica {
@@ -30,9 +31,9 @@ struct FacetField {
   double minCornerZ() const;
 };
 
-/// Facets whose normals refract `d_in` (inside the glass, unit) into each cell's `d_out`
-/// (unit, in air), centres at height `z_ref` (the seed's equal-height choice).
-FacetField facetsFromDirections(const ObjectSpec& obj, const Vec3& d_in,
+/// Facets whose normals refract each cell's light inside the glass (`light`'s d_in) into the
+/// cell's `d_out` (unit, in air), centres at height `z_ref` (the seed's equal-height choice).
+FacetField facetsFromDirections(const ObjectSpec& obj, const Illumination& light,
                                 const std::vector<Vec3>& d_out, double z_ref);
 
 /// The facets alone, two triangles per cell, normals up: an open sheet for tracing what the

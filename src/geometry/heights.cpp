@@ -50,8 +50,8 @@ void integrateHeights(FacetField& f, double z_mean, double min_thickness) {
     for (double& h : f.z0) h += min_thickness - low;
 }
 
-void integrateAndReaim(FacetField& f, std::vector<Vec3>& dirs, const Vec3& d_in, double ior,
-                       double z_ref, const std::vector<Receiver>& receivers,
+void integrateAndReaim(FacetField& f, std::vector<Vec3>& dirs, const Illumination& light,
+                       double ior, double z_ref, const std::vector<Receiver>& receivers,
                        const HeightOptions& opts) {
   CAUSTICA_CHECK(dirs.size() == f.cells(), "one direction per cell");
   const std::vector<Vec3> aimed = dirs;  // what the solver chose, for centres at z_ref
@@ -69,7 +69,7 @@ void integrateAndReaim(FacetField& f, std::vector<Vec3>& dirs, const Vec3& d_in,
       const double s = num / den;
       const Vec3& d = aimed[c];
       const Vec3 cand = normalize(Vec3{s * d.x / d.z, s * d.y / d.z, 1.0});
-      const Vec3 nrm = facetNormalFor(d_in, cand, ior, 1.0);
+      const Vec3 nrm = facetNormalFor(light.cells[c].d_in, cand, ior, 1.0);
       if (std::acos(std::clamp(nrm.z, -1.0, 1.0)) > opts.max_tilt_deg * M_PI / 180.0) continue;
       dirs[c] = cand;
       f.a[c] = -nrm.x / nrm.z;

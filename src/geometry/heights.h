@@ -25,8 +25,9 @@ void integrateHeights(FacetField& facets, double z_mean, double min_thickness);
 /// Integrates heights and re-aims every facet so that its beam still lands where the solver
 /// aimed it (`dirs`, chosen for centres at `z_ref`), best over all receivers (weighted least
 /// squares); repeats `iterations` times. Updates `facets` and `dirs`.
-void integrateAndReaim(FacetField& facets, std::vector<Vec3>& dirs, const Vec3& d_in, double ior,
-                       double z_ref, const std::vector<Receiver>& receivers,
+/// `light`: the light the directions are for (its d_in at every cell).
+void integrateAndReaim(FacetField& facets, std::vector<Vec3>& dirs, const Illumination& light,
+                       double ior, double z_ref, const std::vector<Receiver>& receivers,
                        const HeightOptions& opts);
 
 }  // namespace caustica

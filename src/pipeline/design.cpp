@@ -8,7 +8,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <limits>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
@@ -150,22 +152,95 @@ void checkReach(DesignRecord& r, const std::vector<double>& fraction, bool warn,
 /// The open sheet of a direction field's facets (equal heights) traced: rel_l2 per pattern.
 std::vector<double> traceDirections(const Scene& scene, const std::vector<Target>& targets,
                                     const DirectionField& field) {
-  const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
-  const FacetField f = facetsFromDirections(scene.object, d_in, field.dirs, scene.referenceZ());
+  const Illumination light = illuminate(scene.object, scene.designLight());
+  const FacetField f = facetsFromDirections(scene.object, light, field.dirs, scene.referenceZ());
   const StageResult s = traceStage("traced", facetSheet(f), scene, targets, {true});
   std::vector<double> out;
   for (const PatternMetrics& m : s.patterns) out.push_back(m.rel_l2);
   return out;
 }
 
+/// The scene's name of light i, for messages: "lights[i] ('name')" or "light".
+std::string lightField(const Scene& scene, size_t i) {
+  if (scene.lights.size() == 1 && scene.lights[0].name.empty()) return "light";
+  return "lights[" + std::to_string(i) + "] ('" + scene.lights[i].name + "')";
+}
+
+/// Refuses lights the solver cannot design for; warns for what it leaves out.
+void checkLights(DesignRecord& r, const SolverEntry& solver, std::ostream& log) {
+  const Scene& scene = r.scene;
+  std::vector<int> used(scene.lights.size(), 0);
+  for (const PatternSpec& p : scene.patterns) used[size_t(p.light)] = 1;
+  std::string kinds;
+  for (Light::Kind k : solver.lights) {
+    Light l;
+    l.kind = k;
+    kinds += (kinds.empty() ? "\"" : ", \"") + l.typeName() + "\"";
+  }
+  for (size_t i = 0; i < scene.lights.size(); ++i) {
+    const Light& l = scene.lights[i];
+    if (std::find(solver.lights.begin(), solver.lights.end(), l.kind) == solver.lights.end())
+      throw InputError(scene.path + ": " + lightField(scene, i) + ".type: \"" + l.typeName() +
+                       "\" is not a light the " + solver.name +
+                       " solver designs for (it designs for " + kinds +
+                       "; solver.name \"lbfgs\" designs for every light)");
+    std::string w;
+    if (!used[i])
+      w = lightField(scene, i) + " lights no pattern";
+    else if (l.extended() && !solver.source_size)
+      w = lightField(scene, i) + ": the " + solver.name +
+          " solver does not model the source's size; the traces show its blur";
+    if (!w.empty()) {
+      log << "warning: " << w << "\n";
+      r.warnings.push_back(w);
+    }
+  }
+  if (std::count(used.begin(), used.end(), 1) > 1 && !solver.several_lights)
+    throw InputError(scene.path + ": lights: the " + solver.name +
+                     " solver designs for one light; its patterns name " +
+                     std::to_string(std::count(used.begin(), used.end(), 1)) +
+                     " (solver.name \"lbfgs\" designs for several)");
+}
+
+/// Per pattern, the blur its light's size gives at its receiver, with a warning where the
+/// cells are finer than the source can show.
+void measureSourceBlur(DesignRecord& r, std::ostream& log) {
+  r.source_blur.clear();
+  const ObjectSpec& o = r.scene.object;
+  for (size_t k = 0; k < r.targets.size(); ++k) {
+    const Receiver& rec = r.targets[k].receiver;
+    const size_t l = size_t(r.scene.patterns[k].light);
+    const Illumination& il = r.lights[l];
+    const double dist = rec.z - r.scene.referenceZ();
+    SourceBlur b;
+    b.pattern = rec.name;
+    b.light =
+        r.scene.lights[l].name.empty() ? r.scene.lights[l].typeName() : r.scene.lights[l].name;
+    b.blur_mm = il.blurAt(dist);
+    b.pixel_mm = std::sqrt(rec.pixelWidth() * rec.pixelHeight());
+    b.cell_mm = std::sqrt(o.cellWidth() * o.cellHeight()) * il.spreadAt(dist);
+    b.resolvable_cells =
+        b.blur_mm > 0 ? rec.w / b.blur_mm : std::numeric_limits<double>::infinity();
+    if (b.blur_mm > b.cell_mm) {
+      char buf[400];
+      std::snprintf(
+          buf, sizeof buf,
+          "patterns[%zu] ('%s'): the light's source is %.2f mm wide at this distance "
+          "(each cell throws its image), wider than a cell's beam (%.2f mm): detail finer "
+          "than about %.0f x %.0f over the pattern cannot show",
+          k, rec.name.c_str(), b.blur_mm, b.cell_mm, b.resolvable_cells, rec.h / b.blur_mm);
+      log << "warning: " << buf << "\n";
+      r.warnings.push_back(buf);
+    }
+    r.source_blur.push_back(b);
+  }
+}
+
 /// The registered solver's directions. Where it moved the receivers, every later stage uses
 /// them and DIR/scene_adjusted.json says where the screens go.
 void solveDirections(DesignRecord& r, std::ostream& log) {
   const SolverEntry& solver = findSolver(r.scene.solver.name);
-  if (std::find(solver.lights.begin(), solver.lights.end(), r.scene.light.kind) ==
-      solver.lights.end())
-    throw InputError(r.scene.path + ": light.type: \"" + r.scene.light.typeName() +
-                     "\" is not a light the " + solver.name + " solver designs for");
+  checkLights(r, solver, log);
   const SolveInput in{r.scene, r.targets, r.out_dir, log, traceDirections};
   r.solve = solver.solve(in);
   if (r.solve.placed_scene) {
@@ -175,19 +250,22 @@ void solveDirections(DesignRecord& r, std::ostream& log) {
     writeFileAtomically(r.out_dir + "/scene_adjusted.json", [&](std::ostream& o) { o << text; });
   }
   r.grid = buildCandidates(r.scene, receiversOf(r.targets));
+  r.lights.clear();
+  for (const Light& l : r.scene.lights) r.lights.push_back(illuminate(r.scene.object, l));
+  measureSourceBlur(r, log);
 }
 
 /// The facets for the solver's directions, with heights by `mode` ("equal" or "integrated").
 FacetField facetsForMode(const std::string& mode, const DesignRecord& r) {
   const ObjectSpec& obj = r.scene.object;
   std::vector<Vec3> dirs = r.solve.field.dirs;
-  FacetField f = facetsFromDirections(obj, r.grid.d_in, dirs, r.scene.referenceZ());
+  const Illumination& light = r.lights[size_t(r.scene.patterns[0].light)];
+  FacetField f = facetsFromDirections(obj, light, dirs, r.scene.referenceZ());
   if (mode == "integrated") {
     HeightOptions ho;
     ho.min_thickness = obj.min_thickness;
     ho.max_tilt_deg = obj.max_tilt_deg;
-    integrateAndReaim(f, dirs, r.grid.d_in, obj.ior, r.scene.referenceZ(), receiversOf(r.targets),
-                      ho);
+    integrateAndReaim(f, dirs, light, obj.ior, r.scene.referenceZ(), receiversOf(r.targets), ho);
   }
   return f;
 }
@@ -219,14 +297,11 @@ void buildFacets(DesignRecord& r, Clock::time_point solve_start, std::ostream& l
                      std::to_string(obj.min_thickness) + " mm); use at least " +
                      std::to_string(need) + " mm, or a smaller max_tilt_deg or cells");
   }
-  std::vector<Vec3> facet_dirs(facets.cells());  // the directions the facets now produce
-  for (size_t c = 0; c < facets.cells(); ++c) {
-    const Vec3 n = normalize(Vec3{-facets.a[c], -facets.b[c], 1.0});
-    facet_dirs[c] = refract(r.grid.d_in, -n, obj.ior, 1.0).value_or(r.grid.d_in);
-  }
-  StageResult model = evaluateModel(
-      "model", fastModel(facets, facet_dirs, r.grid.d_in, obj.ior, receiversOf(r.targets)),
-      r.targets);
+  std::vector<const Illumination*> lit;  // each receiver's light
+  for (size_t k = 0; k < r.targets.size(); ++k)
+    lit.push_back(&r.lights[size_t(r.scene.patterns[k].light)]);
+  StageResult model =
+      evaluateModel("model", fastModel(facets, lit, obj.ior, receiversOf(r.targets)), r.targets);
   model.seconds = solve_seconds;
   r.stages.push_back(std::move(model));
 }
@@ -369,6 +444,8 @@ void writeOutputs(DesignRecord& r, const DesignOptions& opts, Clock::time_point 
   ReportInput in{"caustica design: " + r.scene_path,    analyseMesh(r.solid, ro),  &r.targets, {},
                  r.smoothing ? &*r.smoothing : nullptr, r.solve.optimization.get()};
   for (const StageResult& s : r.stages) in.stages.push_back(&s);
+  in.source_blur = &r.source_blur;
+  in.lights = &r.scene.lights;
   writeReport(r.out_dir, in);
 
   log << "\n" << formatStageTable(r.stages, r.targets);

@@ -34,7 +34,7 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
   t.seed = scene.trace.seed;
   t.min_flux = scene.trace.min_flux;
   t.ior = scene.object.ior;
-  t.light = scene.light;
+  t.light = scene.designLight();
   t.width = scene.object.width;
   t.height = scene.object.height;
   t.nx = scene.object.nx;
@@ -44,7 +44,7 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
 }
 
 StageResult evaluateTrace(const std::string& name, TraceResult tr,
-                          const std::vector<Target>& targets) {
+                          const std::vector<Target>& targets, const std::vector<double>& entered) {
   StageResult s;
   s.name = name;
   s.trace_seconds = tr.seconds;
@@ -54,7 +54,8 @@ StageResult evaluateTrace(const std::string& name, TraceResult tr,
   s.segments = tr.segments;
   s.self_hits = tr.self_hits;
   for (size_t k = 0; k < targets.size(); ++k) {
-    PatternMetrics m = compareImages(tr.renders[k], targets[k].pmf, tr.budget.entered);
+    const double in = entered.empty() ? tr.budget.entered : entered[k];
+    PatternMetrics m = compareImages(tr.renders[k], targets[k].pmf, in);
     m.noise = noiseFloor(tr.renders[k], tr.half[k], targets[k].pmf);
     s.patterns.push_back(m);
   }
@@ -65,11 +66,70 @@ StageResult evaluateTrace(const std::string& name, TraceResult tr,
 
 namespace {
 
+/// The mean of the lights' budgets (each light switched on alone, each sending 1).
+FluxBudget meanBudget(const std::vector<FluxBudget>& bs, size_t receivers) {
+  FluxBudget m;
+  m.landed.assign(receivers, 0.0);
+  const double w = 1.0 / double(bs.size());
+  for (const FluxBudget& b : bs) {
+    m.incident += w * b.incident;
+    m.missed += w * b.missed;
+    m.entered += w * b.entered;
+    m.reflected_back += w * b.reflected_back;
+    m.forward += w * b.forward;
+    m.trapped += w * b.trapped;
+    m.negligible += w * b.negligible;
+    m.lost_in_glass += w * b.lost_in_glass;
+    m.wall_hits += w * b.wall_hits;
+  }
+  return m;
+}
+
 StageResult traceWith(const Tracer& tracer, const std::string& name, const Scene& scene,
                       const std::vector<Target>& targets, const StageTrace& how) {
   TraceOptions opts = traceOptionsFor(scene, how.start_inside, how.progress);
   if (how.rays_per_cell > 0) opts.rays_per_cell = how.rays_per_cell;
-  StageResult s = evaluateTrace(name, tracer.trace(receiversOf(targets), opts), targets);
+  const std::vector<Receiver> receivers = receiversOf(targets);
+  if (scene.lights.size() == 1) {
+    StageResult s = evaluateTrace(name, tracer.trace(receivers, opts), targets);
+    s.rays_per_cell = opts.rays_per_cell;
+    return s;
+  }
+  // Several lights: each is traced on its own onto the receivers of its patterns.
+  const size_t n = targets.size();
+  TraceResult all;
+  all.renders.resize(n);
+  all.half.resize(n);
+  if (opts.context) all.context.resize(n);
+  std::vector<double> entered(n, 0.0), landed(n, 0.0);
+  std::vector<FluxBudget> budgets;
+  for (size_t l = 0; l < scene.lights.size(); ++l) {
+    std::vector<size_t> mine;
+    for (size_t k = 0; k < n; ++k)
+      if (size_t(scene.patterns[k].light) == l) mine.push_back(k);
+    if (mine.empty()) continue;
+    std::vector<Receiver> rs;
+    for (size_t k : mine) rs.push_back(receivers[k]);
+    opts.light = scene.lights[l];
+    TraceResult tr = tracer.trace(rs, opts);
+    for (size_t i = 0; i < mine.size(); ++i) {
+      const size_t k = mine[i];
+      all.renders[k] = std::move(tr.renders[i]);
+      all.half[k] = std::move(tr.half[i]);
+      if (opts.context) all.context[k] = std::move(tr.context[i]);
+      entered[k] = tr.budget.entered;
+      landed[k] = tr.budget.landed[i];
+    }
+    budgets.push_back(tr.budget);
+    all.paths += tr.paths;
+    all.segments += tr.segments;
+    all.self_hits += tr.self_hits;
+    all.seconds += tr.seconds;
+  }
+  all.budget = meanBudget(budgets, n);
+  all.budget.landed = landed;
+  StageResult s = evaluateTrace(name, std::move(all), targets, entered);
+  s.light_budgets = budgets;
   s.rays_per_cell = opts.rays_per_cell;
   return s;
 }

@@ -21,13 +21,15 @@ struct StageResult {
   bool trace_reused =
       false;  ///< the mesh was identical to the previous stage's, whose trace this is
   std::vector<PatternMetrics> patterns;
-  FluxBudget budget;
+  FluxBudget budget;  ///< with several lights, the mean over them (each switched on alone)
+  std::vector<FluxBudget> light_budgets;  ///< several lights: each one's own (landed: its own)
   uint64_t paths = 0, segments = 0, self_hits = 0;
   int rays_per_cell = 0;  ///< the trace's rays per aperture cell
   std::vector<Image> renders, context;
 };
 
-/// Tracing settings from the scene; `start_inside` for an open sheet of facets. With `log`,
+/// Tracing settings from the scene (its design light; traceStage traces every light);
+/// `start_inside` for an open sheet of facets. With `log`,
 /// progress is shown there (a percentage, at most every half second, for long traces).
 TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream* log = nullptr);
 
@@ -39,9 +41,11 @@ struct StageTrace {
   int rays_per_cell = 0;
 };
 
-/// Metrics of a traced stage against the targets.
+/// Metrics of a traced stage against the targets; `entered` per pattern, the flux that entered
+/// the mesh from its light (empty: tr.budget.entered for every pattern).
 StageResult evaluateTrace(const std::string& name, TraceResult tr,
-                          const std::vector<Target>& targets);
+                          const std::vector<Target>& targets,
+                          const std::vector<double>& entered = {});
 
 /// Traces `mesh` in the scene's frame and measures it against the targets: the stage called
 /// `name`. `start_inside` for an open sheet of facets; with `progress`, shown there.

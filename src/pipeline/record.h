@@ -14,6 +14,7 @@
 #include "geometry/validate.h"
 #include "image/targets.h"
 #include "pipeline/outputs.h"
+#include "scene/illumination.h"
 #include "scene/scene.h"
 #include "solver/candidates.h"
 #include "solver/solver.h"
@@ -52,6 +53,18 @@ struct SmoothingReport {
   std::string plot;                     ///< the trade-off as SVG, relative to the output folder
 };
 
+/// What pattern k's light can show at its receiver: an extended source blurs every detail by
+/// the size of the source's image that each cell throws there.
+struct SourceBlur {
+  std::string pattern, light;  ///< light: its name, or its type for the one light
+  double blur_mm = 0;          ///< the source's image (0: a point light or a parallel beam)
+  double pixel_mm = 0;         ///< the pattern's pixel (the geometric mean of its sides)
+  double cell_mm = 0;          ///< a cell's beam at the receiver (the geometric mean)
+  /// The finest detail grid the source resolves over the pattern's width (width / blur);
+  /// infinite without blur.
+  double resolvable_cells = 0;
+};
+
 struct DesignRecord {
   // What was asked.
   std::string scene_path;  ///< the scene file designed
@@ -63,6 +76,8 @@ struct DesignRecord {
   // What the solver decided.
   SolveResult solve;
   DirectionGrid grid;  ///< the candidate directions on the final receivers (d_in: light in glass)
+  std::vector<Illumination> lights;     ///< every scene light at every cell (scene.lights' order)
+  std::vector<SourceBlur> source_blur;  ///< per pattern
   FacetField facets;
 
   // What was built and traced.

@@ -1,6 +1,7 @@
 #include "pipeline/report_content.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "core/atomic_file.h"
 #include "report/chart.h"
@@ -136,6 +137,38 @@ void smoothingSection(Document& d, const SmoothingReport& sm, const std::vector<
   d.svg(readFileBytes(dir + "/" + sm.plot), sm.plot);
 }
 
+std::string describe(const Light& l) {
+  if (l.kind == Light::Kind::Point)
+    return "point light at " + triple(l.position) + " mm" +
+           (l.diameter > 0 ? ", emitting disc " + formatNumber(l.diameter, 3) + " mm wide"
+                           : std::string());
+  return "directional light along " + triple(l.direction) +
+         (l.angular_diameter_deg > 0
+              ? ", source " + formatNumber(l.angular_diameter_deg, 3) + "° wide"
+              : std::string(", parallel"));
+}
+
+/// The lights and what each pattern's light can show: the blur of an extended source.
+void lightSection(Document& d, const std::vector<Light>& lights,
+                  const std::vector<SourceBlur>& blur) {
+  d.heading(2, "Light");
+  std::vector<std::vector<std::string>> rows;
+  for (const Light& l : lights) rows.push_back({l.name.empty() ? "light" : l.name, describe(l)});
+  d.table({"light", "source"}, rows);
+  d.paragraph(
+      "An extended source blurs every detail by the image of the source each cell throws: "
+      "detail finer than the blur cannot show at that receiver, however fine the cells.");
+  rows.clear();
+  for (const SourceBlur& b : blur)
+    rows.push_back({b.pattern, b.light, formatNumber(b.blur_mm, 3), formatNumber(b.cell_mm, 3),
+                    formatNumber(b.pixel_mm, 3),
+                    std::isfinite(b.resolvable_cells) ? formatNumber(b.resolvable_cells, 3)
+                                                      : std::string("no limit")});
+  d.table({"pattern", "light", "blur (mm)", "cell's beam (mm)", "pixel (mm)",
+           "detail the source resolves (across the pattern)"},
+          rows);
+}
+
 void optimizationSection(Document& d, const OptimizationReport& op) {
   d.heading(2, "The seed's two-step optimisation");
   d.paragraph(
@@ -166,6 +199,7 @@ void writeReport(const std::string& dir, const ReportInput& in) {
   Document d(in.title);
   meshSection(d, in.mesh.check);
   fabricationSection(d, in.mesh.fabrication);
+  if (in.lights && in.source_blur) lightSection(d, *in.lights, *in.source_blur);
   if (!in.stages.empty()) fidelitySection(d, in);
   if (in.smoothing) smoothingSection(d, *in.smoothing, *in.targets, dir);
   if (in.optimization) optimizationSection(d, *in.optimization);

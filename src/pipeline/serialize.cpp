@@ -191,6 +191,17 @@ json toJson(const StageResult& s, const std::vector<Target>& targets) {
                  {"forward", b.forward},       {"trapped", b.trapped},
                  {"negligible", b.negligible}, {"lost_in_glass", b.lost_in_glass},
                  {"wall_hits", b.wall_hits},   {"landed", byPattern(b.landed, targets)}};
+    if (!s.light_budgets.empty()) {
+      // Several lights: each one's own budget (landed: on its own patterns, in their order).
+      j["flux_per_light"] = json::array();
+      for (const FluxBudget& l : s.light_budgets)
+        j["flux_per_light"].push_back({{"entered", l.entered},
+                                       {"reflected_back", l.reflected_back},
+                                       {"forward", l.forward},
+                                       {"trapped", l.trapped},
+                                       {"wall_hits", l.wall_hits},
+                                       {"landed", l.landed}});
+    }
   }
   return j;
 }
@@ -281,6 +292,22 @@ json toJson(const FabricationReport& f) {
           {"notes", f.notes}};
 }
 
+json toJson(const SourceBlur& b) {
+  return {{"pattern", b.pattern},
+          {"light", b.light},
+          {"blur_mm", b.blur_mm},
+          {"pixel_mm", b.pixel_mm},
+          {"cell_beam_mm", b.cell_mm},
+          {"resolvable_cells",
+           std::isfinite(b.resolvable_cells) ? json(b.resolvable_cells) : json(nullptr)}};
+}
+
+json sourceBlurJson(const std::vector<SourceBlur>& blur) {
+  json j = json::array();
+  for (const SourceBlur& b : blur) j.push_back(toJson(b));
+  return j;
+}
+
 json metricsJson(const DesignRecord& r) {
   const ObjectSpec& obj = r.scene.object;
   json j;
@@ -294,6 +321,7 @@ json metricsJson(const DesignRecord& r) {
   j["missing_cells"] = r.solve.field.missing;
   j["unreachable_cells"] = r.solve.field.unreachable;
   j["candidates"] = r.grid.nu * size_t(r.grid.nv);
+  j["source_blur"] = sourceBlurJson(r.source_blur);
   j["stages"] = json::array();
   for (const StageResult& s : r.stages) j["stages"].push_back(toJson(s, r.targets));
   j["mesh"] = toJson(r.check);
@@ -313,6 +341,7 @@ json reportJson(const ReportInput& in) {
   j["fabrication"] = toJson(in.mesh.fabrication);
   j["fidelity"] = json::array();
   for (const StageResult* s : in.stages) j["fidelity"].push_back(toJson(*s, *in.targets));
+  if (in.source_blur) j["source_blur"] = sourceBlurJson(*in.source_blur);
   if (in.smoothing) j["smoothing"] = toJson(*in.smoothing, *in.targets);
   if (in.optimization) j["optimization"] = toJson(*in.optimization);
   return j;

@@ -30,6 +30,8 @@ struct ReportInput {
   std::vector<const StageResult*> stages;        ///< the fidelity section, in order
   const SmoothingReport* smoothing = nullptr;
   const OptimizationReport* optimization = nullptr;
+  const std::vector<SourceBlur>* source_blur = nullptr;  ///< the lights section, per pattern
+  const std::vector<Light>* lights = nullptr;
 };
 
 /// report.json.

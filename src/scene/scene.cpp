@@ -220,10 +220,9 @@ void parseObject(FieldReader& r, ObjectSpec& o) {
   r.rejectUnknown("width, height, cells, thickness, ior, max_tilt_deg, min_thickness, heights");
 }
 
-void parseLight(FieldReader& r, Light& l) {
-  const std::string type = r.string("type", "\"directional\"", std::string("directional"));
-  if (type != "directional") r.fail(r.full("type"), type, "\"directional\"");
-  l.kind = Light::Kind::Directional;
+bool isSafeName(const std::string& s);
+
+void parseDirectional(FieldReader& r, Light& l) {
   if (r.has("direction")) {
     const char* allowed = "[x, y, z] with z > 0 (the light travels towards +z), not all zero";
     auto d = r.numbers("direction", 3, allowed);
@@ -232,7 +231,98 @@ void parseLight(FieldReader& r, Light& l) {
     if (!(len > 0) || !(v.z / len > 0.05)) r.fail(r.full("direction"), r.raw("direction"), allowed);
     l.direction = v / len;
   }
-  r.rejectUnknown("type, direction");
+  l.angular_diameter_deg = r.number("angular_diameter_deg", 0, 20, false,
+                                    "degrees in [0, 20] (the sun: 0.53; 0: a parallel beam)", 0.0);
+}
+
+/// A point light behind the back face, checked against the object it must light: every point
+/// of the back face sees it less than 87 degrees off the axis.
+void parsePoint(FieldReader& r, Light& l, const ObjectSpec& o) {
+  const char* allowed = "[x, y, z] in mm with z < 0 (behind the flat back face at z = 0)";
+  if (!r.has("position")) r.missing("position", allowed);
+  auto p = r.numbers("position", 3, allowed);
+  if (!(p[2] < 0) || std::abs(p[0]) > 1e6 || std::abs(p[1]) > 1e6 || p[2] < -1e7)
+    r.fail(r.full("position"), r.raw("position"), allowed);
+  l.position = {p[0], p[1], p[2]};
+  for (double sx : {-0.5, 0.5})
+    for (double sy : {-0.5, 0.5})
+      if (!(l.incidentAt(sx * o.width, sy * o.height).z > 0.05))
+        r.fail(r.full("position"), r.raw("position"),
+               "a light that reaches every point of the back face less than 87 degrees off the "
+               "z axis (this one is too close to the back face or too far to the side)");
+  const std::string allowed_d =
+      "a diameter in mm in [0, " + std::to_string(-p[2]) + "] (at most the light's distance)";
+  l.diameter = r.number("diameter", 0, -p[2], false, allowed_d.c_str(), 0.0);
+}
+
+void parseLight(FieldReader& r, Light& l, const ObjectSpec& o, bool named) {
+  if (named) {
+    l.name = r.string("name", "letters, digits, '_' or '-', at most 64", std::nullopt);
+    if (!isSafeName(l.name))
+      r.fail(r.full("name"), l.name, "letters, digits, '_' or '-', at most 64");
+  }
+  const std::string type =
+      r.string("type", "\"directional\" or \"point\"", std::string("directional"));
+  if (type == "directional") {
+    l.kind = Light::Kind::Directional;
+    parseDirectional(r, l);
+    r.rejectUnknown(named ? "name, type, direction, angular_diameter_deg"
+                          : "type, direction, angular_diameter_deg");
+  } else if (type == "point") {
+    l.kind = Light::Kind::Point;
+    parsePoint(r, l, o);
+    r.rejectUnknown(named ? "name, type, position, diameter" : "type, position, diameter");
+  } else {
+    r.fail(r.full("type"), type, "\"directional\" or \"point\"");
+  }
+}
+
+/// The scene's lights: "light" (one, the default a parallel beam along +z) or "lights" (a
+/// list of named lights, 1 to 16).
+void parseLights(FieldReader& top, Scene& scene, const std::string& source) {
+  if (top.has("light") && top.has("lights"))
+    top.fail("lights", top.raw("lights"), "either \"light\" (one light) or \"lights\", not both");
+  scene.lights.assign(1, Light{});
+  if (top.has("light")) {
+    FieldReader r(top.raw("light"), "light", source);
+    parseLight(r, scene.lights[0], scene.object, false);
+  }
+  if (!top.has("lights")) return;
+  const json& ls = top.raw("lights");
+  if (!ls.is_array() || ls.empty() || ls.size() > 16)
+    top.fail("lights", ls, "a list of 1 to 16 lights, each with a name");
+  scene.lights.clear();
+  for (size_t i = 0; i < ls.size(); ++i) {
+    FieldReader r(ls[i], "lights[" + std::to_string(i) + "]", source);
+    Light l;
+    parseLight(r, l, scene.object, true);
+    for (const Light& other : scene.lights)
+      if (other.name == l.name) r.fail(r.full("name"), l.name, "a name not used by another light");
+    scene.lights.push_back(l);
+  }
+}
+
+/// Pattern k's "light": required when there are several, one of the lights' names.
+void parsePatternLight(FieldReader& r, PatternSpec& p, const Scene& scene, bool listed) {
+  std::string names;
+  for (const Light& l : scene.lights) names += (names.empty() ? "\"" : ", \"") + l.name + "\"";
+  const std::string allowed = listed ? "the name of one of the scene's lights: " + names
+                                     : std::string(
+                                           "nothing (the scene has one light, \"light\"; "
+                                           "name lights in \"lights\")");
+  if (!r.has("light")) {
+    if (scene.lights.size() > 1) r.missing("light", allowed);
+    p.light = 0;
+    return;
+  }
+  const json& v = r.raw("light");
+  if (!listed || !v.is_string()) r.fail(r.full("light"), v, allowed);
+  for (size_t i = 0; i < scene.lights.size(); ++i)
+    if (scene.lights[i].name == v.get<std::string>()) {
+      p.light = int(i);
+      return;
+    }
+  r.fail(r.full("light"), v, allowed);
 }
 
 bool isSafeName(const std::string& s) {
@@ -272,7 +362,6 @@ void parsePattern(FieldReader& r, PatternSpec& p, const std::string& base_dir) {
     p.res_x = r.integer(v[0], r.full("resolution") + "[0]", 1, 4096, allowed);
     p.res_y = r.integer(v[1], r.full("resolution") + "[1]", 1, 4096, allowed);
   }
-  r.rejectUnknown("name, image, distance, size, center, weight, resolution");
 }
 
 void parseTrace(FieldReader& r, TraceSpec& t) {
@@ -396,10 +485,8 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
     FieldReader r(top.raw("object"), "object", source);
     parseObject(r, scene.object);
   }
-  if (top.has("light")) {
-    FieldReader r(top.raw("light"), "light", source);
-    parseLight(r, scene.light);
-  }
+  parseLights(top, scene, source);
+  const bool listed = top.has("lights");
   if (!top.has("patterns")) top.missing("patterns", "a list of 1 to 64 patterns");
   const json& pats = top.raw("patterns");
   if (!pats.is_array() || pats.empty() || pats.size() > kMaxPatterns)
@@ -409,6 +496,8 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
     FieldReader r(pats[i], "patterns[" + std::to_string(i) + "]", source);
     PatternSpec p;
     parsePattern(r, p, base_dir);
+    parsePatternLight(r, p, scene, listed);
+    r.rejectUnknown("name, image, distance, size, center, weight, resolution, light");
     if (!names.insert(p.name).second)
       r.fail(r.full("name"), p.name, "a name not used by another pattern");
     scene.patterns.push_back(p);
@@ -430,7 +519,7 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
     FieldReader r(top.raw("optimize"), "optimize", source);
     parseOptimize(r, scene.optimize, source);
   }
-  top.rejectUnknown("object, light, patterns, trace, solver, mesh, optimize");
+  top.rejectUnknown("object, light, lights, patterns, trace, solver, mesh, optimize");
   return scene;
 }
 
@@ -447,6 +536,24 @@ Scene loadScene(const std::string& path, const SolverCatalog& solvers) {
   return parseScene(ss.str(), path, base.string(), solvers);
 }
 
+namespace {
+
+json lightJson(const Light& l) {
+  json j;
+  if (!l.name.empty()) j["name"] = l.name;
+  j["type"] = l.typeName();
+  if (l.kind == Light::Kind::Directional) {
+    j["direction"] = {l.direction.x, l.direction.y, l.direction.z};
+    if (l.angular_diameter_deg > 0) j["angular_diameter_deg"] = l.angular_diameter_deg;
+  } else {
+    j["position"] = {l.position.x, l.position.y, l.position.z};
+    if (l.diameter > 0) j["diameter"] = l.diameter;
+  }
+  return j;
+}
+
+}  // namespace
+
 std::string sceneToJson(const Scene& s, const std::string& base_dir) {
   json j;
   const ObjectSpec& o = s.object;
@@ -458,8 +565,13 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                  {"max_tilt_deg", o.max_tilt_deg},
                  {"min_thickness", o.min_thickness},
                  {"heights", o.heights}};
-  j["light"] = {{"type", s.light.typeName()},
-                {"direction", {s.light.direction.x, s.light.direction.y, s.light.direction.z}}};
+  const bool listed = s.lights.size() > 1 || !s.lights[0].name.empty();
+  if (listed) {
+    j["lights"] = json::array();
+    for (const Light& l : s.lights) j["lights"].push_back(lightJson(l));
+  } else {
+    j["light"] = lightJson(s.lights[0]);
+  }
   j["patterns"] = json::array();
   for (const PatternSpec& p : s.patterns) {
     std::string img = p.image;
@@ -473,6 +585,7 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                {"center", {p.center_x, p.center_y}},
                {"weight", p.weight}};
     if (p.res_x > 0) pj["resolution"] = {p.res_x, p.res_y};
+    if (listed) pj["light"] = s.lights[size_t(p.light)].name;
     j["patterns"].push_back(pj);
   }
   j["trace"] = {{"rays_per_cell", s.trace.rays_per_cell},

@@ -36,6 +36,7 @@ struct PatternSpec {
   double center_x = 0, center_y = 0;
   double weight = 1;
   int res_x = 0, res_y = 0;  ///< working grid; 0 = the cell grid's resolution
+  int light = 0;             ///< index into Scene::lights: the light this pattern is lit by
 };
 
 struct TraceSpec {
@@ -91,12 +92,19 @@ struct OptimizeSpec {
 struct Scene {
   std::string path;  ///< the scene file, for messages
   ObjectSpec object;
-  Light light;  ///< the scene file's "light" section
+  /// The scene file's "light" (one) or "lights" (several, named); never empty. A receiver
+  /// records only its pattern's light (each light is switched on on its own).
+  std::vector<Light> lights{Light{}};
   std::vector<PatternSpec> patterns;
   TraceSpec trace;
   SolverSpec solver;
   MeshSpec mesh;
   OptimizeSpec optimize;
+
+  /// The light pattern k is lit by.
+  const Light& lightOf(size_t k) const { return lights[size_t(patterns[k].light)]; }
+  /// The light the facets are designed for where one is needed (pattern 0's).
+  const Light& designLight() const { return lightOf(0); }
 
   /// z of the facets' reference plane (= object.thickness).
   double referenceZ() const { return object.thickness; }

@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "optics/optics.h"
+#include "scene/illumination.h"
 
 namespace caustica {
 
@@ -43,18 +44,25 @@ double feasibleDeflectionRadius(const Vec3& d_in, const Vec3& d_air, double ior,
 
 std::vector<double> reachableFraction(const Scene& scene, const std::vector<Receiver>& receivers) {
   const ObjectSpec& o = scene.object;
-  const Vec3 d_in = directionInGlass(scene.light.direction, o.ior);
-  const Vec3& d_air = scene.light.direction;  // what a flat facet lets out
-  const double radius = feasibleDeflectionRadius(d_in, d_air, o.ior, o.max_tilt_deg);
   std::vector<double> out;
-  for (const Receiver& r : receivers) {
+  for (size_t k = 0; k < receivers.size(); ++k) {
+    const Receiver& r = receivers[k];
+    const Illumination il = illuminate(o, scene.lightOf(k));
     const double dist = r.z - scene.referenceZ();
-    // Straight through, the cells' centres land on this rectangle; anything within dist * R of
-    // it can be reached.
-    const double x0 = -0.5 * o.width + 0.5 * o.cellWidth() + dist * d_air.x / d_air.z;
-    const double x1 = 0.5 * o.width - 0.5 * o.cellWidth() + dist * d_air.x / d_air.z;
-    const double y0 = -0.5 * o.height + 0.5 * o.cellHeight() + dist * d_air.y / d_air.z;
-    const double y1 = 0.5 * o.height - 0.5 * o.cellHeight() + dist * d_air.y / d_air.z;
+    // Straight through, the cells' centres land within this rectangle (the corner cells' landing
+    // points bound it: the central rays diverge from one point or are parallel); anything
+    // within dist * R of it can be reached, R the smallest feasible radius at the corners.
+    double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300, radius = 1e300;
+    for (int a : {0, 1})
+      for (int b : {0, 1}) {
+        const int i = a * (o.nx - 1), j = b * (o.ny - 1);
+        const CellLight& c = il.cells[size_t(j) * o.nx + i];
+        const double x = -0.5 * o.width + (i + 0.5) * o.cellWidth() + dist * c.d_air.x / c.d_air.z;
+        const double y =
+            -0.5 * o.height + (j + 0.5) * o.cellHeight() + dist * c.d_air.y / c.d_air.z;
+        x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+        radius = std::min(radius, feasibleDeflectionRadius(c.d_in, c.d_air, o.ior, o.max_tilt_deg));
+      }
     const double reach = dist * radius;
     size_t ok = 0;
     for (int row = 0; row < r.res_y; ++row)
@@ -73,7 +81,7 @@ DirectionGrid buildCandidates(const Scene& scene, const std::vector<Receiver>& r
                               size_t max_candidates) {
   const ObjectSpec& o = scene.object;
   DirectionGrid g;
-  g.d_in = directionInGlass(scene.light.direction, o.ior);
+  g.d_in = directionInGlass(scene.designLight().incidentAt(0, 0), o.ior);
   double step = 1e300;
   double ulo = 1e300, uhi = -1e300, vlo = 1e300, vhi = -1e300;
   for (const Receiver& r : receivers) {

@@ -13,7 +13,7 @@ namespace caustica {
 struct DirectionGrid {
   double u0 = 0, v0 = 0, step = 0;  ///< candidate (i, j) is (u0 + i step, v0 + j step)
   int nu = 0, nv = 0;
-  Vec3 d_in;                        ///< the light inside the glass
+  Vec3 d_in;                        ///< the design light inside the glass (at the centre)
   std::vector<uint8_t> feasible;    ///< nu*nv: reachable by a facet within max_tilt_deg, no TIR
   std::vector<float> transmission;  ///< nu*nv: Fresnel transmittance at the facet
 

@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "optics/optics.h"
+#include "solver/pillbox.h"
 
 namespace caustica {
 namespace {
@@ -23,42 +24,52 @@ void overlaps(double lo, double hi, int n, int& first, std::vector<double>& w) {
 
 }  // namespace
 
-std::vector<Image> fastModel(const FacetField& f, const std::vector<Vec3>& dirs, const Vec3& d_in,
+std::vector<Image> fastModel(const FacetField& f, const std::vector<const Illumination*>& lights,
                              double ior, const std::vector<Receiver>& receivers) {
-  CAUSTICA_CHECK(dirs.size() == f.cells(), "one direction per cell");
+  CAUSTICA_CHECK(lights.size() == receivers.size(), "one light per receiver");
   const size_t n = f.cells();
-  std::vector<double> trans(n);
-  for (size_t c = 0; c < n; ++c) {
-    const Vec3 nrm = normalize(Vec3{-f.a[c], -f.b[c], 1.0});
-    trans[c] = 1.0 - fresnelReflectance(d_in, -nrm, ior, 1.0);
-  }
+  double z_mean = 0;
+  for (double z : f.z0) z_mean += z / double(n);
   std::vector<Image> out(receivers.size());
   // One receiver per task, cells in order: the same sums whatever the thread count.
   tbb::parallel_for(size_t(0), receivers.size(), [&](size_t k) {
     const Receiver& r = receivers[k];
+    const Illumination& il = *lights[k];
+    CAUSTICA_CHECK(il.cells.size() == n, "the light's cells are the facets' cells");
     std::vector<double> acc(size_t(r.res_x) * r.res_y, 0.0);
     std::vector<double> wx, wy;
     for (size_t c = 0; c < n; ++c) {
       const int i = int(c % f.nx), j = int(c / f.nx);
-      const Vec3& d = dirs[c];
+      const Vec3 nrm = normalize(Vec3{-f.a[c], -f.b[c], 1.0});
+      const Vec3& d_in = il.cells[c].d_in;
+      const auto d = refract(d_in, -nrm, ior, 1.0);
+      if (!d || !(d->z > 0)) continue;
       const double dist = r.z - f.z0[c];
-      const double px = f.xCenter(i) + dist * d.x / d.z, py = f.yCenter(j) + dist * d.y / d.z;
+      const double px = f.xCenter(i) + dist * d->x / d->z, py = f.yCenter(j) + dist * d->y / d->z;
+      const double hx = 0.5 * f.dx() * il.spreadAt(dist), hy = 0.5 * f.dy() * il.spreadAt(dist);
       double c0, r0, c1, r1;
-      r.toPixel(px + 0.5 * f.dx(), py + 0.5 * f.dy(), c0, r0);  // columns run towards -x
-      r.toPixel(px - 0.5 * f.dx(), py - 0.5 * f.dy(), c1, r1);
+      r.toPixel(px + hx, py + hy, c0, r0);  // columns run towards -x
+      r.toPixel(px - hx, py - hy, c1, r1);
       int fx, fy;
       overlaps(c0, c1, r.res_x, fx, wx);
       overlaps(r0, r1, r.res_y, fy, wy);
-      const double flux = trans[c] / double(n);
+      const double flux = (1.0 - fresnelReflectance(d_in, -nrm, ior, 1.0)) * il.cells[c].share;
       for (size_t b = 0; b < wy.size(); ++b)
         for (size_t a = 0; a < wx.size(); ++a)
           acc[size_t(fy + b) * r.res_x + fx + a] += flux * wx[a] * wy[b];
     }
+    const double pixel = std::sqrt(r.pixelWidth() * r.pixelHeight());
+    convolve(acc, r.res_x, r.res_y, pillbox(il.blurAt(r.z - z_mean) / pixel));
     Image img(r.res_x, r.res_y);
     for (size_t p = 0; p < acc.size(); ++p) img.pixels[p] = float(acc[p]);
     out[k] = std::move(img);
   });
   return out;
+}
+
+std::vector<Image> fastModel(const FacetField& f, const Illumination& light, double ior,
+                             const std::vector<Receiver>& receivers) {
+  return fastModel(f, std::vector<const Illumination*>(receivers.size(), &light), ior, receivers);
 }
 
 }  // namespace caustica

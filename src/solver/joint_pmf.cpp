@@ -68,9 +68,9 @@ class JointPmfSolve {
     ncells_ = size_t(o_.nx) * o_.ny;
     field_.nx = o_.nx;
     field_.ny = o_.ny;
-    field_.dirs.assign(ncells_, scene.light.direction);
+    field_.dirs.assign(ncells_, scene.designLight().direction);
     field_.missing_mask.assign(ncells_, 0);
-    const Vec3& d_air = scene.light.direction;  // straight through a flat facet
+    const Vec3& d_air = scene.designLight().direction;  // straight through a flat facet
     du_straight_ = d_air.x / d_air.z;
     dv_straight_ = d_air.y / d_air.z;
     const bool floor_on = opts.miss_floor > 0;

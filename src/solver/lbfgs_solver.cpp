@@ -12,8 +12,10 @@
 #include "core/error.h"
 #include "metrics/metrics.h"
 #include "optics/optics.h"
+#include "scene/illumination.h"
 #include "solver/candidates.h"
 #include "solver/optimize.h"
+#include "solver/pillbox.h"
 #include "solver/registry.h"
 
 namespace caustica {
@@ -27,6 +29,8 @@ struct LevelImage {
   double dist = 0;               // reference plane to receiver, mm
   double weight = 1, inv_norm = 1;
   double len_x = 1, len_y = 1;       // footprint size in pixels (at least one pixel)
+  size_t light = 0;                  // index into the scene's lights
+  Pillbox blur;                      // the light source's image at this distance (may be empty)
   std::vector<double> target;        // unit sum
   std::vector<double> pixel_weight;  // per pixel, with opts.dark_weight (empty: all 1)
 };
@@ -81,14 +85,82 @@ void blurTarget(std::vector<double>& img, int w, int h, double bx, double by) {
   }
 }
 
+/// The light at every cell as the model needs it. Variables are the cells' exit directions for
+/// the design light (pattern 0's): t_c = (d_x / d_z, d_y / d_z) around its straight-through
+/// direction, within the feasible disc. A pattern lit by another light sees the direction
+/// the same facet gives that light's rays (exact refraction, Jacobian by central differences).
+struct CellFrames {
+  std::vector<double> tx, ty;        ///< straight through, design light
+  double radius = 0;                 ///< feasible disc of t, the smallest over the cells
+  std::vector<Illumination> lights;  ///< per scene light
+  size_t design = 0;                 ///< the design light's index
+  double ior = 1.49;
+};
+
+CellFrames cellFrames(const Scene& scene) {
+  const ObjectSpec& o = scene.object;
+  CellFrames f;
+  f.ior = o.ior;
+  for (const Light& l : scene.lights) f.lights.push_back(illuminate(o, l));
+  f.design = size_t(scene.patterns[0].light);
+  const Illumination& il = f.lights[f.design];
+  const size_t n = il.cells.size();
+  f.tx.resize(n);
+  f.ty.resize(n);
+  for (size_t c = 0; c < n; ++c) {
+    const Vec3& d = il.cells[c].d_air;
+    f.tx[c] = d.x / d.z;
+    f.ty[c] = d.y / d.z;
+  }
+  // The radius varies smoothly over the cells (it does not vary under parallel light): the
+  // smallest over the corners, the edges' midpoints and the centre is used for every cell.
+  f.radius = 1e300;
+  for (int a : {0, 1, 2})
+    for (int b : {0, 1, 2}) {
+      const size_t c = size_t((o.ny - 1) * b / 2) * o.nx + size_t((o.nx - 1) * a / 2);
+      f.radius = std::min(f.radius, feasibleDeflectionRadius(il.cells[c].d_in, il.cells[c].d_air,
+                                                             o.ior, o.max_tilt_deg));
+      if (scene.designLight().kind == Light::Kind::Directional) break;
+    }
+  return f;
+}
+
 /// t of cell c from the variables s (2 per cell): t = t_in + R s / sqrt(1 + |s|^2), inside the
 /// feasible disc of radius R whatever s is.
-void directionOf(const std::vector<double>& s, size_t c, double t_x, double t_y, double radius,
-                 double& tx, double& ty) {
+void directionOf(const std::vector<double>& s, size_t c, const CellFrames& f, double& tx,
+                 double& ty) {
   const double sx = s[2 * c], sy = s[2 * c + 1];
-  const double q = radius / std::sqrt(1.0 + sx * sx + sy * sy);
-  tx = t_x + q * sx;
-  ty = t_y + q * sy;
+  const double q = f.radius / std::sqrt(1.0 + sx * sx + sy * sy);
+  tx = f.tx[c] + q * sx;
+  ty = f.ty[c] + q * sy;
+}
+
+/// The exit direction (u, v) that cell c's facet, aimed to turn the design light into t,
+/// gives light `l`; false when that light meets it past the critical angle.
+bool exitFor(const CellFrames& f, size_t l, size_t c, double tx, double ty, double& u, double& v) {
+  const Vec3 n =
+      facetNormalFor(f.lights[f.design].cells[c].d_in, normalize(Vec3{tx, ty, 1.0}), f.ior, 1.0);
+  const auto out = refract(f.lights[l].cells[c].d_in, -n, f.ior, 1.0);
+  if (!out || !(out->z > 1e-6)) return false;
+  u = out->x / out->z;
+  v = out->y / out->z;
+  return true;
+}
+
+/// exitFor and its Jacobian J (row-major, d(u, v) / d(tx, ty)).
+bool exitWithJacobian(const CellFrames& f, size_t l, size_t c, double tx, double ty, double& u,
+                      double& v, double J[4]) {
+  if (!exitFor(f, l, c, tx, ty, u, v)) return false;
+  const double h = 1e-6;
+  double up, vp, um, vm;
+  for (int b = 0; b < 2; ++b) {
+    const double dx = b == 0 ? h : 0, dy = b == 0 ? 0 : h;
+    if (!exitFor(f, l, c, tx + dx, ty + dy, up, vp) || !exitFor(f, l, c, tx - dx, ty - dy, um, vm))
+      return false;
+    J[b] = (up - um) / (2 * h);
+    J[2 + b] = (vp - vm) / (2 * h);
+  }
+  return true;
 }
 
 class Problem {
@@ -96,15 +168,9 @@ class Problem {
   /// `bounds`: when not empty, three per pattern (the largest shift in x and y and change of
   /// distance, mm), and the variables end with three per pattern moving its receiver within
   /// them (shift = bound * tanh(variable)).
-  Problem(const Scene& scene, const std::vector<LevelImage>& images, double t_x, double t_y,
-          double radius, double smoothness, const std::vector<double>& bounds = {})
-      : o_(scene.object),
-        images_(images),
-        tx_(t_x),
-        ty_(t_y),
-        radius_(radius),
-        smooth_(smoothness),
-        bounds_(bounds) {
+  Problem(const Scene& scene, const std::vector<LevelImage>& images, const CellFrames& frames,
+          double smoothness, const std::vector<double>& bounds = {})
+      : o_(scene.object), images_(images), f_(frames), smooth_(smoothness), bounds_(bounds) {
     n_ = size_t(o_.nx) * o_.ny;
     residual_.resize(images.size());
     move_.assign(3 * images.size(), 0.0);
@@ -112,7 +178,7 @@ class Problem {
 
   double evaluate(const std::vector<double>& s, std::vector<double>& grad) {
     std::vector<double> t(2 * n_);
-    for (size_t c = 0; c < n_; ++c) directionOf(s, c, tx_, ty_, radius_, t[2 * c], t[2 * c + 1]);
+    for (size_t c = 0; c < n_; ++c) directionOf(s, c, f_, t[2 * c], t[2 * c + 1]);
     const bool placing = !bounds_.empty();
     const size_t nk = images_.size();
     if (placing)
@@ -150,16 +216,21 @@ class Problem {
       const LevelImage& L = images_[k];
       std::vector<double> e(size_t(L.w) * L.h, 0.0);
       Overlap ox, oy;
-      const double share = 1.0 / double(n_);
+      const std::vector<CellLight>& lit = f_.lights[L.light].cells;
       for (size_t c = 0; c < n_; ++c) {
+        double u = t[2 * c], v = t[2 * c + 1];
+        if (L.light != f_.design && !exitFor(f_, L.light, c, t[2 * c], t[2 * c + 1], u, v))
+          continue;
         double lx, ly;
-        boxOf(k, c, t[2 * c], t[2 * c + 1], lx, ly);
+        boxOf(k, c, u, v, lx, ly);
         overlap(lx, L.len_x, L.w, ox);
         overlap(ly, L.len_y, L.h, oy);
+        const double share = lit[c].share;
         for (int b = 0; b < oy.count; ++b)
           for (int a = 0; a < ox.count; ++a)
             e[size_t(oy.first + b) * L.w + ox.first + a] += share * ox.w[a] * oy.w[b];
       }
+      convolve(e, L.w, L.h, L.blur);  // the source's size blurs every cell's box
       std::vector<double>& r = residual_[k];
       r.resize(e.size());
       double sum = 0;
@@ -169,6 +240,7 @@ class Problem {
         sum += m * d * d;
         r[i] = 2.0 * L.weight * L.inv_norm * m * d;
       }
+      convolve(r, L.w, L.h, L.blur);  // back through the (symmetric) blur
       loss[k] = L.weight * L.inv_norm * sum;
     });
     double f = 0;
@@ -182,12 +254,19 @@ class Problem {
                     std::vector<double>& grad, double& off, double* dmove) const {
     Overlap ox, oy;
     double gx = 0, gy = 0;
-    const double share = 1.0 / double(n_);
     for (size_t k = 0; k < images_.size(); ++k) {
       const LevelImage& L = images_[k];
       const std::vector<double>& r = residual_[k];
+      double u = t[2 * c], v = t[2 * c + 1];
+      double J[4] = {1, 0, 0, 1};
+      if (L.light != f_.design &&
+          !exitWithJacobian(f_, L.light, c, t[2 * c], t[2 * c + 1], u, v, J)) {
+        if (dmove) std::fill(dmove + 3 * k, dmove + 3 * k + 3, 0.0);
+        continue;
+      }
+      const double share = f_.lights[L.light].cells[c].share;
       double lx, ly;
-      boxOf(k, c, t[2 * c], t[2 * c + 1], lx, ly);
+      boxOf(k, c, u, v, lx, ly);
       overlap(lx, L.len_x, L.w, ox);
       overlap(ly, L.len_y, L.h, oy);
       double dlx = 0, dly = 0;
@@ -211,13 +290,14 @@ class Problem {
       }
       // Columns run towards -x and rows towards -y: d(lo)/dt = -dist / pixel.
       const double dist = L.dist + move_[3 * k + 2];
-      gx += glx * (-dist / L.pw);
-      gy += gly * (-dist / L.ph);
+      const double gu = glx * (-dist / L.pw), gv = gly * (-dist / L.ph);
+      gx += gu * J[0] + gv * J[2];
+      gy += gu * J[1] + gv * J[3];
       if (dmove) {
         double* d = &dmove[k * 3];
         d[0] = glx / L.pw;
         d[1] = gly / L.ph;
-        d[2] = -(glx * t[2 * c] / L.pw + gly * t[2 * c + 1] / L.ph);
+        d[2] = -(glx * u / L.pw + gly * v / L.ph);
       }
     }
     if (smooth_ > 0) {
@@ -234,7 +314,7 @@ class Problem {
     // Chain rule through t = t_in + R s / sqrt(1 + |s|^2).
     const double sx = s[2 * c], sy = s[2 * c + 1];
     const double q2 = 1.0 + sx * sx + sy * sy;
-    const double k3 = radius_ / (q2 * std::sqrt(q2));
+    const double k3 = f_.radius / (q2 * std::sqrt(q2));
     grad[2 * c] = k3 * ((q2 - sx * sx) * gx - sx * sy * gy);
     grad[2 * c + 1] = k3 * (-sx * sy * gx + (q2 - sy * sy) * gy);
   }
@@ -270,7 +350,8 @@ class Problem {
 
   const ObjectSpec& o_;
   const std::vector<LevelImage>& images_;
-  double tx_, ty_, radius_, smooth_;
+  const CellFrames& f_;
+  double smooth_;
   std::vector<double> bounds_, move_;
   size_t n_ = 0;
   std::vector<std::vector<double>> residual_;
@@ -363,10 +444,12 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
 /// opts.margin of its size on every side, so that light thrown off the pattern still feels
 /// the loss.
 std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target>& targets,
-                                    const LbfgsOptions& opts, double factor) {
+                                    const CellFrames& frames, const LbfgsOptions& opts,
+                                    double factor) {
   const ObjectSpec& o = scene.object;
   std::vector<LevelImage> out;
-  for (const Target& t : targets) {
+  for (size_t k = 0; k < targets.size(); ++k) {
+    const Target& t = targets[k];
     const Receiver& r = t.receiver;
     const int w0 = std::max(1, int(std::lround(r.res_x / factor)));
     const int h0 = std::max(1, int(std::lround(r.res_y / factor)));
@@ -380,8 +463,14 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
     L.y_top = r.cy + 0.5 * r.h + my * L.ph;
     L.dist = r.z - scene.referenceZ();
     L.weight = r.weight;
-    L.len_x = std::clamp(o.cellWidth() / L.pw, 1.0, double(kMaxFootprint));
-    L.len_y = std::clamp(o.cellHeight() / L.ph, 1.0, double(kMaxFootprint));
+    // A light at a finite distance widens every cell's beam; an extended one blurs it.
+    L.light = size_t(scene.patterns[k].light);
+    const Illumination& il = frames.lights[L.light];
+    const double cw = o.cellWidth() * il.spreadAt(L.dist),
+                 ch = o.cellHeight() * il.spreadAt(L.dist);
+    L.len_x = std::clamp(cw / L.pw, 1.0, double(kMaxFootprint));
+    L.len_y = std::clamp(ch / L.ph, 1.0, double(kMaxFootprint));
+    L.blur = pillbox(il.blurAt(L.dist) / std::sqrt(L.pw * L.ph));
     std::vector<double> img = areaResample(t.pmf, w0, h0);
     double total = 0;
     for (double v : img) total += v;
@@ -392,7 +481,7 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
     // A footprint narrower than a pixel is widened to one (so that it always has a gradient);
     // the target gets the blur that widening gives a uniform spread of light, [b/8, 1 - b/4,
     // b/8] per axis for a widening of b pixels, so that the widened model can still match it.
-    blurTarget(L.target, L.w, L.h, L.len_x - o.cellWidth() / L.pw, L.len_y - o.cellHeight() / L.ph);
+    blurTarget(L.target, L.w, L.h, L.len_x - cw / L.pw, L.len_y - ch / L.ph);
     double norm = 0;
     for (double v : L.target) norm += v * v;
     L.inv_norm = norm > 0 ? 1.0 / norm : 0.0;
@@ -407,10 +496,9 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
   return out;
 }
 
-/// Inverse of directionOf for one cell: the variables giving direction (tx, ty).
-void variablesOf(double tx, double ty, double t_x, double t_y, double radius, double& sx,
-                 double& sy) {
-  double ux = (tx - t_x) / radius, uy = (ty - t_y) / radius;
+/// Inverse of directionOf for cell c: the variables giving direction (tx, ty).
+void variablesOf(double tx, double ty, const CellFrames& f, size_t c, double& sx, double& sy) {
+  double ux = (tx - f.tx[c]) / f.radius, uy = (ty - f.ty[c]) / f.radius;
   const double u2 = ux * ux + uy * uy;
   if (u2 > 0.998) {  // keep inside the open disc
     const double k = std::sqrt(0.998 / u2);
@@ -439,11 +527,12 @@ std::vector<double> receiverBounds(const Scene& scene, const std::vector<Target>
 /// first solved at half the cells (recursively), interpolated, and refined on the finest
 /// opts.refine_levels levels of the image pyramid only.
 std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>& targets,
-                                   const LbfgsOptions& opts, double t_x, double t_y, double radius,
-                                   LbfgsReport* report, int& evaluations) {
+                                   const LbfgsOptions& opts, LbfgsReport* report,
+                                   int& evaluations) {
   constexpr int kBaseCells = 128;
   const ObjectSpec& o = scene.object;
   const size_t n = size_t(o.nx) * o.ny;
+  const CellFrames frames = cellFrames(scene);
 
   // Pyramid depth: the coarsest level's smaller image side has about opts.coarsest_pixels.
   int min_side = 1 << 30;
@@ -469,14 +558,14 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
     Scene half = scene;
     half.object.nx = std::max(1, (o.nx + 1) / 2);
     half.object.ny = std::max(1, (o.ny + 1) / 2);
-    const std::vector<double> sc =
-        solveVariables(half, targets, opts, t_x, t_y, radius, report, evaluations);
+    const std::vector<double> sc = solveVariables(half, targets, opts, report, evaluations);
     const ObjectSpec& h = half.object;
+    const CellFrames half_frames = cellFrames(half);
     std::copy(sc.end() - long(bounds.size()), sc.end(), s.end() - long(bounds.size()));
     // Bilinear interpolation of the half grid's directions at this grid's cell centres.
     std::vector<double> tc(sc.size());
     for (size_t c = 0; c < size_t(h.nx) * h.ny; ++c)
-      directionOf(sc, c, t_x, t_y, radius, tc[2 * c], tc[2 * c + 1]);
+      directionOf(sc, c, half_frames, tc[2 * c], tc[2 * c + 1]);
     for (int j = 0; j < o.ny; ++j)
       for (int i = 0; i < o.nx; ++i) {
         const double fx = std::clamp((i + 0.5) * h.nx / double(o.nx) - 0.5, 0.0, h.nx - 1.0);
@@ -491,24 +580,24 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
                  ay * ((1 - ax) * at(x0, y1) + ax * at(x1, y1));
         }
         const size_t c = size_t(j) * o.nx + i;
-        variablesOf(t[0], t[1], t_x, t_y, radius, s[2 * c], s[2 * c + 1]);
+        variablesOf(t[0], t[1], frames, c, s[2 * c], s[2 * c + 1]);
       }
     levels = std::min(levels, finest + opts.refine_levels);
     iterations = opts.refine_iterations;
   }
   // The pyramid: every pattern at every level used.
   std::vector<std::vector<LevelImage>> pyramid(levels);
-  for (int l = finest; l < levels; ++l) pyramid[l] = levelImages(scene, targets, opts, shrink(l));
+  for (int l = finest; l < levels; ++l)
+    pyramid[l] = levelImages(scene, targets, frames, opts, shrink(l));
   for (int l = levels - 1; l >= finest; --l) {
     const std::vector<LevelImage>& images = pyramid[l];
     if (l == finest && opts.guide_smoothness > 0) {
       // The finest level first settles with a pull towards neighbouring directions (it
       // untangles cells that landed in each other's way), then without it.
-      Problem guided(scene, images, t_x, t_y, radius, opts.smoothness + opts.guide_smoothness,
-                     bounds);
+      Problem guided(scene, images, frames, opts.smoothness + opts.guide_smoothness, bounds);
       minimise(guided, s, iterations, opts.history, evaluations);
     }
-    Problem p(scene, images, t_x, t_y, radius, opts.smoothness, bounds);
+    Problem p(scene, images, frames, opts.smoothness, bounds);
     const double f = minimise(p, s, iterations, opts.history, evaluations);
     if (report) report->loss_per_level.push_back(f);
   }
@@ -520,27 +609,19 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
 double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets,
                        const LbfgsOptions& opts, const std::vector<double>& s,
                        std::vector<double>& grad) {
-  const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
-  const Vec3& d_air = scene.light.direction;
-  const double radius =
-      feasibleDeflectionRadius(d_in, d_air, scene.object.ior, scene.object.max_tilt_deg);
-  const std::vector<LevelImage> images = levelImages(scene, targets, opts, 1.0);
-  Problem p(scene, images, d_air.x / d_air.z, d_air.y / d_air.z, radius, opts.smoothness,
-            receiverBounds(scene, targets, opts));
+  const CellFrames frames = cellFrames(scene);
+  const std::vector<LevelImage> images = levelImages(scene, targets, frames, opts, 1.0);
+  Problem p(scene, images, frames, opts.smoothness, receiverBounds(scene, targets, opts));
   return p.evaluate(s, grad);
 }
 
 DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets,
                           const LbfgsOptions& opts, LbfgsReport* report) {
   const ObjectSpec& o = scene.object;
-  const Vec3 d_in = directionInGlass(scene.light.direction, o.ior);
-  const Vec3& d_air = scene.light.direction;  // straight through: what a flat facet lets out
-  const double t_x = d_air.x / d_air.z, t_y = d_air.y / d_air.z;
-  const double radius = feasibleDeflectionRadius(d_in, d_air, o.ior, o.max_tilt_deg);
-  if (report) report->max_deflection_tan = radius;
   int evaluations = 0;
-  const std::vector<double> s =
-      solveVariables(scene, targets, opts, t_x, t_y, radius, report, evaluations);
+  const std::vector<double> s = solveVariables(scene, targets, opts, report, evaluations);
+  const CellFrames frames = cellFrames(scene);
+  if (report) report->max_deflection_tan = frames.radius;
   if (report) report->evaluations = evaluations;
   const size_t n = size_t(o.nx) * o.ny;
   if (report && opts.place_receivers) {
@@ -558,7 +639,7 @@ DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets
   field.missing_mask.assign(n, 0);
   for (size_t c = 0; c < n; ++c) {
     double tx, ty;
-    directionOf(s, c, t_x, t_y, radius, tx, ty);
+    directionOf(s, c, frames, tx, ty);
     field.dirs[c] = normalize(Vec3{tx, ty, 1.0});
   }
   return field;
@@ -650,6 +731,9 @@ SolverEntry lbfgsSolverEntry() {
   e.parse = parseLbfgs;
   e.optimizes = false;
   e.solve = solveWithLbfgs;
+  e.lights = {Light::Kind::Directional, Light::Kind::Point};
+  e.several_lights = true;
+  e.source_size = true;
   e.bench_variant = "+place";
   e.bench_variant_scene = R"({"solver": {"placement": {}}})";
   return e;

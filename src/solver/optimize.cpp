@@ -141,8 +141,9 @@ SolveEvaluation evaluateSolve(const Scene& scene, const std::vector<Target>& tar
   SolveEvaluation ev;
   jo.reachable = want_masks ? &ev.reachable : nullptr;
   ev.field = solveJointPmf(scene, solve_targets, grid, jo);
-  const FacetField facets = facetsFromDirections(o, grid.d_in, ev.field.dirs, scene.referenceZ());
-  ev.model = fastModel(facets, ev.field.dirs, grid.d_in, o.ior, receivers);
+  const Illumination light = illuminate(o, scene.designLight());
+  const FacetField facets = facetsFromDirections(o, light, ev.field.dirs, scene.referenceZ());
+  ev.model = fastModel(facets, light, o.ior, receivers);
   double out = 0;
   for (size_t c = 0; c < facets.cells(); ++c) {
     const Vec3 n = normalize(Vec3{-facets.a[c], -facets.b[c], 1.0});

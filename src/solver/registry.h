@@ -28,6 +28,10 @@ struct SolverEntry {
   std::string bench_variant, bench_variant_scene;
   /// The kinds of light it designs for (the design refuses a scene with another).
   std::vector<Light::Kind> lights = {Light::Kind::Directional};
+  /// It designs one object for several lights, each lighting its own patterns.
+  bool several_lights = false;
+  /// It models an extended source's blur (otherwise the design warns that it ignores it).
+  bool source_size = false;
 };
 
 /// Every solver, the default (the scene's solver.name when absent) first.

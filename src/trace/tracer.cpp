@@ -46,6 +46,7 @@ struct Accum {
   std::vector<std::vector<Quanta>> render, context;
   std::vector<std::vector<Quanta>> half;  ///< render of the odd-numbered samples of every cell
   bool odd = false;                       ///< the path being traced is an odd-numbered sample
+  Quanta sent = 0;  ///< flux launched (rays carry the light's weight at their source sample)
   Quanta missed = 0, reflected_back = 0, forward = 0, trapped = 0, negligible = 0, lost = 0;
   Quanta wall_hits = 0;
   std::vector<Quanta> landed;
@@ -263,31 +264,36 @@ class PathTracer {
   void traceCells(Accum& acc, int64_t c0, int64_t c1) const {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
-    std::vector<Vec2> pts;
+    std::vector<Vec2> pts, source;
+    const bool extended = opts_.light.extended();
     const double cw = opts_.width / opts_.nx, ch = opts_.height / opts_.ny;
     for (int64_t c = c0; c < c1; ++c) {
       const int ix = int(c % opts_.nx), iy = int(c / opts_.nx);
       Rng rng(opts_.seed, uint64_t(c));
       stratified(opts_.rays_per_cell, rng, pts);
+      if (extended) {
+        // Points on the source, stratified too, paired with the aperture points at random.
+        stratified(opts_.rays_per_cell, rng, source);
+        for (size_t i = source.size(); i-- > 1;) std::swap(source[i], source[rng.below(i + 1)]);
+      }
       for (size_t si = 0; si < pts.size(); ++si) {
         const Vec2& s = pts[si];
         acc.odd = si % 2 == 1;
         // Aperture point on z = 0; cell (0, 0) at (-width/2, -height/2).
         const double x = -0.5 * opts_.width + (ix + s.x) * cw;
         const double y = -0.5 * opts_.height + (iy + s.y) * ch;
-        const Vec3 d = launchDirection(x, y);
+        const Light::Ray ray = extended ? opts_.light.sampleAt(x, y, source[si].x, source[si].y)
+                                        : opts_.light.sampleAt(x, y, 0.5, 0.5);
+        const Quanta q =
+            ray.weight == 1.0 ? q0_ : static_cast<Quanta>(std::llround(double(q0_) * ray.weight));
+        acc.sent += q;
+        const Vec3 d =
+            opts_.start_inside ? directionInGlass(ray.direction, opts_.ior) : ray.direction;
         const double back = (z_start_ - 0.0) / d.z;
         const Vec3 o{x + back * d.x, y + back * d.y, z_start_};
-        tracePath(acc, ctx, {o, d, q0_, 0, opts_.start_inside, UINT32_MAX});
+        tracePath(acc, ctx, {o, d, q, 0, opts_.start_inside, UINT32_MAX});
       }
     }
-  }
-
-  /// The ray through aperture point (x, y): the light reaching it, refracted by the flat back
-  /// face when the trace starts inside the glass (an open sheet of facets).
-  Vec3 launchDirection(double x, double y) const {
-    const Vec3 d = opts_.light.incidentAt(x, y);
-    return opts_.start_inside ? directionInGlass(d, opts_.ior) : d;
   }
 
   /// Flux leaving the mesh towards +z: onto every receiver it crosses.
@@ -380,6 +386,7 @@ class PathTracer {
       for (size_t i = 0; i < a.context[k].size(); ++i) total.context[k][i] += a.context[k][i];
       total.landed[k] += a.landed[k];
     }
+    total.sent += a.sent;
     total.missed += a.missed;
     total.reflected_back += a.reflected_back;
     total.forward += a.forward;
@@ -393,7 +400,7 @@ class PathTracer {
 
   /// Images and the flux budget as fractions of the flux sent.
   TraceResult result(const Accum& total) const {
-    const double qtot = double(q0_) * double(nrays_);
+    const double qtot = double(total.sent);
     TraceResult res;
     for (size_t k = 0; k < nrec_; ++k) {
       Image img(receivers_[k].res_x, receivers_[k].res_y);
@@ -415,7 +422,7 @@ class PathTracer {
     FluxBudget& fb = res.budget;
     fb.incident = 1.0;
     fb.missed = double(total.missed) / qtot;
-    fb.entered = double(Quanta(q0_) * Quanta(nrays_) - total.missed) / qtot;
+    fb.entered = double(total.sent - total.missed) / qtot;
     fb.reflected_back = double(total.reflected_back) / qtot;
     fb.forward = double(total.forward) / qtot;
     fb.trapped = double(total.trapped) / qtot;

@@ -21,7 +21,7 @@ struct TraceOptions {
   uint64_t seed = 1;             ///< jitter seed; results do not depend on the thread count
   double min_flux = 1e-6;        ///< branches below this fraction of a ray's flux stop (negligible)
   double ior = 1.49;             ///< the mesh's refractive index (outside is air, 1.0)
-  Light light;                   ///< every ray is launched through light.incidentAt
+  Light light;                   ///< every ray is launched through light.sampleAt
   double width = 0, height = 0;  ///< mm, the aperture, centred on the z axis
   int nx = 1, ny = 1;            ///< aperture cells
   /// Rays start inside the glass (travelling along the light refracted by the flat back face),

@@ -59,14 +59,13 @@ FacetField randomField(int cells) {
 
 void BM_FastModel(benchmark::State& state) {
   const Setup& s = defaultScene(int(state.range(0)));
-  const Vec3 d_in = directionInGlass(s.scene.light.direction, s.scene.object.ior);
   const FacetField f = randomField(int(state.range(0)));
-  std::vector<Vec3> dirs(f.cells());
-  for (size_t c = 0; c < f.cells(); ++c)
-    dirs[c] = refract(d_in, -normalize(Vec3{-f.a[c], -f.b[c], 1.0}), s.scene.object.ior, 1.0)
-                  .value_or(d_in);
+  ObjectSpec o = s.scene.object;
+  o.nx = f.nx;
+  o.ny = f.ny;
+  const Illumination light = illuminate(o, s.scene.designLight());
   for (auto _ : state)
-    benchmark::DoNotOptimize(fastModel(f, dirs, d_in, s.scene.object.ior, s.receivers));
+    benchmark::DoNotOptimize(fastModel(f, light, s.scene.object.ior, s.receivers));
   state.counters["cells_per_s"] =
       benchmark::Counter(double(f.cells()) * state.iterations(), benchmark::Counter::kIsRate);
 }

@@ -75,6 +75,18 @@ write("scenes/huge_header_image.json", scene("../images/huge_header.png"))
 write("scenes/black_image.json", scene("../images/black.png"))
 write("scenes/empty.json", "")
 
+# Lights (docs/scene.md): a lamp in front of the object, a negative LED diameter, a pattern that
+# names no light or an unknown one, and lights the chosen solver does not design for.
+write("scenes/light_in_front.json", scene(light={"type": "point", "position": [0, 0, 50]}))
+write("scenes/negative_diameter.json",
+      scene(light={"type": "point", "position": [0, 0, -300], "diameter": -2}))
+two_lights = [{"name": "a"}, {"name": "b", "type": "point", "position": [0, 0, -200]}]
+write("scenes/pattern_without_light.json", scene(lights=two_lights))
+write("scenes/unknown_light.json", scene(lights=two_lights, patterns__0__light="lamp"))
+write("scenes/point_light_joint_pmf.json",
+      scene(light={"type": "point", "position": [0, 0, -300]}, solver={"name": "joint-pmf"}))
+
+
 tri = struct.pack("<12fH", 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0)
 write("meshes/truncated.stl", b"\0" * 80 + struct.pack("<I", 4) + tri * 3 + tri[:20])
 write("meshes/wrong_count.stl", b"\0" * 80 + struct.pack("<I", 7) + tri * 4)

@@ -69,7 +69,15 @@ TEST(Heights, ReaimKeepsTheLandingPointOnASingleReceiver) {
   r.z = 105;
   const std::vector<Vec3> aimed = dirs;
   HeightOptions ho;
-  integrateAndReaim(f, dirs, d_in, 1.49, 5.0, {r}, ho);
+  ObjectSpec o;
+  o.width = f.width;
+  o.height = f.height;
+  o.nx = f.nx;
+  o.ny = f.ny;
+  o.thickness = 5;
+  Light light;
+  light.direction = d_in;
+  integrateAndReaim(f, dirs, illuminate(o, light), 1.49, 5.0, {r}, ho);
   for (size_t c = 0; c < f.cells(); ++c) {
     const double before = (r.z - 5.0) * aimed[c].x / aimed[c].z;
     const double after = (r.z - f.z0[c]) * dirs[c].x / dirs[c].z;

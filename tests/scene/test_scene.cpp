@@ -25,7 +25,7 @@ Scene parse(const nlohmann::json& j) {
 TEST(Scene, DefaultsAndFrame) {
   const Scene s = parse(goodScene());
   EXPECT_DOUBLE_EQ(s.object.ior, 1.49);
-  EXPECT_EQ(s.light.direction, (Vec3{0, 0, 1}));
+  EXPECT_EQ(s.lights[0].direction, (Vec3{0, 0, 1}));
   EXPECT_EQ(s.patterns[0].image, "/base/a.png");  // relative to the scene file
   EXPECT_DOUBLE_EQ(s.receiverZ(0), 106.0);        // thickness + distance
   const Receiver r = receiverFor(s, 0);
@@ -38,7 +38,39 @@ TEST(Scene, LightDirectionIsNormalised) {
   auto j = goodScene();
   j["light"] = {{"type", "directional"}, {"direction", {0, 0.3, 2}}};
   const Scene s = parse(j);
-  EXPECT_NEAR(length(s.light.direction), 1.0, 1e-15);
+  EXPECT_NEAR(length(s.lights[0].direction), 1.0, 1e-15);
+}
+
+TEST(Scene, PointLightSunAndSeveralLightsParseAndRoundTrip) {
+  auto j = goodScene();
+  j["light"] = {{"type", "point"}, {"position", {5, 0, -300}}, {"diameter", 5}};
+  Scene s = parse(j);
+  ASSERT_EQ(s.lights.size(), 1u);
+  EXPECT_EQ(s.lights[0].kind, Light::Kind::Point);
+  EXPECT_EQ(s.lights[0].position, (Vec3{5, 0, -300}));
+  EXPECT_DOUBLE_EQ(s.lights[0].diameter, 5);
+  EXPECT_TRUE(s.lights[0].extended());
+  // The scene written out reads back to the same lights.
+  Scene again = parseScene(sceneToJson(s, "/base"), "again.json", "/base", solverCatalog());
+  EXPECT_EQ(again.lights[0].position, s.lights[0].position);
+  EXPECT_DOUBLE_EQ(again.lights[0].diameter, 5);
+
+  j.erase("light");
+  j["lights"] = {{{"name", "sun"}, {"angular_diameter_deg", 0.53}},
+                 {{"name", "lamp"}, {"type", "point"}, {"position", {0, 0, -250}}}};
+  j["patterns"][0]["light"] = "lamp";
+  j["patterns"].push_back(j["patterns"][0]);
+  j["patterns"][1]["name"] = "b";
+  j["patterns"][1]["light"] = "sun";
+  s = parse(j);
+  ASSERT_EQ(s.lights.size(), 2u);
+  EXPECT_EQ(s.patterns[0].light, 1);
+  EXPECT_EQ(s.patterns[1].light, 0);
+  EXPECT_EQ(s.lightOf(0).name, "lamp");
+  EXPECT_NEAR(s.lights[0].angularDiameter(), 0.53 * M_PI / 180, 1e-15);
+  again = parseScene(sceneToJson(s, "/base"), "again.json", "/base", solverCatalog());
+  EXPECT_EQ(again.patterns[0].light, 1);
+  EXPECT_EQ(again.lights[1].name, "lamp");
 }
 
 TEST(Scene, ReceiverMappingShowsTheImageUprightToAViewerFacingIt) {
@@ -139,9 +171,71 @@ INSTANTIATE_TEST_SUITE_P(
                 "[0, 1]"},
         BadCase{"light type",
                 [](auto& j) {
+                  j["light"] = {{"type", "spot"}};
+                },
+                "light.type: \"spot\" is not allowed: \"directional\" or \"point\""},
+        BadCase{"point light without position",
+                [](auto& j) {
                   j["light"] = {{"type", "point"}};
                 },
-                "light.type: \"point\""},
+                "light.position is missing"},
+        BadCase{"point light in front of the object",
+                [](auto& j) {
+                  j["light"] = {{"type", "point"}, {"position", {0, 0, 300}}};
+                },
+                "light.position: [0,0,300] is not allowed: [x, y, z] in mm with z < 0"},
+        BadCase{"point light on the back face",
+                [](auto& j) {
+                  j["light"] = {{"type", "point"}, {"position", {0, 0, 0}}};
+                },
+                "light.position: [0,0,0] is not allowed"},
+        BadCase{"point light grazing the back face",
+                [](auto& j) {
+                  j["light"] = {{"type", "point"}, {"position", {0, 0, -0.5}}};
+                },
+                "less than 87 degrees off the z axis"},
+        BadCase{"negative diameter",
+                [](auto& j) {
+                  j["light"] = {{"type", "point"}, {"position", {0, 0, -300}}, {"diameter", -5}};
+                },
+                "light.diameter: -5 is not allowed: a diameter in mm in [0, 300"},
+        BadCase{"point light with a direction",
+                [](auto& j) {
+                  j["light"] = {{"type", "point"}, {"position", {0, 0, -300}}, {"direction", {0, 0, 1}}};
+                },
+                "light.direction: unknown field (allowed here: type, position, diameter)"},
+        BadCase{"negative angular diameter",
+                [](auto& j) {
+                  j["light"] = {{"angular_diameter_deg", -0.5}};
+                },
+                "light.angular_diameter_deg: -0.5 is not allowed: degrees in [0, 20]"},
+        BadCase{"light and lights",
+                [](auto& j) {
+                  j["light"] = nlohmann::json::object();
+                  j["lights"] = {{{"name", "a"}}};
+                },
+                "lights: [{\"name\":\"a\"}] is not allowed: either \"light\""},
+        BadCase{"unnamed light in a list",
+                [](auto& j) { j["lights"] = {{{"type", "directional"}}}; },
+                "lights[0].name is missing"},
+        BadCase{"two lights of one name",
+                [](auto& j) { j["lights"] = {{{"name", "a"}}, {{"name", "a"}}}; },
+                "lights[1].name: \"a\" is not allowed: a name not used by another light"},
+        BadCase{"pattern naming no light",
+                [](auto& j) { j["lights"] = {{{"name", "a"}}, {{"name", "b"}}}; },
+                "patterns[0].light is missing: the name of one of the scene's lights: \"a\", \"b\""},
+        BadCase{"pattern naming an unknown light",
+                [](auto& j) {
+                  j["lights"] = {{{"name", "a"}}, {{"name", "b"}}};
+                  j["patterns"][0]["light"] = "lamp";
+                },
+                "patterns[0].light: \"lamp\" is not allowed: the name of one of the scene's lights"},
+        BadCase{"pattern naming a light of the one-light form",
+                [](auto& j) { j["patterns"][0]["light"] = "sun"; },
+                "patterns[0].light: \"sun\" is not allowed: nothing (the scene has one light"},
+        BadCase{"no lights",
+                [](auto& j) { j["lights"] = nlohmann::json::array(); },
+                "lights: [] is not allowed: a list of 1 to 16 lights"},
         BadCase{"light backwards",
                 [](auto& j) {
                   j["light"] = {{"direction", {0, 0, -1}}};

@@ -6,9 +6,11 @@
 #include <cmath>
 
 #include "core/rng.h"
+#include "examples/examples.h"
 #include "geometry/facets.h"
 #include "image/targets.h"
 #include "optics/optics.h"
+#include "pipeline/outputs.h"
 #include "solver/candidates.h"
 #include "solver/fast_model.h"
 #include "solver/joint_pmf.h"
@@ -16,6 +18,7 @@
 #include "solver/optimize.h"
 #include "solver/registry.h"
 #include "test_util.h"
+#include "trace/tracer.h"
 
 namespace caustica {
 namespace {
@@ -28,9 +31,9 @@ using testing::writeTestScene;
 std::vector<double> modelRelL2(const Scene& scene, const std::vector<Target>& targets,
                                const DirectionField& field) {
   const std::vector<Receiver> rs = receiversOf(targets);
-  const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
-  const FacetField f = facetsFromDirections(scene.object, d_in, field.dirs, scene.referenceZ());
-  return modelRelL2(fastModel(f, field.dirs, d_in, scene.object.ior, rs), targets);
+  const Illumination light = illuminate(scene.object, scene.designLight());
+  const FacetField f = facetsFromDirections(scene.object, light, field.dirs, scene.referenceZ());
+  return modelRelL2(fastModel(f, light, scene.object.ior, rs), targets);
 }
 
 /// d loss / d s_i by central differences (step 1e-6).
@@ -77,6 +80,78 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
   }
 }
 
+/// The lights of the light tests: an LED's disc 150 mm behind and a wide sun (2 degrees, a
+/// blur of several pixels).
+std::vector<Light> ledAndSun() {
+  Light led, sun;
+  led.kind = Light::Kind::Point;
+  led.name = "led";
+  led.position = {2, -3, -150};
+  led.diameter = 4;
+  sun.name = "sun";
+  sun.direction = normalize(Vec3{0.05, 0, 1});
+  sun.angular_diameter_deg = 2;
+  return {led, sun};
+}
+
+// Two lights, one pattern each: the second pattern's directions come through the facets the
+// first light's directions define (exact refraction), both blurred by their sources.
+TEST(Lbfgs, GradientMatchesFiniteDifferencesUnderTwoExtendedLights) {
+  TempDir dir;
+  const Image ring = mask(16, [](int c, int r) {
+    const double d = std::hypot(c - 7.5, r - 7.5);
+    return d > 3 && d < 6;
+  });
+  const Image bar = mask(16, [](int c, int r) { return c > 5 && c < 10 && r > 2; });
+  const std::string path = writeTestScene(dir.path(), 20, 20, 12, 12, 5,
+                                          {{"ring", 100, 30, 30, ring}, {"bar", 200, 24, 24, bar}});
+  Scene scene = loadScene(path, solverCatalog());
+  scene.lights = ledAndSun();
+  scene.patterns[1].light = 1;
+  const std::vector<Target> targets = loadTargets(scene);
+  LbfgsOptions opts;
+  Rng rng(9);
+  std::vector<double> s(2 * 144);
+  for (double& v : s) v = 0.6 * (2 * rng.uniform() - 1);
+  std::vector<double> g;
+  lbfgsFinestLoss(scene, targets, opts, s, g);
+  int agreeing = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    const size_t i = size_t(rng.below(s.size()));
+    const double fd = centralDifference(scene, targets, opts, s, i);
+    agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-7;
+  }
+  EXPECT_GE(agreeing, 38) << agreeing << " of 40";
+}
+
+// Under a point light the cells' beams diverge and every cell sees the lamp from its own
+// direction: the fast model (the solver's) must follow, checked against Embree's trace of the
+// facets the solver made, for a lamp and an LED's disc.
+TEST(Lbfgs, ModelOfAPointLightMatchesItsTrace) {
+  TempDir dir;
+  const std::string scene_path = writeExample("lamp", dir.file("scene"));
+  for (double diameter : {0.0, 6.0}) {
+    Scene scene = loadScene(scene_path, solverCatalog());
+    scene.object.nx = scene.object.ny = 32;
+    scene.lights[0].diameter = diameter;
+    const std::vector<Target> targets = loadTargets(scene);
+    const DirectionField field = solveLbfgs(scene, targets, {});
+    const Illumination light = illuminate(scene.object, scene.designLight());
+    const FacetField f = facetsFromDirections(scene.object, light, field.dirs, scene.referenceZ());
+    const std::vector<Receiver> rs = receiversOf(targets);
+    const std::vector<Image> model = fastModel(f, light, scene.object.ior, rs);
+    TraceOptions o = traceOptionsFor(scene, /*start_inside=*/true);
+    o.rays_per_cell = 256;
+    const TraceResult tr = Tracer(facetSheet(f)).trace(rs, o);
+    const double e = compareImages(tr.renders[0], model[0], 1.0).rel_l2;
+    std::printf(
+        "point light, diameter %.0f mm: model vs Embree rel_l2 %.4f, model vs target %.4f\n",
+        diameter, e, modelRelL2(model, targets)[0]);
+    EXPECT_LT(e, 0.1) << "diameter " << diameter;
+    EXPECT_LT(modelRelL2(model, targets)[0], 0.12) << "diameter " << diameter;
+  }
+}
+
 TEST(Lbfgs, UniformTargetOverTheApertureStaysFlat) {
   TempDir dir;
   const std::string path =
@@ -116,8 +191,8 @@ TEST(Lbfgs, NeverExceedsTheTiltLimit) {
                                           {{"far", 60, 200, 200, spot}}, 16, /*max_tilt=*/10.0);
   const Scene scene = loadScene(path, solverCatalog());
   const DirectionField f = solveLbfgs(scene, loadTargets(scene), {});
-  const Vec3 d_in = directionInGlass(scene.light.direction, scene.object.ior);
-  const FacetField facets = facetsFromDirections(scene.object, d_in, f.dirs, scene.referenceZ());
+  const FacetField facets = facetsFromDirections(
+      scene.object, illuminate(scene.object, scene.designLight()), f.dirs, scene.referenceZ());
   EXPECT_LE(maxTiltDeg(facets), 10.0 + 1e-9);
   EXPECT_GT(maxTiltDeg(facets), 9.0);  // it does lean as far as allowed towards the spot
 }

@@ -29,6 +29,10 @@ struct Solved {
   DirectionField field;
 };
 
+Illumination designLight(const Scene& scene) {
+  return illuminate(scene.object, scene.designLight());
+}
+
 Solved solve(const std::string& scene_path, bool sample, uint64_t seed = 3) {
   Solved s;
   s.scene = loadScene(scene_path, solverCatalog());
@@ -44,7 +48,7 @@ TEST(JointPmf, UniformTargetOverTheApertureGivesFlatFacets) {
   const auto path = writeTestScene(dir.path(), 20, 20, 16, 16, 5, {{"flat", 100, 20, 20, {}}});
   Solved s = solve(path, /*sample=*/false);
   EXPECT_EQ(s.field.missing, 0u);
-  const FacetField f = facetsFromDirections(s.scene.object, s.grid.d_in, s.field.dirs, 5);
+  const FacetField f = facetsFromDirections(s.scene.object, designLight(s.scene), s.field.dirs, 5);
   for (size_t c = 0; c < f.cells(); ++c) {
     EXPECT_EQ(f.a[c], 0.0) << c;
     EXPECT_EQ(f.b[c], 0.0) << c;
@@ -80,7 +84,7 @@ TEST(JointPmf, CandidatesLandLessThanAPixelApartAndRespectTheTilt) {
   Solved s = solve(path, true);
   const Receiver& far = s.receivers[1];
   EXPECT_LT(s.grid.step * (far.z - s.scene.referenceZ()), far.pixelWidth());
-  const FacetField f = facetsFromDirections(s.scene.object, s.grid.d_in, s.field.dirs, 5);
+  const FacetField f = facetsFromDirections(s.scene.object, designLight(s.scene), s.field.dirs, 5);
   EXPECT_LE(maxTiltDeg(f), 12.0 + 1e-9);
 }
 
@@ -122,8 +126,8 @@ TEST(FastModel, AgreesWithTheEmbreeTraceOfTheFacetsAlone) {
   const auto path =
       writeTestScene(dir.path(), 20, 20, 32, 32, 5, {{"ring", 150, 20, 20, ring}}, 64, 20.0);
   Solved s = solve(path, true);
-  const FacetField f = facetsFromDirections(s.scene.object, s.grid.d_in, s.field.dirs, 5);
-  const auto model = fastModel(f, s.field.dirs, s.grid.d_in, 1.49, s.receivers);
+  const FacetField f = facetsFromDirections(s.scene.object, designLight(s.scene), s.field.dirs, 5);
+  const auto model = fastModel(f, designLight(s.scene), 1.49, s.receivers);
   Tracer tracer(facetSheet(f));
   const TraceResult tr = tracer.trace(s.receivers, traceOptionsFor(s.scene, true));
   const PatternMetrics m = compareImages(tr.renders[0], model[0], 1.0);

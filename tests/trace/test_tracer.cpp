@@ -10,6 +10,7 @@
 #include "geometry/facets.h"
 #include "metrics/metrics.h"
 #include "optics/optics.h"
+#include "solver/pillbox.h"
 #include "test_util.h"
 #include "trace/tracer.h"
 
@@ -88,6 +89,117 @@ TEST(Tracer, PrismSpotLandsWhereSnellsLawPutsIt) {
     }
 }
 
+/// sqrt(sum (a - b)^2 / sum b^2) over two equal-sized images.
+double relL2(const std::vector<double>& a, const std::vector<double>& b) {
+  double num = 0, den = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    num += (a[i] - b[i]) * (a[i] - b[i]);
+    den += b[i] * b[i];
+  }
+  return std::sqrt(num / den);
+}
+
+std::vector<double> pixelsOf(const Image& img) { return {img.pixels.begin(), img.pixels.end()}; }
+
+/// `img` scaled to unit sum.
+std::vector<double> unitSum(std::vector<double> img) {
+  double sum = 0;
+  for (double v : img) sum += v;
+  for (double& v : img) v /= sum;
+  return img;
+}
+
+// A flat slab under a point light throws the aperture's shadow, magnified: each ray from the
+// lamp crosses the slab (shifted sideways in the glass, leaving in its own direction) and
+// carries the light's flux at that point times the slab's Fresnel transmission at its angle.
+// The expected image integrates that map in closed form over a dense grid of the aperture.
+TEST(Tracer, PointLightThroughASlabThrowsTheMagnifiedShadow) {
+  const double w = 20, t = 5, ior = 1.49, depth = 100, dist = 100;
+  Light lamp;
+  lamp.kind = Light::Kind::Point;
+  lamp.position = {0, 0, -depth};
+  const Receiver r = square("shadow", t + dist, 60, 32);
+  std::vector<double> expected(size_t(r.res_x) * r.res_y, 0.0);
+  double sent = 0, edge = 0;
+  constexpr int kDense = 1600;
+  for (int j = 0; j < kDense; ++j)
+    for (int i = 0; i < kDense; ++i) {
+      const double x = -w / 2 + (i + 0.5) * w / kDense, y = -w / 2 + (j + 0.5) * w / kDense;
+      const Light::Ray ray = lamp.sampleAt(x, y, 0.5, 0.5);
+      const Vec3 g = directionInGlass(ray.direction, ior);
+      const double ex = x + t * g.x / g.z, ey = y + t * g.y / g.z;
+      const double lx = ex + dist * ray.direction.x / ray.direction.z;
+      const double ly = ey + dist * ray.direction.y / ray.direction.z;
+      if (i == kDense - 1 && j == kDense / 2) edge = lx;
+      const double refl = fresnelReflectance(ray.direction, Vec3{0, 0, -1}, 1.0, ior);
+      sent += ray.weight;
+      int col, row;
+      if (r.pixelOf(lx, ly, col, row))
+        expected[size_t(row) * r.res_x + col] += ray.weight * (1 - refl) / (1 + refl);
+    }
+  for (double& v : expected) v /= sent;
+  // The shadow's edge where paraxial optics puts it: magnified by (depth + t / ior + dist) /
+  // depth about the lamp's foot.
+  EXPECT_NEAR(edge, w / 2 * (depth + t / ior + dist) / depth, 0.005 * w);
+
+  // The slab is wider than the lit aperture: no ray leaves through (or reflects totally off)
+  // its sides, which the closed form leaves out.
+  Tracer tracer(makeBox(1.5 * w, 1.5 * w, t));
+  TraceOptions o = options(w, w, 64, 64);
+  o.ior = ior;
+  o.light = lamp;
+  o.min_flux = 1e-9;
+  const TraceResult res = tracer.trace({r}, o);
+  double landed = 0;
+  for (double v : expected) landed += v;
+  EXPECT_NEAR(res.budget.landed[0], landed, 2e-3);
+  const double e = relL2(pixelsOf(res.renders[0]), expected);
+  std::printf("point light through a slab: rel_l2 %.4f against the closed form\n", e);
+  EXPECT_LT(e, 0.03);
+}
+
+// The sun is a disc: a prism's Snell spot under it is the spot of its centre blurred by the
+// disc's image, the source's angular diameter times the distance (plus the glass's apparent
+// thickness, thickness / ior), which is the blur the solvers model (scene/illumination.h).
+TEST(Tracer, DiscSourceBlursThePrismSpotByTheSourcesImage) {
+  const double w = 20, t = 10, ior = 1.49, dist = 200, alpha = 12 * M_PI / 180;
+  const double slope = std::tan(alpha);
+  const Receiver r = square("spot", t + dist, 100, 50);
+  // The central direction's first-order spot: straight into the back face, out of the top.
+  std::vector<double> spot(size_t(r.res_x) * r.res_y, 0.0);
+  const Vec3 top = normalize(Vec3{-slope, 0, 1});
+  constexpr int kDense = 1200;
+  for (int j = 0; j < kDense; ++j)
+    for (int i = 0; i < kDense; ++i) {
+      const double x = -w / 2 + (i + 0.5) * w / kDense, y = -w / 2 + (j + 0.5) * w / kDense;
+      const double z = t + slope * x;
+      const auto out = refract(Vec3{0, 0, 1}, -top, ior, 1.0);
+      ASSERT_TRUE(out.has_value());
+      const double travel = (t + dist - z) / out->z;
+      int col, row;
+      if (r.pixelOf(x + travel * out->x, y + travel * out->y, col, row))
+        spot[size_t(row) * r.res_x + col] += 1.0;
+    }
+  Light sun;
+  sun.angular_diameter_deg = 3;  // six suns: a blur of many pixels
+  const double blur = sun.angularDiameter() * (dist + t / ior);
+  std::vector<double> expected = spot;
+  convolve(expected, r.res_x, r.res_y, pillbox(blur / r.pixelWidth()));
+
+  Tracer tracer(makeBox(w, w, t, slope));
+  TraceOptions o = options(w, w, 64, 64);
+  o.ior = ior;
+  o.light = sun;
+  o.max_depth = 2;  // back face and top face only: the first-order spot
+  const TraceResult res = tracer.trace({r}, o);
+  const std::vector<double> traced = unitSum(pixelsOf(res.renders[0]));
+  const double e = relL2(traced, unitSum(expected));
+  std::printf("disc source through a prism: rel_l2 %.4f against the blurred Snell spot\n", e);
+  EXPECT_LT(e, 0.08);
+  // Without the blur the spot is far off: the test can tell.
+  EXPECT_GT(relL2(traced, unitSum(spot)), 0.3);
+}
+
 TEST(Tracer, NoLightLeavesTheTopPastTheCriticalAngle) {
   const double ior = 1.49;
   const double critical = std::asin(1 / ior);
@@ -120,6 +232,18 @@ FacetField randomFacets(uint64_t seed, int n, double size, double max_slope) {
   return f;
 }
 
+/// The lights the budget and determinism tests go through: parallel, the sun's disc, a point
+/// lamp and an LED's disc.
+std::vector<Light> everyKindOfLight() {
+  Light parallel, sun, lamp, led;
+  sun.angular_diameter_deg = 0.53;
+  lamp.kind = led.kind = Light::Kind::Point;
+  lamp.position = {3, -2, -150};
+  led.position = {0, 0, -80};
+  led.diameter = 5;
+  return {parallel, sun, lamp, led};
+}
+
 TEST(Tracer, FluxBudgetSumsToTheEnteredFlux) {
   for (uint64_t seed = 1; seed <= 8; ++seed) {
     const FacetField f = randomFacets(seed, 12, 30, 0.6);
@@ -127,6 +251,7 @@ TEST(Tracer, FluxBudgetSumsToTheEnteredFlux) {
       const TriMesh sheet = facetSheet(f);
       Tracer tracer(inside ? sheet : makeBox(30, 30, 5, 0.3));
       TraceOptions o = options(30, 30, 12, 5);
+      o.light = everyKindOfLight()[seed % 4];
       o.start_inside = inside;
       o.max_depth = 3 + int(seed % 4);
       o.min_flux = 1e-3;
@@ -196,11 +321,14 @@ TEST(Tracer, OneAndTwoThreadsGiveIdenticalImages) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
     return tracer.trace({square("a", 80, 40, 64)}, o);
   };
-  const TraceResult a = run(1), b = run(2);
-  EXPECT_EQ(a.renders[0].pixels, b.renders[0].pixels);
-  EXPECT_EQ(a.context[0].pixels, b.context[0].pixels);
-  EXPECT_EQ(a.budget.forward, b.budget.forward);
-  EXPECT_EQ(a.segments, b.segments);
+  for (const Light& light : everyKindOfLight()) {
+    o.light = light;
+    const TraceResult a = run(1), b = run(2);
+    EXPECT_EQ(a.renders[0].pixels, b.renders[0].pixels);
+    EXPECT_EQ(a.context[0].pixels, b.context[0].pixels);
+    EXPECT_EQ(a.budget.forward, b.budget.forward);
+    EXPECT_EQ(a.segments, b.segments);
+  }
 }
 
 TEST(Tracer, ReceiverInsideTheMeshIsABadInput) {

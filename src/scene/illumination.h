@@ -1,0 +1,38 @@
+// One light as the object's cells receive it, for the solvers and the facet builder: the
+// central ray of the source through every cell's centre on the facets' reference plane, the
+// share of the light each cell gets, and how far the source's distance and size spread what a
+// cell throws. The tracer samples the source exactly (optics/light.h); this is the model.
+#pragma once
+
+#include <limits>
+#include <vector>
+
+#include "optics/light.h"
+#include "scene/scene.h"
+
+namespace caustica {
+
+struct CellLight {
+  Vec3 d_air;        ///< the central ray in air before the back face: what a flat facet lets out
+  Vec3 d_in;         ///< the same ray inside the glass, after the flat back face
+  double share = 0;  ///< the cell's fraction of the light the cells receive (they sum to 1)
+};
+
+struct Illumination {
+  std::vector<CellLight> cells;  ///< index j * nx + i, as the object's cells
+  /// mm behind the reference plane from which the cells' beams seem to diverge (the light's
+  /// depth plus the glass's apparent thickness, thickness / ior); infinite for parallel light.
+  double source_distance = std::numeric_limits<double>::infinity();
+  double angular_diameter = 0;  ///< radians: the source's size as the facets see it
+
+  /// A cell's beam at distance D past the reference plane, relative to the cell's size.
+  double spreadAt(double D) const { return 1.0 + D / source_distance; }
+  /// mm: the diameter of the source's image that every cell throws at distance D, the blur of
+  /// every detail there (a cell is a pinhole camera of the source).
+  double blurAt(double D) const { return angular_diameter * D; }
+};
+
+/// The light `l` at every cell of `o`'s grid, its centre on the reference plane z = thickness.
+Illumination illuminate(const ObjectSpec& o, const Light& l);
+
+}  // namespace caustica
