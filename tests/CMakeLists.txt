@@ -15,7 +15,8 @@ set(CAUSTICA_TESTS
   scene/test_scene image/test_images metrics/test_metrics meshio/test_meshio trace/test_tracer
   solver/test_solver solver/test_lbfgs solver/test_optimize geometry/test_solid
   geometry/test_heights export/test_export report/test_report smooth/test_smooth
-  cli/test_cli cli/test_corpus cli/test_stability cli/test_bench cli/test_qr cli/test_lights)
+  cli/test_cli cli/test_corpus cli/test_stability cli/test_bench cli/test_qr cli/test_lights
+  cli/test_mirror)
 foreach(path ${CAUSTICA_TESTS})
   get_filename_component(name ${path} NAME)
   add_executable(${name} ${path}.cpp)

@@ -287,8 +287,16 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
     runs.push_back({"default", "lbfgs", true, 24, 4});
     return runs;
   }
+  // Real light sources: the sun's disc (its example's own 48^2 grid, what the sun resolves)
+  // and a lamp (lbfgs only: joint-pmf designs for directional light).
+  auto lights = [&](int lamp_cells, int sun_cells) {
+    configs("sun", sun_cells, 16);
+    runs.push_back({"lamp", "lbfgs", false, lamp_cells, 16});
+    runs.push_back({"lamp", "lbfgs", true, lamp_cells, 16});
+  };
   if (suite == "quick") {
     for (const std::string& s : kScenes) configs(s, 64, 16);
+    lights(64, 48);
     // The scaling series; joint-pmf's 256^2 run (some 45 s) is left to the full suite.
     runs.push_back({"default", "joint-pmf", false, 128, 16});
     runs.push_back({"default", "lbfgs", false, 128, 16});
@@ -298,6 +306,7 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
   if (suite == "full") {
     for (int cells : {64, 128, 256})
       for (const std::string& s : kScenes) configs(s, cells, 16);
+    lights(128, 48);
     runs.push_back({"default", "joint-pmf", false, 512, 16});
     runs.push_back({"default", "lbfgs", false, 512, 16});
     for (int rays : {4, 64}) {

@@ -229,6 +229,20 @@ std::string writeExample(const std::string& name, const std::string& dir) {
         dir, window, {{"star", star(5, 0.9, 0.4, 0.0), 150.0}}, 80.0, 128, trace,
         {{"type", "directional"}, {"direction", {0, 0, 1}}, {"angular_diameter_deg", 0.53}});
   }
+  if (name == "mirror") {
+    // A polished front lit from the side (17 degrees off the axis, from -x): the screen at
+    // 250 mm stands where the reflection lands, clear of the incoming beam.
+    nlohmann::json mirror = object;
+    mirror["mode"] = "mirror";
+    const double tan_in = 0.3, distance = 250;
+    std::vector<PatternDef> pats = {{"star", star(5, 0.9, 0.4, 0.0), distance}};
+    const std::string path = writeScene(dir, mirror, pats, 40.0, 128, trace,
+                                        {{"type", "directional"}, {"direction", {tan_in, 0, -1}}});
+    auto j = nlohmann::json::parse(readFileBytes(path));
+    j["patterns"][0]["center"] = {tan_in * distance, 0};
+    writeFileAtomically(path, [&](std::ostream& out) { out << j.dump(2) << '\n'; });
+    return path;
+  }
   std::string names;
   for (const std::string& n : exampleNames()) names += (names.empty() ? "" : ", ") + n;
   throw InputError("example '" + name + "' is not allowed: one of " + names);

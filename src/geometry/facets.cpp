@@ -30,7 +30,7 @@ FacetField facetsFromDirections(const ObjectSpec& obj, const Illumination& light
   f.a.resize(f.cells());
   f.b.resize(f.cells());
   for (size_t c = 0; c < f.cells(); ++c) {
-    const Vec3 n = facetNormalFor(light.cells[c].d_in, d_out[c], obj.ior, 1.0);
+    const Vec3 n = light.normalFor(c, d_out[c]);
     CAUSTICA_CHECK(n.z > 0, "facet normal must point up");
     f.a[c] = -n.x / n.z;
     f.b[c] = -n.y / n.z;

@@ -69,7 +69,7 @@ void integrateAndReaim(FacetField& f, std::vector<Vec3>& dirs, const Illuminatio
       const double s = num / den;
       const Vec3& d = aimed[c];
       const Vec3 cand = normalize(Vec3{s * d.x / d.z, s * d.y / d.z, 1.0});
-      const Vec3 nrm = facetNormalFor(light.cells[c].d_in, cand, ior, 1.0);
+      const Vec3 nrm = light.normalFor(c, cand);
       if (std::acos(std::clamp(nrm.z, -1.0, 1.0)) > opts.max_tilt_deg * M_PI / 180.0) continue;
       dirs[c] = cand;
       f.a[c] = -nrm.x / nrm.z;

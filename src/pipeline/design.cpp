@@ -169,6 +169,11 @@ std::string lightField(const Scene& scene, size_t i) {
 /// Refuses lights the solver cannot design for; warns for what it leaves out.
 void checkLights(DesignRecord& r, const SolverEntry& solver, std::ostream& log) {
   const Scene& scene = r.scene;
+  if (std::find(solver.surfaces.begin(), solver.surfaces.end(), scene.object.surface) ==
+      solver.surfaces.end())
+    throw InputError(scene.path + ": object.mode: \"" + surfaceName(scene.object.surface) +
+                     "\" is not a front the " + solver.name +
+                     " solver designs for (solver.name \"lbfgs\" designs mirrors)");
   std::vector<int> used(scene.lights.size(), 0);
   for (const PatternSpec& p : scene.patterns) used[size_t(p.light)] = 1;
   std::string kinds;
@@ -446,6 +451,7 @@ void writeOutputs(DesignRecord& r, const DesignOptions& opts, Clock::time_point 
   for (const StageResult& s : r.stages) in.stages.push_back(&s);
   in.source_blur = &r.source_blur;
   in.lights = &r.scene.lights;
+  in.surface = r.scene.object.surface;
   writeReport(r.out_dir, in);
 
   log << "\n" << formatStageTable(r.stages, r.targets);

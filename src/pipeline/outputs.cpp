@@ -35,6 +35,7 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
   t.min_flux = scene.trace.min_flux;
   t.ior = scene.object.ior;
   t.light = scene.designLight();
+  t.surface = scene.object.surface;
   t.width = scene.object.width;
   t.height = scene.object.height;
   t.nx = scene.object.nx;

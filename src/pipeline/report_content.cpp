@@ -150,8 +150,19 @@ std::string describe(const Light& l) {
 
 /// The lights and what each pattern's light can show: the blur of an extended source.
 void lightSection(Document& d, const std::vector<Light>& lights,
-                  const std::vector<SourceBlur>& blur) {
+                  const std::vector<SourceBlur>& blur, Surface surface) {
   d.heading(2, "Light");
+  if (surface == Surface::Mirror)
+    d.paragraph(
+        "Mirror: the faceted front face (the top, z near the thickness) is the mirror. Polish "
+        "it or coat it (vacuum-deposited aluminium or silver, with a protective layer); light "
+        "it from the front at the design's angle, the screens standing where the reflection "
+        "lands. The flat back and the sides take no part in the image.");
+  else
+    d.paragraph(
+        "Refraction: the flat back face faces the light, the faceted front faces the screens. "
+        "Both faces must be optically clear (polished, or a clear-printed resin finished "
+        "smooth).");
   std::vector<std::vector<std::string>> rows;
   for (const Light& l : lights) rows.push_back({l.name.empty() ? "light" : l.name, describe(l)});
   d.table({"light", "source"}, rows);
@@ -199,7 +210,7 @@ void writeReport(const std::string& dir, const ReportInput& in) {
   Document d(in.title);
   meshSection(d, in.mesh.check);
   fabricationSection(d, in.mesh.fabrication);
-  if (in.lights && in.source_blur) lightSection(d, *in.lights, *in.source_blur);
+  if (in.lights && in.source_blur) lightSection(d, *in.lights, *in.source_blur, in.surface);
   if (!in.stages.empty()) fidelitySection(d, in);
   if (in.smoothing) smoothingSection(d, *in.smoothing, *in.targets, dir);
   if (in.optimization) optimizationSection(d, *in.optimization);

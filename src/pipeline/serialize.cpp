@@ -191,6 +191,7 @@ json toJson(const StageResult& s, const std::vector<Target>& targets) {
                  {"forward", b.forward},       {"trapped", b.trapped},
                  {"negligible", b.negligible}, {"lost_in_glass", b.lost_in_glass},
                  {"wall_hits", b.wall_hits},   {"landed", byPattern(b.landed, targets)}};
+    if (b.absorbed > 0) j["flux"]["absorbed"] = b.absorbed;
     if (!s.light_budgets.empty()) {
       // Several lights: each one's own budget (landed: on its own patterns, in their order).
       j["flux_per_light"] = json::array();

@@ -32,6 +32,7 @@ struct ReportInput {
   const OptimizationReport* optimization = nullptr;
   const std::vector<SourceBlur>* source_blur = nullptr;  ///< the lights section, per pattern
   const std::vector<Light>* lights = nullptr;
+  Surface surface = Surface::Refract;  ///< what the front does (which face to polish or coat)
 };
 
 /// report.json.

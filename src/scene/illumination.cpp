@@ -40,6 +40,8 @@ Vec2 backFacePoint(const Light& l, double ior, double thickness, const Vec2& tar
 
 Illumination illuminate(const ObjectSpec& o, const Light& l) {
   Illumination il;
+  il.surface = o.surface;
+  il.ior = o.ior;
   il.cells.resize(size_t(o.nx) * o.ny);
   double total = 0;
   for (int j = 0; j < o.ny; ++j)
@@ -48,9 +50,11 @@ Illumination illuminate(const ObjectSpec& o, const Light& l) {
       const Vec2 centre{-0.5 * o.width + (i + 0.5) * o.cellWidth(),
                         -0.5 * o.height + (j + 0.5) * o.cellHeight()};
       if (l.kind == Light::Kind::Directional) {
-        c.d_air = l.direction;
+        c.d_air = flatFacetOut(o.surface, l.direction);
+        c.d_in = lightAtFront(o.surface, l.direction, o.ior);
         c.share = 1;
       } else {
+        CAUSTICA_CHECK(o.surface == Surface::Refract, "a mirror is lit by directional light");
         double jac = 1;
         const Vec2 p = backFacePoint(l, o.ior, o.thickness, centre, jac);
         c.d_air = l.incidentAt(p.x, p.y);
@@ -59,8 +63,8 @@ Illumination illuminate(const ObjectSpec& o, const Light& l) {
         const double r = length(Vec3{p.x, p.y, 0} - l.position);
         const double k = -l.position.z / r;
         c.share = k * k * k * k / std::abs(jac);
+        c.d_in = directionInGlass(c.d_air, o.ior);
       }
-      c.d_in = directionInGlass(c.d_air, o.ior);
       total += c.share;
     }
   CAUSTICA_CHECK(total > 0, "the light reaches no cell");

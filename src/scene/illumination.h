@@ -13,13 +13,15 @@
 namespace caustica {
 
 struct CellLight {
-  Vec3 d_air;        ///< the central ray in air before the back face: what a flat facet lets out
-  Vec3 d_in;         ///< the same ray inside the glass, after the flat back face
+  Vec3 d_air;        ///< what a flat facet sends out along the central ray (in air, towards +z)
+  Vec3 d_in;         ///< the central ray meeting the front: in the glass, or in air at a mirror
   double share = 0;  ///< the cell's fraction of the light the cells receive (they sum to 1)
 };
 
 struct Illumination {
-  std::vector<CellLight> cells;  ///< index j * nx + i, as the object's cells
+  std::vector<CellLight> cells;        ///< index j * nx + i, as the object's cells
+  Surface surface = Surface::Refract;  ///< what the front does to the light (the object's)
+  double ior = 1.49;
   /// mm behind the reference plane from which the cells' beams seem to diverge (the light's
   /// depth plus the glass's apparent thickness, thickness / ior); infinite for parallel light.
   double source_distance = std::numeric_limits<double>::infinity();
@@ -30,6 +32,19 @@ struct Illumination {
   /// mm: the diameter of the source's image that every cell throws at distance D, the blur of
   /// every detail there (a cell is a pinhole camera of the source).
   double blurAt(double D) const { return angular_diameter * D; }
+
+  /// Cell c's facet normal that sends its light out along `d_out`.
+  Vec3 normalFor(size_t c, const Vec3& d_out) const {
+    return facetNormal(surface, cells[c].d_in, d_out, ior);
+  }
+  /// Where cell c's light leaves a facet of normal `n` (empty: it does not).
+  std::optional<Vec3> leave(size_t c, const Vec3& n) const {
+    return leaving(surface, cells[c].d_in, n, ior);
+  }
+  /// The fraction of cell c's light that leaves a facet of normal `n`.
+  double leavingShare(size_t c, const Vec3& n) const {
+    return leavingFraction(surface, cells[c].d_in, n, ior);
+  }
 };
 
 /// The light `l` at every cell of `o`'s grid, its centre on the reference plane z = thickness.

@@ -217,18 +217,31 @@ void parseObject(FieldReader& r, ObjectSpec& o) {
   o.heights = r.string("heights", "\"equal\" or \"integrated\"", o.heights);
   if (o.heights != "equal" && o.heights != "integrated")
     r.fail(r.full("heights"), o.heights, "\"equal\" or \"integrated\"");
-  r.rejectUnknown("width, height, cells, thickness, ior, max_tilt_deg, min_thickness, heights");
+  const std::string mode = r.string("mode", "\"refract\" or \"mirror\"", std::string("refract"));
+  if (mode != "refract" && mode != "mirror")
+    r.fail(r.full("mode"), mode, "\"refract\" or \"mirror\"");
+  o.surface = mode == "mirror" ? Surface::Mirror : Surface::Refract;
+  r.rejectUnknown(
+      "width, height, cells, thickness, ior, max_tilt_deg, min_thickness, heights, mode");
 }
 
 bool isSafeName(const std::string& s);
 
-void parseDirectional(FieldReader& r, Light& l) {
+/// A directional light; a mirror is lit from the front (travelling towards -z, the default
+/// straight down), a refracting slab through its back (towards +z).
+void parseDirectional(FieldReader& r, Light& l, Surface surface) {
+  const bool mirror = surface == Surface::Mirror;
+  if (mirror) l.direction = {0, 0, -1};
   if (r.has("direction")) {
-    const char* allowed = "[x, y, z] with z > 0 (the light travels towards +z), not all zero";
+    const char* allowed =
+        mirror ? "[x, y, z] with z < 0: a mirror (object.mode \"mirror\") is lit from the front, "
+                 "the light travelling towards -z"
+               : "[x, y, z] with z > 0 (the light travels towards +z), not all zero";
     auto d = r.numbers("direction", 3, allowed);
     Vec3 v{d[0], d[1], d[2]};
     double len = length(v);
-    if (!(len > 0) || !(v.z / len > 0.05)) r.fail(r.full("direction"), r.raw("direction"), allowed);
+    const double z = mirror ? -v.z : v.z;
+    if (!(len > 0) || !(z / len > 0.05)) r.fail(r.full("direction"), r.raw("direction"), allowed);
     l.direction = v / len;
   }
   l.angular_diameter_deg = r.number("angular_diameter_deg", 0, 20, false,
@@ -265,10 +278,14 @@ void parseLight(FieldReader& r, Light& l, const ObjectSpec& o, bool named) {
       r.string("type", "\"directional\" or \"point\"", std::string("directional"));
   if (type == "directional") {
     l.kind = Light::Kind::Directional;
-    parseDirectional(r, l);
+    parseDirectional(r, l, o.surface);
     r.rejectUnknown(named ? "name, type, direction, angular_diameter_deg"
                           : "type, direction, angular_diameter_deg");
   } else if (type == "point") {
+    if (o.surface == Surface::Mirror)
+      r.fail(
+          r.full("type"), type,
+          "\"directional\": a mirror (object.mode \"mirror\") is designed for directional light");
     l.kind = Light::Kind::Point;
     parsePoint(r, l, o);
     r.rejectUnknown(named ? "name, type, position, diameter" : "type, position, diameter");
@@ -283,6 +300,7 @@ void parseLights(FieldReader& top, Scene& scene, const std::string& source) {
   if (top.has("light") && top.has("lights"))
     top.fail("lights", top.raw("lights"), "either \"light\" (one light) or \"lights\", not both");
   scene.lights.assign(1, Light{});
+  if (scene.object.surface == Surface::Mirror) scene.lights[0].direction = {0, 0, -1};
   if (top.has("light")) {
     FieldReader r(top.raw("light"), "light", source);
     parseLight(r, scene.lights[0], scene.object, false);
@@ -564,7 +582,8 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                  {"ior", o.ior},
                  {"max_tilt_deg", o.max_tilt_deg},
                  {"min_thickness", o.min_thickness},
-                 {"heights", o.heights}};
+                 {"heights", o.heights},
+                 {"mode", surfaceName(o.surface)}};
   const bool listed = s.lights.size() > 1 || !s.lights[0].name.empty();
   if (listed) {
     j["lights"] = json::array();

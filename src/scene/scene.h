@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/vec.h"
+#include "optics/interaction.h"
 #include "optics/light.h"
 #include "scene/settings.h"
 
@@ -23,6 +24,9 @@ struct ObjectSpec {
   double max_tilt_deg = 30;  ///< largest facet tilt from the z axis, degrees
   double min_thickness = 1;  ///< mm, thinnest the solid may be anywhere
   std::string heights = "integrated";  ///< facet heights: "equal" (the seed's) or "integrated"
+  /// "refract": a transparent slab lit through its flat back face; "mirror": the faceted front
+  /// is a mirror lit from the front (the light travels towards -z).
+  Surface surface = Surface::Refract;
 
   double cellWidth() const { return width / nx; }
   double cellHeight() const { return height / ny; }

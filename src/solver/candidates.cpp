@@ -11,8 +11,14 @@
 
 namespace caustica {
 
-double requiredTiltDeg(const Vec3& d_in, const Vec3& d_out, double ior, double* transmission) {
-  const Vec3 n = facetNormalFor(d_in, d_out, ior, 1.0);  // points out of the glass
+double requiredTiltDeg(Surface s, const Vec3& d_in, const Vec3& d_out, double ior,
+                       double* transmission) {
+  const Vec3 n = facetNormal(s, d_in, d_out, ior);  // facing the receivers
+  if (s == Surface::Mirror) {
+    if (!(n.z > 0) || dot(d_in, n) >= 0 || dot(d_out, n) <= 0) return -1;
+    if (transmission) *transmission = 1.0;
+    return std::acos(std::clamp(n.z, -1.0, 1.0)) * 180.0 / M_PI;
+  }
   if (!(n.z > 0) || dot(d_in, n) <= 0 || dot(d_out, n) <= 0) return -1;
   // Check the refraction really produces d_out (it does unless the exit is past critical).
   auto t = refract(d_in, -n, ior, 1.0);
@@ -21,12 +27,12 @@ double requiredTiltDeg(const Vec3& d_in, const Vec3& d_out, double ior, double* 
   return std::acos(std::clamp(n.z, -1.0, 1.0)) * 180.0 / M_PI;
 }
 
-double feasibleDeflectionRadius(const Vec3& d_in, const Vec3& d_air, double ior,
+double feasibleDeflectionRadius(Surface s, const Vec3& d_in, const Vec3& d_air, double ior,
                                 double max_tilt_deg) {
   const double tx = d_air.x / d_air.z, ty = d_air.y / d_air.z;
   auto ok = [&](double r, double a) {
     const Vec3 d = normalize(Vec3{tx + r * std::cos(a), ty + r * std::sin(a), 1.0});
-    const double tilt = requiredTiltDeg(d_in, d, ior, nullptr);
+    const double tilt = requiredTiltDeg(s, d_in, d, ior, nullptr);
     return tilt >= 0 && tilt <= max_tilt_deg;
   };
   double radius = 1e300;
@@ -61,7 +67,8 @@ std::vector<double> reachableFraction(const Scene& scene, const std::vector<Rece
         const double y =
             -0.5 * o.height + (j + 0.5) * o.cellHeight() + dist * c.d_air.y / c.d_air.z;
         x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
-        radius = std::min(radius, feasibleDeflectionRadius(c.d_in, c.d_air, o.ior, o.max_tilt_deg));
+        radius = std::min(
+            radius, feasibleDeflectionRadius(o.surface, c.d_in, c.d_air, o.ior, o.max_tilt_deg));
       }
     const double reach = dist * radius;
     size_t ok = 0;
@@ -81,7 +88,7 @@ DirectionGrid buildCandidates(const Scene& scene, const std::vector<Receiver>& r
                               size_t max_candidates) {
   const ObjectSpec& o = scene.object;
   DirectionGrid g;
-  g.d_in = directionInGlass(scene.designLight().incidentAt(0, 0), o.ior);
+  g.d_in = lightAtFront(o.surface, scene.designLight().incidentAt(0, 0), o.ior);
   double step = 1e300;
   double ulo = 1e300, uhi = -1e300, vlo = 1e300, vhi = -1e300;
   for (const Receiver& r : receivers) {
@@ -95,7 +102,8 @@ DirectionGrid buildCandidates(const Scene& scene, const std::vector<Receiver>& r
   // Never wider than the steepest deflection any facet allows.
   const double tilt = o.max_tilt_deg * M_PI / 180.0;
   const double sin_out = std::min(1.0, o.ior * std::sin(tilt));
-  const double max_angle = std::asin(std::hypot(g.d_in.x, g.d_in.y)) + std::asin(sin_out) - tilt;
+  const double bend = o.surface == Surface::Mirror ? 2 * tilt : std::asin(sin_out) - tilt;
+  const double max_angle = std::asin(std::hypot(g.d_in.x, g.d_in.y)) + bend;
   const double reach = std::tan(std::min(max_angle, 89.0 * M_PI / 180.0));
   ulo = std::max(ulo, -reach);
   uhi = std::min(uhi, reach);
@@ -121,7 +129,7 @@ DirectionGrid buildCandidates(const Scene& scene, const std::vector<Receiver>& r
   tbb::parallel_for(0, g.nv, [&](int j) {
     for (int i = 0; i < g.nu; ++i) {
       double t = 0;
-      const double tilt_deg = requiredTiltDeg(g.d_in, g.direction(i, j), o.ior, &t);
+      const double tilt_deg = requiredTiltDeg(o.surface, g.d_in, g.direction(i, j), o.ior, &t);
       if (tilt_deg >= 0 && tilt_deg <= o.max_tilt_deg) {
         g.feasible[g.index(i, j)] = 1;
         g.transmission[g.index(i, j)] = float(t);

@@ -29,15 +29,17 @@ struct DirectionGrid {
 DirectionGrid buildCandidates(const Scene& scene, const std::vector<Receiver>& receivers,
                               size_t max_candidates = 64u << 20);
 
-/// The required facet tilt (degrees) for refracting `d_in` into `d_out` at index `ior`, or a
-/// negative value when no facet can (the exit would need total internal reflection).
-double requiredTiltDeg(const Vec3& d_in, const Vec3& d_out, double ior, double* transmission);
+/// The required facet tilt (degrees) for refracting `d_in` into `d_out` at index `ior` (or
+/// reflecting it, at a mirror), or a negative value when no facet can (the exit would need
+/// total internal reflection, or the mirror would face away).
+double requiredTiltDeg(Surface s, const Vec3& d_in, const Vec3& d_out, double ior,
+                       double* transmission);
 
 /// The largest r such that every direction t_0 + r (cos a, sin a), in (u, v) = (d_x/d_z,
 /// d_y/d_z) around t_0 of `d_air` (what a flat facet lets out: the light's own direction), can
 /// be produced from `d_in` (the light inside the glass): tilt within `max_tilt_deg`, no total
 /// internal reflection (64 angles, bisection, 0.5% margin).
-double feasibleDeflectionRadius(const Vec3& d_in, const Vec3& d_air, double ior,
+double feasibleDeflectionRadius(Surface s, const Vec3& d_in, const Vec3& d_air, double ior,
                                 double max_tilt_deg);
 
 /// Per receiver: the fraction of its rectangle's pixels that some cell can throw light onto

@@ -41,8 +41,7 @@ std::vector<Image> fastModel(const FacetField& f, const std::vector<const Illumi
     for (size_t c = 0; c < n; ++c) {
       const int i = int(c % f.nx), j = int(c / f.nx);
       const Vec3 nrm = normalize(Vec3{-f.a[c], -f.b[c], 1.0});
-      const Vec3& d_in = il.cells[c].d_in;
-      const auto d = refract(d_in, -nrm, ior, 1.0);
+      const auto d = il.leave(c, nrm);
       if (!d || !(d->z > 0)) continue;
       const double dist = r.z - f.z0[c];
       const double px = f.xCenter(i) + dist * d->x / d->z, py = f.yCenter(j) + dist * d->y / d->z;
@@ -53,7 +52,7 @@ std::vector<Image> fastModel(const FacetField& f, const std::vector<const Illumi
       int fx, fy;
       overlaps(c0, c1, r.res_x, fx, wx);
       overlaps(r0, r1, r.res_y, fy, wy);
-      const double flux = (1.0 - fresnelReflectance(d_in, -nrm, ior, 1.0)) * il.cells[c].share;
+      const double flux = il.leavingShare(c, nrm) * il.cells[c].share;
       for (size_t b = 0; b < wy.size(); ++b)
         for (size_t a = 0; a < wx.size(); ++a)
           acc[size_t(fy + b) * r.res_x + fx + a] += flux * wx[a] * wy[b];

@@ -115,12 +115,13 @@ CellFrames cellFrames(const Scene& scene) {
   // The radius varies smoothly over the cells (it does not vary under parallel light): the
   // smallest over the corners, the edges' midpoints and the centre is used for every cell.
   f.radius = 1e300;
-  for (int a : {0, 1, 2})
-    for (int b : {0, 1, 2}) {
+  const int samples = scene.designLight().kind == Light::Kind::Directional ? 1 : 3;
+  for (int a = 0; a < samples; ++a)
+    for (int b = 0; b < samples; ++b) {
       const size_t c = size_t((o.ny - 1) * b / 2) * o.nx + size_t((o.nx - 1) * a / 2);
-      f.radius = std::min(f.radius, feasibleDeflectionRadius(il.cells[c].d_in, il.cells[c].d_air,
-                                                             o.ior, o.max_tilt_deg));
-      if (scene.designLight().kind == Light::Kind::Directional) break;
+      f.radius =
+          std::min(f.radius, feasibleDeflectionRadius(o.surface, il.cells[c].d_in,
+                                                      il.cells[c].d_air, o.ior, o.max_tilt_deg));
     }
   return f;
 }
@@ -138,9 +139,8 @@ void directionOf(const std::vector<double>& s, size_t c, const CellFrames& f, do
 /// The exit direction (u, v) that cell c's facet, aimed to turn the design light into t,
 /// gives light `l`; false when that light meets it past the critical angle.
 bool exitFor(const CellFrames& f, size_t l, size_t c, double tx, double ty, double& u, double& v) {
-  const Vec3 n =
-      facetNormalFor(f.lights[f.design].cells[c].d_in, normalize(Vec3{tx, ty, 1.0}), f.ior, 1.0);
-  const auto out = refract(f.lights[l].cells[c].d_in, -n, f.ior, 1.0);
+  const Vec3 n = f.lights[f.design].normalFor(c, normalize(Vec3{tx, ty, 1.0}));
+  const auto out = f.lights[l].leave(c, n);
   if (!out || !(out->z > 1e-6)) return false;
   u = out->x / out->z;
   v = out->y / out->z;
@@ -733,6 +733,7 @@ SolverEntry lbfgsSolverEntry() {
   e.solve = solveWithLbfgs;
   e.lights = {Light::Kind::Directional, Light::Kind::Point};
   e.several_lights = true;
+  e.surfaces = {Surface::Refract, Surface::Mirror};
   e.source_size = true;
   e.bench_variant = "+place";
   e.bench_variant_scene = R"({"solver": {"placement": {}}})";

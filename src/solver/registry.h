@@ -30,6 +30,8 @@ struct SolverEntry {
   std::vector<Light::Kind> lights = {Light::Kind::Directional};
   /// It designs one object for several lights, each lighting its own patterns.
   bool several_lights = false;
+  /// What the front may do to the light (object.mode) in the designs it makes.
+  std::vector<Surface> surfaces = {Surface::Refract};
   /// It models an extended source's blur (otherwise the design warns that it ignores it).
   bool source_size = false;
 };

@@ -47,6 +47,7 @@ struct Accum {
   std::vector<std::vector<Quanta>> half;  ///< render of the odd-numbered samples of every cell
   bool odd = false;                       ///< the path being traced is an odd-numbered sample
   Quanta sent = 0;  ///< flux launched (rays carry the light's weight at their source sample)
+  Quanta absorbed = 0;
   Quanta missed = 0, reflected_back = 0, forward = 0, trapped = 0, negligible = 0, lost = 0;
   Quanta wall_hits = 0;
   std::vector<Quanta> landed;
@@ -59,9 +60,10 @@ struct TracerMesh {
   RTCScene scene = nullptr;
   std::vector<Vec3> verts;
   std::vector<std::array<uint32_t, 3>> tris;
-  std::vector<Vec3> normals;  ///< unit, from the winding (outward for an outward mesh)
-  std::vector<double> err;    ///< per triangle: bound on a hit point's float rounding, mm
-  std::vector<uint8_t> wall;  ///< per triangle: an interior wall between facets
+  std::vector<Vec3> normals;    ///< unit, from the winding (outward for an outward mesh)
+  std::vector<double> err;      ///< per triangle: bound on a hit point's float rounding, mm
+  std::vector<uint8_t> wall;    ///< per triangle: an interior wall between facets
+  std::vector<uint8_t> mirror;  ///< per triangle: part of the faceted front (front or wall)
 };
 
 }  // namespace
@@ -121,7 +123,11 @@ Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
   // Interior walls between facets, as the solid's builder tagged them (or read from the shape).
   const std::vector<Face> kinds = faceKinds(mesh);
   m.wall.assign(m.tris.size(), 0);
-  for (size_t t = 0; t < m.tris.size(); ++t) m.wall[t] = kinds[t] == Face::Wall;
+  m.mirror.assign(m.tris.size(), 0);
+  for (size_t t = 0; t < m.tris.size(); ++t) {
+    m.wall[t] = kinds[t] == Face::Wall;
+    m.mirror[t] = kinds[t] == Face::Wall || kinds[t] == Face::Front;
+  }
   rtcCommitGeometry(geom);
   rtcAttachGeometry(m.scene, geom);
   rtcReleaseGeometry(geom);
@@ -222,7 +228,10 @@ class PathTracer {
     qmin_ = static_cast<Quanta>(std::ceil(opts.min_flux * double(q0_)));
     // Start every ray on a plane just below the mesh, on the line through its aperture point.
     const double margin = std::max(1e-3, 1e-4 * std::max(1.0, bounds.magnitude()));
-    z_start_ = bounds.lo.z - margin;
+    mirror_ = opts.surface == Surface::Mirror;
+    // A mirror is lit from above: the aperture is the plane through the top of the mesh.
+    z_aperture_ = mirror_ ? bounds.hi.z : 0.0;
+    z_start_ = mirror_ ? bounds.hi.z + margin : bounds.lo.z - margin;
   }
 
   TraceResult run() const {
@@ -279,7 +288,8 @@ class PathTracer {
       for (size_t si = 0; si < pts.size(); ++si) {
         const Vec2& s = pts[si];
         acc.odd = si % 2 == 1;
-        // Aperture point on z = 0; cell (0, 0) at (-width/2, -height/2).
+        // Aperture point on z = 0 (a mirror's: on the plane over its top); cell (0, 0) at
+        // (-width/2, -height/2).
         const double x = -0.5 * opts_.width + (ix + s.x) * cw;
         const double y = -0.5 * opts_.height + (iy + s.y) * ch;
         const Light::Ray ray = extended ? opts_.light.sampleAt(x, y, source[si].x, source[si].y)
@@ -287,11 +297,11 @@ class PathTracer {
         const Quanta q =
             ray.weight == 1.0 ? q0_ : static_cast<Quanta>(std::llround(double(q0_) * ray.weight));
         acc.sent += q;
-        const Vec3 d =
-            opts_.start_inside ? directionInGlass(ray.direction, opts_.ior) : ray.direction;
-        const double back = (z_start_ - 0.0) / d.z;
+        const bool in_glass = opts_.start_inside && !mirror_;
+        const Vec3 d = in_glass ? directionInGlass(ray.direction, opts_.ior) : ray.direction;
+        const double back = (z_start_ - z_aperture_) / d.z;
         const Vec3 o{x + back * d.x, y + back * d.y, z_start_};
-        tracePath(acc, ctx, {o, d, q, 0, opts_.start_inside, UINT32_MAX});
+        tracePath(acc, ctx, {o, d, q, 0, in_glass, UINT32_MAX});
       }
     }
   }
@@ -354,6 +364,20 @@ class PathTracer {
     if (t) push(*t, qt, false, entering);
   }
 
+  /// A mirror's front and walls reflect all of the light; its back and sides absorb it.
+  void mirrorBounce(Accum& acc, const Branch& b, uint32_t prim, double u, double v) const {
+    if (!m_.mirror[prim]) {
+      acc.absorbed += b.q;
+      return;
+    }
+    const auto& tri = m_.tris[prim];
+    const Vec3 p = m_.verts[tri[0]] * (1 - u - v) + m_.verts[tri[1]] * u + m_.verts[tri[2]] * v;
+    const Vec3& n = m_.normals[prim];
+    const Vec3 nf = dot(b.d, n) < 0 ? n : -n;  // faces the incoming side
+    acc.stack.push_back(
+        {p + nf * m_.err[prim], normalize(reflect(b.d, nf)), b.q, b.depth + 1, false, prim});
+  }
+
   void tracePath(Accum& acc, RTCIntersectContext& ctx, const Branch& start) const {
     acc.stack.clear();
     acc.stack.push_back(start);
@@ -375,7 +399,10 @@ class PathTracer {
         acc.trapped += b.q;
         continue;
       }
-      split(acc, b, prim, rh.hit.u, rh.hit.v);
+      if (mirror_)
+        mirrorBounce(acc, b, prim, rh.hit.u, rh.hit.v);
+      else
+        split(acc, b, prim, rh.hit.u, rh.hit.v);
     }
   }
 
@@ -393,6 +420,7 @@ class PathTracer {
     total.trapped += a.trapped;
     total.negligible += a.negligible;
     total.lost += a.lost;
+    total.absorbed += a.absorbed;
     total.wall_hits += a.wall_hits;
     total.segments += a.segments;
     total.self_hits += a.self_hits;
@@ -428,6 +456,7 @@ class PathTracer {
     fb.trapped = double(total.trapped) / qtot;
     fb.negligible = double(total.negligible) / qtot;
     fb.lost_in_glass = double(total.lost) / qtot;
+    fb.absorbed = double(total.absorbed) / qtot;
     fb.wall_hits = double(total.wall_hits) / qtot;
     res.paths = nrays_;
     res.segments = total.segments;
@@ -443,7 +472,8 @@ class PathTracer {
   int64_t ncells_ = 0;
   uint64_t nrays_ = 0;
   Quanta q0_ = 0, qmin_ = 0;
-  double z_start_ = 0;
+  double z_start_ = 0, z_aperture_ = 0;
+  bool mirror_ = false;
 };
 
 }  // namespace

@@ -10,22 +10,27 @@
 
 #include "core/mesh.h"
 #include "image/image.h"
+#include "optics/interaction.h"
 #include "optics/light.h"
 #include "scene/receiver.h"
 
 namespace caustica {
 
 struct TraceOptions {
-  int rays_per_cell = 16;        ///< stratified samples per aperture cell
-  int max_depth = 12;            ///< interfaces a path may cross before its flux counts as trapped
-  uint64_t seed = 1;             ///< jitter seed; results do not depend on the thread count
-  double min_flux = 1e-6;        ///< branches below this fraction of a ray's flux stop (negligible)
-  double ior = 1.49;             ///< the mesh's refractive index (outside is air, 1.0)
-  Light light;                   ///< every ray is launched through light.sampleAt
+  int rays_per_cell = 16;  ///< stratified samples per aperture cell
+  int max_depth = 12;      ///< interfaces a path may cross before its flux counts as trapped
+  uint64_t seed = 1;       ///< jitter seed; results do not depend on the thread count
+  double min_flux = 1e-6;  ///< branches below this fraction of a ray's flux stop (negligible)
+  double ior = 1.49;       ///< the mesh's refractive index (outside is air, 1.0)
+  Light light;             ///< every ray is launched through light.sampleAt
+  /// Refract: the mesh is glass, lit through its back. Mirror: the light comes from above
+  /// (travelling towards -z) and every front and wall triangle reflects it all; the other
+  /// triangles (back, sides) absorb what meets them.
+  Surface surface = Surface::Refract;
   double width = 0, height = 0;  ///< mm, the aperture, centred on the z axis
   int nx = 1, ny = 1;            ///< aperture cells
   /// Rays start inside the glass (travelling along the light refracted by the flat back face),
-  /// just below the mesh: for tracing an open sheet of facets on its own.
+  /// just below the mesh: for tracing an open sheet of facets on its own (refraction only).
   bool start_inside = false;
   bool context = true;  ///< also gather a wider image (3x) around every rectangle
   /// Called now and then with the fraction of cells done (from any thread, one call at a time).
@@ -42,6 +47,7 @@ struct FluxBudget {
   double trapped = 0;         ///< still bouncing at max_depth
   double negligible = 0;      ///< branches dropped under min_flux
   double lost_in_glass = 0;   ///< left an open mesh from the inside (facet-only tracing)
+  double absorbed = 0;        ///< mirror: met a triangle that is not the mirror (back, sides)
   /// Flux of the branches that met an interior wall: a vertical triangle not on the mesh's
   /// outer sides (each meeting counts; a measure of the light the walls disturb).
   double wall_hits = 0;

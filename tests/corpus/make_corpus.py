@@ -83,6 +83,9 @@ write("scenes/negative_diameter.json",
 two_lights = [{"name": "a"}, {"name": "b", "type": "point", "position": [0, 0, -200]}]
 write("scenes/pattern_without_light.json", scene(lights=two_lights))
 write("scenes/unknown_light.json", scene(lights=two_lights, patterns__0__light="lamp"))
+write("scenes/mirror_lit_from_behind.json",
+      scene(object__mode="mirror", light={"direction": [0, 0, 1]}))
+write("scenes/mirror_joint_pmf.json", scene(object__mode="mirror", solver={"name": "joint-pmf"}))
 write("scenes/point_light_joint_pmf.json",
       scene(light={"type": "point", "position": [0, 0, -300]}, solver={"name": "joint-pmf"}))
 

@@ -73,6 +73,20 @@ TEST(Scene, PointLightSunAndSeveralLightsParseAndRoundTrip) {
   EXPECT_EQ(again.lights[1].name, "lamp");
 }
 
+TEST(Scene, MirrorIsLitFromTheFrontByDefault) {
+  auto j = goodScene();
+  j["object"]["mode"] = "mirror";
+  Scene s = parse(j);
+  EXPECT_EQ(s.object.surface, Surface::Mirror);
+  EXPECT_EQ(s.lights[0].direction, (Vec3{0, 0, -1}));
+  j["light"] = {{"direction", {0.3, 0, -1}}};
+  s = parse(j);
+  EXPECT_LT(s.lights[0].direction.z, 0);
+  const Scene again = parseScene(sceneToJson(s, "/base"), "again.json", "/base", solverCatalog());
+  EXPECT_EQ(again.object.surface, Surface::Mirror);
+  EXPECT_NEAR(again.lights[0].direction.x, s.lights[0].direction.x, 1e-15);
+}
+
 TEST(Scene, ReceiverMappingShowsTheImageUprightToAViewerFacingIt) {
   // Facing +z with +y up, the viewer's right is -x: column 0 is at +x, row 0 at +y.
   Receiver r;
@@ -233,6 +247,20 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"pattern naming a light of the one-light form",
                 [](auto& j) { j["patterns"][0]["light"] = "sun"; },
                 "patterns[0].light: \"sun\" is not allowed: nothing (the scene has one light"},
+        BadCase{"unknown mode", [](auto& j) { j["object"]["mode"] = "glass"; },
+                "object.mode: \"glass\" is not allowed: \"refract\" or \"mirror\""},
+        BadCase{"mirror lit from behind",
+                [](auto& j) {
+                  j["object"]["mode"] = "mirror";
+                  j["light"] = {{"direction", {0, 0, 1}}};
+                },
+                "light.direction: [0,0,1] is not allowed: [x, y, z] with z < 0: a mirror"},
+        BadCase{"mirror under a point light",
+                [](auto& j) {
+                  j["object"]["mode"] = "mirror";
+                  j["light"] = {{"type", "point"}, {"position", {0, 0, 300}}};
+                },
+                "light.type: \"point\" is not allowed: \"directional\": a mirror"},
         BadCase{"no lights",
                 [](auto& j) { j["lights"] = nlohmann::json::array(); },
                 "lights: [] is not allowed: a list of 1 to 16 lights"},

@@ -8,6 +8,7 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "geometry/facets.h"
+#include "geometry/solid.h"
 #include "metrics/metrics.h"
 #include "optics/optics.h"
 #include "solver/pillbox.h"
@@ -39,7 +40,8 @@ TraceOptions options(double w, double h, int n, int spp) {
 }
 
 double budgetGap(const FluxBudget& b) {
-  return b.entered - (b.reflected_back + b.forward + b.trapped + b.negligible + b.lost_in_glass);
+  return b.entered -
+         (b.reflected_back + b.forward + b.trapped + b.negligible + b.lost_in_glass + b.absorbed);
 }
 
 TEST(Tracer, FlatSlabTransmitsTheTwoInterfaceFresnelFraction) {
@@ -198,6 +200,59 @@ TEST(Tracer, DiscSourceBlursThePrismSpotByTheSourcesImage) {
   EXPECT_LT(e, 0.08);
   // Without the blur the spot is far off: the test can tell.
   EXPECT_GT(relL2(traced, unitSum(spot)), 0.3);
+}
+
+// A mirror: the light comes down onto the tilted top and leaves along the reflection law,
+// (0, 0, -1) turned into (-sin 2a, 0, cos 2a), all of it (an ideal mirror).
+TEST(Tracer, TiltedMirrorPutsItsSpotWhereTheReflectionLawSays) {
+  for (double alpha_deg : {4.0, 10.0, 17.0}) {
+    const double alpha = alpha_deg * M_PI / 180, t = 10, dist = 200;
+    Tracer tracer(makeBox(20, 20, t, std::tan(alpha)));
+    TraceOptions o = options(20, 20, 32, 4);
+    o.surface = Surface::Mirror;
+    o.light.direction = {0, 0, -1};
+    const Receiver r = square("spot", t + dist, 400, 800);
+    const TraceResult res = tracer.trace({r}, o);
+    const Image& img = res.renders[0];
+    double sum = 0, sx = 0;
+    for (int y = 0; y < img.height; ++y)
+      for (int x = 0; x < img.width; ++x) {
+        double wx, wy;
+        r.toWorld(x + 0.5, y + 0.5, wx, wy);
+        sum += img.at(x, y);
+        sx += img.at(x, y) * wx;
+      }
+    EXPECT_NEAR(sum, 1.0, 1e-6) << "an ideal mirror reflects everything";
+    EXPECT_NEAR(sx / sum, -dist * std::tan(2 * alpha), 2e-3 * dist) << alpha_deg;
+    EXPECT_EQ(res.budget.absorbed, 0.0);
+    EXPECT_NEAR(budgetGap(res.budget), 0.0, 1e-12);
+  }
+}
+
+// A step in a mirror: light travelling towards -x down onto a block whose right half is
+// h lower meets the step's wall directly over a strip h tan(theta) wide, and the light the
+// low half reflects within h tan(theta) of the step meets it on the way up: 2 h tan(theta) / W
+// of the light. Travelling towards +x, the light never meets the wall (it faces away).
+TEST(Tracer, MirrorStepShadesItsNeighbourAsGeometrySays) {
+  const double w = 20, h = 2, tan_theta = 0.4;
+  FacetField f;
+  f.nx = 2;
+  f.ny = 1;
+  f.width = w;
+  f.height = w;
+  f.z0 = {6, 6 - h};
+  f.a = {0, 0};
+  f.b = {0, 0};
+  Tracer tracer(buildSolid(f));
+  for (double sign : {-1.0, 1.0}) {
+    TraceOptions o = options(w, w, 64, 16);
+    o.surface = Surface::Mirror;
+    o.light.direction = normalize(Vec3{sign * tan_theta, 0, -1});
+    const TraceResult res = tracer.trace({square("far", 300, 2000, 16)}, o);
+    const double expected = sign < 0 ? 2 * h * tan_theta / w : 0.0;
+    EXPECT_NEAR(res.budget.wall_hits, expected, 0.01) << "travelling " << sign;
+    EXPECT_NEAR(budgetGap(res.budget), 0.0, 1e-9);
+  }
 }
 
 TEST(Tracer, NoLightLeavesTheTopPastTheCriticalAngle) {

@@ -1,0 +1,53 @@
+// What the faceted front face does to the light: it refracts (a transparent slab lit from
+// behind, the light leaving through the facets) or reflects (a mirror lit from the front).
+// The solvers, the facet builder and the fast model meet the front only through these
+// functions; the tracer has its own exact version of both (trace/tracer.cpp, PathTracer::split).
+#pragma once
+
+#include <cmath>
+#include <optional>
+#include <string>
+
+#include "optics/optics.h"
+
+namespace caustica {
+
+enum class Surface { Refract, Mirror };
+
+inline std::string surfaceName(Surface s) { return s == Surface::Refract ? "refract" : "mirror"; }
+
+/// The unit facet normal (its +z side facing the receivers) that turns `d_in` (the light
+/// meeting the front: inside the glass when refracting, in air when reflecting) into `d_out`
+/// (in air, towards +z).
+inline Vec3 facetNormal(Surface s, const Vec3& d_in, const Vec3& d_out, double ior) {
+  if (s == Surface::Mirror) return normalize(d_out - d_in);  // the bisector of the two
+  return facetNormalFor(d_in, d_out, ior, 1.0);
+}
+
+/// The direction `d_in` leaves a facet of unit normal `n` (+z side up) in: refracted out of the
+/// glass, or reflected; empty where no light leaves (total internal reflection).
+inline std::optional<Vec3> leaving(Surface s, const Vec3& d_in, const Vec3& n, double ior) {
+  if (s == Surface::Mirror) return reflect(d_in, n);
+  return refract(d_in, -n, ior, 1.0);
+}
+
+/// The fraction of the flux that leaves along `leaving`: Fresnel's transmittance out of the
+/// glass, or the mirror's reflectance (an ideal mirror: 1).
+inline double leavingFraction(Surface s, const Vec3& d_in, const Vec3& n, double ior) {
+  if (s == Surface::Mirror) return 1.0;
+  return 1.0 - fresnelReflectance(d_in, -n, ior, 1.0);
+}
+
+/// What a flat facet (normal +z) sends out: the light itself when refracting (the slab only
+/// shifts it), its mirror image when reflecting. `d` is the light in air before the object.
+inline Vec3 flatFacetOut(Surface s, const Vec3& d) {
+  return s == Surface::Mirror ? Vec3{d.x, d.y, -d.z} : d;
+}
+
+/// The light meeting the front face, for light `d` in air before the object: refracted by the
+/// flat back face into the glass, or unchanged (a mirror is lit directly).
+inline Vec3 lightAtFront(Surface s, const Vec3& d, double ior) {
+  return s == Surface::Mirror ? d : directionInGlass(d, ior);
+}
+
+}  // namespace caustica
