@@ -34,7 +34,7 @@ caustica_library(trace
   DEPENDS caustica_image TBB::tbb PRIVATE embree)
 # CGAL (and its -frounding-math) stays in its own small library, away from the hot code.
 caustica_library(geometry_check
-  SOURCES geometry/cgal_validate.cpp
+  SOURCES geometry/cgal_validate.cpp geometry/outline_clip.cpp
   DEPENDS caustica_core PRIVATE CGAL::CGAL CGAL::TBB_support)
 caustica_library(geometry
   SOURCES geometry/facets.cpp geometry/solid.cpp geometry/heights.cpp

@@ -16,7 +16,7 @@ set(CAUSTICA_TESTS
   solver/test_solver solver/test_lbfgs solver/test_optimize geometry/test_solid
   geometry/test_heights export/test_export report/test_report smooth/test_smooth
   cli/test_cli cli/test_corpus cli/test_stability cli/test_bench cli/test_qr cli/test_lights
-  cli/test_mirror)
+  cli/test_mirror cli/test_outline)
 foreach(path ${CAUSTICA_TESTS})
   get_filename_component(name ${path} NAME)
   add_executable(${name} ${path}.cpp)

@@ -163,7 +163,7 @@ void writeGreyPng(const std::string& path, const Image& img) {
 
 std::vector<std::string> exampleNames() {
   return {"default", "single", "four-bars", "rotating-star", "similar", "text",
-          "qr",      "lamp",   "sun"};
+          "qr",      "lamp",   "sun",       "mirror",        "disc"};
 }
 
 std::string writeExample(const std::string& name, const std::string& dir) {
@@ -228,6 +228,13 @@ std::string writeExample(const std::string& name, const std::string& dir) {
     return writeScene(
         dir, window, {{"star", star(5, 0.9, 0.4, 0.0), 150.0}}, 80.0, 128, trace,
         {{"type", "directional"}, {"direction", {0, 0, 1}}, {"angular_diameter_deg", 0.53}});
+  }
+  if (name == "disc") {
+    // The default ring and star from a round object (the circle inscribed in 40 x 40 mm).
+    nlohmann::json disc = object;
+    disc["outline"] = {{"type", "circle"}};
+    return writeScene(dir, disc, {{"ring", ring, 150.0}, {"star", star(5, 0.9, 0.4, 0.0), 300.0}},
+                      40.0, 128, trace);
   }
   if (name == "mirror") {
     // A polished front lit from the side (17 degrees off the axis, from -x): the screen at

@@ -7,6 +7,7 @@
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -160,13 +161,15 @@ TriMesh read3mf(const std::string& path) {
   return out;
 }
 
-HeightmapInfo writeHeightmap(const std::string& base, const FacetField& f, int spc) {
+HeightmapInfo writeHeightmap(const std::string& base, const FacetField& f, int spc,
+                             const std::function<bool(double, double)>& inside) {
   HeightmapInfo info;
   const double pitch = std::min(f.dx(), f.dy()) / spc;
   info.width = std::max(1, int(std::lround(f.width / pitch)));
   info.height = std::max(1, int(std::lround(f.height / pitch)));
   info.pixel_mm = pitch;
   Image z(info.width, info.height);
+  std::vector<float> mask(size_t(info.width) * info.height, 1.f);
   info.z_min_mm = 1e300;
   info.z_max_mm = -1e300;
   for (int r = 0; r < info.height; ++r)
@@ -176,6 +179,10 @@ HeightmapInfo writeHeightmap(const std::string& base, const FacetField& f, int s
       const double y = 0.5 * f.height - (r + 0.5) * f.height / info.height;
       const int i = std::clamp(int((x + 0.5 * f.width) / f.dx()), 0, f.nx - 1);
       const int j = std::clamp(int((y + 0.5 * f.height) / f.dy()), 0, f.ny - 1);
+      if (inside && !inside(x, y)) {
+        mask[size_t(r) * info.width + c] = 0.f;
+        continue;  // z = 0: no material outside the outline
+      }
       const double h = f.zAt(size_t(j) * f.nx + i, x, y);
       z.at(c, r) = float(h);
       info.z_min_mm = std::min(info.z_min_mm, h);
@@ -184,12 +191,18 @@ HeightmapInfo writeHeightmap(const std::string& base, const FacetField& f, int s
   writeExr(base + ".exr", z);
   const double span = std::max(info.z_max_mm - info.z_min_mm, 1e-12);
   std::vector<float> grey(z.pixels.size());
-  for (size_t k = 0; k < grey.size(); ++k) grey[k] = float((z.pixels[k] - info.z_min_mm) / span);
+  for (size_t k = 0; k < grey.size(); ++k)
+    grey[k] = mask[k] > 0 ? float((z.pixels[k] - info.z_min_mm) / span) : 0.f;
   writePngGrey16(base + ".png", info.width, info.height, grey);
+  if (inside) writePngGrey16(base + "_mask.png", info.width, info.height, mask);
   const nlohmann::json j = {
       {"units", "mm"},
       {"png", "16-bit grey: z = z_min_mm + value / 65535 * (z_max_mm - z_min_mm)"},
       {"exr", "float: z in mm"},
+      {"mask", inside ? nlohmann::json(std::filesystem::path(base).filename().string() +
+                                       "_mask.png: white where the object is "
+                                       "(its outline); outside it the png and exr hold 0")
+                      : nlohmann::json(nullptr)},
       {"z_min_mm", info.z_min_mm},
       {"z_max_mm", info.z_max_mm},
       {"pixel_mm", info.pixel_mm},

@@ -60,8 +60,11 @@ struct HeightmapInfo {
 
 /// Writes `base`.png (16-bit grey: 0 = z_min, 65535 = z_max), `base`.exr (float, z in mm) and
 /// `base`.json (scale and frame) for the facets' front surface seen from above (+z looking
-/// down: image right = +x, image up = +y), `samples_per_cell` pixels per cell side.
+/// down: image right = +x, image up = +y), `samples_per_cell` pixels per cell side. With
+/// `inside` (the object's outline), pixels outside it are 0 (no material) and `base`_mask.png
+/// is white where the object is.
 HeightmapInfo writeHeightmap(const std::string& base, const FacetField& facets,
-                             int samples_per_cell);
+                             int samples_per_cell,
+                             const std::function<bool(double, double)>& inside = {});
 
 }  // namespace caustica

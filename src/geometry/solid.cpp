@@ -12,10 +12,12 @@
 #include "geometry/solid.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <map>
 
 #include "core/error.h"
+#include "geometry/outline_clip.h"
 
 namespace caustica {
 namespace {
@@ -474,6 +476,62 @@ TriMesh buildSolid(const FacetField& facets, const SolidOptions& opts, SolidStat
   CAUSTICA_CHECK(facets.nx > 0 && facets.ny > 0, "empty facet field");
   SolidBuilder b(facets, opts);
   return b.build(stats);
+}
+
+namespace {
+
+/// The boundary with every vertex at least `gap` mm off the cell grid's lines, shrunk about
+/// its centroid by `shrink` (a fraction of its size).
+std::vector<Vec2> offGrid(std::vector<Vec2> b, const FacetField& f, double gap, double shrink) {
+  Vec2 c{0, 0};
+  for (const Vec2& p : b) c = {c.x + p.x / double(b.size()), c.y + p.y / double(b.size())};
+  auto nudge = [gap](double v, double origin, double step) {
+    const double e = origin + std::round((v - origin) / step) * step;
+    if (std::abs(v - e) >= gap) return v;
+    return e + (v >= e ? gap : -gap);
+  };
+  for (Vec2& p : b) {
+    p = {c.x + (p.x - c.x) * (1 - shrink), c.y + (p.y - c.y) * (1 - shrink)};
+    p = {nudge(p.x, f.xEdge(0), f.dx()), nudge(p.y, f.yEdge(0), f.dy())};
+  }
+  return b;
+}
+
+/// CGAL's check, with the seconds it took.
+MeshCheck timedCheck(const TriMesh& solid) {
+  const auto t0 = std::chrono::steady_clock::now();
+  MeshCheck c = checkMesh(solid);
+  c.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return c;
+}
+
+}  // namespace
+
+TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,
+                      MeshCheck& check) {
+  const TriMesh full = buildSolid(facets, {}, stats);
+  if (obj.outline.kind == Outline::Kind::Rectangle) {
+    TriMesh solid = full;
+    roundToFloat(solid);
+    weldExact(solid);
+    check = timedCheck(solid);
+    if (!check.validSolid())
+      throw InternalError("the closed solid failed its CGAL check (" + check.problem() +
+                          "); nothing was written");
+    return solid;
+  }
+  const std::vector<Vec2> boundary = obj.outline.boundary(obj.width, obj.height);
+  std::string problem;
+  for (int attempt = 0; attempt < 5; ++attempt) {
+    TriMesh solid = clipToOutline(full, offGrid(boundary, facets, 1e-4, 2e-5 * attempt));
+    roundToFloat(solid);
+    weldExact(solid);
+    check = timedCheck(solid);
+    if (check.validSolid()) return solid;
+    problem = check.problem();
+  }
+  throw InternalError("the solid cut to the outline failed its CGAL check (" + problem +
+                      "); nothing was written");
 }
 
 }  // namespace caustica

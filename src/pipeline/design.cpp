@@ -16,6 +16,7 @@
 #include "core/error.h"
 #include "examples/examples.h"
 #include "geometry/heights.h"
+#include "geometry/outline_clip.h"
 #include "meshio/mesh_io.h"
 #include "optics/optics.h"
 #include "pipeline/jobs.h"
@@ -99,6 +100,22 @@ void applyOverrides(const DesignOptions& opts, Scene& scene, std::ostream& log) 
     overrideSolverSetting(scene, solvers, field, value, "--" + field);
 }
 
+/// A polygon outline must be simple (CGAL decides) and overlap the object.
+void checkOutline(const Scene& scene) {
+  const ObjectSpec& o = scene.object;
+  if (o.outline.kind == Outline::Kind::Rectangle) return;
+  std::string why;
+  if (o.outline.kind == Outline::Kind::Polygon && !polygonIsSimple(o.outline.points, &why))
+    throw InputError(scene.path + ": object.outline.points: " + why);
+  double inside = 0;
+  for (int j = 0; j < o.ny; ++j)
+    for (int i = 0; i < o.nx; ++i) inside += o.insideFraction(i, j);
+  if (!(inside > 0))
+    throw InputError(scene.path +
+                     ": object.outline: it misses the object's width x height (no cell lies "
+                     "inside it)");
+}
+
 /// The scene to design (the file, or the bundled default written to DIR/scene/) and its targets.
 void prepare(const DesignOptions& opts, DesignRecord& r, std::ostream& log) {
   r.scene_path = opts.scene;
@@ -113,6 +130,7 @@ void prepare(const DesignOptions& opts, DesignRecord& r, std::ostream& log) {
   r.scene = loadScene(r.scene_path, solverCatalog());
   applyOverrides(opts, r.scene, log);
   checkMemory(r.scene);
+  checkOutline(r.scene);
   r.targets = loadTargets(r.scene);
   const ObjectSpec& obj = r.scene.object;
   log << "object " << obj.width << " x " << obj.height << " mm, " << obj.nx << " x " << obj.ny
@@ -326,24 +344,16 @@ void traceFacetSheet(DesignRecord& r, const DesignOptions& opts, std::ostream& l
 }
 
 /// The closed solid over `facets`, rounded to float32 (what the STL stores) and checked by CGAL.
-TriMesh closedSolid(const FacetField& facets, SolidStats& stats, MeshCheck& check) {
-  TriMesh solid = buildSolid(facets, {}, &stats);
-  roundToFloat(solid);
-  weldExact(solid);
-  const auto t0 = Clock::now();
-  check = checkMesh(solid);
-  check.seconds = since(t0);
-  if (!check.validSolid())
-    throw InternalError("the closed solid failed its CGAL check (" + check.problem() +
-                        "); nothing was written");
-  return solid;
+TriMesh closedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats& stats,
+                    MeshCheck& check) {
+  return outlinedSolid(facets, obj, &stats, check);
 }
 
 /// The closed solid, checked by CGAL before anything is written, traced lit from outside.
 void closeAndTrace(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   log << "[closed] building walls, checking with CGAL\n";
-  r.solid = closedSolid(r.facets, r.solid_stats, r.check);
+  r.solid = closedSolid(r.facets, r.scene.object, r.solid_stats, r.check);
   log << "        " << r.solid.triangles.size() << " triangles, built and checked in " << since(t0)
       << " s\n";
   StageResult s = convergedStage("closed", r.solid, r.scene, r.targets,
@@ -374,7 +384,13 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
   eo.ascii_stl = opts.ascii_stl;
   tbb::parallel_invoke(
       [&] { r.exports = exportMesh(r.out_dir, "object", r.solid, eo); },
-      [&] { r.heightmap = writeHeightmap(r.out_dir + "/heightmap", r.facets, 4); });
+      [&] {
+        const ObjectSpec& o = r.scene.object;
+        std::function<bool(double, double)> inside;
+        if (o.outline.kind != Outline::Kind::Rectangle)
+          inside = [&o](double x, double y) { return o.outline.contains(x, y, o.width, o.height); };
+        r.heightmap = writeHeightmap(r.out_dir + "/heightmap", r.facets, 4, inside);
+      });
   const TriMesh back = readMesh(stl_path);
   StageResult s;
   if (sameTriangles(back, r.solid)) {
@@ -421,7 +437,7 @@ void compareHeights(DesignRecord& r, const DesignOptions& opts, std::ostream& lo
   SolidStats other_stats;
   MeshCheck other_check;
   const FacetField other_facets = facetsForMode(other, r);
-  const TriMesh other_solid = closedSolid(other_facets, other_stats, other_check);
+  const TriMesh other_solid = closedSolid(other_facets, r.scene.object, other_stats, other_check);
   const StageResult other_stage = traceStage("closed", other_solid, r.scene, r.targets,
                                              {false, nullptr, r.stages[2].rays_per_cell});
   r.heights.compared = true;

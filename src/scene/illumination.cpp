@@ -65,9 +65,10 @@ Illumination illuminate(const ObjectSpec& o, const Light& l) {
         c.share = k * k * k * k / std::abs(jac);
         c.d_in = directionInGlass(c.d_air, o.ior);
       }
+      c.share *= o.insideFraction(i, j);  // light enters only inside the outline
       total += c.share;
     }
-  CAUSTICA_CHECK(total > 0, "the light reaches no cell");
+  if (!(total > 0)) throw InputError("object.outline: no cell lies inside the outline");
   for (CellLight& c : il.cells) c.share /= total;
   if (l.kind == Light::Kind::Point) {
     il.source_distance = -l.position.z + o.thickness / o.ior;

@@ -45,6 +45,7 @@ class FieldReader {
   }
 
   std::string full(const std::string& key) const { return path_.empty() ? key : path_ + "." + key; }
+  const std::string& file() const { return file_; }
   bool has(const std::string& key) const { return obj_.contains(key); }
   const json& raw(const std::string& key) {
     seen_.insert(key);
@@ -198,6 +199,43 @@ json settingsJson(const SolverSpec& s) {
   return j;
 }
 
+/// object.outline: its type and, for a polygon, its points (at least three, finite, in mm,
+/// no two consecutive the same; the design checks with CGAL that the polygon is simple).
+void parseOutline(FieldReader& r, Outline& o) {
+  const char* types = "\"rectangle\", \"circle\" or \"polygon\"";
+  const std::string type = r.string("type", types, std::nullopt);
+  if (type == "rectangle" || type == "circle") {
+    o.kind = type == "circle" ? Outline::Kind::Circle : Outline::Kind::Rectangle;
+    r.rejectUnknown("type");
+    return;
+  }
+  if (type != "polygon") r.fail(r.full("type"), type, types);
+  o.kind = Outline::Kind::Polygon;
+  const char* allowed = "a list of at least 3 points [x, y] in mm, each in [-100000, 100000]";
+  if (!r.has("points")) r.missing("points", allowed);
+  const json& pts = r.raw("points");
+  if (!pts.is_array() || pts.size() < 3 || pts.size() > 100000)
+    r.fail(r.full("points"), pts, allowed);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const std::string field = r.full("points") + "[" + std::to_string(i) + "]";
+    const json& p = pts[i];
+    if (!p.is_array() || p.size() != 2 || !p[0].is_number() || !p[1].is_number())
+      r.fail(field, p, "[x, y] in mm");
+    const double x = p[0].get<double>(), y = p[1].get<double>();
+    if (!std::isfinite(x) || !std::isfinite(y) || std::abs(x) > 1e5 || std::abs(y) > 1e5)
+      r.fail(field, p, "[x, y] in mm, each in [-100000, 100000]");
+    if (!o.points.empty() && o.points.back().x == x && o.points.back().y == y)
+      r.fail(field, p, "a point other than the one before it");
+    o.points.push_back({x, y});
+  }
+  if (o.points.front().x == o.points.back().x && o.points.front().y == o.points.back().y)
+    o.points.pop_back();  // a closing point repeating the first
+  if (o.points.size() < 3) r.fail(r.full("points"), pts, allowed);
+  if (!(std::abs(Outline::signedArea(o.points)) > 0))
+    r.fail(r.full("points"), pts, "a polygon that encloses an area");
+  r.rejectUnknown("type, points");
+}
+
 void parseObject(FieldReader& r, ObjectSpec& o) {
   o.width = r.number("width", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
   o.height = r.number("height", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
@@ -217,12 +255,16 @@ void parseObject(FieldReader& r, ObjectSpec& o) {
   o.heights = r.string("heights", "\"equal\" or \"integrated\"", o.heights);
   if (o.heights != "equal" && o.heights != "integrated")
     r.fail(r.full("heights"), o.heights, "\"equal\" or \"integrated\"");
+  if (r.has("outline")) {
+    FieldReader orr(r.raw("outline"), r.full("outline"), r.file());
+    parseOutline(orr, o.outline);
+  }
   const std::string mode = r.string("mode", "\"refract\" or \"mirror\"", std::string("refract"));
   if (mode != "refract" && mode != "mirror")
     r.fail(r.full("mode"), mode, "\"refract\" or \"mirror\"");
   o.surface = mode == "mirror" ? Surface::Mirror : Surface::Refract;
   r.rejectUnknown(
-      "width, height, cells, thickness, ior, max_tilt_deg, min_thickness, heights, mode");
+      "width, height, cells, thickness, ior, max_tilt_deg, min_thickness, heights, mode, outline");
 }
 
 bool isSafeName(const std::string& s);
@@ -584,6 +626,14 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                  {"min_thickness", o.min_thickness},
                  {"heights", o.heights},
                  {"mode", surfaceName(o.surface)}};
+  if (o.outline.kind != Outline::Kind::Rectangle) {
+    j["object"]["outline"] = {{"type", o.outline.typeName()}};
+    if (o.outline.kind == Outline::Kind::Polygon) {
+      json pts = json::array();
+      for (const Vec2& p : o.outline.points) pts.push_back({p.x, p.y});
+      j["object"]["outline"]["points"] = pts;
+    }
+  }
   const bool listed = s.lights.size() > 1 || !s.lights[0].name.empty();
   if (listed) {
     j["lights"] = json::array();

@@ -11,6 +11,7 @@
 #include "core/vec.h"
 #include "optics/interaction.h"
 #include "optics/light.h"
+#include "scene/outline.h"
 #include "scene/settings.h"
 
 namespace caustica {
@@ -27,9 +28,20 @@ struct ObjectSpec {
   /// "refract": a transparent slab lit through its flat back face; "mirror": the faceted front
   /// is a mirror lit from the front (the light travels towards -z).
   Surface surface = Surface::Refract;
+  Outline outline;  ///< seen from +z; only the cells inside carry light
 
   double cellWidth() const { return width / nx; }
   double cellHeight() const { return height / ny; }
+  /// The fraction of cell (i, j)'s area inside the outline (8 x 8 samples; 1 for a rectangle).
+  double insideFraction(int i, int j) const {
+    if (outline.kind == Outline::Kind::Rectangle) return 1.0;
+    int in = 0;
+    for (int sy = 0; sy < 8; ++sy)
+      for (int sx = 0; sx < 8; ++sx)
+        in += outline.contains(-0.5 * width + (i + (sx + 0.5) / 8) * cellWidth(),
+                               -0.5 * height + (j + (sy + 0.5) / 8) * cellHeight(), width, height);
+    return in / 64.0;
+  }
 };
 
 struct PatternSpec {

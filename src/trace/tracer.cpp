@@ -297,6 +297,10 @@ class PathTracer {
         const Quanta q =
             ray.weight == 1.0 ? q0_ : static_cast<Quanta>(std::llround(double(q0_) * ray.weight));
         acc.sent += q;
+        if (opts_.aperture && !opts_.aperture(x, y)) {
+          acc.missed += q;
+          continue;
+        }
         const bool in_glass = opts_.start_inside && !mirror_;
         const Vec3 d = in_glass ? directionInGlass(ray.direction, opts_.ior) : ray.direction;
         const double back = (z_start_ - z_aperture_) / d.z;

@@ -33,6 +33,9 @@ struct TraceOptions {
   /// just below the mesh: for tracing an open sheet of facets on its own (refraction only).
   bool start_inside = false;
   bool context = true;  ///< also gather a wider image (3x) around every rectangle
+  /// Where light enters the aperture (the object's outline); empty: everywhere. A ray whose
+  /// aperture point lies outside counts as missed.
+  std::function<bool(double x, double y)> aperture;
   /// Called now and then with the fraction of cells done (from any thread, one call at a time).
   std::function<void(double)> progress;
 };

@@ -86,6 +86,11 @@ write("scenes/unknown_light.json", scene(lights=two_lights, patterns__0__light="
 write("scenes/mirror_lit_from_behind.json",
       scene(object__mode="mirror", light={"direction": [0, 0, 1]}))
 write("scenes/mirror_joint_pmf.json", scene(object__mode="mirror", solver={"name": "joint-pmf"}))
+# Outlines: a polygon that crosses itself (a bow tie), one that misses the object.
+write("scenes/self_intersecting_outline.json",
+      scene(object__outline={"type": "polygon", "points": [[-8, -5], [8, 5], [8, -5], [-8, 6]]}))
+write("scenes/outline_misses_object.json",
+      scene(object__outline={"type": "polygon", "points": [[50, 50], [60, 50], [55, 60]]}))
 write("scenes/point_light_joint_pmf.json",
       scene(light={"type": "point", "position": [0, 0, -300]}, solver={"name": "joint-pmf"}))
 

@@ -3,10 +3,13 @@
 // tiny cells, a metre-sized object, a 512 x 512 grid).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
+#include "core/error.h"
 #include "core/rng.h"
 #include "geometry/facets.h"
+#include "geometry/outline_clip.h"
 #include "geometry/solid.h"
 #include "geometry/validate.h"
 
@@ -87,6 +90,108 @@ TEST(Solid, PropertyThousandsOfRandomFacetFields) {
   // The generator does reach the hard configurations.
   EXPECT_GT(crossings, 100u);
   EXPECT_GT(notches, 100u);
+}
+
+/// A random simple polygon: a star-shaped one (radii at sorted random angles about a point),
+/// some of it possibly outside the object.
+std::vector<Vec2> randomPolygon(Rng& rng, double w, double h) {
+  const int n = 3 + int(rng.below(14));
+  std::vector<double> angles(n);
+  for (double& a : angles) a = 2 * M_PI * rng.uniform();
+  std::sort(angles.begin(), angles.end());
+  const double cx = 0.2 * w * (2 * rng.uniform() - 1), cy = 0.2 * h * (2 * rng.uniform() - 1);
+  std::vector<Vec2> p;
+  for (double a : angles) {
+    const double r = (0.1 + 0.6 * rng.uniform()) * std::min(w, h);
+    p.push_back({cx + r * std::cos(a), cy + r * std::sin(a)});
+  }
+  return p;
+}
+
+/// Distance from (x, y) to the polygon's edges.
+double distanceToPolygon(const std::vector<Vec2>& b, const Vec3& q) {
+  double best = 1e300;
+  for (size_t i = 0; i < b.size(); ++i) {
+    const Vec2 &p = b[i], &r = b[(i + 1) % b.size()];
+    const double dx = r.x - p.x, dy = r.y - p.y;
+    const double t =
+        std::clamp(((q.x - p.x) * dx + (q.y - p.y) * dy) / (dx * dx + dy * dy), 0.0, 1.0);
+    best = std::min(best, std::hypot(q.x - p.x - t * dx, q.y - p.y - t * dy));
+  }
+  return best;
+}
+
+// Random simple polygons over random facet fields: the solid cut to each is valid (closed,
+// 2-manifold, outward, no self-intersection, after float32 rounding), lies within the outline
+// and the object, and is tagged with its outline as Side.
+TEST(Solid, PropertyRandomPolygonOutlinesGiveValidSolids) {
+  int cut = 0;
+  for (uint64_t seed = 0; seed < 300; ++seed) {
+    Rng rng(seed, 91);
+    ObjectSpec o;
+    o.nx = 2 + int(rng.below(14));
+    o.ny = 2 + int(rng.below(14));
+    o.width = 5 + 40 * rng.uniform();
+    o.height = 5 + 40 * rng.uniform();
+    o.outline.kind = Outline::Kind::Polygon;
+    o.outline.points = randomPolygon(rng, o.width, o.height);
+    if (!polygonIsSimple(o.outline.points)) continue;
+    FacetField f = field(o.nx, o.ny, o.width, o.height);
+    const double slope = std::tan((5 + 30 * rng.uniform()) * M_PI / 180);
+    for (size_t c = 0; c < f.cells(); ++c) {
+      f.z0[c] = 1 + slope * (f.dx() + f.dy()) + 2 * rng.uniform();
+      f.a[c] = slope * (2 * rng.uniform() - 1);
+      f.b[c] = slope * (2 * rng.uniform() - 1);
+    }
+    const std::string what = "seed " + std::to_string(seed);
+    MeshCheck check;
+    TriMesh m;
+    try {
+      m = outlinedSolid(f, o, nullptr, check);
+    } catch (const InputError&) {
+      continue;  // the outline misses the object
+    }
+    ++cut;
+    EXPECT_TRUE(check.validSolid()) << what << ": " << check.problem();
+    const std::vector<Vec2> b = o.outline.boundary(o.width, o.height);
+    for (const Vec3& v : m.vertices) {
+      const bool inside = o.outline.contains(v.x, v.y, o.width, o.height);
+      EXPECT_TRUE(inside || distanceToPolygon(b, v) < 1e-3) << what << ": vertex outside";
+      EXPECT_LE(std::abs(v.x), 0.5 * o.width + 1e-4) << what;
+      EXPECT_LE(std::abs(v.y), 0.5 * o.height + 1e-4) << what;
+    }
+    size_t sides = 0;
+    for (Face k : m.faces) sides += k == Face::Side;
+    EXPECT_GT(sides, 2 * b.size() / 3) << what;
+    if (::testing::Test::HasFailure()) break;
+  }
+  EXPECT_GT(cut, 150);
+}
+
+// The ellipse inscribed in the object: every vertex of the cut solid within 0.01 mm of it.
+TEST(Solid, CircleOutlineKeepsEveryVertexWithinTheCircle) {
+  ObjectSpec o;
+  o.nx = o.ny = 48;
+  o.width = 40;
+  o.height = 30;
+  o.outline.kind = Outline::Kind::Circle;
+  FacetField f = field(o.nx, o.ny, o.width, o.height);
+  Rng rng(3);
+  for (size_t c = 0; c < f.cells(); ++c) {
+    f.z0[c] = 4 + rng.uniform();
+    f.a[c] = 0.3 * (2 * rng.uniform() - 1);
+    f.b[c] = 0.3 * (2 * rng.uniform() - 1);
+  }
+  MeshCheck check;
+  const TriMesh m = outlinedSolid(f, o, nullptr, check);
+  EXPECT_TRUE(check.validSolid()) << check.problem();
+  double worst = 0;
+  for (const Vec3& v : m.vertices) {
+    // Distance outside the ellipse, to first order: (r - 1) times the local semi-axis.
+    const double u = v.x / 20, w = v.y / 15, r = std::hypot(u, w);
+    worst = std::max(worst, (r - 1) * std::hypot(20 * u, 15 * w) / std::max(r, 1e-9));
+  }
+  EXPECT_LT(worst, 0.01);
 }
 
 TEST(Solid, FacetEdgesCrossingInsideAWall) {

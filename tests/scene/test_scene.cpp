@@ -73,6 +73,25 @@ TEST(Scene, PointLightSunAndSeveralLightsParseAndRoundTrip) {
   EXPECT_EQ(again.lights[1].name, "lamp");
 }
 
+TEST(Scene, OutlinesParseAndRoundTrip) {
+  auto j = goodScene();
+  j["object"]["outline"] = {{"type", "polygon"},
+                            {"points", {{-10, -10}, {10, -10}, {0, 12}, {-10, -10}}}};
+  Scene s = parse(j);
+  EXPECT_EQ(s.object.outline.kind, Outline::Kind::Polygon);
+  EXPECT_EQ(s.object.outline.points.size(), 3u);  // the repeated closing point dropped
+  EXPECT_TRUE(s.object.outline.contains(0, 0, 40, 30));
+  EXPECT_FALSE(s.object.outline.contains(9, 9, 40, 30));
+  const Scene again = parseScene(sceneToJson(s, "/base"), "again.json", "/base", solverCatalog());
+  EXPECT_EQ(again.object.outline.points.size(), 3u);
+  j["object"]["outline"] = {{"type", "circle"}};
+  s = parse(j);
+  EXPECT_TRUE(s.object.outline.contains(19.9, 0, 40, 30));
+  EXPECT_FALSE(s.object.outline.contains(19.9, 14, 40, 30));
+  EXPECT_NEAR(s.object.insideFraction(0, 0), 0.0, 1e-12);  // a corner cell
+  EXPECT_EQ(s.object.insideFraction(16, 12), 1.0);
+}
+
 TEST(Scene, MirrorIsLitFromTheFrontByDefault) {
   auto j = goodScene();
   j["object"]["mode"] = "mirror";
@@ -261,6 +280,26 @@ INSTANTIATE_TEST_SUITE_P(
                   j["light"] = {{"type", "point"}, {"position", {0, 0, 300}}};
                 },
                 "light.type: \"point\" is not allowed: \"directional\": a mirror"},
+        BadCase{"unknown outline", [](auto& j) { j["object"]["outline"] = {{"type", "mask"}}; },
+                "object.outline.type: \"mask\" is not allowed: \"rectangle\", \"circle\" or "
+                "\"polygon\""},
+        BadCase{"polygon of two points",
+                [](auto& j) {
+                  j["object"]["outline"] = {{"type", "polygon"}, {"points", {{0, 0}, {5, 5}}}};
+                },
+                "object.outline.points: [[0,0],[5,5]] is not allowed: a list of at least 3 points"},
+        BadCase{"polygon without area",
+                [](auto& j) {
+                  j["object"]["outline"] = {{"type", "polygon"},
+                                            {"points", {{0, 0}, {5, 5}, {10, 10}}}};
+                },
+                "a polygon that encloses an area"},
+        BadCase{"polygon point not a pair",
+                [](auto& j) {
+                  j["object"]["outline"] = {{"type", "polygon"},
+                                            {"points", {{0, 0}, {5, 5, 1}, {10, 0}}}};
+                },
+                "object.outline.points[1]: [5,5,1] is not allowed: [x, y] in mm"},
         BadCase{"no lights",
                 [](auto& j) { j["lights"] = nlohmann::json::array(); },
                 "lights: [] is not allowed: a list of 1 to 16 lights"},

@@ -1,0 +1,51 @@
+// Shaped outlines end to end through the caustica binary: the bundled disc (the default ring
+// and star from a round object) keeps every vertex within its circle, its side follows the
+// circle, its patterns reach their goal, and its heightmap carries the outline's mask.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "geometry/validate.h"
+#include "meshio/mesh_io.h"
+#include "test_util.h"
+
+namespace caustica {
+namespace {
+
+using testing::causticaBinary;
+using testing::runCommand;
+using testing::TempDir;
+
+TEST(Outline, DiscExampleStaysInItsCircleAndReachesItsGoal) {
+  TempDir dir;
+  ASSERT_EQ(runCommand(causticaBinary() + " example disc -o " + dir.file("scene")), 0);
+  std::string log;
+  ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("scene/scene.json") + " -o " +
+                           dir.file("out"),
+                       &log),
+            0)
+      << log;
+  const TriMesh stl = readMesh(dir.file("out/object.stl"));
+  const MeshCheck c = checkMesh(stl);
+  EXPECT_TRUE(c.validSolid()) << c.problem();
+  double worst = 0, widest = 0;
+  for (const Vec3& v : stl.vertices) {
+    worst = std::max(worst, std::hypot(v.x, v.y) - 20.0);
+    widest = std::max(widest, std::hypot(v.x, v.y));
+  }
+  EXPECT_LT(worst, 0.01);    // within the circle (+0.01 mm)
+  EXPECT_GT(widest, 19.99);  // and reaching it: the side follows the circle
+  // The disc's volume: pi r^2 times the mean height (6 mm, lifted where min_thickness asks).
+  EXPECT_GT(c.volume_mm3, M_PI * 400 * 6 * 0.99);
+  EXPECT_LT(c.volume_mm3, M_PI * 400 * 6 * 1.05);
+  const auto m = testing::readJsonFile(dir.file("out/metrics.json"));
+  EXPECT_EQ(m["scene"]["object"]["outline"]["type"], "circle");
+  for (size_t k = 0; k < 2; ++k)
+    EXPECT_LT(m["stages"][3]["patterns"][k]["rel_l2"].get<double>(), 0.2) << k;
+  EXPECT_TRUE(std::filesystem::exists(dir.file("out/heightmap_mask.png")));
+}
+
+}  // namespace
+}  // namespace caustica
