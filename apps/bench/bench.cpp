@@ -288,11 +288,15 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
     return runs;
   }
   // Real light sources: the sun's disc (its example's own 48^2 grid, what the sun resolves)
-  // and a lamp (lbfgs only: joint-pmf designs for directional light).
-  auto lights = [&](int lamp_cells, int sun_cells) {
+  // and a lamp; a mirror and a disc outline. The lamp and the mirror are lbfgs only
+  // (joint-pmf designs for a directional light through a refracting slab).
+  auto lights = [&](int cells, int sun_cells) {
     configs("sun", sun_cells, 16);
-    runs.push_back({"lamp", "lbfgs", false, lamp_cells, 16});
-    runs.push_back({"lamp", "lbfgs", true, lamp_cells, 16});
+    configs("disc", cells, 16);
+    for (const char* scene : {"lamp", "mirror"}) {
+      runs.push_back({scene, "lbfgs", false, cells, 16});
+      runs.push_back({scene, "lbfgs", true, cells, 16});
+    }
   };
   if (suite == "quick") {
     for (const std::string& s : kScenes) configs(s, 64, 16);

@@ -1,6 +1,7 @@
 // Shaped outlines end to end through the caustica binary: the bundled disc (the default ring
 // and star from a round object) keeps every vertex within its circle, its side follows the
-// circle, its patterns reach their goal, and its heightmap carries the outline's mask.
+// circle, its patterns reach their goal, its heightmap carries the outline's mask, and admesh
+// reads it without a repair.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -45,6 +46,17 @@ TEST(Outline, DiscExampleStaysInItsCircleAndReachesItsGoal) {
   for (size_t k = 0; k < 2; ++k)
     EXPECT_LT(m["stages"][3]["patterns"][k]["rel_l2"].get<double>(), 0.2) << k;
   EXPECT_TRUE(std::filesystem::exists(dir.file("out/heightmap_mask.png")));
+
+  // An independent reader of STL (admesh, .ci/debian-packages) finds nothing to repair.
+  std::string report;
+  ASSERT_EQ(runCommand("admesh " + dir.file("out/object.stl"), &report), 0)
+      << "admesh (installed by .ci/debian-packages) failed:\n"
+      << report;
+  for (const char* clean : {"Degenerate facets     :     0", "Edges fixed           :     0",
+                            "Facets removed        :     0", "Facets added          :     0",
+                            "Backwards edges       :     0", "Normals fixed         :     0",
+                            "Number of parts       :     1"})
+    EXPECT_NE(report.find(clean), std::string::npos) << clean << " in\n" << report;
 }
 
 }  // namespace
