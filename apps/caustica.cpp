@@ -91,7 +91,9 @@ void addOthers(CLI::App& app, Commands& c) {
                           "also write this markdown summary (docs/benchmarks.md)");
 
   c.example_cmd = app.add_subcommand("example", "write a bundled scene and its images");
-  c.example_cmd->add_option("name", c.example_name, "scene name")->required();
+  std::string names;
+  for (const std::string& n : caustica::exampleNames()) names += (names.empty() ? "" : ", ") + n;
+  c.example_cmd->add_option("name", c.example_name, "scene name: " + names)->required();
   c.example_cmd->add_option("-o,--out", c.example_dir, "output folder")->required();
 
   c.report_cmd =

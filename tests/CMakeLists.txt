@@ -5,7 +5,7 @@ include(GoogleTest)
 
 add_library(caustica_test_util STATIC test_util.cpp)
 target_include_directories(caustica_test_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(caustica_test_util PUBLIC caustica_pipeline nlohmann_json::nlohmann_json
+target_link_libraries(caustica_test_util PUBLIC caustica_pipeline nlohmann_json::nlohmann_json GTest::gtest
                       PRIVATE caustica_warnings)
 target_compile_definitions(caustica_test_util PUBLIC CAUSTICA_BINARY="$<TARGET_FILE:caustica>"
                            CAUSTICA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,5 +1,6 @@
 #include "test_util.h"
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <array>
@@ -91,6 +92,20 @@ int runCommand(const std::string& cmd, std::string* output) {
 nlohmann::json readJsonFile(const std::string& path) {
   std::ifstream in(path);
   return nlohmann::json::parse(in);
+}
+
+nlohmann::json designExample(const std::string& name, const std::string& dir,
+                             const std::string& options) {
+  std::string log;
+  const int example =
+      runCommand(causticaBinary() + " example " + name + " -o " + dir + "/scene", &log);
+  EXPECT_EQ(example, 0) << log;
+  const int design = runCommand(
+      causticaBinary() + " design " + dir + "/scene/scene.json -o " + dir + "/out " + options,
+      &log);
+  EXPECT_EQ(design, 0) << log;
+  if (example != 0 || design != 0) return nlohmann::json::object();
+  return readJsonFile(dir + "/out/metrics.json");
 }
 
 }  // namespace caustica::testing

@@ -60,4 +60,10 @@ std::string causticaBinary();
 /// Runs a shell command, returns its exit status; stdout+stderr go to `output` when given.
 int runCommand(const std::string& cmd, std::string* output = nullptr);
 
+/// Writes the bundled example `name` to DIR/scene, designs it into DIR/out with `options`
+/// (added to the command line) and returns DIR/out/metrics.json; a failed command is a test
+/// failure (and an empty result).
+nlohmann::json designExample(const std::string& name, const std::string& dir,
+                             const std::string& options = "");
+
 }  // namespace caustica::testing

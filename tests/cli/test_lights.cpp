@@ -33,8 +33,8 @@ double stlRelL2(const nlohmann::json& m, size_t pattern) {
 // converged stl rel_l2 at most 0.15.
 TEST(Lights, LampExampleReachesItsGoal) {
   TempDir dir;
-  ASSERT_EQ(runCommand(causticaBinary() + " example lamp -o " + dir.file("scene")), 0);
-  const auto m = design(dir.file("scene/scene.json"), dir.file("out"));
+  const auto m = testing::designExample("lamp", dir.path());
+  ASSERT_FALSE(m.empty());
   EXPECT_EQ(m["scene"]["light"]["type"], "point");
   EXPECT_EQ(m["stages"][3]["name"], "stl");
   const double noise = m["stages"][3]["patterns"][0]["noise_floor"].get<double>();
@@ -47,8 +47,8 @@ TEST(Lights, LampExampleReachesItsGoal) {
 // and a finer grid than the sun resolves is warned about.
 TEST(Lights, SunExampleReportsTheBlurAndWarnsWhereCellsAreTooFine) {
   TempDir dir;
-  ASSERT_EQ(runCommand(causticaBinary() + " example sun -o " + dir.file("scene")), 0);
-  const auto m = design(dir.file("scene/scene.json"), dir.file("out"));
+  const auto m = testing::designExample("sun", dir.path());
+  ASSERT_FALSE(m.empty());
   const double blur = m["source_blur"][0]["blur_mm"].get<double>();
   EXPECT_NEAR(blur, 0.53 * M_PI / 180 * 150, 1e-6);  // angular diameter x distance
   EXPECT_LT(stlRelL2(m, 0), 0.15);

@@ -32,14 +32,8 @@ double stlRelL2(const nlohmann::json& m, size_t pattern) {
 // The goal: one star at 250 mm, 64^2 cells, converged stl rel_l2 at most 0.15.
 TEST(Mirror, ExampleReachesItsGoalAndNamesTheMirrorFace) {
   TempDir dir;
-  ASSERT_EQ(runCommand(causticaBinary() + " example mirror -o " + dir.file("scene")), 0);
-  std::string log;
-  ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("scene/scene.json") + " -o " +
-                           dir.file("out"),
-                       &log),
-            0)
-      << log;
-  const auto m = readJson(dir.file("out/metrics.json"));
+  const auto m = testing::designExample("mirror", dir.path());
+  ASSERT_FALSE(m.empty());
   EXPECT_EQ(m["scene"]["object"]["mode"], "mirror");
   EXPECT_LT(stlRelL2(m, 0), 0.15);
   EXPECT_LE(m["stages"][3]["patterns"][0]["noise_floor"].get<double>(), 0.2 * stlRelL2(m, 0));

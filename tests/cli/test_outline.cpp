@@ -21,13 +21,8 @@ using testing::TempDir;
 
 TEST(Outline, DiscExampleStaysInItsCircleAndReachesItsGoal) {
   TempDir dir;
-  ASSERT_EQ(runCommand(causticaBinary() + " example disc -o " + dir.file("scene")), 0);
-  std::string log;
-  ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("scene/scene.json") + " -o " +
-                           dir.file("out"),
-                       &log),
-            0)
-      << log;
+  const auto m = testing::designExample("disc", dir.path());
+  ASSERT_FALSE(m.empty());
   const TriMesh stl = readMesh(dir.file("out/object.stl"));
   const MeshCheck c = checkMesh(stl);
   EXPECT_TRUE(c.validSolid()) << c.problem();
@@ -41,7 +36,6 @@ TEST(Outline, DiscExampleStaysInItsCircleAndReachesItsGoal) {
   // The disc's volume: pi r^2 times the mean height (6 mm, lifted where min_thickness asks).
   EXPECT_GT(c.volume_mm3, M_PI * 400 * 6 * 0.99);
   EXPECT_LT(c.volume_mm3, M_PI * 400 * 6 * 1.05);
-  const auto m = testing::readJsonFile(dir.file("out/metrics.json"));
   EXPECT_EQ(m["scene"]["object"]["outline"]["type"], "circle");
   for (size_t k = 0; k < 2; ++k)
     EXPECT_LT(m["stages"][3]["patterns"][k]["rel_l2"].get<double>(), 0.2) << k;

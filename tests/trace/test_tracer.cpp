@@ -39,6 +39,20 @@ TraceOptions options(double w, double h, int n, int spp) {
   return o;
 }
 
+/// The flux-weighted mean x (mm) of a render on receiver `r`; `sum` receives its total flux.
+double meanX(const Image& img, const Receiver& r, double& sum) {
+  double sx = 0;
+  sum = 0;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      double wx, wy;
+      r.toWorld(x + 0.5, y + 0.5, wx, wy);
+      sum += img.at(x, y);
+      sx += img.at(x, y) * wx;
+    }
+  return sx / sum;
+}
+
 double budgetGap(const FluxBudget& b) {
   return b.entered -
          (b.reflected_back + b.forward + b.trapped + b.negligible + b.lost_in_glass + b.absorbed);
@@ -78,16 +92,10 @@ TEST(Tracer, PrismSpotLandsWhereSnellsLawPutsIt) {
       Receiver r = square("spot", t + dist, 200, 1000);
       TraceResult res = tracer.trace({r}, o);
       const Image& img = res.renders[0];
-      double sum = 0, sx = 0;
-      for (int y = 0; y < img.height; ++y)
-        for (int x = 0; x < img.width; ++x) {
-          double wx, wy;
-          r.toWorld(x + 0.5, y + 0.5, wx, wy);
-          sum += img.at(x, y);
-          sx += img.at(x, y) * wx;
-        }
+      double sum = 0;
+      const double mean_x = meanX(img, r, sum);
       ASSERT_GT(sum, 0.5);
-      EXPECT_NEAR(sx / sum, expected_x, 1e-3 * dist) << "ior " << ior << " alpha " << alpha_deg;
+      EXPECT_NEAR(mean_x, expected_x, 1e-3 * dist) << "ior " << ior << " alpha " << alpha_deg;
     }
 }
 
@@ -214,16 +222,10 @@ TEST(Tracer, TiltedMirrorPutsItsSpotWhereTheReflectionLawSays) {
     const Receiver r = square("spot", t + dist, 400, 800);
     const TraceResult res = tracer.trace({r}, o);
     const Image& img = res.renders[0];
-    double sum = 0, sx = 0;
-    for (int y = 0; y < img.height; ++y)
-      for (int x = 0; x < img.width; ++x) {
-        double wx, wy;
-        r.toWorld(x + 0.5, y + 0.5, wx, wy);
-        sum += img.at(x, y);
-        sx += img.at(x, y) * wx;
-      }
+    double sum = 0;
+    const double mean_x = meanX(img, r, sum);
     EXPECT_NEAR(sum, 1.0, 1e-6) << "an ideal mirror reflects everything";
-    EXPECT_NEAR(sx / sum, -dist * std::tan(2 * alpha), 2e-3 * dist) << alpha_deg;
+    EXPECT_NEAR(mean_x, -dist * std::tan(2 * alpha), 2e-3 * dist) << alpha_deg;
     EXPECT_EQ(res.budget.absorbed, 0.0);
     EXPECT_NEAR(budgetGap(res.budget), 0.0, 1e-12);
   }
