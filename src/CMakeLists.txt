@@ -21,7 +21,7 @@ caustica_library(scene
   SOURCES scene/scene.cpp scene/illumination.cpp
   DEPENDS caustica_core PRIVATE nlohmann_json::nlohmann_json)
 caustica_library(image
-  SOURCES image/image_io.cpp image/targets.cpp image/bitmap_font.cpp
+  SOURCES image/image_io.cpp image/targets.cpp image/bitmap_font.cpp image/outline_mask.cpp
   DEPENDS caustica_scene PRIVATE PkgConfig::OIIO)
 caustica_library(metrics
   SOURCES metrics/metrics.cpp

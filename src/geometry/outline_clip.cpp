@@ -76,15 +76,24 @@ bool polygonIsSimple(const std::vector<Vec2>& points, std::string* why) {
   return false;
 }
 
-TriMesh clipToOutline(const TriMesh& solid, const std::vector<Vec2>& boundary) {
-  CAUSTICA_CHECK(boundary.size() >= 3, "an outline has at least three points");
+TriMesh clipToOutline(const TriMesh& solid, const std::vector<std::vector<Vec2>>& rings) {
+  CAUSTICA_CHECK(!rings.empty(), "an outline has a boundary");
+  for (const std::vector<Vec2>& r : rings)
+    CAUSTICA_CHECK(r.size() >= 3, "an outline's rings have at least three points");
   const Box3 box = boundingBox(solid);
   const double margin = 1.0 + 0.01 * box.magnitude();
   SurfaceMesh a = toSurfaceMesh(solid);
-  SurfaceMesh b = prism(boundary, box.lo.z - margin, box.hi.z + margin);
+  SurfaceMesh b = prism(rings[0], box.lo.z - margin, box.hi.z + margin);
   SurfaceMesh out;
   if (!PMP::corefine_and_compute_intersection(a, b, out))
     throw InternalError("outline: CGAL's corefinement could not cut the solid to the outline");
+  for (size_t k = 1; k < rings.size(); ++k) {  // the holes
+    SurfaceMesh hole = prism(rings[k], box.lo.z - margin, box.hi.z + margin);
+    SurfaceMesh cut;
+    if (!PMP::corefine_and_compute_difference(out, hole, cut))
+      throw InternalError("outline: CGAL's corefinement could not cut a hole of the outline");
+    out = std::move(cut);
+  }
   TriMesh m;
   std::map<SurfaceMesh::Vertex_index, uint32_t> index;
   for (SurfaceMesh::Vertex_index v : out.vertices()) {
@@ -104,7 +113,10 @@ TriMesh clipToOutline(const TriMesh& solid, const std::vector<Vec2>& boundary) {
     const Vec3 n = cross(p1 - p0, p2 - p0);
     const double len = length(n), nz = len > 0 ? n.z / len : 0;
     const Vec3 c = (p0 + p1 + p2) / 3.0;
-    const bool on_side = distanceToBoundary(boundary, c.x, c.y) < tol ||
+    double to_outline = 1e300;
+    for (const std::vector<Vec2>& r : rings)
+      to_outline = std::min(to_outline, distanceToBoundary(r, c.x, c.y));
+    const bool on_side = to_outline < tol ||
                          std::abs(std::abs(c.x) - 0.5 * (box.hi.x - box.lo.x)) < tol ||
                          std::abs(std::abs(c.y) - 0.5 * (box.hi.y - box.lo.y)) < tol;
     Face kind = Face::Front;

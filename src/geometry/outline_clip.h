@@ -16,9 +16,10 @@ namespace caustica {
 bool polygonIsSimple(const std::vector<Vec2>& points, std::string* why = nullptr);
 
 /// `solid` (closed, outward) intersected with the vertical prism over the counter-clockwise
-/// simple polygon `boundary`: a closed, outward mesh whose triangles are tagged again (Side on
-/// the prism's walls and the solid's old sides, Back facing down, Wall for the other vertical
-/// ones, Front the rest). Throws InternalError when CGAL cannot cut it.
-TriMesh clipToOutline(const TriMesh& solid, const std::vector<Vec2>& boundary);
+/// simple polygon `rings[0]`, less the prisms over the holes `rings[1...]` (inside it, apart):
+/// a closed, outward mesh whose triangles are tagged again (Side on the prisms' walls and the
+/// solid's old sides, Back facing down, Wall for the other vertical ones, Front the rest).
+/// Throws InternalError when CGAL cannot cut it.
+TriMesh clipToOutline(const TriMesh& solid, const std::vector<std::vector<Vec2>>& rings);
 
 }  // namespace caustica

@@ -520,10 +520,13 @@ TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStat
                           "); nothing was written");
     return solid;
   }
-  const std::vector<Vec2> boundary = obj.outline.boundary(obj.width, obj.height);
+  const std::vector<std::vector<Vec2>> rings = obj.outline.boundaries(obj.width, obj.height);
   std::string problem;
   for (int attempt = 0; attempt < 5; ++attempt) {
-    TriMesh solid = clipToOutline(full, offGrid(boundary, facets, 1e-4, 2e-5 * attempt));
+    std::vector<std::vector<Vec2>> moved;
+    for (const std::vector<Vec2>& r : rings)
+      moved.push_back(offGrid(r, facets, 2e-3, 2e-5 * attempt));
+    TriMesh solid = clipToOutline(full, moved);
     roundToFloat(solid);
     weldExact(solid);
     check = timedCheck(solid);

@@ -29,8 +29,9 @@ struct SolidStats {
 /// Builds the closed solid over `facets` (every facet corner must lie above z = 0).
 /// The closed solid over `facets` cut to `obj`'s outline (as buildSolid for a rectangle),
 /// rounded to float32 (what the STL stores) and welded: valid by CGAL's check, which `check`
-/// receives. The outline's boundary is kept 1e-4 mm off the cell grid's lines (a vertex on a
-/// line would make CGAL's exact cut collapse when rounded); where the rounded cut still fails
+/// receives. The outline's vertices are kept 0.002 mm off the cell grid's lines (a vertex on a
+/// line, or an edge along a wall, makes CGAL's cut collapse when rounded); where the rounded
+/// cut still fails
 /// the check, it is cut again with the boundary 2e-5 of its size further in, up to 4 times.
 /// Throws InternalError when no try gives a valid solid.
 TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,

@@ -17,6 +17,7 @@
 #include "examples/examples.h"
 #include "geometry/heights.h"
 #include "geometry/outline_clip.h"
+#include "image/outline_mask.h"
 #include "meshio/mesh_io.h"
 #include "optics/optics.h"
 #include "pipeline/jobs.h"
@@ -130,6 +131,7 @@ void prepare(const DesignOptions& opts, DesignRecord& r, std::ostream& log) {
   r.scene = loadScene(r.scene_path, solverCatalog());
   applyOverrides(opts, r.scene, log);
   checkMemory(r.scene);
+  loadOutline(r.scene);
   checkOutline(r.scene);
   r.targets = loadTargets(r.scene);
   const ObjectSpec& obj = r.scene.object;

@@ -1,4 +1,5 @@
 #include "core/atomic_file.h"
+#include "image/outline_mask.h"
 #include "meshio/mesh_io.h"
 #include "pipeline/jobs.h"
 #include "pipeline/report_content.h"
@@ -14,6 +15,7 @@ MeshReport runReportJob(const ReportJobOptions& opts, std::ostream& log) {
   std::optional<Scene> scene;
   if (!opts.scene.empty()) {
     scene = loadScene(opts.scene, solverCatalog());
+    loadOutline(*scene);
     ro.ior = scene->object.ior;
   }
   ReportInput in{

@@ -1,4 +1,5 @@
 #include "core/atomic_file.h"
+#include "image/outline_mask.h"
 #include "meshio/mesh_io.h"
 #include "pipeline/jobs.h"
 #include "pipeline/serialize.h"
@@ -7,7 +8,8 @@
 namespace caustica {
 
 TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
-  const Scene scene = loadScene(opts.scene, solverCatalog());
+  Scene scene = loadScene(opts.scene, solverCatalog());
+  loadOutline(scene);
   const std::vector<Target> targets = loadTargets(scene);
   TriMesh mesh = readMesh(opts.mesh);
   TraceJobResult res;

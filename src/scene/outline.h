@@ -1,7 +1,8 @@
 // The object's outline seen from +z: a rectangle (width x height, the default), the ellipse
-// inscribed in it ("circle"), or a simple polygon (mm). Only the cells inside carry light; the
-// solid is cut by the vertical prism over the outline (CGAL corefinement,
-// geometry/outline_clip.h), so its side follows the outline exactly.
+// inscribed in it ("circle"), a simple polygon (mm), or a mask image over width x height (lit =
+// inside; its contour traced into rings by image/outline_mask.h when the scene is loaded). Only the
+// cells inside carry light; the solid is cut by the vertical prism over the outline (CGAL
+// corefinement, geometry/outline_clip.h), so its side follows the outline exactly.
 #pragma once
 
 #include <algorithm>
@@ -14,12 +15,31 @@
 namespace caustica {
 
 struct Outline {
-  enum class Kind { Rectangle, Circle, Polygon };
+  enum class Kind { Rectangle, Circle, Polygon, Mask };
   Kind kind = Kind::Rectangle;
   std::vector<Vec2> points;  ///< polygon: mm, in the scene's frame, as given
+  std::string image;         ///< mask: the image file (absolute path)
+  /// mask: its contour (mm), counter-clockwise rings: the first the outside, the others holes.
+  std::vector<std::vector<Vec2>> rings;
 
   std::string typeName() const {
-    return kind == Kind::Rectangle ? "rectangle" : kind == Kind::Circle ? "circle" : "polygon";
+    switch (kind) {
+      case Kind::Rectangle:
+        return "rectangle";
+      case Kind::Circle:
+        return "circle";
+      case Kind::Polygon:
+        return "polygon";
+      case Kind::Mask:
+        return "mask";
+    }
+    return "rectangle";
+  }
+
+  /// Every ring of the boundary, counter-clockwise: the outside first, then any holes.
+  std::vector<std::vector<Vec2>> boundaries(double width, double height) const {
+    if (kind == Kind::Mask) return rings;
+    return {boundary(width, height)};
   }
 
   /// The boundary as a counter-clockwise polygon: the rectangle's corners, the polygon's points,
@@ -53,16 +73,24 @@ struct Outline {
     return b;
   }
 
-  /// Whether (x, y) lies inside (for a polygon: by the crossing number).
+  /// Whether (x, y) lies inside (for a polygon or a mask's rings: by the crossing number).
   bool contains(double x, double y, double width, double height) const {
     if (kind == Kind::Rectangle) return std::abs(x) <= 0.5 * width && std::abs(y) <= 0.5 * height;
     if (kind == Kind::Circle) {
       const double u = x / (0.5 * width), v = y / (0.5 * height);
       return u * u + v * v <= 1.0;
     }
+    if (kind == Kind::Polygon) return crosses(points, x, y);
     bool in = false;
-    for (size_t i = 0, j = points.size() - 1; i < points.size(); j = i++) {
-      const Vec2 &p = points[i], &q = points[j];
+    for (const std::vector<Vec2>& r : rings) in ^= crosses(r, x, y);
+    return in;
+  }
+
+  /// Whether a ray from (x, y) towards +x crosses `ring` an odd number of times.
+  static bool crosses(const std::vector<Vec2>& ring, double x, double y) {
+    bool in = false;
+    for (size_t i = 0, j = ring.size() - 1; i < ring.size(); j = i++) {
+      const Vec2 &p = ring[i], &q = ring[j];
       if ((p.y > y) != (q.y > y) && x < (q.x - p.x) * (y - p.y) / (q.y - p.y) + p.x) in = !in;
     }
     return in;

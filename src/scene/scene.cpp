@@ -201,9 +201,20 @@ json settingsJson(const SolverSpec& s) {
 
 /// object.outline: its type and, for a polygon, its points (at least three, finite, in mm,
 /// no two consecutive the same; the design checks with CGAL that the polygon is simple).
-void parseOutline(FieldReader& r, Outline& o) {
-  const char* types = "\"rectangle\", \"circle\" or \"polygon\"";
+void parseOutline(FieldReader& r, Outline& o, const std::string& base_dir) {
+  const char* types = "\"rectangle\", \"circle\", \"polygon\" or \"mask\"";
   const std::string type = r.string("type", types, std::nullopt);
+  if (type == "mask") {
+    // The image is read, and its contour traced, when the scene is designed or traced
+    // (image/outline_mask.h).
+    o.kind = Outline::Kind::Mask;
+    fs::path ip(
+        r.string("image", "a path to an image file, relative to the scene file", std::nullopt));
+    if (ip.is_relative()) ip = fs::path(base_dir) / ip;
+    o.image = ip.lexically_normal().string();
+    r.rejectUnknown("type, image");
+    return;
+  }
   if (type == "rectangle" || type == "circle") {
     o.kind = type == "circle" ? Outline::Kind::Circle : Outline::Kind::Rectangle;
     r.rejectUnknown("type");
@@ -236,7 +247,7 @@ void parseOutline(FieldReader& r, Outline& o) {
   r.rejectUnknown("type, points");
 }
 
-void parseObject(FieldReader& r, ObjectSpec& o) {
+void parseObject(FieldReader& r, ObjectSpec& o, const std::string& base_dir) {
   o.width = r.number("width", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
   o.height = r.number("height", 0, 1e5, true, "a number of mm in (0, 100000]", std::nullopt);
   if (!r.has("cells")) r.missing("cells", "[nx, ny], integers in [1, 4096]");
@@ -257,7 +268,7 @@ void parseObject(FieldReader& r, ObjectSpec& o) {
     r.fail(r.full("heights"), o.heights, "\"equal\" or \"integrated\"");
   if (r.has("outline")) {
     FieldReader orr(r.raw("outline"), r.full("outline"), r.file());
-    parseOutline(orr, o.outline);
+    parseOutline(orr, o.outline, base_dir);
   }
   const std::string mode = r.string("mode", "\"refract\" or \"mirror\"", std::string("refract"));
   if (mode != "refract" && mode != "mirror")
@@ -543,7 +554,7 @@ Scene parseScene(const std::string& text, const std::string& source, const std::
   if (!top.has("object")) top.missing("object", "the object's size, cells and material");
   {
     FieldReader r(top.raw("object"), "object", source);
-    parseObject(r, scene.object);
+    parseObject(r, scene.object, base_dir);
   }
   parseLights(top, scene, source);
   const bool listed = top.has("lights");
@@ -628,6 +639,11 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                  {"mode", surfaceName(o.surface)}};
   if (o.outline.kind != Outline::Kind::Rectangle) {
     j["object"]["outline"] = {{"type", o.outline.typeName()}};
+    if (o.outline.kind == Outline::Kind::Mask) {
+      std::error_code ec;
+      const fs::path rel = fs::relative(o.outline.image, base_dir, ec);
+      j["object"]["outline"]["image"] = !ec && !rel.empty() ? rel.string() : o.outline.image;
+    }
     if (o.outline.kind == Outline::Kind::Polygon) {
       json pts = json::array();
       for (const Vec2& p : o.outline.points) pts.push_back({p.x, p.y});

@@ -6,8 +6,10 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "examples/examples.h"
 #include "geometry/validate.h"
 #include "meshio/mesh_io.h"
 #include "test_util.h"
@@ -51,6 +53,44 @@ TEST(Outline, DiscExampleStaysInItsCircleAndReachesItsGoal) {
                             "Backwards edges       :     0", "Normals fixed         :     0",
                             "Number of parts       :     1"})
     EXPECT_NE(report.find(clean), std::string::npos) << clean << " in\n" << report;
+}
+
+// A mask outline with a hole (an annulus drawn at 64 x 64 over the 40 mm object): the solid
+// is one closed piece with a hole through it, every vertex inside the traced contour or on it,
+// and the star is still thrown.
+TEST(Outline, MaskWithAHoleGivesOneValidSolid) {
+  TempDir dir;
+  ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("s")), 0);
+  const Image annulus = drawShape(64, [](double x, double y) {
+    const double r = std::hypot(x, y);
+    return r < 0.95 && r > 0.35;
+  });
+  writeGreyPng(dir.file("s/annulus.png"), annulus);
+  auto scene = testing::readJsonFile(dir.file("s/scene.json"));
+  scene["object"]["cells"] = {48, 48};
+  scene["object"]["outline"] = {{"type", "mask"}, {"image", "annulus.png"}};
+  std::ofstream(dir.file("s/mask.json")) << scene.dump(2);
+  std::string log;
+  ASSERT_EQ(
+      runCommand(causticaBinary() + " design " + dir.file("s/mask.json") + " -o " + dir.file("out"),
+                 &log),
+      0)
+      << log;
+  const TriMesh stl = readMesh(dir.file("out/object.stl"));
+  const MeshCheck c = checkMesh(stl);
+  EXPECT_TRUE(c.validSolid()) << c.problem();
+  EXPECT_EQ(c.components, 1u);
+  double inner = 1e9, outer = 0;
+  for (const Vec3& v : stl.vertices) {
+    inner = std::min(inner, std::hypot(v.x, v.y));
+    outer = std::max(outer, std::hypot(v.x, v.y));
+  }
+  // The hole (radius 0.35 x 20 = 7 mm) and the outside (19 mm), to within a mask pixel.
+  EXPECT_NEAR(inner, 7.0, 0.7);
+  EXPECT_NEAR(outer, 19.0, 0.7);
+  const auto m = testing::readJsonFile(dir.file("out/metrics.json"));
+  EXPECT_EQ(m["scene"]["object"]["outline"]["type"], "mask");
+  EXPECT_LT(m["stages"][3]["patterns"][0]["rel_l2"].get<double>(), 0.3);
 }
 
 }  // namespace

@@ -91,6 +91,15 @@ write("scenes/self_intersecting_outline.json",
       scene(object__outline={"type": "polygon", "points": [[-8, -5], [8, 5], [8, -5], [-8, 6]]}))
 write("scenes/outline_misses_object.json",
       scene(object__outline={"type": "polygon", "points": [[50, 50], [60, 50], [55, 60]]}))
+# Mask outlines: nothing lit, two pieces (diagonal neighbours do not join), one lit pixel of a
+# 100 x 100 mask that no cell's samples see (the inside misses the aperture's cells).
+write("images/diagonal.png", png(4, 4, [[0, 0, 0, 0], [0, 255, 0, 0], [0, 0, 255, 0], [0, 0, 0, 0]]))
+write("images/speck.png", png(100, 100, [[255 if (x, y) == (37, 37) else 0 for x in range(100)] for y in range(100)]))
+write("scenes/mask_empty.json", scene(object__outline={"type": "mask", "image": "../images/black.png"}))
+write("scenes/mask_two_pieces.json",
+      scene(object__outline={"type": "mask", "image": "../images/diagonal.png"}))
+write("scenes/mask_misses_cells.json",
+      scene(object__outline={"type": "mask", "image": "../images/speck.png"}))
 write("scenes/point_light_joint_pmf.json",
       scene(light={"type": "point", "position": [0, 0, -300]}, solver={"name": "joint-pmf"}))
 

@@ -12,6 +12,7 @@
 #include "geometry/outline_clip.h"
 #include "geometry/solid.h"
 #include "geometry/validate.h"
+#include "image/outline_mask.h"
 
 namespace caustica {
 namespace {
@@ -156,7 +157,8 @@ TEST(Solid, PropertyRandomPolygonOutlinesGiveValidSolids) {
     const std::vector<Vec2> b = o.outline.boundary(o.width, o.height);
     for (const Vec3& v : m.vertices) {
       const bool inside = o.outline.contains(v.x, v.y, o.width, o.height);
-      EXPECT_TRUE(inside || distanceToPolygon(b, v) < 1e-3) << what << ": vertex outside";
+      // (Within 0.002 mm: the cut keeps the outline's vertices that far off the grid's lines.)
+      EXPECT_TRUE(inside || distanceToPolygon(b, v) < 2.5e-3) << what << ": vertex outside";
       EXPECT_LE(std::abs(v.x), 0.5 * o.width + 1e-4) << what;
       EXPECT_LE(std::abs(v.y), 0.5 * o.height + 1e-4) << what;
     }
@@ -166,6 +168,49 @@ TEST(Solid, PropertyRandomPolygonOutlinesGiveValidSolids) {
     if (::testing::Test::HasFailure()) break;
   }
   EXPECT_GT(cut, 150);
+}
+
+// Random blob masks traced into rings, at the cell grid's resolution and twice it (their
+// contours run along the walls between facets, the hardest case for the cut): one valid solid
+// each, holes and all.
+TEST(Solid, PropertyRandomMaskOutlinesGiveValidSolids) {
+  int cut = 0;
+  for (uint64_t seed = 0; seed < 60; ++seed) {
+    Rng rng(seed, 17);
+    ObjectSpec o;
+    o.nx = o.ny = 8 + int(rng.below(17));
+    o.width = o.height = 10 + 30 * rng.uniform();
+    const int res = o.nx * (1 + int(seed % 2));
+    Image mask(res, res, 0.f);
+    const int blobs = 1 + int(rng.below(4));
+    for (int b = 0; b < blobs; ++b) {
+      const double cx = res * (0.3 + 0.4 * rng.uniform()), cy = res * (0.3 + 0.4 * rng.uniform());
+      const double r = res * (0.1 + 0.25 * rng.uniform()), hole = rng.below(3) == 0 ? 0.4 * r : 0;
+      for (int y = 0; y < res; ++y)
+        for (int x = 0; x < res; ++x) {
+          const double d = std::hypot(x + 0.5 - cx, y + 0.5 - cy);
+          if (d < r && d >= hole) mask.at(x, y) = 1.f;
+        }
+    }
+    o.outline.kind = Outline::Kind::Mask;
+    try {
+      o.outline.rings = maskRings(mask, o.width, o.height, "mask");
+    } catch (const InputError&) {
+      continue;  // several pieces
+    }
+    FacetField f = field(o.nx, o.ny, o.width, o.height);
+    for (size_t c = 0; c < f.cells(); ++c) {
+      f.z0[c] = 3 + rng.uniform();
+      f.a[c] = 0.3 * (2 * rng.uniform() - 1);
+      f.b[c] = 0.3 * (2 * rng.uniform() - 1);
+    }
+    MeshCheck check;
+    outlinedSolid(f, o, nullptr, check);
+    ++cut;
+    EXPECT_TRUE(check.validSolid()) << "seed " << seed << ": " << check.problem();
+    if (::testing::Test::HasFailure()) break;
+  }
+  EXPECT_GT(cut, 30);
 }
 
 // The ellipse inscribed in the object: every vertex of the cut solid within 0.01 mm of it.

@@ -8,6 +8,7 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "image/image.h"
+#include "image/outline_mask.h"
 #include "image/targets.h"
 #include "scene/scene.h"
 #include "solver/registry.h"
@@ -137,6 +138,42 @@ TEST(Images, BadFilesAreClearErrors) {
   ImageLoadOptions small;
   small.max_pixels = 1000;
   EXPECT_THROW(loadLuminance(dir.file("big.exr"), small), InputError);
+}
+
+// A mask's contour: a lit square with a hole gives its outside and the hole, counter-clockwise,
+// enclosing the lit pixels' area (the corners cut at 45 degrees through the pixel centres'
+// lattice); diagonal neighbours stay apart, so two of them are two pieces.
+TEST(OutlineMask, RingsBoundTheLitPixels) {
+  Image frame(8, 8, 0.f);
+  for (int y = 1; y < 7; ++y)
+    for (int x = 1; x < 7; ++x) frame.at(x, y) = (x >= 3 && x < 5 && y >= 3 && y < 5) ? 0.f : 1.f;
+  const auto rings = maskRings(frame, 8, 8, "mask");  // 1 mm pixels
+  ASSERT_EQ(rings.size(), 2u);
+  for (const auto& r : rings) EXPECT_GT(Outline::signedArea(r), 0);
+  // The outside: the 6 x 6 block with its four corners cut (half a pixel each way): 36 - 0.5.
+  EXPECT_NEAR(Outline::signedArea(rings[0]), 36 - 4 * 0.125, 1e-9);
+  // The hole: the 2 x 2 gap, its corners cut the same way.
+  EXPECT_NEAR(Outline::signedArea(rings[1]), 4 - 4 * 0.125, 1e-9);
+  Outline o;
+  o.kind = Outline::Kind::Mask;
+  o.rings = rings;
+  EXPECT_TRUE(o.contains(-2.5, 2.5, 8, 8));  // pixel (1, 1): lit, near the top left
+  EXPECT_FALSE(o.contains(0, 0, 8, 8));      // the hole's centre
+  EXPECT_FALSE(o.contains(3.8, 3.8, 8, 8));  // outside the block
+
+  Image diagonal(4, 4, 0.f);
+  diagonal.at(1, 1) = diagonal.at(2, 2) = 1.f;
+  EXPECT_THROW(
+      {
+        try {
+          maskRings(diagonal, 4, 4, "scene.json: object.outline.image");
+        } catch (const InputError& e) {
+          EXPECT_NE(std::string(e.what()).find("2 separate pieces"), std::string::npos) << e.what();
+          throw;
+        }
+      },
+      InputError);
+  EXPECT_THROW(maskRings(Image(4, 4, 0.2f), 4, 4, "mask"), InputError);  // nothing lit
 }
 
 TEST(Targets, AllBlackImageNamesThePattern) {

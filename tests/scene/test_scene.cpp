@@ -280,9 +280,11 @@ INSTANTIATE_TEST_SUITE_P(
                   j["light"] = {{"type", "point"}, {"position", {0, 0, 300}}};
                 },
                 "light.type: \"point\" is not allowed: \"directional\": a mirror"},
-        BadCase{"unknown outline", [](auto& j) { j["object"]["outline"] = {{"type", "mask"}}; },
-                "object.outline.type: \"mask\" is not allowed: \"rectangle\", \"circle\" or "
-                "\"polygon\""},
+        BadCase{"unknown outline", [](auto& j) { j["object"]["outline"] = {{"type", "hexagon"}}; },
+                "object.outline.type: \"hexagon\" is not allowed: \"rectangle\", \"circle\", "
+                "\"polygon\" or \"mask\""},
+        BadCase{"mask without image", [](auto& j) { j["object"]["outline"] = {{"type", "mask"}}; },
+                "object.outline.image is missing"},
         BadCase{"polygon of two points",
                 [](auto& j) {
                   j["object"]["outline"] = {{"type", "polygon"}, {"points", {{0, 0}, {5, 5}}}};
