@@ -66,6 +66,14 @@ void addDesign(CLI::App& app, Commands& c) {
                 "compare both facet-height modes above 128 x 128 cells too (a second solid, "
                 "check and trace)");
   cmd->add_flag("--ascii", d.ascii_stl, "write ASCII STL instead of binary");
+  cmd->add_option("--step", d.step,
+                  "object.step (OpenCASCADE, faceted B-rep): auto (up to 128 x 128 cells), on "
+                  "or off")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
+  cmd->add_option("--milling", d.milling,
+                  "the milling study (ball-end tools traced, object_milled.stl): auto (up to 64 "
+                  "x 64 cells), on or off")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
   cmd->add_flag("--smooth", d.smooth,
                 "also build the smoothed stage (OpenSubdiv) under the fidelity tolerance");
   cmd->add_option("--tool-radius", d.tool_radius_mm,

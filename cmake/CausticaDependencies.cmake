@@ -30,3 +30,8 @@ find_path(OSD_INCLUDE opensubdiv/far/topologyRefiner.h REQUIRED)
 
 # zbar: the tests decode the QR scene's renders with a real decoder.
 pkg_check_modules(ZBAR REQUIRED IMPORTED_TARGET zbar)
+
+# OpenCASCADE 7.6 (STEP export): its config file gives the include folder; toolkits link by name.
+find_package(OpenCASCADE REQUIRED)
+set(CAUSTICA_OCCT_LIBS TKernel TKMath TKG2d TKG3d TKGeomBase TKBRep TKTopAlgo TKGeomAlgo TKPrim
+    TKShHealing TKXSBase TKSTEP TKSTEPBase TKSTEPAttr TKSTEP209)

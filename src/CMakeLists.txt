@@ -3,7 +3,8 @@
 #
 #   core -> scene -> image (OpenImageIO) -> metrics
 #   core -> meshio                        trace (Embree) -> report
-#   geometry (Eigen; CGAL in geometry_check) -> smooth (OpenSubdiv), export (lib3mf, OpenMesh)
+#   geometry (Eigen; CGAL in geometry_check) -> smooth (OpenSubdiv),
+#                                             export (lib3mf, OpenMesh, OpenCASCADE)
 #   solver -> pipeline (the design, its record and its JSON) <- examples (libqrencode)
 #
 # A folder's headers may include only the headers of the folders it links.
@@ -34,21 +35,24 @@ caustica_library(trace
   DEPENDS caustica_image TBB::tbb PRIVATE embree)
 # CGAL (and its -frounding-math) stays in its own small library, away from the hot code.
 caustica_library(geometry_check
-  SOURCES geometry/cgal_validate.cpp geometry/outline_clip.cpp
+  SOURCES geometry/cgal_validate.cpp geometry/outline_clip.cpp geometry/retriangulate.cpp
+          geometry/planar_regions.cpp
   DEPENDS caustica_core PRIVATE CGAL::CGAL CGAL::TBB_support)
 caustica_library(geometry
-  SOURCES geometry/facets.cpp geometry/solid.cpp geometry/heights.cpp
-  DEPENDS caustica_scene caustica_geometry_check PRIVATE Eigen3::Eigen)
+  SOURCES geometry/facets.cpp geometry/solid.cpp geometry/heights.cpp geometry/milling.cpp
+  DEPENDS caustica_scene caustica_geometry_check PRIVATE Eigen3::Eigen TBB::tbb)
 caustica_library(smooth
   SOURCES smooth/smooth.cpp
   DEPENDS caustica_geometry PRIVATE ${OSD_CPU})
 target_include_directories(caustica_smooth PRIVATE ${OSD_INCLUDE})
 caustica_library(export
-  SOURCES export/export.cpp
+  SOURCES export/export.cpp export/step.cpp
   DEPENDS caustica_geometry caustica_meshio caustica_image TBB::tbb
-  PRIVATE PkgConfig::LIB3MF OpenMeshCore nlohmann_json::nlohmann_json)
+  PRIVATE PkgConfig::LIB3MF OpenMeshCore nlohmann_json::nlohmann_json ${CAUSTICA_OCCT_LIBS})
+target_include_directories(caustica_export SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
 caustica_library(report
-  SOURCES report/report.cpp report/document.cpp report/chart.cpp
+  SOURCES report/report.cpp report/document.cpp report/chart.cpp report/preview.cpp
+          report/setup_sheet.cpp
   DEPENDS caustica_geometry caustica_trace)
 caustica_library(solver
   SOURCES solver/candidates.cpp solver/joint_pmf.cpp solver/fast_model.cpp solver/optimize.cpp
@@ -61,6 +65,6 @@ caustica_library(examples
 caustica_library(pipeline
   SOURCES pipeline/outputs.cpp pipeline/serialize.cpp pipeline/report_content.cpp
           pipeline/trace_job.cpp pipeline/report_job.cpp pipeline/design.cpp
-          pipeline/smoothing.cpp
+          pipeline/smoothing.cpp pipeline/milling_study.cpp
   DEPENDS caustica_solver caustica_trace caustica_export caustica_report caustica_smooth
           caustica_examples nlohmann_json::nlohmann_json TBB::tbb)

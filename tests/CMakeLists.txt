@@ -14,9 +14,9 @@ add_dependencies(caustica_test_util caustica)
 set(CAUSTICA_TESTS
   scene/test_scene image/test_images metrics/test_metrics meshio/test_meshio trace/test_tracer
   solver/test_solver solver/test_lbfgs solver/test_optimize geometry/test_solid
-  geometry/test_heights export/test_export report/test_report smooth/test_smooth
+  geometry/test_heights geometry/test_milling export/test_export report/test_report smooth/test_smooth
   cli/test_cli cli/test_corpus cli/test_stability cli/test_bench cli/test_qr cli/test_lights
-  cli/test_mirror cli/test_outline)
+  cli/test_mirror cli/test_outline cli/test_report_browser)
 foreach(path ${CAUSTICA_TESTS})
   get_filename_component(name ${path} NAME)
   add_executable(${name} ${path}.cpp)
@@ -26,6 +26,8 @@ foreach(path ${CAUSTICA_TESTS})
 endforeach()
 target_link_libraries(test_bench PRIVATE caustica_bench)
 target_link_libraries(test_qr PRIVATE PkgConfig::ZBAR)
+target_compile_definitions(test_report_browser PRIVATE
+                           CAUSTICA_ARTIFACT_DIR="${CMAKE_BINARY_DIR}/artifacts")
 
 if(CAUSTICA_BUILD_BENCHMARKS)
   add_subdirectory(bench)

@@ -6,9 +6,10 @@
 //    profiles of the two cells beside it (or between one cell and z = 0 on the border);
 //  - profile: a cell's height along one of its sides, piecewise linear in t (distance from the
 //    side's first grid point), with knots at the corners and at notch points.
-// Every decision (equal, above, crossing) compares heights with one tolerance scaled by the
-// object's size (64 float32 steps); vertices closer than it are one vertex, so rounding to float32
-// for STL cannot merge or fold anything.
+// Every decision (equal, above, crossing) compares heights with one tolerance: 64 float32 steps
+// at the object's size, so that rounding to float32 for STL cannot merge or fold anything, or
+// SolidOptions::merge_fraction of a cell when larger (walls thinner than that would be slivers);
+// vertices closer than it are one vertex.
 #include "geometry/solid.h"
 
 #include <algorithm>
@@ -18,6 +19,7 @@
 
 #include "core/error.h"
 #include "geometry/outline_clip.h"
+#include "geometry/planar_regions.h"
 
 namespace caustica {
 namespace {
@@ -45,8 +47,9 @@ class SolidBuilder {
  public:
   SolidBuilder(const FacetField& f, const SolidOptions& o) : f_(f), opts_(o) {
     const double scale = std::max({f.width, f.height, maxAbsHeight()});
-    tol_ = std::ldexp(scale, -18);  // 64 float32 steps at the largest coordinate
     const double cell = std::min(f.dx(), f.dy());
+    // 64 float32 steps at the largest coordinate, or the merge size when that is larger.
+    tol_ = std::max(std::ldexp(scale, -18), opts_.merge_fraction * cell);
     delta_ = std::max(opts_.notch_fraction * cell, 16 * tol_);
     CAUSTICA_CHECK(delta_ <= 0.25 * cell, "cells too small for float32 at this object size");
   }
@@ -507,15 +510,39 @@ MeshCheck timedCheck(const TriMesh& solid) {
 
 }  // namespace
 
+namespace {
+
+/// The solid as written: rounded to float32, welded, and its planar regions re-cut by CGAL's
+/// constrained Delaunay triangulation; the builder's own triangles where the re-cut one fails
+/// CGAL's check. Empty (no triangles) when neither passes; `check` is the last check's.
+TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
+  roundToFloat(solid);
+  weldExact(solid);
+  RetriangulationStats rs;
+  TriMesh recut;
+  try {
+    recut = retriangulate(solid, planarRegions(solid), &rs);
+    check = timedCheck(recut);
+    rs.used = check.validSolid();
+  } catch (const InternalError&) {
+    rs.used = false;  // not a 2-manifold (a cut that rounding broke): no regions to re-cut
+  }
+  if (!rs.used) {
+    check = timedCheck(solid);
+    recut = check.validSolid() ? std::move(solid) : TriMesh{};
+  }
+  if (stats) stats->triangulation = rs;
+  return recut;
+}
+
+}  // namespace
+
 TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,
                       MeshCheck& check) {
   const TriMesh full = buildSolid(facets, {}, stats);
   if (obj.outline.kind == Outline::Kind::Rectangle) {
-    TriMesh solid = full;
-    roundToFloat(solid);
-    weldExact(solid);
-    check = timedCheck(solid);
-    if (!check.validSolid())
+    TriMesh solid = finishSolid(full, stats, check);
+    if (solid.triangles.empty())
       throw InternalError("the closed solid failed its CGAL check (" + check.problem() +
                           "); nothing was written");
     return solid;
@@ -526,11 +553,8 @@ TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStat
     std::vector<std::vector<Vec2>> moved;
     for (const std::vector<Vec2>& r : rings)
       moved.push_back(offGrid(r, facets, 2e-3, 2e-5 * attempt));
-    TriMesh solid = clipToOutline(full, moved);
-    roundToFloat(solid);
-    weldExact(solid);
-    check = timedCheck(solid);
-    if (check.validSolid()) return solid;
+    TriMesh solid = finishSolid(clipToOutline(full, moved), stats, check);
+    if (!solid.triangles.empty()) return solid;
     problem = check.problem();
   }
   throw InternalError("the solid cut to the outline failed its CGAL check (" + problem +

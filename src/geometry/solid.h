@@ -5,6 +5,7 @@
 
 #include "core/mesh.h"
 #include "geometry/facets.h"
+#include "geometry/retriangulate.h"
 #include "geometry/validate.h"
 
 namespace caustica {
@@ -14,6 +15,14 @@ struct SolidOptions {
   /// along a vertical segment; the lower of the two high facets gets a small triangular notch of
   /// this size (fraction of the smaller cell side) that lowers its corner.
   double notch_fraction = 0.05;
+  /// Facet heights closer than this (fraction of the smaller cell side) at one point of a
+  /// cell's side are one height: a wall thinner than that would be a sliver (a wall that
+  /// tapers from height h to nothing over a cell side s has an angle of h / s that no
+  /// triangulation avoids). The corner moved (to the lower height) tilts half its facet by up
+  /// to this fraction (rad). On the default design, 5e-4 raises the smallest angle from 0.014
+  /// to 0.029 deg and moves the star's traced rel_l2 by 0.0015 (its noise floor: 0.011); 1e-3
+  /// doubles the angle again but moves it by 0.011.
+  double merge_fraction = 5e-4;
 };
 
 struct SolidStats {
@@ -24,6 +33,8 @@ struct SolidStats {
   double mean_step = 0;  ///< mm, mean over interior edge end points
   size_t crossings = 0;  ///< facet edges that cross inside a wall
   size_t notches = 0;    ///< saddle corners resolved by a notch
+  /// outlinedSolid: the builder's triangles (before) and the planar regions re-cut (after).
+  RetriangulationStats triangulation;
 };
 
 /// Builds the closed solid over `facets` (every facet corner must lie above z = 0).
@@ -33,6 +44,8 @@ struct SolidStats {
 /// line, or an edge along a wall, makes CGAL's cut collapse when rounded); where the rounded
 /// cut still fails
 /// the check, it is cut again with the boundary 2e-5 of its size further in, up to 4 times.
+/// Each planar region is then re-cut by a constrained Delaunay triangulation (no vertex moved:
+/// geometry/retriangulate.h), kept when CGAL's check passes it.
 /// Throws InternalError when no try gives a valid solid.
 TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,
                       MeshCheck& check);

@@ -21,6 +21,7 @@
 #include "meshio/mesh_io.h"
 #include "optics/optics.h"
 #include "pipeline/jobs.h"
+#include "pipeline/milling_study.h"
 #include "pipeline/report_content.h"
 #include "pipeline/serialize.h"
 #include "pipeline/smoothing.h"
@@ -376,16 +377,34 @@ bool sameTriangles(const TriMesh& a, const TriMesh& b) {
   return true;
 }
 
+/// object.step from the solid's planar regions, when asked for or small enough.
+StepRecord stepFile(const DesignRecord& r, const DesignOptions& opts, const std::string& name) {
+  StepRecord rec;
+  const size_t cells = r.facets.cells();
+  if (opts.step == "off") {
+    rec.skipped = "--step off";
+  } else if (opts.step == "auto" && cells > kStepAutoCells) {
+    rec.skipped = std::to_string(r.facets.nx) + " x " + std::to_string(r.facets.ny) +
+                  " cells is above the automatic limit of 128 x 128 (about 0.4 ms per face); "
+                  "--step on writes it";
+  } else {
+    rec.summary = writeStep(r.out_dir + "/object.step", r.solid, planarRegions(r.solid), name);
+    rec.written = true;
+  }
+  return rec;
+}
+
 /// Every export of the solid and the front's heightmap (at once), then the STL read back: its
 /// stage is the closed stage's trace when the file holds exactly the triangles traced.
 void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   const std::string stl_path = r.out_dir + "/object.stl";
-  log << "[export] STL, OBJ, PLY, 3MF, heightmap; re-tracing " << stl_path << "\n";
+  log << "[export] STL, OBJ, PLY, 3MF, STEP, heightmap; re-tracing " << stl_path << "\n";
   ExportOptions eo;
   eo.ascii_stl = opts.ascii_stl;
   tbb::parallel_invoke(
       [&] { r.exports = exportMesh(r.out_dir, "object", r.solid, eo); },
+      [&] { r.step = stepFile(r, opts, eo.name); },
       [&] {
         const ObjectSpec& o = r.scene.object;
         std::function<bool(double, double)> inside;
@@ -405,6 +424,23 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
   }
   s.seconds = since(t0);
   r.stages.push_back(std::move(s));
+}
+
+/// Which ball-end tool can cut the part (pipeline/milling_study.h), when asked for or small
+/// enough; right after the stl stage, which it is measured against.
+void studyMilling(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
+  const size_t cells = r.facets.cells();
+  if (opts.milling == "off")
+    r.milling_skipped = "--milling off";
+  else if (r.scene.object.outline.kind != Outline::Kind::Rectangle)
+    r.milling_skipped = "the study samples a rectangular front; this object has an outline";
+  else if (opts.milling == "auto" && cells > kMillingAutoCells)
+    r.milling_skipped = std::to_string(r.facets.nx) + " x " + std::to_string(r.facets.ny) +
+                        " cells is above the automatic limit of 64 x 64 (a traced solid per "
+                        "tool); --milling on runs it";
+  else
+    r.milling = runMillingStudy(r, log);
+  if (!r.milling) log << "[milling] no study: " << r.milling_skipped << "\n";
 }
 
 /// The smoothed stage under the fidelity constraint (on request).
@@ -464,12 +500,21 @@ void writeOutputs(DesignRecord& r, const DesignOptions& opts, Clock::time_point 
   ro.ior = r.scene.object.ior;
   ro.tool_radius_mm = opts.tool_radius_mm;
   ro.check = &r.check;  // the check closedSolid made of this solid
+  ro.min_thickness_mm = r.scene.object.min_thickness;
+  ro.density_g_cm3 = r.scene.object.density;
   ReportInput in{"caustica design: " + r.scene_path,    analyseMesh(r.solid, ro),  &r.targets, {},
                  r.smoothing ? &*r.smoothing : nullptr, r.solve.optimization.get()};
+  if (r.milling)
+    in.mesh.verdict = decideVerdict(in.mesh.check, in.mesh.fabrication, ro, &r.milling->limit);
+  in.milling = r.milling ? &*r.milling : nullptr;
   for (const StageResult& s : r.stages) in.stages.push_back(&s);
   in.source_blur = &r.source_blur;
   in.lights = &r.scene.lights;
   in.surface = r.scene.object.surface;
+  in.solid = &r.solid;
+  in.scene = &r.scene;
+  in.triangulation = &r.solid_stats.triangulation;
+  in.step = &r.step;
   writeReport(r.out_dir, in);
 
   log << "\n" << formatStageTable(r.stages, r.targets);
@@ -494,6 +539,7 @@ DesignRecord runDesign(const DesignOptions& opts, std::ostream& log) {
   traceFacetSheet(r, opts, log);
   closeAndTrace(r, opts, log);
   exportAndVerify(r, opts, log);
+  studyMilling(r, opts, log);
   smooth(r, opts, log);
   compareHeights(r, opts, log);
   writeOutputs(r, opts, start, log);

@@ -40,6 +40,14 @@ struct ReportJobOptions {
 /// `caustica report`: report.json, report.html and report.md for any mesh.
 MeshReport runReportJob(const ReportJobOptions& opts, std::ostream& log);
 
+/// Largest grid (cells) for which `caustica design` writes object.step without being asked:
+/// OCCT takes about 0.4 ms per planar face to build, check and write it (20 s at 128 x 128).
+constexpr size_t kStepAutoCells = 128 * 128;
+
+/// Largest grid for which the design runs the milling study unasked: it traces a solid per
+/// ball-end radius tried (2 to 9 of them).
+constexpr size_t kMillingAutoCells = 64 * 64;
+
 struct DesignOptions {
   std::string scene;                  ///< empty: the bundled default scene
   std::string out_dir;                ///< empty: out/default, or out/<scene file's stem>
@@ -52,6 +60,10 @@ struct DesignOptions {
   double tool_radius_mm = 1.0;   ///< the report's milling check
   bool smooth = false;           ///< also build the smoothed stage (or mesh.smooth in the scene)
   bool compare_heights = false;  ///< compare the height modes above 128 x 128 cells too
+  /// object.step: "auto" (written up to kStepAutoCells cells), "on" or "off".
+  std::string step = "auto";
+  /// The milling study: "auto" (up to kMillingAutoCells cells), "on" or "off".
+  std::string milling = "auto";
   /// Overrides the scene's optimize.*.enabled: "none", "placement", "shape" or "both".
   std::optional<std::string> optimize;
 };

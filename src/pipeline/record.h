@@ -9,11 +9,13 @@
 
 #include "core/mesh.h"
 #include "export/export.h"
+#include "export/step.h"
 #include "geometry/facets.h"
 #include "geometry/solid.h"
 #include "geometry/validate.h"
 #include "image/targets.h"
 #include "pipeline/outputs.h"
+#include "report/report.h"
 #include "scene/illumination.h"
 #include "scene/scene.h"
 #include "solver/candidates.h"
@@ -53,6 +55,25 @@ struct SmoothingReport {
   std::string plot;                     ///< the trade-off as SVG, relative to the output folder
 };
 
+/// One ball-end tool tried: the traced error of the surface it cuts.
+struct MillingRow {
+  double radius_mm = 0;
+  std::vector<double> rel_l2;  ///< per pattern, at the stl stage's rays
+  double increase = 0;         ///< worst relative rel_l2 increase over the stl stage
+  bool within_tolerance = false;
+};
+
+/// Which ball-end tool can cut the part, and what it costs the image (pipeline/milling_study.h).
+struct MillingStudy {
+  double tolerance = 0.10;  ///< the relative rel_l2 increase allowed
+  int samples_per_cell = 0;
+  double pitch_mm = 0;  ///< the sampled surface's (and the toolpath's) step
+  std::vector<MillingRow> rows;
+  ToolLimit limit;
+  std::string stl, plot;  ///< object_milled.stl and its curve, relative to the output folder
+  double seconds = 0;
+};
+
 /// What pattern k's light can show at its receiver: an extended source blurs every detail by
 /// the size of the source's image that each cell throws there.
 struct SourceBlur {
@@ -63,6 +84,13 @@ struct SourceBlur {
   /// The finest detail grid the source resolves over the pattern's width (width / blur);
   /// infinite without blur.
   double resolvable_cells = 0;
+};
+
+/// object.step: what OCCT built, checked and wrote, or why it was not written.
+struct StepRecord {
+  bool written = false;
+  std::string skipped;  ///< why not, when not written
+  StepSummary summary;
 };
 
 struct DesignRecord {
@@ -87,9 +115,12 @@ struct DesignRecord {
   std::vector<StageResult> stages;  ///< model, facets, closed, stl (and smoothed)
   HeightComparison heights;
   std::optional<SmoothingReport> smoothing;
+  std::optional<MillingStudy> milling;
+  std::string milling_skipped;  ///< why there is no milling study, when there is none
 
   // What was written.
   std::vector<ExportedFile> exports;
+  StepRecord step;
   HeightmapInfo heightmap;
   double seconds_total = 0;
 };

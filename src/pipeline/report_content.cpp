@@ -6,6 +6,8 @@
 #include "core/atomic_file.h"
 #include "report/chart.h"
 #include "report/document.h"
+#include "report/preview.h"
+#include "report/setup_sheet.h"
 
 namespace caustica {
 namespace {
@@ -16,12 +18,72 @@ std::string triple(const Vec3& v) {
   return "[" + formatNumber(v.x) + ", " + formatNumber(v.y) + ", " + formatNumber(v.z) + "]";
 }
 
-void meshSection(Document& d, const MeshCheck& c) {
+std::string mmText(double v) { return formatNumber(v, 3) + " mm"; }
+
+void processVerdict(Document& d, const std::string& process, const ProcessVerdict& p) {
+  d.paragraph(process + ": " + (p.ready ? "ready" : "not ready"), p.ready ? "good" : "bad");
+  std::vector<std::string> items, styles;
+  for (const Reason& r : p.reasons) {
+    items.push_back(std::string(r.ok ? "\u2713 " : "\u2717 ") + r.text);
+    styles.push_back(r.ok ? "" : "bad");
+  }
+  d.list(items, styles);
+}
+
+/// The answer first: can the part be milled, printed, and why.
+void verdictSection(Document& d, const Verdict& v) {
+  d.heading(2, "Verdict: " + v.summary);
+  processVerdict(d, "Milling (3-axis, ball-end tool, from above)", v.mill);
+  processVerdict(d, "Printing (back face down)", v.print);
+}
+
+/// What the part is, what to order, how it stands: the preview, the set-up sheet, material.
+void partSection(Document& d, const ReportInput& in, const std::string& dir) {
+  d.heading(2, "The part");
+  d.images("Rendered with Embree from above and to the side; each facet is one shade",
+           {"preview.png"}, 640, false);
+  const MaterialReport& m = in.mesh.material;
+  const bool mirror = in.surface == Surface::Mirror;
+  d.table(
+      {"", ""},
+      {{"material", m.material + ", " + formatNumber(m.density_g_cm3, 3) + " g/cm³"},
+       {"volume", formatNumber(m.volume_mm3 / 1000, 4) + " cm³"},
+       {"mass", formatNumber(m.mass_g, 3) + " g"},
+       {"size (bounding box)", formatNumber(m.size_mm.x, 4) + " x " + formatNumber(m.size_mm.y, 4) +
+                                   " x " + formatNumber(m.size_mm.z, 4) + " mm"},
+       {"stock to order", formatNumber(m.stock_mm.x, 4) + " x " + formatNumber(m.stock_mm.y, 4) +
+                              " x " + formatNumber(m.stock_mm.z, 4) + " mm"},
+       {"faces the light", mirror ? "the faceted front (top, +z)" : "the flat back (z = 0)"},
+       {"polish", mirror ? "the faceted front, or coat it as a mirror"
+                         : "both the flat back and the faceted front, optically clear"}});
+  if (in.scene) {
+    const std::string svg = setupSheetSvg(*in.scene);
+    writeFileAtomically(dir + "/setup.svg", [&](std::ostream& o) { o << svg; });
+    d.heading(3, "Set-up sheet");
+    d.svg(svg, "setup.svg");
+  }
+  if (in.step) {
+    d.heading(3, "Files");
+    std::vector<std::string> items = {"object.stl: any mesh tool", "object.3mf: the slicer",
+                                      "heightmap.png / .exr / .json: relief CAM"};
+    if (in.step->written)
+      items.insert(items.begin(), "object.step: the CNC shop (one solid of " +
+                                      std::to_string(in.step->summary.faces) + " planar faces, " +
+                                      formatNumber(double(in.step->summary.bytes) / 1e6, 3) +
+                                      " MB, checked by "
+                                      "OpenCASCADE)");
+    else
+      items.insert(items.begin(), "object.step: not written (" + in.step->skipped + ")");
+    d.list(items);
+  }
+}
+
+void meshSection(Document& d, const MeshCheck& c, const RetriangulationStats* tri) {
+  d.heading(2, "Mesh");
   if (c.validSolid())
     d.paragraph("Valid solid", "good");
   else
     d.paragraph("Not a valid solid: " + c.problem(), "bad");
-  d.heading(2, "Mesh");
   d.table({"check", "value"},
           {{"vertices", std::to_string(c.vertices)},
            {"triangles", std::to_string(c.triangles)},
@@ -37,6 +99,18 @@ void meshSection(Document& d, const MeshCheck& c) {
            {"area (mm²)", formatNumber(c.area_mm2)},
            {"bounding box min (mm)", triple(c.bounds.lo)},
            {"bounding box max (mm)", triple(c.bounds.hi)}});
+  if (!tri) return;
+  d.paragraph(
+      "Each planar region (a facet, a wall piece, a side) is triangulated as one "
+      "polygon by CGAL's constrained Delaunay triangulation: the same shape, fewer and "
+      "better triangles.");
+  auto row = [](const std::string& what, const TriangleQuality& q) {
+    return std::vector<std::string>{what, std::to_string(q.triangles),
+                                    formatNumber(q.min_angle_deg, 3),
+                                    formatNumber(q.max_aspect_ratio, 3)};
+  };
+  d.table({"triangles", "count", "smallest angle (°)", "largest aspect ratio"},
+          {row("as built", tri->before), row("written", tri->after)});
 }
 
 std::string tiltSvg(const FabricationReport& f) {
@@ -65,6 +139,11 @@ void fabricationSection(Document& d, const FabricationReport& f) {
       {"smallest triangle angle (°)", formatNumber(f.min_triangle_angle_deg)},
       {"largest aspect ratio", formatNumber(f.max_aspect_ratio)},
       {"heightfield", yesNo(f.heightfield)}};
+  if (f.flat_in_print_fraction)
+    rows.push_back({"front flat in a " + mmText(f.layer_height_mm) + " layer print",
+                    formatNumber(100 * *f.flat_in_print_fraction, 3) + "%"});
+  if (f.layer_for_5_percent_mm)
+    rows.push_back({"layer keeping 95% of the front", mmText(*f.layer_for_5_percent_mm)});
   if (f.milling) {
     rows.push_back({"milling: ball radius (mm)", formatNumber(f.milling->tool_radius_mm)});
     rows.push_back(
@@ -106,8 +185,10 @@ void fidelitySection(Document& d, const ReportInput& in) {
     d.heading(3, s->name);
     for (const Target& t : *in.targets) {
       const std::string& p = t.receiver.name;
-      d.images(p, {"targets/" + p + "_target.png", s->name + "/" + p + "_render.png",
-                   s->name + "/" + p + "_error.png"});
+      d.images(p + ": target, render, error",
+               {"targets/" + p + "_target.png", s->name + "/" + p + "_render.png",
+                s->name + "/" + p + "_error.png"},
+               256);
     }
   }
 }
@@ -180,6 +261,36 @@ void lightSection(Document& d, const std::vector<Light>& lights,
           rows);
 }
 
+void millingSection(Document& d, const MillingStudy& m, const std::string& dir) {
+  d.heading(2, "Milling: which ball-end tool");
+  d.paragraph(
+      "The surface a 3-axis ball-end mill of radius r leaves (the front closed by the ball, "
+      "sampled every " +
+      mmText(m.pitch_mm) +
+      ", the toolpath's step), built as a solid and "
+      "traced with the STL's rays; the largest tool whose error stays within +" +
+      formatNumber(100 * m.tolerance, 3) + "% of the STL's is the one to use.");
+  if (m.limit.radius_mm > 0)
+    d.paragraph("Mills with a ball-end tool up to " + mmText(m.limit.radius_mm) + " radius at +" +
+                    formatNumber(100 * m.limit.error_increase, 2) + "% error (" + m.stl + ")",
+                "good");
+  else
+    d.paragraph("The smallest tool tried, a " + mmText(m.limit.smallest_tried_mm) +
+                    " ball-end, costs +" + formatNumber(100 * m.limit.error_increase, 3) +
+                    "% (allowed +" + formatNumber(100 * m.tolerance, 3) +
+                    "%): mill with a finer tool and accept the loss, or print",
+                "bad");
+  std::vector<std::vector<std::string>> rows;
+  for (const MillingRow& r : m.rows) {
+    std::string per;
+    for (double v : r.rel_l2) per += (per.empty() ? "" : ", ") + formatNumber(v, 3);
+    rows.push_back({mmText(r.radius_mm), per, "+" + formatNumber(100 * r.increase, 3) + "%",
+                    yesNo(r.within_tolerance)});
+  }
+  d.table({"tool radius", "rel_l2 per pattern", "worst increase", "within tolerance"}, rows);
+  d.svg(readFileBytes(dir + "/" + m.plot), m.plot);
+}
+
 void optimizationSection(Document& d, const OptimizationReport& op) {
   d.heading(2, "The seed's two-step optimisation");
   d.paragraph(
@@ -207,11 +318,15 @@ void optimizationSection(Document& d, const OptimizationReport& op) {
 void writeReport(const std::string& dir, const ReportInput& in) {
   ensureDirectory(dir);
   writeJson(dir + "/report.json", reportJson(in));
+  if (in.solid) writePreview(dir + "/preview.png", *in.solid);
   Document d(in.title);
-  meshSection(d, in.mesh.check);
-  fabricationSection(d, in.mesh.fabrication);
-  if (in.lights && in.source_blur) lightSection(d, *in.lights, *in.source_blur, in.surface);
+  verdictSection(d, in.mesh.verdict);
+  partSection(d, in, dir);
   if (!in.stages.empty()) fidelitySection(d, in);
+  if (in.lights && in.source_blur) lightSection(d, *in.lights, *in.source_blur, in.surface);
+  fabricationSection(d, in.mesh.fabrication);
+  meshSection(d, in.mesh.check, in.triangulation);
+  if (in.milling) millingSection(d, *in.milling, dir);
   if (in.smoothing) smoothingSection(d, *in.smoothing, *in.targets, dir);
   if (in.optimization) optimizationSection(d, *in.optimization);
   const std::string html = renderHtml(d, dir), md = renderMarkdown(d);

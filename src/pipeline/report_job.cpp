@@ -17,12 +17,16 @@ MeshReport runReportJob(const ReportJobOptions& opts, std::ostream& log) {
     scene = loadScene(opts.scene, solverCatalog());
     loadOutline(*scene);
     ro.ior = scene->object.ior;
+    ro.min_thickness_mm = scene->object.min_thickness;
+    ro.density_g_cm3 = scene->object.density;
   }
   ReportInput in{
       "caustica report: " + opts.mesh, analyseMesh(mesh, ro), nullptr, {}, nullptr, nullptr};
   std::vector<Target> targets;
   StageResult traced;
+  in.solid = &mesh;
   if (scene) {
+    in.scene = &*scene;
     targets = loadTargets(*scene);
     if (signedVolume(mesh) < 0) flipOrientation(mesh);
     std::vector<std::string> warnings;

@@ -56,6 +56,27 @@ json heightsJson(const HeightComparison& h, const std::vector<Target>& targets) 
   return j;
 }
 
+json qualityJson(const TriangleQuality& q) {
+  return {{"triangles", q.triangles},
+          {"min_angle_deg", q.min_angle_deg},
+          {"max_aspect_ratio", q.max_aspect_ratio}};
+}
+
+/// The builder's triangles against the planar regions re-cut by constrained Delaunay.
+json triangulationJson(const RetriangulationStats& t) {
+  return {{"planar_regions", t.regions},
+          {"regions_kept_as_built", t.regions_kept},
+          {"recut_used", t.used},
+          {"as_built", qualityJson(t.before)},
+          {"recut", qualityJson(t.after)}};
+}
+
+json stepJson(const StepSummary& s) {
+  return {{"solids", s.solids}, {"shells", s.shells},         {"faces", s.faces},
+          {"edges", s.edges},   {"volume_mm3", s.volume_mm3}, {"valid", s.valid},
+          {"bytes", s.bytes},   {"seconds", s.seconds}};
+}
+
 json geometryJson(const DesignRecord& r) {
   const FacetField& f = r.facets;
   double mean_height = 0;
@@ -70,12 +91,18 @@ json geometryJson(const DesignRecord& r) {
           {"max_step_mm", s.max_step},
           {"mean_step_mm", s.mean_step},
           {"crossings", s.crossings},
-          {"notches", s.notches}};
+          {"notches", s.notches},
+          {"triangulation", triangulationJson(s.triangulation)}};
 }
 
 json exportsJson(const DesignRecord& r) {
   json j = json::object();
   for (const ExportedFile& e : r.exports) j[e.format] = e.path;
+  if (r.step.written) j["step"] = "object.step";
+  j["step_file"] = {{"written", r.step.written},
+                    {"skipped", r.step.written ? json(nullptr) : json(r.step.skipped)},
+                    {"summary", r.step.written ? stepJson(r.step.summary) : json(nullptr)},
+                    {"stl_volume_mm3", r.check.volume_mm3}};
   const HeightmapInfo& hm = r.heightmap;
   j["heightmap"] = {{"png", "heightmap.png"},
                     {"exr", "heightmap.exr"},
@@ -290,7 +317,51 @@ json toJson(const FabricationReport& f) {
             {"hit", f.probes_hit},
             {"not_two_crossings", f.probes_not_two_crossings}}},
           {"milling", milling},
+          {"print",
+           {{"layer_height_mm", f.layer_height_mm},
+            {"flat_front_fraction",
+             f.flat_in_print_fraction ? json(*f.flat_in_print_fraction) : json(nullptr)},
+            {"layer_for_5_percent_mm",
+             f.layer_for_5_percent_mm ? json(*f.layer_for_5_percent_mm) : json(nullptr)}}},
           {"notes", f.notes}};
+}
+
+json toJson(const MillingStudy& m) {
+  json rows = json::array();
+  for (const MillingRow& r : m.rows)
+    rows.push_back({{"radius_mm", r.radius_mm},
+                    {"rel_l2", r.rel_l2},
+                    {"increase", r.increase},
+                    {"within_tolerance", r.within_tolerance}});
+  return {{"tool", "ball end, 3-axis from above"},
+          {"tolerance", m.tolerance},
+          {"pitch_mm", m.pitch_mm},
+          {"samples_per_cell", m.samples_per_cell},
+          {"largest_radius_mm", m.limit.radius_mm},
+          {"increase_at_largest", m.limit.error_increase},
+          {"rows", rows},
+          {"stl", m.stl},
+          {"plot", m.plot},
+          {"seconds", m.seconds}};
+}
+
+json processJson(const ProcessVerdict& p) {
+  json reasons = json::array();
+  for (const Reason& r : p.reasons) reasons.push_back({{"ok", r.ok}, {"text", r.text}});
+  return {{"ready", p.ready}, {"reasons", reasons}};
+}
+
+json toJson(const Verdict& v) {
+  return {{"summary", v.summary}, {"mill", processJson(v.mill)}, {"print", processJson(v.print)}};
+}
+
+json toJson(const MaterialReport& m) {
+  return {{"material", m.material},
+          {"density_g_cm3", m.density_g_cm3},
+          {"volume_mm3", m.volume_mm3},
+          {"mass_g", m.mass_g},
+          {"size_mm", {m.size_mm.x, m.size_mm.y, m.size_mm.z}},
+          {"stock_mm", {m.stock_mm.x, m.stock_mm.y, m.stock_mm.z}}};
 }
 
 json toJson(const SourceBlur& b) {
@@ -331,6 +402,7 @@ json metricsJson(const DesignRecord& r) {
   if (r.solve.optimization) j["optimization"] = toJson(*r.solve.optimization);
   if (r.smoothing) j["smoothing"] = toJson(*r.smoothing, r.targets);
   j["exports"] = exportsJson(r);
+  j["milling_study"] = r.milling ? toJson(*r.milling) : json({{"skipped", r.milling_skipped}});
   j["scene"] = json::parse(sceneToJson(r.scene, fs::absolute(r.scene_path).parent_path().string()));
   return j;
 }
@@ -338,6 +410,16 @@ json metricsJson(const DesignRecord& r) {
 json reportJson(const ReportInput& in) {
   json j;
   j["title"] = in.title;
+  j["verdict"] = toJson(in.mesh.verdict);
+  j["material"] = toJson(in.mesh.material);
+  j["images"] = {{"preview", in.solid ? json("preview.png") : json(nullptr)},
+                 {"setup_sheet", in.scene ? json("setup.svg") : json(nullptr)}};
+  if (in.triangulation) j["triangulation"] = triangulationJson(*in.triangulation);
+  if (in.milling) j["milling_study"] = toJson(*in.milling);
+  if (in.step)
+    j["step"] = {{"written", in.step->written},
+                 {"skipped", in.step->written ? json(nullptr) : json(in.step->skipped)},
+                 {"summary", in.step->written ? stepJson(in.step->summary) : json(nullptr)}};
   j["mesh"] = toJson(in.mesh.check);
   j["fabrication"] = toJson(in.mesh.fabrication);
   j["fidelity"] = json::array();

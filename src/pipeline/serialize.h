@@ -33,6 +33,11 @@ struct ReportInput {
   const std::vector<SourceBlur>* source_blur = nullptr;  ///< the lights section, per pattern
   const std::vector<Light>* lights = nullptr;
   Surface surface = Surface::Refract;  ///< what the front does (which face to polish or coat)
+  const TriMesh* solid = nullptr;      ///< for the preview (preview.png)
+  const Scene* scene = nullptr;        ///< for the set-up sheet (setup.svg)
+  const RetriangulationStats* triangulation = nullptr;  ///< the design's re-cut triangles
+  const StepRecord* step = nullptr;                     ///< object.step, written or not
+  const MillingStudy* milling = nullptr;                ///< which ball-end tool cuts it
 };
 
 /// report.json.

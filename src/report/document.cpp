@@ -76,18 +76,22 @@ void Document::table(std::vector<std::string> header, std::vector<std::vector<st
   blocks_.push_back(std::move(b));
 }
 
-void Document::list(std::vector<std::string> items) {
+void Document::list(std::vector<std::string> items, std::vector<std::string> styles) {
   Block b;
   b.kind = Block::Kind::List;
   b.items = std::move(items);
+  b.item_styles = std::move(styles);
   blocks_.push_back(std::move(b));
 }
 
-void Document::images(const std::string& caption, std::vector<std::string> paths) {
+void Document::images(const std::string& caption, std::vector<std::string> paths, int width,
+                      bool pixelated) {
   Block b;
   b.kind = Block::Kind::Images;
   b.text = caption;
   b.items = std::move(paths);
+  b.image_width = width;
+  b.pixelated = pixelated;
   blocks_.push_back(std::move(b));
 }
 
@@ -105,8 +109,13 @@ std::string renderHtml(const Document& doc, const std::string& dir) {
     << "</title><style>"
     << "body{font-family:sans-serif;margin:2em;max-width:72em}table{border-collapse:collapse;"
        "margin:1em 0}td,th{border:1px solid #ccc;padding:.2em .6em;text-align:left}"
-       "img{width:160px;image-rendering:pixelated;margin:2px}"
-    << ".bad{color:#b00;font-weight:bold}.good{color:#070;font-weight:bold}</style></head><body>\n"
+       "img{margin:2px;vertical-align:top}.px{image-rendering:pixelated}"
+       "figure{display:inline-block;margin:0 .6em .6em 0}figcaption{font-size:.85em;color:#555}"
+    << ".bad{color:#b00;font-weight:bold}.good{color:#070;font-weight:bold}</style>"
+    << "<script>window.addEventListener('load',function(){var im=document.images,ok=0;"
+       "for(var i=0;i<im.length;i++)if(im[i].complete&&im[i].naturalWidth>0)ok++;"
+       "document.body.setAttribute('data-images',ok+'/'+im.length);});</script>"
+       "</head><body>\n"
     << "<h1>" << escapeXml(doc.title()) << "</h1>\n";
   for (const Block& b : doc.blocks()) {
     switch (b.kind) {
@@ -122,16 +131,23 @@ std::string renderHtml(const Document& doc, const std::string& dir) {
         break;
       case Block::Kind::List:
         h << "<ul>";
-        for (const std::string& i : b.items) h << "<li>" << escapeXml(i) << "</li>";
+        for (size_t i = 0; i < b.items.size(); ++i) {
+          const std::string style = i < b.item_styles.size() ? b.item_styles[i] : "";
+          h << "<li" << (style.empty() ? "" : " class=\"" + style + "\"") << ">"
+            << escapeXml(b.items[i]) << "</li>";
+        }
         h << "</ul>\n";
         break;
       case Block::Kind::Images:
         h << "<div>" << escapeXml(b.text) << "<br>";
         for (const std::string& p : b.items) {
           const std::string bytes = readFileBytes(dir + "/" + p);
-          if (!bytes.empty())
-            h << "<img alt=\"" << escapeXml(p) << "\" src=\"data:image/png;base64," << base64(bytes)
-              << "\">";
+          // A missing file stays a broken image, for the page's own load check to count.
+          h << "<img alt=\"" << escapeXml(p) << "\" width=\"" << b.image_width << "\""
+            << (b.pixelated ? " class=\"px\"" : "") << " src=\""
+            << (bytes.empty() ? "missing:" + escapeXml(p)
+                              : "data:image/png;base64," + base64(bytes))
+            << "\">";
         }
         h << "</div>\n";
         break;

@@ -16,8 +16,11 @@ struct Block {
   std::string style;                           ///< Paragraph: "good", "bad" or ""
   std::vector<std::vector<std::string>> rows;  ///< Table: the header row first
   std::vector<std::string> items;              ///< List items; Images: PNG paths (relative)
-  std::string svg;                             ///< Svg: the markup (HTML inlines it)
-  std::string svg_file;  ///< Svg: the same picture as a file (Markdown links it)
+  std::vector<std::string> item_styles;        ///< List: per item "good", "bad" or ""
+  int image_width = 160;                       ///< Images: pixels on the page
+  bool pixelated = true;  ///< Images: magnified without smoothing (renders, targets)
+  std::string svg;        ///< Svg: the markup (HTML inlines it)
+  std::string svg_file;   ///< Svg: the same picture as a file (Markdown links it)
 };
 
 class Document {
@@ -27,9 +30,11 @@ class Document {
   void heading(int level, const std::string& text);
   void paragraph(const std::string& text, const std::string& style = "");
   void table(std::vector<std::string> header, std::vector<std::vector<std::string>> rows);
-  void list(std::vector<std::string> items);
-  /// A row of images (paths relative to the report's folder) under a caption.
-  void images(const std::string& caption, std::vector<std::string> paths);
+  void list(std::vector<std::string> items, std::vector<std::string> styles = {});
+  /// A row of images (paths relative to the report's folder) under a caption, each `width`
+  /// pixels wide on the page.
+  void images(const std::string& caption, std::vector<std::string> paths, int width = 160,
+              bool pixelated = true);
   void svg(const std::string& markup, const std::string& file = "");
 
   const std::string& title() const { return title_; }
@@ -40,7 +45,9 @@ class Document {
   std::vector<Block> blocks_;
 };
 
-/// The document as one HTML page; images are read from `dir` and embedded.
+/// The document as one HTML page; images are read from `dir` and embedded (an image missing
+/// from `dir` stays on the page as a broken image). When the page has loaded, the body's
+/// data-images attribute holds "loaded/total" images, for a browser test to read.
 std::string renderHtml(const Document& doc, const std::string& dir);
 
 /// The document as Markdown.

@@ -4,6 +4,9 @@
 #include <cmath>
 #include <sstream>
 
+#include "core/error.h"
+#include "geometry/milling.h"
+#include "geometry/planar_regions.h"
 #include "geometry/validate.h"
 #include "trace/tracer.h"
 
@@ -15,44 +18,6 @@ double triArea(const TriMesh& m, const std::array<uint32_t, 3>& t, Vec3* normal)
   const double l = length(n);
   if (normal) *normal = l > 0 ? n / l : Vec3{0, 0, 0};
   return 0.5 * l;
-}
-
-/// Ball-end milling of a heightfield from above: the surface a ball of radius r leaves (grey
-/// morphology: the tool centre rides at C = dilation of h by the ball, the cut is C's erosion).
-std::vector<double> ballCut(const std::vector<double>& h, int n, double pitch, double r) {
-  const int R = std::max(1, int(std::ceil(r / pitch)));
-  std::vector<double> cap(size_t(2 * R + 1) * (2 * R + 1), -1.0);
-  for (int dy = -R; dy <= R; ++dy)
-    for (int dx = -R; dx <= R; ++dx) {
-      const double d2 = (dx * dx + dy * dy) * pitch * pitch;
-      if (d2 <= r * r) cap[size_t(dy + R) * (2 * R + 1) + dx + R] = std::sqrt(r * r - d2);
-    }
-  std::vector<double> centre(h.size(), -1e300), cut(h.size(), 1e300);
-  for (int y = 0; y < n; ++y)
-    for (int x = 0; x < n; ++x) {
-      double c = -1e300;
-      for (int dy = -R; dy <= R; ++dy)
-        for (int dx = -R; dx <= R; ++dx) {
-          const int xx = x + dx, yy = y + dy;
-          const double k = cap[size_t(dy + R) * (2 * R + 1) + dx + R];
-          if (k < 0 || xx < 0 || yy < 0 || xx >= n || yy >= n) continue;
-          c = std::max(c, h[size_t(yy) * n + xx] + k);
-        }
-      centre[size_t(y) * n + x] = c;
-    }
-  for (int y = 0; y < n; ++y)
-    for (int x = 0; x < n; ++x) {
-      double s = 1e300;
-      for (int dy = -R; dy <= R; ++dy)
-        for (int dx = -R; dx <= R; ++dx) {
-          const int xx = x + dx, yy = y + dy;
-          const double k = cap[size_t(dy + R) * (2 * R + 1) + dx + R];
-          if (k < 0 || xx < 0 || yy < 0 || xx >= n || yy >= n) continue;
-          s = std::min(s, centre[size_t(yy) * n + xx] - k);
-        }
-      cut[size_t(y) * n + x] = s;
-    }
-  return cut;
 }
 
 /// Triangle classes (from the builder's tags), tilts, steps, triangle quality.
@@ -135,7 +100,7 @@ MillingCheck millingCheck(const std::vector<double>& top, int N, double pitch, d
       double& c = coarse[size_t(j / block) * M + i / block];
       c = std::max(c, top[size_t(j) * N + i]);
     }
-  const auto cut = ballCut(coarse, M, pitch * block, r);
+  const auto cut = ballEndCut(coarse, M, M, pitch * block, r);
   double max_left = 0;
   size_t uncut = 0;
   for (int j = 0; j < N; ++j)
@@ -185,7 +150,127 @@ std::vector<std::string> fabricationNotes(const MeshCheck& c, const FabricationR
   return notes;
 }
 
+/// Tilted front regions rising less than one layer, and the layer that keeps them under 5%.
+void measureLayers(const TriMesh& mesh, double layer, FabricationReport& f) {
+  f.layer_height_mm = layer;
+  std::vector<PlanarRegion> regions;
+  try {
+    regions = planarRegions(mesh);
+  } catch (const InternalError&) {
+    return;  // not a closed 2-manifold: no regions to speak of
+  }
+  std::vector<std::pair<double, double>> rise_area;  // per front region
+  double total = 0;
+  for (const PlanarRegion& r : regions) {
+    if (r.face != Face::Front) continue;
+    double lo = 1e300, hi = -1e300, area = 0;
+    for (uint32_t v : r.loops[0])
+      lo = std::min(lo, mesh.vertices[v].z), hi = std::max(hi, mesh.vertices[v].z);
+    for (uint32_t t : r.triangles) area += triArea(mesh, mesh.triangles[t], nullptr);
+    // An untilted facet prints flat as designed: its rise counts as none.
+    const bool tilted = std::acos(std::clamp(r.normal.z, -1.0, 1.0)) > 0.1 * M_PI / 180;
+    rise_area.push_back({tilted ? hi - lo : 0.0, area});
+    total += area;
+  }
+  if (!(total > 0)) return;
+  std::sort(rise_area.begin(), rise_area.end());
+  double flat = 0, cum = 0;
+  for (const auto& [rise, area] : rise_area) flat += rise > 0 && rise < layer ? area : 0.0;
+  f.flat_in_print_fraction = flat / total;
+  for (const auto& [rise, area] : rise_area) {
+    // The 5% area quantile of the tilted facets' rise: any thinner layer leaves at most 5%
+    // of the front printed flat where it should tilt.
+    if (rise == 0) continue;
+    if (cum + area > 0.05 * total) {
+      f.layer_for_5_percent_mm = rise;
+      break;
+    }
+    cum += area;
+  }
+}
+
+MaterialReport material(const MeshCheck& c, const ReportOptions& o) {
+  MaterialReport m;
+  m.material = o.material;
+  m.density_g_cm3 = o.density_g_cm3;
+  m.volume_mm3 = c.volume_mm3;
+  m.mass_g = c.volume_mm3 * 1e-3 * o.density_g_cm3;
+  if (!c.bounds.empty()) {
+    m.size_mm = c.bounds.hi - c.bounds.lo;
+    auto stock = [&](double size) { return std::ceil(size + 2 * o.stock_margin_mm); };
+    m.stock_mm = {stock(m.size_mm.x), stock(m.size_mm.y), stock(m.size_mm.z)};
+  }
+  return m;
+}
+
+std::string mm(double v) { return shortNumber(v, 3) + " mm"; }
+
+/// What both processes need: a valid solid, thick enough, light leaving every facet.
+std::vector<Reason> commonReasons(const MeshCheck& c, const FabricationReport& f,
+                                  const ReportOptions& o) {
+  std::vector<Reason> r;
+  r.push_back({c.validSolid(), c.validSolid() ? "one closed, 2-manifold solid (CGAL)"
+                                              : "not a valid solid: " + c.problem()});
+  if (f.min_thickness_mm)
+    r.push_back({*f.min_thickness_mm >= o.min_thickness_mm - 1e-9,
+                 "thinnest " + mm(*f.min_thickness_mm) + " (at least " + mm(o.min_thickness_mm) +
+                     " needed)"});
+  else
+    r.push_back({false, "no thickness could be probed"});
+  const double past = 100 * f.front_beyond_critical_fraction;
+  r.push_back({past <= 0.1, shortNumber(past, 2) +
+                                "% of the front tilted past the critical angle " +
+                                shortNumber(f.critical_angle_deg, 3) + "° (at most 0.1%)"});
+  r.push_back({f.heightfield, f.heightfield
+                                  ? "a heightfield: reachable from above, no overhang"
+                                  : "not a heightfield: overhangs a 3-axis tool cannot reach"});
+  return r;
+}
+
+bool allOk(const std::vector<Reason>& r) {
+  return std::all_of(r.begin(), r.end(), [](const Reason& x) { return x.ok; });
+}
+
 }  // namespace
+
+Verdict decideVerdict(const MeshCheck& c, const FabricationReport& f, const ReportOptions& o,
+                      const ToolLimit* tool) {
+  Verdict v;
+  v.mill.reasons = v.print.reasons = commonReasons(c, f, o);
+  if (tool) {
+    const bool ok = tool->radius_mm > 0;
+    v.mill.reasons.push_back(
+        {ok, ok ? "mills with a ball-end tool up to " + mm(tool->radius_mm) + " radius at +" +
+                      shortNumber(100 * tool->error_increase, 2) + "% error (allowed +" +
+                      shortNumber(100 * tool->tolerance, 2) + "%)"
+                : "the smallest tool tried, a " + mm(tool->smallest_tried_mm) +
+                      " ball-end, costs +" + shortNumber(100 * tool->error_increase, 3) +
+                      "% error (allowed +" + shortNumber(100 * tool->tolerance, 2) + "%)"});
+  } else if (f.milling) {
+    const MillingCheck& m = *f.milling;
+    v.mill.reasons.push_back(
+        {m.uncut_area_fraction <= 0.01, "a " + mm(m.tool_radius_mm) + " ball-end tool leaves " +
+                                            shortNumber(100 * m.uncut_area_fraction, 2) +
+                                            "% of the top uncut (at most 1%), up to " +
+                                            mm(m.max_uncut_depth_mm) + " deep"});
+  }
+  if (f.flat_in_print_fraction) {
+    const double flat = 100 * *f.flat_in_print_fraction;
+    std::string text = shortNumber(flat, 2) + "% of the front rises less than one " +
+                       mm(f.layer_height_mm) +
+                       " layer across its facet and prints flat (at most 5%)";
+    if (f.layer_for_5_percent_mm)
+      text += "; layers of " + mm(*f.layer_for_5_percent_mm) + " or less keep it under 5%";
+    v.print.reasons.push_back({flat <= 5, text});
+  }
+  v.mill.ready = allOk(v.mill.reasons);
+  v.print.ready = allOk(v.print.reasons);
+  v.summary = v.mill.ready && v.print.ready ? "ready to mill and to print"
+              : v.mill.ready                ? "ready to mill (not to print)"
+              : v.print.ready               ? "ready to print (not to mill)"
+                                            : "not ready";
+  return v;
+}
 
 std::string orientationOf(const MeshCheck& c) {
   if (!c.closed) return "unknown (not closed)";
@@ -207,7 +292,10 @@ MeshReport analyseMesh(const TriMesh& mesh, const ReportOptions& opts) {
     if (f.probes_hit) f.milling = millingCheck(top, N, pitch, opts.tool_radius_mm);
   }
   f.heightfield = probed && f.probes_hit > 0 && f.probes_not_two_crossings == 0;
+  measureLayers(mesh, opts.layer_height_mm, f);
   f.notes = fabricationNotes(out.check, f);
+  out.material = material(out.check, opts);
+  out.verdict = decideVerdict(out.check, f, opts);
   return out;
 }
 

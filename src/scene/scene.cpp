@@ -263,6 +263,7 @@ void parseObject(FieldReader& r, ObjectSpec& o, const std::string& base_dir) {
   if (o.min_thickness >= o.thickness)
     r.fail(r.full("min_thickness"), o.min_thickness,
            "must be less than object.thickness (" + std::to_string(o.thickness) + " mm)");
+  o.density = r.number("density", 0, 30, true, "g/cm^3 in (0, 30] (PMMA 1.18, glass 2.5)", 1.18);
   o.heights = r.string("heights", "\"equal\" or \"integrated\"", o.heights);
   if (o.heights != "equal" && o.heights != "integrated")
     r.fail(r.full("heights"), o.heights, "\"equal\" or \"integrated\"");
@@ -275,7 +276,8 @@ void parseObject(FieldReader& r, ObjectSpec& o, const std::string& base_dir) {
     r.fail(r.full("mode"), mode, "\"refract\" or \"mirror\"");
   o.surface = mode == "mirror" ? Surface::Mirror : Surface::Refract;
   r.rejectUnknown(
-      "width, height, cells, thickness, ior, max_tilt_deg, min_thickness, heights, mode, outline");
+      "width, height, cells, thickness, ior, max_tilt_deg, min_thickness, density, heights, mode, "
+      "outline");
 }
 
 bool isSafeName(const std::string& s);
@@ -635,6 +637,7 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                  {"ior", o.ior},
                  {"max_tilt_deg", o.max_tilt_deg},
                  {"min_thickness", o.min_thickness},
+                 {"density", o.density},
                  {"heights", o.heights},
                  {"mode", surfaceName(o.surface)}};
   if (o.outline.kind != Outline::Kind::Rectangle) {

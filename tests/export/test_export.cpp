@@ -9,6 +9,8 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "export/export.h"
+#include "export/step.h"
+#include "geometry/planar_regions.h"
 #include "geometry/solid.h"
 #include "image/image.h"
 #include "meshio/mesh_io.h"
@@ -106,6 +108,93 @@ TEST(Export, UnwritableFolderIsAnIoError) {
   const TriMesh m = sampleSolid();
   EXPECT_THROW(writeObj("/proc/nonexistent/m.obj", m), IoError);
   EXPECT_THROW(write3mf("/proc/nonexistent/m.3mf", m, "x"), IoError);
+}
+
+/// A random facet field closed into a solid, as the design writes it (regions re-cut).
+TriMesh randomSolid(uint64_t seed, int nx, int ny) {
+  Rng rng(seed, 5);
+  FacetField f;
+  f.nx = nx;
+  f.ny = ny;
+  f.width = 5 + 30 * rng.uniform();
+  f.height = 5 + 30 * rng.uniform();
+  const double slope = std::tan((5 + 30 * rng.uniform()) * M_PI / 180);
+  for (size_t c = 0; c < f.cells(); ++c) {
+    f.z0.push_back(1 + slope * (f.dx() + f.dy()) + 2 * rng.uniform());
+    f.a.push_back(slope * (2 * rng.uniform() - 1));
+    f.b.push_back(slope * (2 * rng.uniform() - 1));
+  }
+  ObjectSpec o;
+  o.nx = nx;
+  o.ny = ny;
+  o.width = f.width;
+  o.height = f.height;
+  MeshCheck check;
+  return outlinedSolid(f, o, nullptr, check);
+}
+
+// A slab is six planar faces: the top's triangles are one region, and OCCT reads one solid of
+// the slab's volume back.
+TEST(Step, SlabIsOneSolidOfSixFaces) {
+  TempDir dir;
+  FacetField f;
+  f.nx = 4;
+  f.ny = 3;
+  f.width = 10;
+  f.height = 20;
+  f.z0.assign(f.cells(), 3.0);
+  f.a.assign(f.cells(), 0.0);
+  f.b.assign(f.cells(), 0.0);
+  TriMesh m = buildSolid(f);
+  roundToFloat(m);
+  weldExact(m);
+  const std::vector<PlanarRegion> regions = planarRegions(m);
+  EXPECT_EQ(regions.size(), 6u);
+  const StepSummary w = writeStep(dir.file("slab.step"), m, regions, "slab");
+  EXPECT_TRUE(w.valid);
+  const StepSummary r = readStep(dir.file("slab.step"));
+  EXPECT_EQ(r.solids, 1u);
+  EXPECT_EQ(r.shells, 1u);
+  EXPECT_EQ(r.faces, 6u);
+  EXPECT_TRUE(r.valid);
+  EXPECT_NEAR(r.volume_mm3, 600.0, 1e-6);
+  // The unit is the millimetre, and the product carries the name.
+  const std::string text = slurp(dir.file("slab.step"));
+  EXPECT_NE(text.find("SI_UNIT(.MILLI.,.METRE.)"), std::string::npos);
+  EXPECT_NE(text.find("'slab'"), std::string::npos);
+  EXPECT_NE(text.find("AUTOMOTIVE_DESIGN"), std::string::npos);  // AP214's schema
+}
+
+// Property: random faceted solids (walls, crossings, notches) give one valid solid, one face
+// per planar region, whose volume is the mesh's.
+TEST(Step, RandomSolidsReadBackAsOneSolidOfTheMeshVolume) {
+  TempDir dir;
+  for (uint64_t seed = 0; seed < 25; ++seed) {
+    const TriMesh m = randomSolid(seed, 1 + int(seed % 7), 1 + int(seed % 5));
+    const std::vector<PlanarRegion> regions = planarRegions(m);
+    const std::string id = std::to_string(seed);
+    const std::string path = dir.file("s" + id + ".step"), what = "seed " + id;
+    const StepSummary w = writeStep(path, m, regions, "random");
+    const StepSummary r = readStep(path);
+    EXPECT_TRUE(w.valid) << what;
+    EXPECT_TRUE(r.valid) << what;
+    EXPECT_EQ(r.solids, 1u) << what;
+    EXPECT_EQ(r.faces, regions.size()) << what;
+    EXPECT_NEAR(r.volume_mm3, signedVolume(m), 1e-6 * signedVolume(m)) << what;
+    if (::testing::Test::HasFailure()) break;
+  }
+}
+
+TEST(Step, UnreadableFileIsAnInputError) {
+  TempDir dir;
+  std::ofstream(dir.file("bad.step")) << "ISO-10303-21;\nnot a step file\n";
+  EXPECT_THROW(readStep(dir.file("bad.step")), InputError);
+  EXPECT_THROW(readStep(dir.file("missing.step")), std::exception);
+}
+
+TEST(Step, UnwritableFolderIsAnIoErrorAndLeavesNothing) {
+  const TriMesh m = randomSolid(3, 3, 3);
+  EXPECT_THROW(writeStep("/nonexistent-folder/o.step", m, planarRegions(m), "x"), IoError);
 }
 
 }  // namespace

@@ -10,6 +10,8 @@
 #include "core/rng.h"
 #include "geometry/facets.h"
 #include "geometry/outline_clip.h"
+#include "geometry/planar_regions.h"
+#include "geometry/retriangulate.h"
 #include "geometry/solid.h"
 #include "geometry/validate.h"
 #include "image/outline_mask.h"
@@ -36,6 +38,26 @@ double plannedVolume(const FacetField& f) {
   return v;
 }
 
+/// The planar regions re-cut by constrained Delaunay: still one valid solid of the same volume
+/// over a subset of the same vertices, tags kept, no more triangles, no region left as built.
+/// (The same to float32's precision: a facet's float32 corners lie off its plane by ~1e-7 of
+/// the object's size, so its other diagonal, or a fan centre gone, moves the volume that much.)
+void expectSameSolidRecut(const TriMesh& m, const MeshCheck& c, const std::string& what) {
+  RetriangulationStats rs;
+  const TriMesh r = retriangulate(m, planarRegions(m), &rs);
+  const MeshCheck rc = checkMesh(r);
+  EXPECT_TRUE(rc.validSolid()) << what << " (re-cut): " << rc.problem();
+  EXPECT_NEAR(rc.volume_mm3, c.volume_mm3, 1e-7 * c.volume_mm3) << what;
+  EXPECT_NEAR(rc.area_mm2, c.area_mm2, 1e-7 * c.area_mm2) << what;
+  EXPECT_EQ(rs.regions_kept, 0u) << what;
+  EXPECT_LE(r.triangles.size(), m.triangles.size()) << what;
+  EXPECT_LE(r.vertices.size(), m.vertices.size()) << what;
+  EXPECT_EQ(r.faces.size(), r.triangles.size()) << what;
+  TriMesh untagged = r;
+  untagged.faces.clear();
+  EXPECT_EQ(faceKinds(untagged), r.faces) << what << " (re-cut tags)";
+}
+
 /// Builds, rounds to float32 (as written to STL) and checks every invariant.
 MeshCheck expectValid(const FacetField& f, const std::string& what, SolidStats* stats = nullptr) {
   TriMesh m = buildSolid(f, {}, stats);
@@ -60,6 +82,7 @@ MeshCheck expectValid(const FacetField& f, const std::string& what, SolidStats* 
   if (stats) {
     EXPECT_EQ(walls, stats->walls_triangles) << what;
   }
+  if (m.triangles.size() < 200000) expectSameSolidRecut(m, c, what);  // (a 512^2 check: 80 s)
   return c;
 }
 

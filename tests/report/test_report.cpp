@@ -98,5 +98,41 @@ TEST(Report, CliOnEveryBrokenMeshWritesOneSelfContainedHtml) {
   EXPECT_TRUE(j["mesh"]["valid_solid"].get<bool>());
 }
 
+// The verdict of a slab: valid, thick, flat (no tilt to lose in print), reachable: ready for
+// both; each failing reason makes its process not ready, and says so with its number.
+TEST(Report, VerdictFollowsItsReasons) {
+  const TriMesh slab = testing::makeBox(20, 10, 4);
+  ReportOptions o;
+  MeshReport r = analyseMesh(slab, o);
+  EXPECT_TRUE(r.verdict.mill.ready);
+  EXPECT_TRUE(r.verdict.print.ready);
+  EXPECT_EQ(r.verdict.summary, "ready to mill and to print");
+  EXPECT_NEAR(r.material.mass_g, 20 * 10 * 4 * 1e-3 * 1.18, 1e-9);
+  EXPECT_EQ(r.material.stock_mm.x, 24);
+  o.min_thickness_mm = 5;  // thicker than the slab
+  Verdict v = decideVerdict(r.check, r.fabrication, o);
+  EXPECT_FALSE(v.mill.ready);
+  EXPECT_FALSE(v.print.ready);
+  EXPECT_EQ(v.summary, "not ready");
+  bool named = false;
+  for (const Reason& x : v.mill.reasons) named |= !x.ok && x.text.find("thinnest 4 mm") == 0;
+  EXPECT_TRUE(named);
+  // A prism rising 0.2 mm over 20 mm is one facet under a 0.025 mm layer only if layers are
+  // thicker than its rise: flat in print at 0.25 mm layers, not at 0.025 mm.
+  const TriMesh prism = testing::makeBox(20, 10, 4, 0.01);
+  o = {};
+  EXPECT_TRUE(analyseMesh(prism, o).verdict.print.ready);
+  o.layer_height_mm = 0.25;
+  const MeshReport coarse = analyseMesh(prism, o);
+  EXPECT_FALSE(coarse.verdict.print.ready);
+  EXPECT_TRUE(coarse.verdict.mill.ready);
+  EXPECT_EQ(coarse.verdict.summary, "ready to mill (not to print)");
+  // A tool limit from the milling study decides the mill.
+  ToolLimit none{0, 0, 0.1, 0.05};
+  EXPECT_FALSE(decideVerdict(r.check, r.fabrication, {}, &none).mill.ready);
+  ToolLimit half{0.5, 0.04, 0.1, 0.05};
+  EXPECT_TRUE(decideVerdict(r.check, r.fabrication, {}, &half).mill.ready);
+}
+
 }  // namespace
 }  // namespace caustica

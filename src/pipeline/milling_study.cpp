@@ -1,0 +1,88 @@
+#include "pipeline/milling_study.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "core/atomic_file.h"
+#include "core/error.h"
+#include "geometry/milling.h"
+#include "geometry/solid.h"
+#include "meshio/mesh_io.h"
+#include "report/chart.h"
+
+namespace caustica {
+namespace {
+
+/// The tools tried, smallest first: common ball-end radii.
+constexpr double kRadii[] = {0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0};
+
+std::string plotSvg(const MillingStudy& st) {
+  ChartSpec spec;
+  spec.title = "Traced error against the ball-end tool";
+  spec.x_label = "tool radius (mm)";
+  spec.y_label = "rel_l2 increase over the STL (%)";
+  spec.width = 560;
+  spec.height = 300;
+  spec.references.push_back({100 * st.tolerance, false, "tolerance"});
+  ChartSeries s;
+  s.label = "worst pattern";
+  for (const MillingRow& row : st.rows) {
+    s.x.push_back(row.radius_mm);
+    s.y.push_back(100 * row.increase);
+  }
+  s.colour = "#1f5fa8";
+  return lineChartSvg(spec, {s});
+}
+
+}  // namespace
+
+MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const StageResult& stl = r.stages.back();
+  MillingStudy st;
+  const FacetField& f = r.facets;
+  constexpr int kSub = 8, kSamples = 2;  // sub-facets per cell side, samples per sub-facet side
+  st.samples_per_cell = kSub * kSamples;
+  st.pitch_mm = std::min(f.dx(), f.dy()) / st.samples_per_cell;
+  log << "[milling] ball-end tools on the front sampled every " << st.pitch_mm << " mm\n";
+  ObjectSpec fine = r.scene.object;
+  fine.nx = f.nx * kSub;
+  fine.ny = f.ny * kSub;
+  TriMesh kept;
+  for (double radius : kRadii) {
+    MeshCheck check;
+    TriMesh solid = outlinedSolid(millFacets(f, radius, kSub, kSamples), fine, nullptr, check);
+    const StageResult s =
+        traceStage("milled", solid, r.scene, r.targets, {false, nullptr, stl.rays_per_cell});
+    MillingRow row;
+    row.radius_mm = radius;
+    for (size_t k = 0; k < s.patterns.size(); ++k) {
+      row.rel_l2.push_back(s.patterns[k].rel_l2);
+      const double ref = stl.patterns[k].rel_l2;
+      row.increase = std::max(row.increase, (s.patterns[k].rel_l2 - ref) / std::max(ref, 1e-9));
+    }
+    row.within_tolerance = row.increase <= st.tolerance;
+    log << "        r = " << radius << " mm: +" << 100 * row.increase << "% rel_l2\n";
+    st.rows.push_back(row);
+    if (row.within_tolerance || kept.triangles.empty()) kept = std::move(solid);  // checked
+    if (!row.within_tolerance) break;  // a larger ball cuts less: it only gets worse
+  }
+  st.limit.tolerance = st.tolerance;
+  st.limit.smallest_tried_mm = kRadii[0];
+  st.limit.error_increase = st.rows.front().increase;
+  for (const MillingRow& row : st.rows)
+    if (row.within_tolerance) {
+      st.limit.radius_mm = row.radius_mm;
+      st.limit.error_increase = row.increase;
+    }
+  st.stl = "object_milled.stl";
+  writeStl(r.out_dir + "/" + st.stl, kept, false);
+  st.plot = "milling.svg";
+  const std::string svg = plotSvg(st);
+  writeFileAtomically(r.out_dir + "/" + st.plot, [&](std::ostream& o) { o << svg; });
+  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return st;
+}
+
+}  // namespace caustica

@@ -1,0 +1,73 @@
+// The design's report as a person sees it: report.html opened in a real browser (headless
+// Chromium), every image loaded, the verdict on the page, no message on the browser's console;
+// the screenshot is kept as a test artefact (build/artifacts/report.png).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+
+#include "test_util.h"
+
+namespace caustica {
+namespace {
+
+using testing::causticaBinary;
+using testing::runCommand;
+using testing::TempDir;
+
+std::string slurp(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+/// Headless Chromium on `url` with `flags`; stdout to `out`, stderr (its log) to `err`.
+int chromium(const std::string& url, const std::string& flags, const std::string& out,
+             const std::string& err) {
+  return runCommand(
+      "timeout 120 chromium --headless --no-sandbox --disable-gpu "
+      "--enable-logging=stderr --v=0 --virtual-time-budget=5000 " +
+      flags + " '" + url + "' > '" + out + "' 2> '" + err + "'");
+}
+
+TEST(ReportInBrowser, DesignReportLoadsEveryImageAndStatesTheVerdict) {
+  ASSERT_EQ(runCommand("command -v chromium > /dev/null"), 0)
+      << "chromium is not installed (apt-get install chromium; it is in .ci/debian-packages)";
+  TempDir dir;
+  ASSERT_EQ(runCommand(causticaBinary() + " example default -o " + dir.file("s")), 0);
+  auto scene = testing::readJsonFile(dir.file("s/scene.json"));
+  scene["object"]["cells"] = {24, 24};
+  std::ofstream(dir.file("s/small.json")) << scene.dump(2);
+  std::string log;
+  ASSERT_EQ(runCommand(
+                causticaBinary() + " design " + dir.file("s/small.json") + " -o " + dir.file("out"),
+                &log),
+            0)
+      << log;
+  for (const char* f : {"out/preview.png", "out/setup.svg", "out/report.html", "out/object.step"})
+    EXPECT_TRUE(std::filesystem::exists(dir.file(f))) << f;
+  const std::string url = "file://" + dir.file("out/report.html");
+  ASSERT_EQ(chromium(url, "--dump-dom", dir.file("dom.html"), dir.file("dom.log")), 0)
+      << slurp(dir.file("dom.log"));
+  const std::string dom = slurp(dir.file("dom.html"));
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(dom, m, std::regex("data-images=\"([0-9]+)/([0-9]+)\"")))
+      << "the page's load check did not run";
+  EXPECT_EQ(m[1].str(), m[2].str()) << "images that did not load";
+  EXPECT_GE(std::stoi(m[2].str()), 10);  // preview, targets, renders, errors
+  EXPECT_NE(dom.find("Verdict: "), std::string::npos);
+  EXPECT_NE(dom.find("<svg"), std::string::npos);  // the set-up sheet and the charts inline
+  const std::string console = slurp(dir.file("dom.log"));
+  EXPECT_EQ(console.find(":CONSOLE"), std::string::npos) << console;
+
+  const std::string shots = std::string(CAUSTICA_ARTIFACT_DIR);
+  std::filesystem::create_directories(shots);
+  ASSERT_EQ(chromium(url, "--window-size=1280,4200 --screenshot=" + shots + "/report.png",
+                     dir.file("shot.out"), dir.file("shot.log")),
+            0)
+      << slurp(dir.file("shot.log"));
+  EXPECT_GT(std::filesystem::file_size(shots + "/report.png"), 50000u);
+}
+
+}  // namespace
+}  // namespace caustica
