@@ -1,12 +1,15 @@
-// The design's report as a person sees it: report.html opened in a real browser (headless
-// Chromium), every image loaded, the verdict on the page, no message on the browser's console;
-// the screenshot is kept as a test artefact (build/artifacts/report.png).
+// What the people who receive a design get, checked the way they would: the report opened in a
+// real browser (headless Chromium: every image loaded, the verdict on the page, no message on
+// the browser's console; the screenshot kept as build/artifacts/report.png), and object.step
+// read back by OpenCASCADE.
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
 #include <regex>
 
+#include "export/step.h"
+#include "meshio/mesh_io.h"
 #include "test_util.h"
 
 namespace caustica {
@@ -30,20 +33,47 @@ int chromium(const std::string& url, const std::string& flags, const std::string
       flags + " '" + url + "' > '" + out + "' 2> '" + err + "'");
 }
 
-TEST(ReportInBrowser, DesignReportLoadsEveryImageAndStatesTheVerdict) {
+/// The default scene at 24 x 24 cells, designed once for the suite.
+class DefaultDesign : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir;
+    ASSERT_EQ(runCommand(causticaBinary() + " example default -o " + dir_->file("s")), 0);
+    auto scene = testing::readJsonFile(dir_->file("s/scene.json"));
+    scene["object"]["cells"] = {24, 24};
+    std::ofstream(dir_->file("s/small.json")) << scene.dump(2);
+    std::string log;
+    ASSERT_EQ(runCommand(causticaBinary() + " design " + dir_->file("s/small.json") + " -o " +
+                             dir_->file("out"),
+                         &log),
+              0)
+        << log;
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static TempDir* dir_;
+};
+TempDir* DefaultDesign::dir_ = nullptr;
+
+// The shop's file: OpenCASCADE reads object.step back as one valid solid of the STL's volume.
+TEST_F(DefaultDesign, StepReadsBackAsOneSolidOfTheStlsVolume) {
+  const StepSummary s = readStep(dir_->file("out/object.step"));
+  EXPECT_EQ(s.solids, 1u);
+  EXPECT_EQ(s.shells, 1u);
+  EXPECT_TRUE(s.valid);
+  const double stl = signedVolume(readMesh(dir_->file("out/object.stl")));
+  EXPECT_NEAR(s.volume_mm3, stl, 0.005 * stl);  // the bound; it agrees to ~1e-9
+  EXPECT_NEAR(s.volume_mm3, stl, 1e-6 * stl);
+  const auto report = testing::readJsonFile(dir_->file("out/report.json"));
+  EXPECT_EQ(report["step"]["summary"]["faces"].get<size_t>(), s.faces);
+}
+
+TEST_F(DefaultDesign, ReportLoadsEveryImageInABrowserAndStatesTheVerdict) {
   ASSERT_EQ(runCommand("command -v chromium > /dev/null"), 0)
       << "chromium is not installed (apt-get install chromium; it is in .ci/debian-packages)";
-  TempDir dir;
-  ASSERT_EQ(runCommand(causticaBinary() + " example default -o " + dir.file("s")), 0);
-  auto scene = testing::readJsonFile(dir.file("s/scene.json"));
-  scene["object"]["cells"] = {24, 24};
-  std::ofstream(dir.file("s/small.json")) << scene.dump(2);
-  std::string log;
-  ASSERT_EQ(runCommand(
-                causticaBinary() + " design " + dir.file("s/small.json") + " -o " + dir.file("out"),
-                &log),
-            0)
-      << log;
+  const TempDir& dir = *dir_;
   for (const char* f : {"out/preview.png", "out/setup.svg", "out/report.html", "out/object.step"})
     EXPECT_TRUE(std::filesystem::exists(dir.file(f))) << f;
   const std::string url = "file://" + dir.file("out/report.html");
