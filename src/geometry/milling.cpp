@@ -68,7 +68,8 @@ std::vector<double> sampleFront(const FacetField& f, int s, double* pitch) {
   return z;
 }
 
-FacetField millFacets(const FacetField& f, double r, int sub, int q) {
+FacetField millFacets(const FacetField& f, double r, int sub, int q, double* changed) {
+  size_t refit = 0;
   const int s = sub * q;
   double pitch = 0;
   const std::vector<double> front = sampleFront(f, s, &pitch);
@@ -105,11 +106,13 @@ FacetField millFacets(const FacetField& f, double r, int sub, int q) {
         g.a[c] = f.a[parent];
         g.b[c] = f.b[parent];
       } else {
+        ++refit;
         g.z0[c] = sz / (q * q);
         g.a[c] = sxx > 0 ? sxz / sxx : 0.0;
         g.b[c] = syy > 0 ? syz / syy : 0.0;
       }
     }
+  if (changed) *changed = double(refit) / double(g.cells());
   return g;
 }
 

@@ -24,6 +24,8 @@ std::vector<double> sampleFront(const FacetField& f, int s, double* pitch);
 /// sub-facets, each the plane of its parent facet where the ball reaches all of it (so that an
 /// uncut facet stays exactly as designed), else the least-squares plane through the cut
 /// surface sampled q x q times over it. The result closes into a solid like any facet field.
-FacetField millFacets(const FacetField& f, double r, int sub = 4, int q = 3);
+/// `changed`, when given, receives the fraction of sub-facets the ball could not reach whole.
+FacetField millFacets(const FacetField& f, double r, int sub = 4, int q = 3,
+                      double* changed = nullptr);
 
 }  // namespace caustica

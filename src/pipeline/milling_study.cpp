@@ -42,17 +42,26 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
   const StageResult& stl = r.stages.back();
   MillingStudy st;
   const FacetField& f = r.facets;
-  constexpr int kSub = 8, kSamples = 2;  // sub-facets per cell side, samples per sub-facet side
-  st.samples_per_cell = kSub * kSamples;
-  st.pitch_mm = std::min(f.dx(), f.dy()) / st.samples_per_cell;
-  log << "[milling] ball-end tools on the front sampled every " << st.pitch_mm << " mm\n";
+  // Sub-facets per cell side; samples per sub-facet side chosen per radius so that the ball
+  // spans at least 4 samples (a smaller ball falls between the samples and cuts nothing).
+  constexpr int kSub = 8;
+  const double cell = std::min(f.dx(), f.dy());
+  auto samplesFor = [&](double radius) {
+    return std::max(2, int(std::ceil(cell / (kSub * 0.5 * radius))));
+  };
+  st.samples_per_cell = kSub * samplesFor(kRadii[0]);
+  st.pitch_mm = cell / st.samples_per_cell;
+  log << "[milling] ball-end tools from " << kRadii[0] << " mm, the front sampled every "
+      << st.pitch_mm << " mm at the smallest\n";
   ObjectSpec fine = r.scene.object;
   fine.nx = f.nx * kSub;
   fine.ny = f.ny * kSub;
   TriMesh kept;
   for (double radius : kRadii) {
     MeshCheck check;
-    TriMesh solid = outlinedSolid(millFacets(f, radius, kSub, kSamples), fine, nullptr, check);
+    double changed = 0;
+    TriMesh solid = outlinedSolid(millFacets(f, radius, kSub, samplesFor(radius), &changed), fine,
+                                  nullptr, check);
     const StageResult s =
         traceStage("milled", solid, r.scene, r.targets, {false, nullptr, stl.rays_per_cell});
     MillingRow row;
@@ -63,7 +72,8 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
       row.increase = std::max(row.increase, (s.patterns[k].rel_l2 - ref) / std::max(ref, 1e-9));
     }
     row.within_tolerance = row.increase <= st.tolerance;
-    log << "        r = " << radius << " mm: +" << 100 * row.increase << "% rel_l2\n";
+    log << "        r = " << radius << " mm: " << 100 * changed << "% of the front cut off its "
+        << "facets' planes, +" << 100 * row.increase << "% rel_l2\n";
     st.rows.push_back(row);
     if (row.within_tolerance || kept.triangles.empty()) kept = std::move(solid);  // checked
     if (!row.within_tolerance) break;  // a larger ball cuts less: it only gets worse
