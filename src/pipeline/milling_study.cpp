@@ -66,6 +66,7 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
         traceStage("milled", solid, r.scene, r.targets, {false, nullptr, stl.rays_per_cell});
     MillingRow row;
     row.radius_mm = radius;
+    row.cut_fraction = changed;
     for (size_t k = 0; k < s.patterns.size(); ++k) {
       row.rel_l2.push_back(s.patterns[k].rel_l2);
       const double ref = stl.patterns[k].rel_l2;

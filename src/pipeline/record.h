@@ -60,6 +60,7 @@ struct MillingRow {
   double radius_mm = 0;
   std::vector<double> rel_l2;  ///< per pattern, at the stl stage's rays
   double increase = 0;         ///< worst relative rel_l2 increase over the stl stage
+  double cut_fraction = 0;     ///< sub-facets the ball cannot reach whole
   bool within_tolerance = false;
 };
 

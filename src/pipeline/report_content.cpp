@@ -284,10 +284,12 @@ void millingSection(Document& d, const MillingStudy& m, const std::string& dir) 
   for (const MillingRow& r : m.rows) {
     std::string per;
     for (double v : r.rel_l2) per += (per.empty() ? "" : ", ") + formatNumber(v, 3);
-    rows.push_back({mmText(r.radius_mm), per, "+" + formatNumber(100 * r.increase, 3) + "%",
-                    yesNo(r.within_tolerance)});
+    rows.push_back({mmText(r.radius_mm), formatNumber(100 * r.cut_fraction, 3) + "%", per,
+                    "+" + formatNumber(100 * r.increase, 3) + "%", yesNo(r.within_tolerance)});
   }
-  d.table({"tool radius", "rel_l2 per pattern", "worst increase", "within tolerance"}, rows);
+  d.table({"tool radius", "front the ball cannot reach", "rel_l2 per pattern", "worst increase",
+           "within tolerance"},
+          rows);
   d.svg(readFileBytes(dir + "/" + m.plot), m.plot);
 }
 

@@ -332,6 +332,7 @@ json toJson(const MillingStudy& m) {
     rows.push_back({{"radius_mm", r.radius_mm},
                     {"rel_l2", r.rel_l2},
                     {"increase", r.increase},
+                    {"cut_fraction", r.cut_fraction},
                     {"within_tolerance", r.within_tolerance}});
   return {{"tool", "ball end, 3-axis from above"},
           {"tolerance", m.tolerance},

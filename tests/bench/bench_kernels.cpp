@@ -1,6 +1,6 @@
 // The hot kernels alone: the fast footprint model, the joint-pmf solve, the lbfgs loss and
-// gradient, wall construction and the CGAL check, on the bundled default scene at 128 x 128
-// cells (or a seeded random facet field of that size).
+// gradient, wall construction, the planar regions' re-cut, object.step and the CGAL check, on the
+// bundled default scene at 128 x 128 cells (or a seeded random facet field of that size).
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
@@ -8,7 +8,10 @@
 
 #include "core/rng.h"
 #include "examples/examples.h"
+#include "export/step.h"
 #include "geometry/facets.h"
+#include "geometry/planar_regions.h"
+#include "geometry/retriangulate.h"
 #include "geometry/solid.h"
 #include "geometry/validate.h"
 #include "image/targets.h"
@@ -111,6 +114,41 @@ void BM_CgalCheck(benchmark::State& state) {
   state.counters["triangles"] = double(m.triangles.size());
 }
 BENCHMARK(BM_CgalCheck)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// A random field's solid as the design writes it (rounded, welded, regions re-cut).
+TriMesh writtenSolid(int cells) {
+  TriMesh m = buildSolid(randomField(cells), {}, nullptr);
+  roundToFloat(m);
+  weldExact(m);
+  return retriangulate(m, planarRegions(m));
+}
+
+// The planar regions and their constrained Delaunay re-cut (what the design adds after the
+// builder), on the builder's solid.
+void BM_RegionsAndRecut(benchmark::State& state) {
+  TriMesh m = buildSolid(randomField(int(state.range(0))), {}, nullptr);
+  roundToFloat(m);
+  weldExact(m);
+  size_t triangles = 0;
+  for (auto _ : state) triangles = retriangulate(m, planarRegions(m)).triangles.size();
+  state.counters["triangles_before"] = double(m.triangles.size());
+  state.counters["triangles_after"] = double(triangles);
+}
+BENCHMARK(BM_RegionsAndRecut)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// object.step: the B-rep built, checked by OCCT's analyser and written (faceted B-rep).
+void BM_WriteStep(benchmark::State& state) {
+  const TriMesh m = writtenSolid(int(state.range(0)));
+  const std::vector<PlanarRegion> regions = planarRegions(m);
+  const std::string path =
+      (std::filesystem::temp_directory_path() / "caustica-bench-kernels.step").string();
+  StepSummary s;
+  for (auto _ : state) s = writeStep(path, m, regions, "bench");
+  state.counters["faces"] = double(s.faces);
+  state.counters["MB"] = double(s.bytes) / 1e6;
+  std::filesystem::remove(path);
+}
+BENCHMARK(BM_WriteStep)->Arg(32)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The polygon-mesh precondition alone: checkMesh's sorted-array test (arg 1) against CGAL's
 // is_polygon_soup_a_polygon_mesh (arg 0), on the same solid.
