@@ -100,6 +100,22 @@ std::string setupSheetSvg(const Scene& scene, int width) {
            ", screens facing the object",
        "start", 13);
   for (const Light& l : scene.lights) drawLight(o, v, l, obj, mirror);
+  // The view looks along x: say what of the light it cannot show.
+  double note_y = height - 12;
+  for (const Light& l : scene.lights) {
+    std::string s = (l.name.empty() ? std::string("light") : l.name) + ": ";
+    if (l.kind == Light::Kind::Point) {
+      s += "a lamp at (" + num(l.position.x) + ", " + num(l.position.y) + ", " + num(l.position.z) +
+           ") mm";
+    } else {
+      const Vec3 d = normalize(l.direction);
+      s += "travelling along (" + num(d.x) + ", " + num(d.y) + ", " + num(d.z) + "), " +
+           num(std::acos(std::min(1.0, std::abs(d.z))) * 180 / M_PI) + "° off the z axis";
+      if (std::abs(d.x) > 1e-6) s += "; its tilt along x does not show in this view";
+    }
+    text(o, v.left, note_y, s, "start", 11, "#7a5a00");
+    note_y -= 15;
+  }
   // The object: back face at z = 0, facets' reference plane at z = thickness.
   o << "<rect x='" << v.px(0) << "' y='" << v.py(0.5 * obj.height) << "' width='"
     << std::max(2.0, obj.thickness * v.scale) << "' height='" << obj.height * v.scale
