@@ -438,8 +438,10 @@ void studyMilling(DesignRecord& r, const DesignOptions& opts, std::ostream& log)
     r.milling_skipped = std::to_string(r.facets.nx) + " x " + std::to_string(r.facets.ny) +
                         " cells is above the automatic limit of 64 x 64 (a traced solid per "
                         "tool); --milling on runs it";
+  else if (MillingStudy st = runMillingStudy(r, log); !st.rows.empty())
+    r.milling = std::move(st);
   else
-    r.milling = runMillingStudy(r, log);
+    r.milling_skipped = "the cells are too large for the sampling to resolve a 1 mm ball";
   if (!r.milling) log << "[milling] no study: " << r.milling_skipped << "\n";
 }
 

@@ -49,15 +49,23 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
   auto samplesFor = [&](double radius) {
     return std::max(2, int(std::ceil(cell / (kSub * 0.5 * radius))));
   };
-  st.samples_per_cell = kSub * samplesFor(kRadii[0]);
+  // At most kMaxSamples samples across (about 400 MB for the cut's three grids): tools too
+  // small to resolve within that are not tried.
+  constexpr int kMaxSamples = 4096;
+  const int max_q = kMaxSamples / (kSub * std::max(f.nx, f.ny));
+  std::vector<double> radii;
+  for (double radius : kRadii)
+    if (samplesFor(radius) <= max_q) radii.push_back(radius);
+  if (radii.empty()) return st;  // cells too large, or too many, for any tool tried
+  st.samples_per_cell = kSub * samplesFor(radii[0]);
   st.pitch_mm = cell / st.samples_per_cell;
-  log << "[milling] ball-end tools from " << kRadii[0] << " mm, the front sampled every "
+  log << "[milling] ball-end tools from " << radii[0] << " mm, the front sampled every "
       << st.pitch_mm << " mm at the smallest\n";
   ObjectSpec fine = r.scene.object;
   fine.nx = f.nx * kSub;
   fine.ny = f.ny * kSub;
   TriMesh kept;
-  for (double radius : kRadii) {
+  for (double radius : radii) {
     MeshCheck check;
     double changed = 0;
     TriMesh solid = outlinedSolid(millFacets(f, radius, kSub, samplesFor(radius), &changed), fine,
@@ -80,7 +88,7 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
     if (!row.within_tolerance) break;  // a larger ball cuts less: it only gets worse
   }
   st.limit.tolerance = st.tolerance;
-  st.limit.smallest_tried_mm = kRadii[0];
+  st.limit.smallest_tried_mm = radii[0];
   st.limit.error_increase = st.rows.front().increase;
   for (const MillingRow& row : st.rows)
     if (row.within_tolerance) {

@@ -11,7 +11,9 @@
 namespace caustica {
 
 /// Runs the study on the design's facets against its stl stage (the last stage); writes
-/// out_dir/object_milled.stl (CGAL-checked) and out_dir/milling.svg.
+/// out_dir/object_milled.stl (CGAL-checked) and out_dir/milling.svg. Tools whose ball the
+/// sampling cannot resolve within 4096 samples across are not tried; when no tool is left the
+/// study has no rows and writes nothing.
 MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log);
 
 }  // namespace caustica
