@@ -88,6 +88,13 @@ void addOthers(CLI::App& app, Commands& c) {
   c.trace_cmd->add_option("mesh", c.trace.mesh, "mesh file (STL, OBJ, PLY)")->required();
   c.trace_cmd->add_option("--scene", c.trace.scene, "scene file (JSON)")->required();
   c.trace_cmd->add_option("-o,--out", c.trace.out_dir, "output folder")->default_val("out/trace");
+  c.trace_cmd
+      ->add_option("--direct", c.trace.direct,
+                   "the direct light: exact (each front triangle's beam by exact area coverage; "
+                   "for a heightfield front), traced (by the rays), or auto (exact when vertical "
+                   "probes find a heightfield)")
+      ->check(CLI::IsMember({"auto", "exact", "traced"}))
+      ->default_val("auto");
   addThreads(c.trace_cmd, c);
 
   c.bench_cmd = app.add_subcommand(

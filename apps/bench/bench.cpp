@@ -305,6 +305,9 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
     runs.push_back({"default", "joint-pmf", false, 128, 16});
     runs.push_back({"default", "lbfgs", false, 128, 16});
     runs.push_back({"default", "lbfgs", false, 256, 16});
+    // The speed goals' runs: one pattern and four patterns at 256^2.
+    runs.push_back({"single", "lbfgs", false, 256, 16});
+    runs.push_back({"four-bars", "lbfgs", false, 256, 16});
     return runs;
   }
   if (suite == "full") {
@@ -313,6 +316,7 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
     lights(128, 48);
     runs.push_back({"default", "joint-pmf", false, 512, 16});
     runs.push_back({"default", "lbfgs", false, 512, 16});
+    runs.push_back({"four-bars", "lbfgs", false, 512, 16});
     for (int rays : {4, 64}) {
       runs.push_back({"default", "joint-pmf", false, 128, rays});
       runs.push_back({"default", "lbfgs", false, 128, rays});
@@ -579,6 +583,50 @@ void docSweep(std::ostream& md, const std::vector<RunResult>& results) {
   }
 }
 
+/// Where the time of the largest runs goes: metrics.json's profile, step by step.
+void docProfile(std::ostream& md, const std::vector<RunResult>& results) {
+  std::vector<const RunResult*> big;
+  for (const RunResult& r : results)
+    if (r.ok && r.run.cells >= 256 && r.metrics.contains("profile")) big.push_back(&r);
+  if (big.empty()) return;
+  std::vector<std::string> steps;  // every step named, in the order first run
+  for (const RunResult* r : big)
+    for (const json& p : r->metrics["profile"]) {
+      const std::string s = p["step"].get<std::string>();
+      if (std::find(steps.begin(), steps.end(), s) == steps.end()) steps.push_back(s);
+    }
+  md << "\n## Profile\n\nEvery run of 256² cells or more, step by step (`profile` in its "
+        "metrics.json): seconds and share of the whole design; `other` is what no step "
+        "covers.\n\n| step |";
+  for (const RunResult* r : big)
+    md << " " << r->run.scene << " " << r->run.config() << " " << r->run.cells << "² |";
+  md << "\n| --- |";
+  for (size_t i = 0; i < big.size(); ++i) md << " --- |";
+  md << "\n";
+  auto cell = [](double s, double total) {
+    return fmt(s) + " s (" + fmt(100 * s / total, 2) + "%)";
+  };
+  for (const std::string& step : steps) {
+    md << "| " << step << " |";
+    for (const RunResult* r : big) {
+      double s = 0;
+      for (const json& p : r->metrics["profile"])
+        if (p["step"] == step) s += p["seconds"].get<double>();
+      md << " " << cell(s, r->total_s) << " |";
+    }
+    md << "\n";
+  }
+  md << "| other |";
+  for (const RunResult* r : big) {
+    double covered = 0;
+    for (const json& p : r->metrics["profile"]) covered += p["seconds"].get<double>();
+    md << " " << cell(std::max(0.0, r->total_s - covered), r->total_s) << " |";
+  }
+  md << "\n| **design** |";
+  for (const RunResult* r : big) md << " " << fmt(r->total_s) << " s |";
+  md << "\n";
+}
+
 void docMeasures(std::ostream& md, const Summary& sum) {
   md << "\n## Scaling\n\nLeast-squares slopes of log(seconds) against log(cells) on the default "
         "scene:\n\n| solver | design exponent | solve exponent |\n| --- | --- | --- |\n";
@@ -629,6 +677,7 @@ void writeDoc(const BenchOptions& opts, const std::string& machine, double secon
      << fmt(seconds, 4) << " s.\n\n";
   docRuns(md, results);
   docSweep(md, results);
+  docProfile(md, results);
   docMeasures(md, sum);
   const std::string text = md.str();
   writeFileAtomically(opts.doc, [&](std::ostream& o) { o << text; });

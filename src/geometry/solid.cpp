@@ -516,22 +516,34 @@ namespace {
 /// constrained Delaunay triangulation; the builder's own triangles where the re-cut one fails
 /// CGAL's check. Empty (no triangles) when neither passes; `check` is the last check's.
 TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
+  auto t0 = std::chrono::steady_clock::now();
+  auto lap = [&t0](double* into) {
+    const auto now = std::chrono::steady_clock::now();
+    if (into) *into += std::chrono::duration<double>(now - t0).count();
+    t0 = now;
+  };
   roundToFloat(solid);
   weldExact(solid);
+  lap(stats ? &stats->build_seconds : nullptr);
   RetriangulationStats rs;
   TriMesh recut;
   try {
     recut = retriangulate(solid, planarRegions(solid), &rs);
+    lap(stats ? &stats->recut_seconds : nullptr);
     check = timedCheck(recut);
     rs.used = check.validSolid();
   } catch (const InternalError&) {
     rs.used = false;  // not a 2-manifold (a cut that rounding broke): no regions to re-cut
   }
   if (!rs.used) {
+    if (stats) stats->check_seconds += check.seconds;
     check = timedCheck(solid);
     recut = check.validSolid() ? std::move(solid) : TriMesh{};
   }
-  if (stats) stats->triangulation = rs;
+  if (stats) {
+    stats->check_seconds += check.seconds;
+    stats->triangulation = rs;
+  }
   return recut;
 }
 
@@ -539,7 +551,11 @@ TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
 
 TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,
                       MeshCheck& check) {
+  const auto t0 = std::chrono::steady_clock::now();
   const TriMesh full = buildSolid(facets, {}, stats);
+  if (stats)
+    stats->build_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (obj.outline.kind == Outline::Kind::Rectangle) {
     TriMesh solid = finishSolid(full, stats, check);
     if (solid.triangles.empty())

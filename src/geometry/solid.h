@@ -35,6 +35,10 @@ struct SolidStats {
   size_t notches = 0;    ///< saddle corners resolved by a notch
   /// outlinedSolid: the builder's triangles (before) and the planar regions re-cut (after).
   RetriangulationStats triangulation;
+  /// outlinedSolid's seconds: building the walls (and the outline's cut), rounding and welding,
+  /// and the re-cut of the planar regions (CGAL's check: MeshCheck::seconds, summed here over
+  /// every check it ran).
+  double build_seconds = 0, recut_seconds = 0, check_seconds = 0;
 };
 
 /// Builds the closed solid over `facets` (every facet corner must lie above z = 0).

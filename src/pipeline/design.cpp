@@ -39,6 +39,14 @@ double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
+/// Runs `f`, adding its seconds to the record's profile as `step`.
+template <class F>
+void timed(DesignRecord& r, const char* step, F&& f) {
+  const auto t0 = Clock::now();
+  f();
+  r.profile.push_back({step, since(t0)});
+}
+
 /// Above this many cells the comparison of the two height modes (a second solid, CGAL check
 /// and trace) is left out unless asked for.
 constexpr size_t kCompareHeightsCells = 128 * 128;
@@ -359,8 +367,14 @@ void closeAndTrace(DesignRecord& r, const DesignOptions& opts, std::ostream& log
   r.solid = closedSolid(r.facets, r.scene.object, r.solid_stats, r.check);
   log << "        " << r.solid.triangles.size() << " triangles, built and checked in " << since(t0)
       << " s\n";
+  const SolidStats& st = r.solid_stats;
+  r.profile.push_back({"solid: walls, rounding, welding", st.build_seconds});
+  r.profile.push_back({"solid: planar regions re-cut", st.recut_seconds});
+  r.profile.push_back({"solid: CGAL check", st.check_seconds});
+  const auto t_trace = Clock::now();
   StageResult s = convergedStage("closed", r.solid, r.scene, r.targets,
                                  {false, progressLog(opts, log)}, r.warnings, log);
+  r.profile.push_back({"closed trace (BVH, rays, metrics)", since(t_trace)});
   s.seconds = since(t0);
   r.stages.push_back(std::move(s));
 }
@@ -402,6 +416,7 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
   log << "[export] STL, OBJ, PLY, 3MF, STEP, heightmap; re-tracing " << stl_path << "\n";
   ExportOptions eo;
   eo.ascii_stl = opts.ascii_stl;
+  const auto t_exports = Clock::now();
   tbb::parallel_invoke(
       [&] { r.exports = exportMesh(r.out_dir, "object", r.solid, eo); },
       [&] { r.step = stepFile(r, opts, eo.name); },
@@ -412,6 +427,8 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
           inside = [&o](double x, double y) { return o.outline.contains(x, y, o.width, o.height); };
         r.heightmap = writeHeightmap(r.out_dir + "/heightmap", r.facets, 4, inside);
       });
+  r.profile.push_back({"exports (STL, OBJ, PLY, 3MF, STEP, heightmap at once)", since(t_exports)});
+  const auto t_back = Clock::now();
   const TriMesh back = readMesh(stl_path);
   StageResult s;
   if (sameTriangles(back, r.solid)) {
@@ -424,6 +441,7 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
   }
   s.seconds = since(t0);
   r.stages.push_back(std::move(s));
+  r.profile.push_back({"STL read back and compared", since(t_back)});
 }
 
 /// Which ball-end tool can cut the part (pipeline/milling_study.h), when asked for or small
@@ -485,19 +503,8 @@ void compareHeights(DesignRecord& r, const DesignOptions& opts, std::ostream& lo
                      modeSummary(other, other_stats, other_stage, other_facets)};
 }
 
-/// Images of every stage, metrics.json and the quality report of what was written.
-void writeOutputs(DesignRecord& r, const DesignOptions& opts, Clock::time_point start,
-                  std::ostream& log) {
-  // One task per folder: the PNG and EXR writers are sequential.
-  tbb::parallel_for(size_t(0), r.stages.size() + 1, [&](size_t i) {
-    if (i == r.stages.size())
-      writeTargetImages(r.out_dir + "/targets", r.targets);
-    else
-      writeStageImages(r.out_dir + "/" + r.stages[i].name, r.stages[i], r.targets);
-  });
-  r.seconds_total = since(start);
-  writeJson(r.out_dir + "/metrics.json", metricsJson(r));
-
+/// The quality report of what was written.
+void report(const DesignRecord& r, const DesignOptions& opts) {
   ReportOptions ro;
   ro.ior = r.scene.object.ior;
   ro.tool_radius_mm = opts.tool_radius_mm;
@@ -518,6 +525,23 @@ void writeOutputs(DesignRecord& r, const DesignOptions& opts, Clock::time_point 
   in.triangulation = &r.solid_stats.triangulation;
   in.step = &r.step;
   writeReport(r.out_dir, in);
+}
+
+/// Images of every stage, metrics.json and the quality report of what was written.
+void writeOutputs(DesignRecord& r, const DesignOptions& opts, Clock::time_point start,
+                  std::ostream& log) {
+  // One task per folder: the PNG and EXR writers are sequential.
+  timed(r, "stage images", [&] {
+    tbb::parallel_for(size_t(0), r.stages.size() + 1, [&](size_t i) {
+      if (i == r.stages.size())
+        writeTargetImages(r.out_dir + "/targets", r.targets);
+      else
+        writeStageImages(r.out_dir + "/" + r.stages[i].name, r.stages[i], r.targets);
+    });
+  });
+  timed(r, "report (analysis, preview, set-up sheet, HTML)", [&] { report(r, opts); });
+  r.seconds_total = since(start);
+  writeJson(r.out_dir + "/metrics.json", metricsJson(r));
 
   log << "\n" << formatStageTable(r.stages, r.targets);
   log << "mesh: " << r.check.triangles
@@ -532,18 +556,22 @@ void writeOutputs(DesignRecord& r, const DesignOptions& opts, Clock::time_point 
 DesignRecord runDesign(const DesignOptions& opts, std::ostream& log) {
   const auto start = Clock::now();
   DesignRecord r;
-  prepare(opts, r, log);
-  checkReach(r, reach(r), false, log);  // before solving: nothing is reachable is an error
+  timed(r, "scene and targets", [&] {
+    prepare(opts, r, log);
+    checkReach(r, reach(r), false, log);  // before solving: nothing is reachable is an error
+  });
   const auto solve_start = Clock::now();
-  solveDirections(r, log);
-  checkReach(r, reach(r), true, log);  // where the receivers are now: warnings
-  buildFacets(r, solve_start, log);
-  traceFacetSheet(r, opts, log);
+  timed(r, "solve", [&] {
+    solveDirections(r, log);
+    checkReach(r, reach(r), true, log);  // where the receivers are now: warnings
+  });
+  timed(r, "facet heights and model image", [&] { buildFacets(r, solve_start, log); });
+  timed(r, "facets trace", [&] { traceFacetSheet(r, opts, log); });
   closeAndTrace(r, opts, log);
   exportAndVerify(r, opts, log);
-  studyMilling(r, opts, log);
-  smooth(r, opts, log);
-  compareHeights(r, opts, log);
+  timed(r, "milling study", [&] { studyMilling(r, opts, log); });
+  timed(r, "smoothing", [&] { smooth(r, opts, log); });
+  timed(r, "height modes compared", [&] { compareHeights(r, opts, log); });
   writeOutputs(r, opts, start, log);
   return r;
 }

@@ -20,6 +20,9 @@ struct TraceJobOptions {
   std::string scene;      ///< scene file: frame, light, receivers, tracing settings
   std::string out_dir;    ///< images and metrics.json go here
   bool progress = false;  ///< show tracing progress on the log (for a terminal)
+  /// The direct light: "exact" where the tracer can (a heightfield front), "traced" by the
+  /// rays, or "auto": exact when vertical probes find the mesh a heightfield.
+  std::string direct = "auto";
 };
 
 struct TraceJobResult {

@@ -48,6 +48,21 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
   return t;
 }
 
+DirectLight directLightFor(const TriMesh& mesh) {
+  const Tracer tracer(mesh);
+  const Box3& b = tracer.bounds();
+  constexpr int kProbes = 256;
+  std::vector<double> hits;
+  for (int j = 0; j < kProbes; ++j)
+    for (int i = 0; i < kProbes; ++i) {
+      const Vec3 o{b.lo.x + (i + 0.5) / kProbes * (b.hi.x - b.lo.x),
+                   b.lo.y + (j + 0.5) / kProbes * (b.hi.y - b.lo.y), b.lo.z - 1.0};
+      tracer.hitsAlong(o, {0, 0, 1}, hits, 3);
+      if (hits.size() > 2) return DirectLight::Traced;
+    }
+  return DirectLight::Exact;
+}
+
 StageResult evaluateTrace(const std::string& name, TraceResult tr,
                           const std::vector<Target>& targets, const std::vector<double>& entered) {
   StageResult s;
@@ -58,6 +73,8 @@ StageResult evaluateTrace(const std::string& name, TraceResult tr,
   s.paths = tr.paths;
   s.segments = tr.segments;
   s.self_hits = tr.self_hits;
+  s.direct_exact = tr.direct_exact;
+  s.direct_flux = tr.direct_flux / double(std::max<size_t>(1, targets.size()));
   for (size_t k = 0; k < targets.size(); ++k) {
     const double in = entered.empty() ? tr.budget.entered : entered[k];
     PatternMetrics m = compareImages(tr.renders[k], targets[k].pmf, in);
@@ -94,6 +111,7 @@ StageResult traceWith(const Tracer& tracer, const std::string& name, const Scene
                       const std::vector<Target>& targets, const StageTrace& how) {
   TraceOptions opts = traceOptionsFor(scene, how.start_inside, how.progress);
   if (how.rays_per_cell > 0) opts.rays_per_cell = how.rays_per_cell;
+  opts.direct = how.direct;
   const std::vector<Receiver> receivers = receiversOf(targets);
   if (scene.lights.size() == 1) {
     StageResult s = evaluateTrace(name, tracer.trace(receivers, opts), targets);
@@ -129,6 +147,8 @@ StageResult traceWith(const Tracer& tracer, const std::string& name, const Scene
     all.paths += tr.paths;
     all.segments += tr.segments;
     all.self_hits += tr.self_hits;
+    all.direct_exact = (budgets.size() == 1 || all.direct_exact) && tr.direct_exact;
+    all.direct_flux += tr.direct_flux;
     all.seconds += tr.seconds;
   }
   all.budget = meanBudget(budgets, n);

@@ -24,7 +24,9 @@ struct StageResult {
   FluxBudget budget;  ///< with several lights, the mean over them (each switched on alone)
   std::vector<FluxBudget> light_budgets;  ///< several lights: each one's own (landed: its own)
   uint64_t paths = 0, segments = 0, self_hits = 0;
-  int rays_per_cell = 0;  ///< the trace's rays per aperture cell
+  int rays_per_cell = 0;      ///< the trace's rays per aperture cell
+  bool direct_exact = false;  ///< the direct light was computed exactly (DirectLight::Exact)
+  double direct_flux = 0;     ///< that exact light on the receivers (mean per pattern)
   std::vector<Image> renders, context;
 };
 
@@ -34,12 +36,19 @@ struct StageResult {
 TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream* log = nullptr);
 
 /// How a stage is traced: from inside the glass (an open sheet of facets) or outside, with
-/// progress on a log, with this many rays per cell (0: the scene's trace.rays_per_cell).
+/// progress on a log, with this many rays per cell (0: the scene's trace.rays_per_cell), and
+/// the direct light exact where the tracer can (the mesh's front a heightfield: caustica's own
+/// solids and facet sheets; directLightFor decides for a mesh from elsewhere).
 struct StageTrace {
   bool start_inside = false;
   std::ostream* progress = nullptr;
   int rays_per_cell = 0;
+  DirectLight direct = DirectLight::Exact;
 };
+
+/// DirectLight::Exact for a mesh whose every vertical probe (a 256 x 256 grid over its
+/// bounds) crosses its surface at most twice, a heightfield slab or sheet; Traced otherwise.
+DirectLight directLightFor(const TriMesh& mesh);
 
 /// Metrics of a traced stage against the targets; `entered` per pattern, the flux that entered
 /// the mesh from its light (empty: tr.budget.entered for every pattern).

@@ -94,6 +94,13 @@ struct StepRecord {
   StepSummary summary;
 };
 
+/// One step of the design and the wall-clock seconds it took: metrics.json's "profile", the
+/// bench's profile table.
+struct ProfileStep {
+  std::string step;
+  double seconds = 0;
+};
+
 struct DesignRecord {
   // What was asked.
   std::string scene_path;  ///< the scene file designed
@@ -124,6 +131,7 @@ struct DesignRecord {
   StepRecord step;
   HeightmapInfo heightmap;
   double seconds_total = 0;
+  std::vector<ProfileStep> profile;  ///< in the order run; the rest of seconds_total: "other"
 };
 
 }  // namespace caustica

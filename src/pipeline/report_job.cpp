@@ -30,7 +30,9 @@ MeshReport runReportJob(const ReportJobOptions& opts, std::ostream& log) {
     targets = loadTargets(*scene);
     if (signedVolume(mesh) < 0) flipOrientation(mesh);
     std::vector<std::string> warnings;
-    traced = convergedStage("trace", mesh, *scene, targets, {}, warnings, log);
+    StageTrace how;
+    how.direct = directLightFor(mesh);
+    traced = convergedStage("trace", mesh, *scene, targets, how, warnings, log);
     writeTargetImages(opts.out_dir + "/targets", targets);
     writeStageImages(opts.out_dir + "/trace", traced, targets);
     in.targets = &targets;

@@ -211,6 +211,8 @@ json toJson(const StageResult& s, const std::vector<Target>& targets) {
     const FluxBudget& b = s.budget;
     j["trace_seconds"] = s.trace_seconds;
     j["rays_per_cell"] = s.rays_per_cell;
+    j["direct_light"] = s.direct_exact ? "exact" : "traced";
+    if (s.direct_exact) j["direct_flux"] = s.direct_flux;
     j["paths"] = s.paths;
     j["segments"] = s.segments;
     j["flux"] = {{"incident", b.incident},     {"missed", b.missed},
@@ -390,6 +392,9 @@ json metricsJson(const DesignRecord& r) {
   j["seed"] = r.scene.solver.seed;
   j["cells"] = {obj.nx, obj.ny};
   j["seconds_total"] = r.seconds_total;
+  j["profile"] = json::array();
+  for (const ProfileStep& p : r.profile)
+    j["profile"].push_back({{"step", p.step}, {"seconds", p.seconds}});
   j["warnings"] = r.warnings;
   j["missing_cells"] = r.solve.field.missing;
   j["unreachable_cells"] = r.solve.field.unreachable;

@@ -7,6 +7,16 @@
 
 namespace caustica {
 
+namespace {
+
+DirectLight directLight(const std::string& how, const TriMesh& mesh) {
+  if (how == "exact") return DirectLight::Exact;
+  if (how == "traced") return DirectLight::Traced;
+  return directLightFor(mesh);
+}
+
+}  // namespace
+
 TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
   Scene scene = loadScene(opts.scene, solverCatalog());
   loadOutline(scene);
@@ -20,8 +30,9 @@ TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
   }
   ensureDirectory(opts.out_dir);
   std::vector<std::string> warnings;
-  res.stage = convergedStage("trace", mesh, scene, targets, {false, opts.progress ? &log : nullptr},
-                             warnings, log);
+  res.stage = convergedStage(
+      "trace", mesh, scene, targets,
+      {false, opts.progress ? &log : nullptr, 0, directLight(opts.direct, mesh)}, warnings, log);
   writeTargetImages(opts.out_dir, targets);
   writeStageImages(opts.out_dir, res.stage, targets);
   nlohmann::json j;

@@ -16,6 +16,7 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "optics/optics.h"
+#include "trace/coverage.h"
 
 namespace caustica {
 namespace {
@@ -34,12 +35,17 @@ constexpr double kTotalQuanta = 0x1.0p52;
 constexpr double kFloatEps = 0x1.0p-24;
 constexpr double gammaF(int n) { return n * kFloatEps / (1 - n * kFloatEps); }
 
+/// Where a branch stands on the direct path (DirectLight::Exact): launched towards the back
+/// face, inside the glass on its way to the front, or leaving the front (the direct beam).
+enum class Direct : uint8_t { No, Launched, InGlass, Leaving };
+
 struct Branch {
   Vec3 o, d;
   Quanta q;
   int depth;
   bool inside;  ///< the medium of this segment is the glass
   uint32_t from_prim;
+  Direct direct = Direct::No;
 };
 
 struct Accum {
@@ -50,6 +56,7 @@ struct Accum {
   Quanta absorbed = 0;
   Quanta missed = 0, reflected_back = 0, forward = 0, trapped = 0, negligible = 0, lost = 0;
   Quanta wall_hits = 0;
+  Quanta exact_landed = 0;  ///< the exact direct light deposited on the receivers
   std::vector<Quanta> landed;
   uint64_t segments = 0, self_hits = 0;
   std::vector<Branch> stack;
@@ -64,6 +71,7 @@ struct TracerMesh {
   std::vector<double> err;      ///< per triangle: bound on a hit point's float rounding, mm
   std::vector<uint8_t> wall;    ///< per triangle: an interior wall between facets
   std::vector<uint8_t> mirror;  ///< per triangle: part of the faceted front (front or wall)
+  std::vector<Face> kind;       ///< per triangle: front, wall, side or back
 };
 
 }  // namespace
@@ -122,6 +130,7 @@ Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
   }
   // Interior walls between facets, as the solid's builder tagged them (or read from the shape).
   const std::vector<Face> kinds = faceKinds(mesh);
+  m.kind = kinds;
   m.wall.assign(m.tris.size(), 0);
   m.mirror.assign(m.tris.size(), 0);
   for (size_t t = 0; t < m.tris.size(); ++t) {
@@ -229,6 +238,17 @@ class PathTracer {
     // Start every ray on a plane just below the mesh, on the line through its aperture point.
     const double margin = std::max(1e-3, 1e-4 * std::max(1.0, bounds.magnitude()));
     mirror_ = opts.surface == Surface::Mirror;
+    const Light& light = opts.light;
+    exact_ = opts.direct == DirectLight::Exact && !mirror_ &&
+             light.kind == Light::Kind::Directional && !light.extended() &&
+             light.direction.x == 0 && light.direction.y == 0 && light.direction.z > 0;
+    if (exact_ && !opts.start_inside) {
+      // The flat back face (outward normal -z) at normal incidence, as split() meets it.
+      const Vec3 up{0, 0, 1}, nf{0, 0, -1};
+      const auto t = refract(up, nf, 1.0, opts.ior);
+      CAUSTICA_CHECK(t.has_value(), "normal incidence must refract");
+      t_back_ = 1.0 - fresnelReflectance(-dot(up, nf), -dot(*t, nf), 1.0, opts.ior);
+    }
     // A mirror is lit from above: the aperture is the plane through the top of the mesh.
     z_aperture_ = mirror_ ? bounds.hi.z : 0.0;
     z_start_ = mirror_ ? bounds.hi.z + margin : bounds.lo.z - margin;
@@ -251,7 +271,10 @@ class PathTracer {
     // Integer sums: the same totals in any order.
     Accum total = emptyAccum();
     for (const Accum& a : accums) add(total, a);
-    return result(total);
+    if (exact_) addExactDirect(total);
+    TraceResult res = result(total);
+    res.direct_exact = exact_;
+    return res;
   }
 
  private:
@@ -305,22 +328,28 @@ class PathTracer {
         const Vec3 d = in_glass ? directionInGlass(ray.direction, opts_.ior) : ray.direction;
         const double back = (z_start_ - z_aperture_) / d.z;
         const Vec3 o{x + back * d.x, y + back * d.y, z_start_};
-        tracePath(acc, ctx, {o, d, q, 0, in_glass, UINT32_MAX});
+        const Direct direct = !exact_ ? Direct::No : in_glass ? Direct::InGlass : Direct::Launched;
+        tracePath(acc, ctx, {o, d, q, 0, in_glass, UINT32_MAX, direct});
       }
     }
   }
 
-  /// Flux leaving the mesh towards +z: onto every receiver it crosses.
-  void deposit(Accum& acc, const Vec3& o, const Vec3& d, Quanta q) const {
+  /// Flux leaving the mesh towards +z: onto every receiver it crosses, into the images and the
+  /// landed flux (either may be left out: the exact direct light, DirectLight::Exact).
+  void deposit(Accum& acc, const Vec3& o, const Vec3& d, Quanta q, bool images = true,
+               bool landed = true) const {
     for (size_t k = 0; k < nrec_; ++k) {
       const double s = (receivers_[k].z - o.z) / d.z;
       const double x = o.x + s * d.x, y = o.y + s * d.y;
       int col, row;
       if (receivers_[k].pixelOf(x, y, col, row)) {
-        acc.render[k][size_t(row) * receivers_[k].res_x + col] += q;
-        if (acc.odd) acc.half[k][size_t(row) * receivers_[k].res_x + col] += q;
-        acc.landed[k] += q;
+        if (images) {
+          acc.render[k][size_t(row) * receivers_[k].res_x + col] += q;
+          if (acc.odd) acc.half[k][size_t(row) * receivers_[k].res_x + col] += q;
+        }
+        if (landed) acc.landed[k] += q;
       }
+      if (!images) continue;
       if (opts_.context && wide_[k].pixelOf(x, y, col, row))
         acc.context[k][size_t(row) * wide_[k].res_x + col] += q;
     }
@@ -334,7 +363,8 @@ class PathTracer {
       acc.missed += b.q;
     else if (b.d.z > 0) {
       acc.forward += b.q;
-      deposit(acc, b.o, b.d, b.q);
+      // The direct beam that met nothing: its light is in the exact image already.
+      deposit(acc, b.o, b.d, b.q, b.direct != Direct::Leaving);
     } else {
       acc.reflected_back += b.q;
     }
@@ -355,17 +385,21 @@ class PathTracer {
     const Quanta qt = t ? static_cast<Quanta>(std::llround(double(b.q) * (1.0 - refl))) : 0;
     const Quanta qr = b.q - qt;
     const double off = m_.err[prim];
-    auto push = [&](const Vec3& dir, Quanta q, bool same_side, bool inside) {
+    // The direct path goes on only through the back face and then out of a front triangle.
+    Direct next = Direct::No;
+    if (b.direct == Direct::Launched && m_.kind[prim] == Face::Back) next = Direct::InGlass;
+    if (b.direct == Direct::InGlass && m_.kind[prim] == Face::Front) next = Direct::Leaving;
+    auto push = [&](const Vec3& dir, Quanta q, bool same_side, bool inside, Direct direct) {
       if (q <= 0) return;
       if (q < qmin_) {
         acc.negligible += q;
         return;
       }
       const Vec3 o = p + nf * (same_side ? off : -off);
-      acc.stack.push_back({o, normalize(dir), q, b.depth + 1, inside, prim});
+      acc.stack.push_back({o, normalize(dir), q, b.depth + 1, inside, prim, direct});
     };
-    push(reflect(b.d, nf), qr, true, !entering);
-    if (t) push(*t, qt, false, entering);
+    push(reflect(b.d, nf), qr, true, !entering, Direct::No);
+    if (t) push(*t, qt, false, entering, next);
   }
 
   /// A mirror's front and walls reflect all of the light; its back and sides absorb it.
@@ -399,6 +433,8 @@ class PathTracer {
       const uint32_t prim = rh.hit.primID;
       if (prim == b.from_prim) ++acc.self_hits;  // a planar triangle cannot be met twice
       if (m_.wall[prim]) acc.wall_hits += b.q;
+      // A direct beam intercepted on its way: take back the landing the exact image gave it.
+      if (b.direct == Direct::Leaving && b.d.z > 0) deposit(acc, b.o, b.d, -b.q, true, false);
       if (b.depth >= opts_.max_depth) {
         acc.trapped += b.q;
         continue;
@@ -426,8 +462,75 @@ class PathTracer {
     total.lost += a.lost;
     total.absorbed += a.absorbed;
     total.wall_hits += a.wall_hits;
+    total.exact_landed += a.exact_landed;
     total.segments += a.segments;
     total.self_hits += a.self_hits;
+  }
+
+  /// The exact direct light (DirectLight::Exact) of every front triangle, added to `total`:
+  /// the triangle's share of the aperture's flux, through the back face's and its own Fresnel
+  /// transmission, spread uniformly over the triangle its vertices land on. Integer quanta per
+  /// pixel, so the sum is the same in any order.
+  void addExactDirect(Accum& total) const {
+    tbb::enumerable_thread_specific<Accum> accums([this] { return emptyAccum(); });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, m_.tris.size(), 4096),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                        Accum& acc = accums.local();
+                        for (size_t t = r.begin(); t < r.end(); ++t) exactBeam(acc, uint32_t(t));
+                      });
+    for (const Accum& a : accums) add(total, a);
+  }
+
+  void exactBeam(Accum& acc, uint32_t t) const {
+    if (m_.kind[t] != Face::Front) return;
+    const auto& tri = m_.tris[t];
+    const Vec3 &a = m_.verts[tri[0]], &b = m_.verts[tri[1]], &c = m_.verts[tri[2]];
+    const double area_xy = 0.5 * std::abs((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y));
+    const Vec3 centre = (a + b + c) / 3.0;
+    if (!(area_xy > 0) || (opts_.aperture && !opts_.aperture(centre.x, centre.y))) return;
+    // As split() meets it: the vertical ray in the glass leaves through the triangle.
+    const Vec3 up{0, 0, 1};
+    const Vec3 nf = -m_.normals[t];
+    if (!(dot(up, nf) < 0)) return;
+    const auto e = refract(up, nf, opts_.ior, 1.0);
+    if (!e) return;  // total internal reflection: no direct light
+    const Vec3 d = normalize(*e);
+    if (!(d.z > 0)) return;
+    const double trans = 1.0 - fresnelReflectance(-dot(up, nf), -dot(*e, nf), opts_.ior, 1.0);
+    const double cell_area = opts_.width / opts_.nx * (opts_.height / opts_.ny);
+    const double flux = area_xy / cell_area * opts_.rays_per_cell * double(q0_) * t_back_ * trans;
+    for (size_t k = 0; k < nrec_; ++k) {
+      spread(receivers_[k], a, b, c, d, flux, acc.render[k], &acc.half[k], &acc.exact_landed);
+      if (opts_.context) spread(wide_[k], a, b, c, d, flux, acc.context[k], nullptr, nullptr);
+    }
+  }
+
+  /// `flux` leaving triangle (a, b, c) along `d`, over the pixels of receiver `r` it covers.
+  static void spread(const Receiver& r, const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d,
+                     double flux, std::vector<Quanta>& img, std::vector<Quanta>* half,
+                     Quanta* landed) {
+    auto land = [&](const Vec3& p) {
+      const double s = (r.z - p.z) / d.z;
+      Vec2 px;
+      r.toPixel(p.x + s * d.x, p.y + s * d.y, px.x, px.y);
+      return px;
+    };
+    const Vec2 pa = land(a), pb = land(b), pc = land(c);
+    auto put = [&](int col, int row, Quanta q) {
+      img[size_t(row) * r.res_x + col] += q;
+      if (half) (*half)[size_t(row) * r.res_x + col] += q / 2;
+      if (landed) *landed += q;
+    };
+    const double area = triangleArea(pa, pb, pc);
+    if (!(area > 1e-12)) {  // a beam focused to a line or a point
+      const double col = (pa.x + pb.x + pc.x) / 3, row = (pa.y + pb.y + pc.y) / 3;
+      if (col >= 0 && col < r.res_x && row >= 0 && row < r.res_y)
+        put(int(col), int(row), static_cast<Quanta>(std::llround(flux)));
+      return;
+    }
+    pixelCoverage(pa, pb, pc, r.res_x, r.res_y, [&](int col, int row, double covered) {
+      put(col, row, static_cast<Quanta>(std::llround(flux * covered / area)));
+    });
   }
 
   /// Images and the flux budget as fractions of the flux sent.
@@ -462,6 +565,7 @@ class PathTracer {
     fb.lost_in_glass = double(total.lost) / qtot;
     fb.absorbed = double(total.absorbed) / qtot;
     fb.wall_hits = double(total.wall_hits) / qtot;
+    res.direct_flux = double(total.exact_landed) / qtot;
     res.paths = nrays_;
     res.segments = total.segments;
     res.self_hits = total.self_hits;
@@ -478,6 +582,8 @@ class PathTracer {
   Quanta q0_ = 0, qmin_ = 0;
   double z_start_ = 0, z_aperture_ = 0;
   bool mirror_ = false;
+  bool exact_ = false;   ///< the direct light is computed exactly (DirectLight::Exact applies)
+  double t_back_ = 1.0;  ///< the back face's Fresnel transmission at normal incidence
 };
 
 }  // namespace

@@ -16,6 +16,20 @@
 
 namespace caustica {
 
+/// How the tracer finds the light that crosses the back face, leaves through one front
+/// triangle and meets nothing else on its way to the receivers (the first-order image).
+enum class DirectLight {
+  Traced,  ///< by the rays, like every other path
+  /// Exactly: each front triangle's beam is a triangle of uniform irradiance on every receiver,
+  /// spread over the pixels by exact area coverage; the rays then carry only the rest (Fresnel
+  /// reflections, and beams that a wall or another facet intercepts, whose would-be landing
+  /// they subtract), so the image is unbiased and its noise is the rest's alone. Used where it
+  /// is exact: a directional light along +z with no source size, a refracting mesh, and a front
+  /// whose triangles do not overlap seen from below (a heightfield: the caller vouches for it);
+  /// anywhere else the tracer traces the direct light too.
+  Exact,
+};
+
 struct TraceOptions {
   int rays_per_cell = 16;  ///< stratified samples per aperture cell
   int max_depth = 12;      ///< interfaces a path may cross before its flux counts as trapped
@@ -33,6 +47,7 @@ struct TraceOptions {
   /// just below the mesh: for tracing an open sheet of facets on its own (refraction only).
   bool start_inside = false;
   bool context = true;  ///< also gather a wider image (3x) around every rectangle
+  DirectLight direct = DirectLight::Traced;
   /// Where light enters the aperture (the object's outline); empty: everywhere. A ray whose
   /// aperture point lies outside counts as missed.
   std::function<bool(double x, double y)> aperture;
@@ -64,9 +79,11 @@ struct TraceResult {
   /// rays (the noise floor compares it with the other half, renders - half).
   std::vector<Image> half;
   FluxBudget budget;
-  uint64_t paths = 0;      ///< rays sent
-  uint64_t segments = 0;   ///< rays traced by Embree (all branches)
-  uint64_t self_hits = 0;  ///< continuing rays that met the triangle they left (must be 0)
+  uint64_t paths = 0;         ///< rays sent
+  uint64_t segments = 0;      ///< rays traced by Embree (all branches)
+  uint64_t self_hits = 0;     ///< continuing rays that met the triangle they left (must be 0)
+  bool direct_exact = false;  ///< the direct light was computed exactly (DirectLight::Exact)
+  double direct_flux = 0;     ///< that exact light landing on the receivers, summed (fraction)
   double seconds = 0;
 };
 

@@ -70,7 +70,9 @@ TEST(Milling, MilledFacetsKeepWhatTheBallReachesAndCloseIntoASolid) {
     const bool same = std::abs(g.z0[c] - f.zAt(parent, g.xCenter(I), g.yCenter(J))) < 1e-12 &&
                       g.a[c] == f.a[parent] && g.b[c] == f.b[parent];
     changed += !same;
-    if (parent == 5) EXPECT_TRUE(same) << "the raised cell's own top is reached";
+    if (parent == 5) {
+      EXPECT_TRUE(same) << "the raised cell's own top is reached";
+    }
   }
   EXPECT_GT(changed, 8u);   // the ring of sub-facets at the foot of the step
   EXPECT_LT(changed, 40u);  // and nothing far from it

@@ -13,6 +13,7 @@
 #include "optics/optics.h"
 #include "solver/pillbox.h"
 #include "test_util.h"
+#include "trace/coverage.h"
 #include "trace/tracer.h"
 
 namespace caustica {
@@ -378,14 +379,165 @@ TEST(Tracer, OneAndTwoThreadsGiveIdenticalImages) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
     return tracer.trace({square("a", 80, 40, 64)}, o);
   };
-  for (const Light& light : everyKindOfLight()) {
-    o.light = light;
-    const TraceResult a = run(1), b = run(2);
-    EXPECT_EQ(a.renders[0].pixels, b.renders[0].pixels);
-    EXPECT_EQ(a.context[0].pixels, b.context[0].pixels);
-    EXPECT_EQ(a.budget.forward, b.budget.forward);
-    EXPECT_EQ(a.segments, b.segments);
+  for (const DirectLight direct : {DirectLight::Traced, DirectLight::Exact})
+    for (const Light& light : everyKindOfLight()) {
+      o.light = light;
+      o.direct = direct;
+      const TraceResult a = run(1), b = run(2);
+      EXPECT_EQ(a.renders[0].pixels, b.renders[0].pixels);
+      EXPECT_EQ(a.context[0].pixels, b.context[0].pixels);
+      EXPECT_EQ(a.budget.forward, b.budget.forward);
+      EXPECT_EQ(a.segments, b.segments);
+    }
+}
+
+/// ||a / sum(a) - b / sum(b)|| / ||b / sum(b)||: how far two renders differ in shape.
+double shapeDistance(const Image& a, const Image& b) {
+  const double sa = a.sum(), sb = b.sum();
+  double num = 0, den = 0;
+  for (size_t i = 0; i < a.pixels.size(); ++i) {
+    const double d = a.pixels[i] / sa - b.pixels[i] / sb, t = b.pixels[i] / sb;
+    num += d * d;
+    den += t * t;
   }
+  return std::sqrt(num / den);
+}
+
+// The exact direct light is the expectation of the traced one. Steep random facets on tall
+// random steps throw beams into their neighbours' walls (closed solids, 14-16% of the flux
+// meets a wall) and facets (open sheets), so the correction for intercepted beams is exercised
+// (without it the flux is 5% too high); at the same rays, the two renders agree within their
+// noise, with the same flux.
+TEST(Tracer, ExactDirectLightIsTheTracedLight) {
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    FacetField f = randomFacets(seed, 16, 20, 0.5);
+    Rng rng(seed);
+    for (double& z : f.z0) z += 2.0 * rng.uniform();  // tall steps, to intercept many beams
+    for (bool inside : {false, true}) {
+      Tracer tracer(inside ? facetSheet(f) : buildSolid(f));
+      TraceOptions o = options(20, 20, 16, 256);
+      o.start_inside = inside;
+      o.seed = seed;
+      const std::vector<Receiver> rs{square("near", 25, 40, 32), square("far", 120, 90, 24)};
+      o.direct = DirectLight::Traced;
+      const TraceResult traced = tracer.trace(rs, o);
+      o.direct = DirectLight::Exact;
+      const TraceResult exact = tracer.trace(rs, o);
+      ASSERT_FALSE(traced.direct_exact);
+      ASSERT_TRUE(exact.direct_exact);
+      EXPECT_GT(exact.direct_flux, 0.5);
+      if (!inside) {
+        EXPECT_GT(traced.budget.wall_hits, 0.1) << "the walls must intercept beams";
+      }
+      for (size_t k = 0; k < rs.size(); ++k) {
+        const Image& a = traced.renders[k];
+        const Image& b = exact.renders[k];
+        const double na = noiseFloor(a, traced.half[k], a), nb = noiseFloor(b, exact.half[k], b);
+        const std::string where =
+            "seed " + std::to_string(seed) + (inside ? " sheet " : " solid ") + rs[k].name;
+        EXPECT_LT(shapeDistance(b, a), 3.0 * std::hypot(na, nb)) << where;
+        EXPECT_NEAR(b.sum(), a.sum(), 0.003 * a.sum()) << where;
+      }
+    }
+  }
+}
+
+// Where walls intercept little, as on a designed object, the exact direct light leaves a
+// fraction of the noise at the same rays.
+TEST(Tracer, ExactDirectLightLeavesLittleNoise) {
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    const FacetField f = randomFacets(seed, 16, 20, 0.3);
+    Tracer tracer(buildSolid(f));
+    TraceOptions o = options(20, 20, 16, 16);
+    o.seed = seed;
+    const std::vector<Receiver> rs{square("r", 60, 40, 32)};
+    o.direct = DirectLight::Traced;
+    const TraceResult traced = tracer.trace(rs, o);
+    o.direct = DirectLight::Exact;
+    const TraceResult exact = tracer.trace(rs, o);
+    const double na = noiseFloor(traced.renders[0], traced.half[0], traced.renders[0]);
+    const double nb = noiseFloor(exact.renders[0], exact.half[0], exact.renders[0]);
+    EXPECT_LT(nb, 0.25 * na) << "seed " << seed << ": " << nb << " against " << na;
+  }
+}
+
+TEST(Tracer, ExactDirectLightOnlyWhereItIsExact) {
+  Tracer tracer(makeBox(20, 20, 5, 0.2));
+  TraceOptions o = options(20, 20, 8, 4);
+  o.direct = DirectLight::Exact;
+  const std::vector<Receiver> rs{square("a", 40, 40, 16)};
+  EXPECT_TRUE(tracer.trace(rs, o).direct_exact);
+  TraceOptions tilted = o;
+  tilted.light.direction = normalize(Vec3{0.1, 0, 1});
+  EXPECT_FALSE(tracer.trace(rs, tilted).direct_exact);
+  TraceOptions sun = o;
+  sun.light.angular_diameter_deg = 0.53;
+  EXPECT_FALSE(tracer.trace(rs, sun).direct_exact);
+  TraceOptions lamp = o;
+  lamp.light.kind = Light::Kind::Point;
+  EXPECT_FALSE(tracer.trace(rs, lamp).direct_exact);
+}
+
+// The prism's spot, exactly: all of its direct light lands where Snell's law puts it, and the
+// render has no noise left but the Fresnel reflections' (a few per cent of the flux).
+TEST(Tracer, ExactDirectLightPutsThePrismSpotWhereSnellsLawDoes) {
+  const double slope = 0.2, t = 5, d = 100;
+  Tracer tracer(makeBox(20, 20, t, slope));
+  TraceOptions o = options(20, 20, 10, 4);
+  o.direct = DirectLight::Exact;
+  const Receiver r = square("spot", t + d, 80, 160);
+  const TraceResult res = tracer.trace({r}, o);
+  ASSERT_TRUE(res.direct_exact);
+  // Leaving a face of slope s (normal (-s, 0, 1)/|.|) from inside along +z.
+  const Vec3 n = normalize(Vec3{-slope, 0, 1});
+  const auto e = refract({0, 0, 1}, -n, 1.49, 1.0);
+  ASSERT_TRUE(e.has_value());
+  double sum = 0;
+  const double mean_x = meanX(res.renders[0], r, sum);
+  // The front's centre (0, 0, t) lands at x = (d) e.x / e.z; the beam is the front's image.
+  EXPECT_NEAR(mean_x, d * e->x / e->z, 0.02);
+  EXPECT_LT(noiseFloor(res.renders[0], res.half[0], res.renders[0]), 0.01);
+}
+
+TEST(Coverage, PixelAreasSumToTheTriangleAndMatchSampling) {
+  Rng rng(7);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int res = 12;
+    auto point = [&] { return Vec2{-3 + 18 * rng.uniform(), -3 + 18 * rng.uniform()}; };
+    const Vec2 a = point(), b = point(), c = point();
+    std::vector<double> cover(res * res, 0.0);
+    double total = 0;
+    pixelCoverage(a, b, c, res, res, [&](int col, int row, double area) {
+      ASSERT_TRUE(col >= 0 && col < res && row >= 0 && row < res);
+      cover[size_t(row) * res + col] += area;
+      total += area;
+    });
+    // Sampled: a 40 x 40 grid of points per pixel, each inside the triangle or not.
+    auto edge = [](const Vec2& p, const Vec2& q, const Vec2& x) {
+      return (q.x - p.x) * (x.y - p.y) - (q.y - p.y) * (x.x - p.x);
+    };
+    const double orient = edge(a, b, c) > 0 ? 1 : -1;
+    double sampled_total = 0;
+    for (int row = 0; row < res; ++row)
+      for (int col = 0; col < res; ++col) {
+        int in = 0;
+        for (int j = 0; j < 40; ++j)
+          for (int i = 0; i < 40; ++i) {
+            const Vec2 x{col + (i + 0.5) / 40, row + (j + 0.5) / 40};
+            in += orient * edge(a, b, x) >= 0 && orient * edge(b, c, x) >= 0 &&
+                  orient * edge(c, a, x) >= 0;
+          }
+        const double sampled = in / 1600.0;
+        sampled_total += sampled;
+        EXPECT_NEAR(cover[size_t(row) * res + col], sampled, 0.03) << trial;
+      }
+    EXPECT_NEAR(total, sampled_total, 0.02 * std::max(1.0, sampled_total)) << trial;
+    EXPECT_LE(total, triangleArea(a, b, c) * (1 + 1e-12) + 1e-12);
+  }
+  // Wholly inside: the pieces add up to the triangle exactly.
+  double total = 0;
+  pixelCoverage({0.3, 0.2}, {7.9, 1.1}, {2.2, 6.7}, 8, 8, [&](int, int, double s) { total += s; });
+  EXPECT_NEAR(total, triangleArea({0.3, 0.2}, {7.9, 1.1}, {2.2, 6.7}), 1e-12);
 }
 
 TEST(Tracer, ReceiverInsideTheMeshIsABadInput) {
