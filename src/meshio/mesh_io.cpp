@@ -481,6 +481,27 @@ TriMesh readMesh(const std::string& path) {
   return mesh;
 }
 
+bool binaryStlHolds(const std::string& path, const TriMesh& mesh) {
+  const std::string data = readAll(path);
+  uint32_t n = 0;
+  if (data.size() < 84) return false;
+  std::memcpy(&n, data.data() + 80, 4);
+  if (n != mesh.triangles.size() || data.size() != 84 + 50ull * n) return false;
+  const char* p = data.data() + 84;
+  for (uint32_t t = 0; t < n; ++t, p += 50) {
+    float f[12];
+    std::memcpy(f, p, sizeof f);
+    for (int c = 0; c < 3; ++c) {
+      const uint32_t vi = mesh.triangles[t][c];
+      if (vi >= mesh.vertices.size()) return false;
+      const Vec3& v = mesh.vertices[vi];
+      if (double(f[3 + 3 * c]) != v.x || double(f[4 + 3 * c]) != v.y || double(f[5 + 3 * c]) != v.z)
+        return false;
+    }
+  }
+  return true;
+}
+
 void writeStl(const std::string& path, const TriMesh& mesh, bool ascii) {
   CAUSTICA_CHECK(mesh.triangles.size() < UINT32_MAX, "too many triangles for STL");
   auto normal = [&](const std::array<uint32_t, 3>& t) {

@@ -17,4 +17,9 @@ TriMesh readMesh(const std::string& path);
 /// Writes binary STL (float32, mm), or ASCII STL when `ascii` is true, atomically.
 void writeStl(const std::string& path, const TriMesh& mesh, bool ascii = false);
 
+/// True when `path` is a binary STL holding exactly `mesh`'s triangles, in order, every corner's
+/// float32 coordinates equal to the mesh's (a mesh already rounded to float32, as written).
+/// False for anything else, an ASCII file included; throws IoError when it cannot be read.
+bool binaryStlHolds(const std::string& path, const TriMesh& mesh);
+
 }  // namespace caustica

@@ -379,18 +379,6 @@ void closeAndTrace(DesignRecord& r, const DesignOptions& opts, std::ostream& log
   r.stages.push_back(std::move(s));
 }
 
-/// Whether two meshes hold the same triangles, corner for corner, bit for bit.
-bool sameTriangles(const TriMesh& a, const TriMesh& b) {
-  if (a.triangles.size() != b.triangles.size()) return false;
-  for (size_t t = 0; t < a.triangles.size(); ++t)
-    for (int k = 0; k < 3; ++k) {
-      const Vec3& p = a.vertices[a.triangles[t][k]];
-      const Vec3& q = b.vertices[b.triangles[t][k]];
-      if (p.x != q.x || p.y != q.y || p.z != q.z) return false;
-    }
-  return true;
-}
-
 /// object.step from the solid's planar regions, when asked for or small enough.
 StepRecord stepFile(const DesignRecord& r, const DesignOptions& opts, const std::string& name) {
   StepRecord rec;
@@ -429,14 +417,13 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
       });
   r.profile.push_back({"exports (STL, OBJ, PLY, 3MF, STEP, heightmap at once)", since(t_exports)});
   const auto t_back = Clock::now();
-  const TriMesh back = readMesh(stl_path);
   StageResult s;
-  if (sameTriangles(back, r.solid)) {
+  if (binaryStlHolds(stl_path, r.solid)) {
     s = r.stages.back();  // the solid is already in float32: the closed trace is the STL's
     s.name = "stl";
     s.trace_reused = true;
-  } else {
-    s = traceStage("stl", back, r.scene, r.targets,
+  } else {  // ASCII, or a file that differs: trace what the file holds
+    s = traceStage("stl", readMesh(stl_path), r.scene, r.targets,
                    {false, progressLog(opts, log), r.stages.back().rays_per_cell});
   }
   s.seconds = since(t0);

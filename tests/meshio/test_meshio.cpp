@@ -37,6 +37,27 @@ TEST(MeshIo, BinaryAndAsciiStlRoundTrip) {
   }
 }
 
+TEST(MeshIo, BinaryStlHoldsExactlyTheMeshWritten) {
+  TempDir dir;
+  TriMesh box = makeBox(10.5, 3.25, 2.125, 0.1);
+  roundToFloat(box);
+  const std::string bin = dir.file("b.stl"), text = dir.file("a.stl");
+  writeStl(bin, box);
+  writeStl(text, box, true);
+  EXPECT_TRUE(binaryStlHolds(bin, box));
+  EXPECT_FALSE(binaryStlHolds(text, box));  // ASCII: read it instead
+  TriMesh moved = box;
+  moved.vertices[3].z += 1e-3;
+  EXPECT_FALSE(binaryStlHolds(bin, moved));
+  TriMesh fewer = box;
+  fewer.triangles.pop_back();
+  EXPECT_FALSE(binaryStlHolds(bin, fewer));
+  TriMesh turned = box;
+  std::swap(turned.triangles[0][1], turned.triangles[0][2]);
+  EXPECT_FALSE(binaryStlHolds(bin, turned));
+  EXPECT_THROW(binaryStlHolds(dir.file("missing.stl"), box), IoError);
+}
+
 TEST(MeshIo, BrokenStlIsABadInput) {
   TempDir dir;
   writeStl(dir.file("ok.stl"), makeBox(1, 1, 1));
