@@ -6,10 +6,10 @@
 //    profiles of the two cells beside it (or between one cell and z = 0 on the border);
 //  - profile: a cell's height along one of its sides, piecewise linear in t (distance from the
 //    side's first grid point), with knots at the corners and at notch points.
-// Every decision (equal, above, crossing) compares heights with one tolerance: 64 float32 steps
-// at the object's size, so that rounding to float32 for STL cannot merge or fold anything, or
+// Every decision (equal, above, crossing) compares heights with one tolerance: 16 float32 steps
+// at the largest height, so that rounding to float32 for STL cannot merge or fold anything, or
 // SolidOptions::merge_fraction of a cell when larger (walls thinner than that would be slivers);
-// vertices closer than it are one vertex.
+// positions along a side closer than 64 float32 steps at the object's size are one.
 #include "geometry/solid.h"
 
 #include <algorithm>
@@ -48,9 +48,13 @@ class SolidBuilder {
   SolidBuilder(const FacetField& f, const SolidOptions& o) : f_(f), opts_(o) {
     const double scale = std::max({f.width, f.height, maxAbsHeight()});
     const double cell = std::min(f.dx(), f.dy());
-    // 64 float32 steps at the largest coordinate, or the merge size when that is larger.
-    tol_ = std::max(std::ldexp(scale, -18), opts_.merge_fraction * cell);
-    delta_ = std::max(opts_.notch_fraction * cell, 16 * tol_);
+    // Positions along a side: 64 float32 steps at the largest coordinate. Heights: 16 float32
+    // steps at the largest height (what rounding z can fold), or the merge size when larger:
+    // a fixed size would tilt the facets of finer grids more (1.5e-4 mm at a 40 mm object
+    // tilted 256^2 cells by up to 1e-3 rad, half a pixel at 200 mm).
+    tol_ = std::ldexp(scale, -18);
+    tol_z_ = std::max(std::ldexp(maxAbsHeight(), -20), opts_.merge_fraction * cell);
+    delta_ = std::max(opts_.notch_fraction * cell, 16 * std::max(tol_, tol_z_));
     CAUSTICA_CHECK(delta_ <= 0.25 * cell, "cells too small for float32 at this object size");
   }
 
@@ -107,7 +111,7 @@ class SolidBuilder {
       for (size_t k = 1; k < inc.size(); ++k) {
         double& prev = corner(inc[k - 1].first, inc[k - 1].second);
         double& cur = corner(inc[k].first, inc[k].second);
-        if (cur - prev <= tol_) cur = prev;
+        if (cur - prev <= tol_z_) cur = prev;
       }
     });
   }
@@ -295,7 +299,7 @@ class SolidBuilder {
     // Crossings: the sign of A - B flips strictly between two breakpoints.
     auto diff = [&](double t) {
       const double d = A.at(t) - B.at(t);
-      return std::abs(d) <= tol_ ? 0.0 : d;
+      return std::abs(d) <= tol_z_ ? 0.0 : d;
     };
     std::vector<double> all;
     std::vector<bool> crossing;
@@ -334,7 +338,7 @@ class SolidBuilder {
         }
       } else {
         double za = A.at(t), zb = B.at(t);
-        if (crossing[k] || std::abs(za - zb) <= tol_) zb = za;
+        if (crossing[k] || std::abs(za - zb) <= tol_z_) zb = za;
         const Vec3 base = origin + axis * t;
         sp.va = addVertex({base.x, base.y, za});
         sp.vb = zb == za ? sp.va : addVertex({base.x, base.y, zb});
@@ -461,7 +465,7 @@ class SolidBuilder {
 
   const FacetField& f_;
   SolidOptions opts_;
-  double tol_ = 0, delta_ = 0;
+  double tol_ = 0, tol_z_ = 0, delta_ = 0;
   std::vector<double> corner_;
   std::vector<bool> notched_;
   std::vector<std::vector<std::pair<double, uint32_t>>> columns_;
@@ -549,10 +553,16 @@ TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
 
 }  // namespace
 
+double mergeFractionFor(double pixel_mm, double distance_mm, bool mirror, double pixels) {
+  const double deflection = mirror ? 2.0 : 1.0;  // beam angle per facet tilt, rad / rad
+  const double fraction = pixels * pixel_mm / (deflection * distance_mm);
+  return std::clamp(fraction, 0.0, SolidOptions{}.merge_fraction);
+}
+
 TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,
-                      MeshCheck& check) {
+                      MeshCheck& check, const SolidOptions& opts) {
   const auto t0 = std::chrono::steady_clock::now();
-  const TriMesh full = buildSolid(facets, {}, stats);
+  const TriMesh full = buildSolid(facets, opts, stats);
   if (stats)
     stats->build_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

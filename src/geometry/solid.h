@@ -19,9 +19,10 @@ struct SolidOptions {
   /// cell's side are one height: a wall thinner than that would be a sliver (a wall that
   /// tapers from height h to nothing over a cell side s has an angle of h / s that no
   /// triangulation avoids). The corner moved (to the lower height) tilts half its facet by up
-  /// to this fraction (rad). On the default design, 5e-4 raises the smallest angle from 0.014
-  /// to 0.029 deg and moves the star's traced rel_l2 by 0.0015 (its noise floor: 0.011); 1e-3
-  /// doubles the angle again but moves it by 0.011.
+  /// to this fraction (rad), which moves its beam: the design picks it per scene (at most this
+  /// default; mergeFractionFor, below). On the default design at 64², 5e-4 raises the smallest
+  /// angle from 0.014 to 0.029 deg and moves the star's traced rel_l2 by 0.0015; at 256² it
+  /// would move the beams by a third of a pixel.
   double merge_fraction = 5e-4;
 };
 
@@ -52,7 +53,14 @@ struct SolidStats {
 /// geometry/retriangulate.h), kept when CGAL's check passes it.
 /// Throws InternalError when no try gives a valid solid.
 TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,
-                      MeshCheck& check);
+                      MeshCheck& check, const SolidOptions& opts = {});
+
+/// The merge size for a scene's receivers: heights merged within it tilt a facet so little
+/// that its beam moves by at most `pixels` (0.05) of the finest pattern's pixel on the farthest
+/// receiver (a deflection of about the tilt for refraction, twice it for a mirror), and never
+/// more than the default fraction. `pixel_mm` and `distance_mm`: the finest pattern pixel and
+/// the farthest receiver's distance from the front.
+double mergeFractionFor(double pixel_mm, double distance_mm, bool mirror, double pixels = 0.05);
 
 TriMesh buildSolid(const FacetField& facets, const SolidOptions& opts = {},
                    SolidStats* stats = nullptr);

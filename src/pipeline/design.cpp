@@ -355,16 +355,16 @@ void traceFacetSheet(DesignRecord& r, const DesignOptions& opts, std::ostream& l
 }
 
 /// The closed solid over `facets`, rounded to float32 (what the STL stores) and checked by CGAL.
-TriMesh closedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats& stats,
+TriMesh closedSolid(const FacetField& facets, const DesignRecord& r, SolidStats& stats,
                     MeshCheck& check) {
-  return outlinedSolid(facets, obj, &stats, check);
+  return outlinedSolid(facets, r.scene.object, &stats, check, solidOptionsFor(r.scene, r.targets));
 }
 
 /// The closed solid, checked by CGAL before anything is written, traced lit from outside.
 void closeAndTrace(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   log << "[closed] building walls, checking with CGAL\n";
-  r.solid = closedSolid(r.facets, r.scene.object, r.solid_stats, r.check);
+  r.solid = closedSolid(r.facets, r, r.solid_stats, r.check);
   log << "        " << r.solid.triangles.size() << " triangles, built and checked in " << since(t0)
       << " s\n";
   const SolidStats& st = r.solid_stats;
@@ -482,7 +482,7 @@ void compareHeights(DesignRecord& r, const DesignOptions& opts, std::ostream& lo
   SolidStats other_stats;
   MeshCheck other_check;
   const FacetField other_facets = facetsForMode(other, r);
-  const TriMesh other_solid = closedSolid(other_facets, r.scene.object, other_stats, other_check);
+  const TriMesh other_solid = closedSolid(other_facets, r, other_stats, other_check);
   const StageResult other_stage = traceStage("closed", other_solid, r.scene, r.targets,
                                              {false, nullptr, r.stages[2].rays_per_cell});
   r.heights.compared = true;

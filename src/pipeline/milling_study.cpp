@@ -69,7 +69,7 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
     MeshCheck check;
     double changed = 0;
     TriMesh solid = outlinedSolid(millFacets(f, radius, kSub, samplesFor(radius), &changed), fine,
-                                  nullptr, check);
+                                  nullptr, check, solidOptionsFor(r.scene, r.targets));
     const StageResult s =
         traceStage("milled", solid, r.scene, r.targets, {false, nullptr, stl.rays_per_cell});
     MillingRow row;

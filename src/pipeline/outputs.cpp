@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <sstream>
 
@@ -46,6 +47,19 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
   t.ny = scene.object.ny;
   t.start_inside = start_inside;
   return t;
+}
+
+SolidOptions solidOptionsFor(const Scene& scene, const std::vector<Target>& targets) {
+  double pixel = std::numeric_limits<double>::infinity(), distance = 0;
+  for (const Target& t : targets) {
+    const Receiver& r = t.receiver;
+    pixel = std::min({pixel, r.pixelWidth(), r.pixelHeight()});
+    distance = std::max(distance, r.z);
+  }
+  SolidOptions o;
+  if (distance > 0 && std::isfinite(pixel))
+    o.merge_fraction = mergeFractionFor(pixel, distance, scene.object.surface == Surface::Mirror);
+  return o;
 }
 
 DirectLight directLightFor(const TriMesh& mesh) {

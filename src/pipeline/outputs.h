@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/solid.h"
 #include "geometry/validate.h"
 #include "image/targets.h"
 #include "metrics/metrics.h"
@@ -49,6 +50,11 @@ struct StageTrace {
 /// DirectLight::Exact for a mesh whose every vertical probe (a 256 x 256 grid over its
 /// bounds) crosses its surface at most twice, a heightfield slab or sheet; Traced otherwise.
 DirectLight directLightFor(const TriMesh& mesh);
+
+/// The solid builder's options for these receivers: heights merged only where the facet's
+/// tilt moves its beam by at most 0.05 of the finest pixel on the farthest receiver
+/// (mergeFractionFor), so that a finer grid keeps its facets' aim.
+SolidOptions solidOptionsFor(const Scene& scene, const std::vector<Target>& targets);
 
 /// Metrics of a traced stage against the targets; `entered` per pattern, the flux that entered
 /// the mesh from its light (empty: tr.budget.entered for every pattern).

@@ -59,8 +59,9 @@ void expectSameSolidRecut(const TriMesh& m, const MeshCheck& c, const std::strin
 }
 
 /// Builds, rounds to float32 (as written to STL) and checks every invariant.
-MeshCheck expectValid(const FacetField& f, const std::string& what, SolidStats* stats = nullptr) {
-  TriMesh m = buildSolid(f, {}, stats);
+MeshCheck expectValid(const FacetField& f, const std::string& what, SolidStats* stats = nullptr,
+                      const SolidOptions& opts = {}) {
+  TriMesh m = buildSolid(f, opts, stats);
   roundToFloat(m);
   weldExact(m);
   const MeshCheck c = checkMesh(m);
@@ -105,8 +106,11 @@ TEST(Solid, PropertyThousandsOfRandomFacetFields) {
       f.a[c] = max_slope * (2 * rng.uniform() - 1);
       f.b[c] = max_slope * (2 * rng.uniform() - 1);
     }
+    // The merge sizes designs use: the default, a fine grid's (0.05 px at 200 mm), none.
+    SolidOptions o;
+    o.merge_fraction = seed % 3 == 0 ? 5e-4 : seed % 3 == 1 ? 5e-5 : 0.0;
     SolidStats st;
-    expectValid(f, "seed " + std::to_string(seed), &st);
+    expectValid(f, "seed " + std::to_string(seed), &st, o);
     crossings += st.crossings;
     notches += st.notches;
     if (::testing::Test::HasFailure()) break;
@@ -341,6 +345,54 @@ TEST(Solid, TinyCellsAndAMetreSizedObject) {
     big.z0[c] = 200.0, big.a[c] = 0.5 * rng.uniform() - 0.25, big.b[c] = 0.5 * rng.uniform() - 0.25;
   expectValid(tiny, "0.05 mm cells");
   expectValid(big, "1 m object");
+}
+
+/// The share of the front's area (seen from above) whose triangle's normal is more than
+/// `bound` rad off its cell's facet normal.
+double frontAreaTiltedBeyond(const TriMesh& m, const FacetField& f, double bound) {
+  double off = 0, total = 0;
+  for (size_t t = 0; t < m.triangles.size(); ++t) {
+    if (m.faces[t] != Face::Front) continue;
+    const auto& tri = m.triangles[t];
+    const Vec3 &a = m.vertices[tri[0]], &b = m.vertices[tri[1]], &c = m.vertices[tri[2]];
+    const Vec3 centre = (a + b + c) / 3.0;
+    const int i = std::clamp(int((centre.x - f.xEdge(0)) / f.dx()), 0, f.nx - 1);
+    const int j = std::clamp(int((centre.y - f.yEdge(0)) / f.dy()), 0, f.ny - 1);
+    const size_t cell = size_t(j) * f.nx + i;
+    const Vec3 n = cross(b - a, c - a);
+    const Vec3 want = normalize(Vec3{-f.a[cell], -f.b[cell], 1});
+    const double area = 0.5 * n.z;
+    total += area;
+    if (std::acos(std::clamp(dot(normalize(n), want), -1.0, 1.0)) > bound) off += area;
+  }
+  return off / total;
+}
+
+// A smooth surface's tangent facets meet their neighbours within a hair (integrated heights
+// do this everywhere): merging those corners tilts the facets, by at most about the merge
+// fraction, whatever the grid (only the saddles' small notches, by design, are steeper). A
+// fixed merge size (64 float32 steps at the object's size) tilted 58% of the 256^2 grid's
+// front past the bound for a 5e-5 merge, by up to 1e-3 rad: half a pixel at 200 mm.
+TEST(Solid, MergedHeightsTiltFacetsByTheMergeFractionAtMost) {
+  for (int n : {64, 256}) {
+    FacetField f = field(n, n, 40, 40);
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        const double x = f.xCenter(i), y = f.yCenter(j);
+        const size_t c = size_t(j) * n + i;
+        // h = 5 + 0.3 sin(x / 7) cos(y / 9), each facet its tangent plane at the centre.
+        f.z0[c] = 5 + 0.3 * std::sin(x / 7) * std::cos(y / 9);
+        f.a[c] = 0.3 / 7 * std::cos(x / 7) * std::cos(y / 9);
+        f.b[c] = -0.3 / 9 * std::sin(x / 7) * std::sin(y / 9);
+      }
+    for (double merge : {5e-4, 5e-5}) {
+      SolidOptions o;
+      o.merge_fraction = merge;
+      TriMesh m = buildSolid(f, o);
+      EXPECT_LT(frontAreaTiltedBeyond(m, f, 3 * merge + 2e-5), 0.01)
+          << n << "^2 cells, merge " << merge;
+    }
+  }
 }
 
 TEST(Solid, Grid512x512) {
