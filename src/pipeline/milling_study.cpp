@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
@@ -64,16 +65,22 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
   ObjectSpec fine = r.scene.object;
   fine.nx = f.nx * kSub;
   fine.ny = f.ny * kSub;
-  TriMesh kept;
-  for (double radius : radii) {
-    MeshCheck check;
+  // One tool: its cut surface, traced as built (rounded and welded, as written); only the
+  // solid written is re-cut and checked by CGAL, below (the same shape: the re-cut moves no
+  // vertex).
+  std::vector<std::optional<MillingRow>> rows(radii.size());
+  std::vector<FacetField> milled(radii.size());
+  auto within = [&](size_t i) {
+    if (rows[i]) return rows[i]->within_tolerance;
     double changed = 0;
-    TriMesh solid = outlinedSolid(millFacets(f, radius, kSub, samplesFor(radius), &changed), fine,
-                                  nullptr, check, solidOptionsFor(r.scene, r.targets));
+    milled[i] = millFacets(f, radii[i], kSub, samplesFor(radii[i]), &changed);
+    TriMesh solid = buildSolid(milled[i]);
+    roundToFloat(solid);
+    weldExact(solid);
     const StageResult s =
         traceStage("milled", solid, r.scene, r.targets, {false, nullptr, stl.rays_per_cell});
     MillingRow row;
-    row.radius_mm = radius;
+    row.radius_mm = radii[i];
     row.cut_fraction = changed;
     for (size_t k = 0; k < s.patterns.size(); ++k) {
       row.rel_l2.push_back(s.patterns[k].rel_l2);
@@ -81,12 +88,27 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
       row.increase = std::max(row.increase, (s.patterns[k].rel_l2 - ref) / std::max(ref, 1e-9));
     }
     row.within_tolerance = row.increase <= st.tolerance;
-    log << "        r = " << radius << " mm: " << 100 * changed << "% of the front cut off its "
+    log << "        r = " << radii[i] << " mm: " << 100 * changed << "% of the front cut off its "
         << "facets' planes, +" << 100 * row.increase << "% rel_l2\n";
-    st.rows.push_back(row);
-    if (row.within_tolerance || kept.triangles.empty()) kept = std::move(solid);  // checked
-    if (!row.within_tolerance) break;  // a larger ball cuts less: it only gets worse
+    rows[i] = row;
+    return row.within_tolerance;
+  };
+  // A larger ball cuts more of every facet: the error only grows with the radius, so the
+  // largest tool within tolerance is found by bisection (the smallest first: a design no tool
+  // can cut costs one solid; the largest next: one every tool can cut costs two).
+  size_t best = 0;  // the largest within tolerance, or the smallest when none is
+  if (within(0) && radii.size() > 1) {
+    size_t lo = 0, hi = radii.size() - 1;
+    if (within(hi)) lo = hi;
+    while (hi - lo > 1) {
+      const size_t mid = (lo + hi) / 2;
+      (within(mid) ? lo : hi) = mid;
+    }
+    best = lo;
   }
+  for (const std::optional<MillingRow>& row : rows)
+    if (row) st.rows.push_back(*row);
+  const FacetField& kept = milled[best];
   st.limit.tolerance = st.tolerance;
   st.limit.smallest_tried_mm = radii[0];
   st.limit.error_increase = st.rows.front().increase;
@@ -96,7 +118,8 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
       st.limit.error_increase = row.increase;
     }
   st.stl = "object_milled.stl";
-  writeStl(r.out_dir + "/" + st.stl, kept, false);
+  MeshCheck check;
+  writeStl(r.out_dir + "/" + st.stl, outlinedSolid(kept, fine, nullptr, check), false);
   st.plot = "milling.svg";
   const std::string svg = plotSvg(st);
   writeFileAtomically(r.out_dir + "/" + st.plot, [&](std::ostream& o) { o << svg; });

@@ -9,6 +9,7 @@
 #include <regex>
 
 #include "export/step.h"
+#include "geometry/validate.h"
 #include "meshio/mesh_io.h"
 #include "test_util.h"
 
@@ -68,6 +69,26 @@ TEST_F(DefaultDesign, StepReadsBackAsOneSolidOfTheStlsVolume) {
   EXPECT_NEAR(s.volume_mm3, stl, 1e-6 * stl);
   const auto report = testing::readJsonFile(dir_->file("out/report.json"));
   EXPECT_EQ(report["step"]["summary"]["faces"].get<size_t>(), s.faces);
+}
+
+// The milling study: tools tried from the smallest, the largest within tolerance found by
+// bisection (every row's verdict consistent with the answer), the milled solid written valid.
+TEST_F(DefaultDesign, MillingStudyNamesTheLargestToolWithinToleranceAndWritesItsSolid) {
+  const auto m = testing::readJsonFile(dir_->file("out/metrics.json"));
+  ASSERT_TRUE(m.contains("milling_study"));
+  const auto& st = m["milling_study"];
+  const auto& rows = st["rows"];
+  ASSERT_FALSE(rows.empty());
+  const double limit = st["largest_radius_mm"].get<double>();
+  double previous = 0;
+  for (const auto& row : rows) {
+    const double r = row["radius_mm"].get<double>();
+    EXPECT_GT(r, previous) << "rows in radius order";
+    previous = r;
+    EXPECT_EQ(row["within_tolerance"].get<bool>(), r <= limit && limit > 0) << r;
+  }
+  const MeshCheck c = checkMesh(readMesh(dir_->file("out/object_milled.stl")));
+  EXPECT_TRUE(c.validSolid()) << c.problem();
 }
 
 TEST_F(DefaultDesign, ReportLoadsEveryImageInABrowserAndStatesTheVerdict) {
