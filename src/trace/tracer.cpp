@@ -533,23 +533,27 @@ class PathTracer {
     });
   }
 
-  /// Images and the flux budget as fractions of the flux sent.
+  /// Images and the flux budget as fractions of the flux sent. With the exact direct light, a
+  /// pixel where the rays took back more than the exact image gave (noise, where intercepted
+  /// beams crowd) could read below zero: light is not negative, so the images are clamped at
+  /// zero (and each half within its image).
   TraceResult result(const Accum& total) const {
     const double qtot = double(total.sent);
     TraceResult res;
     for (size_t k = 0; k < nrec_; ++k) {
       Image img(receivers_[k].res_x, receivers_[k].res_y);
-      for (size_t i = 0; i < img.pixels.size(); ++i)
-        img.pixels[i] = float(double(total.render[k][i]) / qtot);
-      res.renders.push_back(std::move(img));
       Image half(receivers_[k].res_x, receivers_[k].res_y);
-      for (size_t i = 0; i < half.pixels.size(); ++i)
-        half.pixels[i] = float(double(total.half[k][i]) / qtot);
+      for (size_t i = 0; i < img.pixels.size(); ++i) {
+        const Quanta all = std::max<Quanta>(0, total.render[k][i]);
+        img.pixels[i] = float(double(all) / qtot);
+        half.pixels[i] = float(double(std::clamp<Quanta>(total.half[k][i], 0, all)) / qtot);
+      }
+      res.renders.push_back(std::move(img));
       res.half.push_back(std::move(half));
       if (opts_.context) {
         Image ctxi(wide_[k].res_x, wide_[k].res_y);
         for (size_t i = 0; i < ctxi.pixels.size(); ++i)
-          ctxi.pixels[i] = float(double(total.context[k][i]) / qtot);
+          ctxi.pixels[i] = float(double(std::max<Quanta>(0, total.context[k][i])) / qtot);
         res.context.push_back(std::move(ctxi));
       }
       res.budget.landed.push_back(double(total.landed[k]) / qtot);

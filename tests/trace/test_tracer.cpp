@@ -437,6 +437,9 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
             "seed " + std::to_string(seed) + (inside ? " sheet " : " solid ") + rs[k].name;
         EXPECT_LT(shapeDistance(b, a), 3.0 * std::hypot(na, nb)) << where;
         EXPECT_NEAR(b.sum(), a.sum(), 0.003 * a.sum()) << where;
+        // The take-back can outweigh the exact light in a pixel (noise): never below zero.
+        for (const Image* img : {&b, &exact.half[k], &exact.context[k]})
+          EXPECT_GE(*std::min_element(img->pixels.begin(), img->pixels.end()), 0.f) << where;
       }
     }
   }
