@@ -13,7 +13,7 @@ add_dependencies(caustica_test_util caustica)
 
 set(CAUSTICA_TESTS
   scene/test_scene image/test_images metrics/test_metrics meshio/test_meshio trace/test_tracer
-  solver/test_solver solver/test_lbfgs solver/test_optimize geometry/test_solid
+  solver/test_solver solver/test_lbfgs solver/test_optimize solver/test_pattern_pairs geometry/test_solid
   geometry/test_heights geometry/test_milling export/test_export report/test_report smooth/test_smooth
   cli/test_cli cli/test_corpus cli/test_stability cli/test_bench cli/test_qr cli/test_lights
   cli/test_mirror cli/test_outline cli/test_report_browser)

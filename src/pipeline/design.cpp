@@ -270,6 +270,18 @@ void measureSourceBlur(DesignRecord& r, std::ostream& log) {
   }
 }
 
+/// What the patterns lit by one light demand of each other (solver/pattern_pairs.h), with a
+/// warning for every pair that cannot both be thrown.
+void checkPatternPairs(DesignRecord& r, std::ostream& log) {
+  r.pattern_pairs = patternPairs(r.scene, r.lights, r.targets);
+  for (const PatternPair& p : r.pattern_pairs) {
+    const std::string w = pairWarning(r.scene, p);
+    if (w.empty()) continue;
+    log << "warning: " << w << "\n";
+    r.warnings.push_back(w);
+  }
+}
+
 /// The registered solver's directions. Where it moved the receivers, every later stage uses
 /// them and DIR/scene_adjusted.json says where the screens go.
 void solveDirections(DesignRecord& r, std::ostream& log) {
@@ -287,6 +299,7 @@ void solveDirections(DesignRecord& r, std::ostream& log) {
   r.lights.clear();
   for (const Light& l : r.scene.lights) r.lights.push_back(illuminate(r.scene.object, l));
   measureSourceBlur(r, log);
+  checkPatternPairs(r, log);
 }
 
 /// The facets for the solver's directions, with heights by `mode` ("equal" or "integrated").
@@ -505,6 +518,7 @@ void report(const DesignRecord& r, const DesignOptions& opts) {
   in.milling = r.milling ? &*r.milling : nullptr;
   for (const StageResult& s : r.stages) in.stages.push_back(&s);
   in.source_blur = &r.source_blur;
+  in.pattern_pairs = &r.pattern_pairs;
   in.lights = &r.scene.lights;
   in.surface = r.scene.object.surface;
   in.solid = &r.solid;

@@ -19,6 +19,7 @@
 #include "scene/illumination.h"
 #include "scene/scene.h"
 #include "solver/candidates.h"
+#include "solver/pattern_pairs.h"
 #include "solver/solver.h"
 
 namespace caustica {
@@ -114,6 +115,7 @@ struct DesignRecord {
   DirectionGrid grid;  ///< the candidate directions on the final receivers (d_in: light in glass)
   std::vector<Illumination> lights;     ///< every scene light at every cell (scene.lights' order)
   std::vector<SourceBlur> source_blur;  ///< per pattern
+  std::vector<PatternPair> pattern_pairs;  ///< what patterns lit by one light demand of each other
   FacetField facets;
 
   // What was built and traced.

@@ -261,6 +261,27 @@ void lightSection(Document& d, const std::vector<Light>& lights,
           rows);
 }
 
+void pairsSection(Document& d, const std::vector<PatternPair>& pairs, const Scene& scene) {
+  d.heading(2, "Patterns thrown by the same light");
+  d.paragraph(
+      "The same rays land on both screens of a pair, so the nearer pattern is fixed by the exit "
+      "points and the farther one: p_near = (1 - lambda) e + lambda p_far, lambda = "
+      "D_near / D_far. Its spread (radius of gyration about its centroid) can only lie between "
+      "the limits below; a pattern outside them comes out smaller or larger, or its partner is "
+      "traded for it, however the facets are chosen.");
+  std::vector<std::vector<std::string>> rows;
+  for (const PatternPair& p : pairs)
+    rows.push_back({scene.patterns[p.near].name + " / " + scene.patterns[p.far].name,
+                    formatNumber(p.lambda, 3), mmText(p.object_mm), mmText(p.near_mm),
+                    mmText(p.near_min_mm) + " to " + mmText(p.near_max_mm),
+                    p.shortfall() > 0.02
+                        ? "out of reach by " + formatNumber(100 * p.shortfall(), 2) + "%"
+                        : "within reach"});
+  d.table({"near / far", "lambda", "object's light spreads", "near image spreads",
+           "near spread allowed", "pair"},
+          rows);
+}
+
 void millingSection(Document& d, const MillingStudy& m, const std::string& dir) {
   d.heading(2, "Milling: which ball-end tool");
   d.paragraph(
@@ -326,6 +347,8 @@ void writeReport(const std::string& dir, const ReportInput& in) {
   partSection(d, in, dir);
   if (!in.stages.empty()) fidelitySection(d, in);
   if (in.lights && in.source_blur) lightSection(d, *in.lights, *in.source_blur, in.surface);
+  if (in.pattern_pairs && in.scene && !in.pattern_pairs->empty())
+    pairsSection(d, *in.pattern_pairs, *in.scene);
   fabricationSection(d, in.mesh.fabrication);
   meshSection(d, in.mesh.check, in.triangulation);
   if (in.milling) millingSection(d, *in.milling, dir);

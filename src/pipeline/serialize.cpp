@@ -377,6 +377,21 @@ json toJson(const SourceBlur& b) {
            std::isfinite(b.resolvable_cells) ? json(b.resolvable_cells) : json(nullptr)}};
 }
 
+json toJson(const PatternPair& p, const Scene& scene) {
+  return {{"near", scene.patterns[p.near].name},
+          {"far", scene.patterns[p.far].name},
+          {"lambda", p.lambda},
+          {"object_spread_mm", p.object_mm},
+          {"near_spread_mm", p.near_mm},
+          {"far_spread_mm", p.far_mm},
+          {"near_spread_allowed_mm", {p.near_min_mm, p.near_max_mm}},
+          {"object_spread_needed_mm",
+           {p.objectNeededMinMm(),
+            std::isfinite(p.objectNeededMaxMm()) ? json(p.objectNeededMaxMm()) : json(nullptr)}},
+          {"centroid_offset_mm", p.centroid_offset_mm},
+          {"shortfall", p.shortfall()}};
+}
+
 json sourceBlurJson(const std::vector<SourceBlur>& blur) {
   json j = json::array();
   for (const SourceBlur& b : blur) j.push_back(toJson(b));
@@ -400,6 +415,8 @@ json metricsJson(const DesignRecord& r) {
   j["unreachable_cells"] = r.solve.field.unreachable;
   j["candidates"] = r.grid.nu * size_t(r.grid.nv);
   j["source_blur"] = sourceBlurJson(r.source_blur);
+  j["pattern_pairs"] = json::array();
+  for (const PatternPair& p : r.pattern_pairs) j["pattern_pairs"].push_back(toJson(p, r.scene));
   j["stages"] = json::array();
   for (const StageResult& s : r.stages) j["stages"].push_back(toJson(s, r.targets));
   j["mesh"] = toJson(r.check);
@@ -431,6 +448,11 @@ json reportJson(const ReportInput& in) {
   j["fidelity"] = json::array();
   for (const StageResult* s : in.stages) j["fidelity"].push_back(toJson(*s, *in.targets));
   if (in.source_blur) j["source_blur"] = sourceBlurJson(*in.source_blur);
+  if (in.pattern_pairs && in.scene) {
+    j["pattern_pairs"] = json::array();
+    for (const PatternPair& p : *in.pattern_pairs)
+      j["pattern_pairs"].push_back(toJson(p, *in.scene));
+  }
   if (in.smoothing) j["smoothing"] = toJson(*in.smoothing, *in.targets);
   if (in.optimization) j["optimization"] = toJson(*in.optimization);
   return j;

@@ -18,6 +18,7 @@ nlohmann::json toJson(const StageResult& stage, const std::vector<Target>& targe
 nlohmann::json toJson(const OptimizationReport& report);
 nlohmann::json toJson(const SmoothingReport& report, const std::vector<Target>& targets);
 nlohmann::json toJson(const FabricationReport& report);
+nlohmann::json toJson(const PatternPair& pair, const Scene& scene);
 
 /// metrics.json of a design.
 nlohmann::json metricsJson(const DesignRecord& record);
@@ -30,7 +31,8 @@ struct ReportInput {
   std::vector<const StageResult*> stages;        ///< the fidelity section, in order
   const SmoothingReport* smoothing = nullptr;
   const OptimizationReport* optimization = nullptr;
-  const std::vector<SourceBlur>* source_blur = nullptr;  ///< the lights section, per pattern
+  const std::vector<SourceBlur>* source_blur = nullptr;     ///< the lights section, per pattern
+  const std::vector<PatternPair>* pattern_pairs = nullptr;  ///< with `scene`: what pairs demand
   const std::vector<Light>* lights = nullptr;
   Surface surface = Surface::Refract;  ///< what the front does (which face to polish or coat)
   const TriMesh* solid = nullptr;      ///< for the preview (preview.png)

@@ -42,6 +42,11 @@ TEST(Outline, DiscExampleStaysInItsCircleAndReachesItsGoal) {
   for (size_t k = 0; k < 2; ++k)
     EXPECT_LT(m["stages"][3]["patterns"][k]["rel_l2"].get<double>(), 0.2) << k;
   EXPECT_TRUE(std::filesystem::exists(dir.file("out/heightmap_mask.png")));
+  // The ring needs the object's light to spread 15.6 mm, the disc spreads 14.1: a little short
+  // (solver/pattern_pairs.h), said in a warning, and the goal is met all the same.
+  ASSERT_EQ(m["pattern_pairs"].size(), 1u);
+  EXPECT_NEAR(m["pattern_pairs"][0]["object_spread_mm"].get<double>(), 20 / std::sqrt(2.0), 0.02);
+  EXPECT_NEAR(m["pattern_pairs"][0]["shortfall"].get<double>(), 0.058, 0.005);
 
   // An independent reader of STL (admesh, .ci/debian-packages) finds nothing to repair.
   std::string report;
@@ -91,6 +96,58 @@ TEST(Outline, MaskWithAHoleGivesOneValidSolid) {
   const auto m = testing::readJsonFile(dir.file("out/metrics.json"));
   EXPECT_EQ(m["scene"]["object"]["outline"]["type"], "mask");
   EXPECT_LT(m["stages"][3]["patterns"][0]["rel_l2"].get<double>(), 0.3);
+}
+
+/// A five-pointed star polygon of outer radius `r` mm (inner radius 0.382 r), one tip up.
+nlohmann::json starPoints(double r) {
+  nlohmann::json pts = nlohmann::json::array();
+  for (int k = 0; k < 10; ++k) {
+    const double rad = k % 2 ? 0.382 * r : r, a = M_PI / 2 + k * M_PI / 5;
+    pts.push_back({rad * std::cos(a), rad * std::sin(a)});
+  }
+  return pts;
+}
+
+// The default ring and star from a star-shaped object. Cut from the 40 mm square the star's
+// light spreads 9.8 mm where the ring (at half the star's distance) needs 15.6 mm: the pair is
+// out of reach, and the design says so before it solves. A star of 36 mm outer radius spreads
+// 17.7 mm: no warning, a valid solid within its outline, each pattern within rel_l2 0.2.
+TEST(Outline, StarOutlineSaysWhenThePatternsAreOutOfReachAndMeetsThemWhenTheyAreNot) {
+  TempDir dir;
+  ASSERT_EQ(runCommand(causticaBinary() + " example default -o " + dir.file("s")), 0);
+  auto scene = testing::readJsonFile(dir.file("s/scene.json"));
+  const auto design = [&](double radius, const std::string& name, std::string& log) {
+    scene["object"]["width"] = scene["object"]["height"] = std::max(40.0, 2 * radius);
+    scene["object"]["outline"] = {{"type", "polygon"}, {"points", starPoints(radius)}};
+    std::ofstream(dir.file("s/" + name + ".json")) << scene.dump(2);
+    return runCommand(causticaBinary() + " design " + dir.file("s/" + name + ".json") + " -o " +
+                          dir.file(name) + " --step off --milling off",
+                      &log);
+  };
+  std::string log;
+  ASSERT_EQ(design(20, "small", log), 0) << log;
+  EXPECT_NE(log.find("warning: patterns[0] ('ring') and patterns[1] ('star') cannot both be "
+                     "thrown"),
+            std::string::npos)
+      << log;
+  const auto small = testing::readJsonFile(dir.file("small/metrics.json"));
+  EXPECT_NEAR(small["pattern_pairs"][0]["shortfall"].get<double>(), 0.23, 0.01);
+  EXPECT_NEAR(small["pattern_pairs"][0]["object_spread_needed_mm"][0].get<double>(), 15.57, 0.05);
+
+  ASSERT_EQ(design(36, "large", log), 0) << log;
+  EXPECT_EQ(log.find("cannot both be thrown"), std::string::npos) << log;
+  const auto large = testing::readJsonFile(dir.file("large/metrics.json"));
+  EXPECT_EQ(large["pattern_pairs"][0]["shortfall"].get<double>(), 0);
+  for (size_t k = 0; k < 2; ++k) {
+    const auto& p = large["stages"][3]["patterns"][k];
+    EXPECT_LT(p["rel_l2"].get<double>(), 0.2) << k;
+    EXPECT_LT(p["noise_floor"].get<double>(), 0.2 * p["rel_l2"].get<double>()) << k;
+  }
+  const TriMesh stl = readMesh(dir.file("large/object.stl"));
+  EXPECT_TRUE(checkMesh(stl).validSolid());
+  double widest = 0;
+  for (const Vec3& v : stl.vertices) widest = std::max(widest, std::hypot(v.x, v.y));
+  EXPECT_NEAR(widest, 36.0, 0.01);  // the tips, and nothing beyond them
 }
 
 }  // namespace
