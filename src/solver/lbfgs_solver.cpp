@@ -524,8 +524,8 @@ std::vector<double> receiverBounds(const Scene& scene, const std::vector<Target>
 }
 
 /// The variables of every cell of `scene`'s grid. Grids larger than kBaseCells per side are
-/// first solved at half the cells (recursively), interpolated, and refined on the finest
-/// opts.refine_levels levels of the image pyramid only.
+/// first solved at half the cells (recursively), every cell started at its parent's
+/// direction, and refined on the finest opts.refine_levels levels of the image pyramid only.
 std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>& targets,
                                    const LbfgsOptions& opts, LbfgsReport* report,
                                    int& evaluations) {
@@ -554,6 +554,7 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
   const std::vector<double> bounds = receiverBounds(scene, targets, opts);
   std::vector<double> s(2 * n + bounds.size(), 0.0);  // straight through, receivers in place
   int iterations = opts.iterations;
+  bool prolonged = false;  // started from the half grid's directions
   if (o.nx > kBaseCells || o.ny > kBaseCells) {
     Scene half = scene;
     half.object.nx = std::max(1, (o.nx + 1) / 2);
@@ -562,26 +563,21 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
     const ObjectSpec& h = half.object;
     const CellFrames half_frames = cellFrames(half);
     std::copy(sc.end() - long(bounds.size()), sc.end(), s.end() - long(bounds.size()));
-    // Bilinear interpolation of the half grid's directions at this grid's cell centres.
-    std::vector<double> tc(sc.size());
-    for (size_t c = 0; c < size_t(h.nx) * h.ny; ++c)
-      directionOf(sc, c, half_frames, tc[2 * c], tc[2 * c + 1]);
+    // Every cell takes the direction of the half grid's cell that holds its centre. Children
+    // sharing a parent's direction land as the pieces of the parent's beam (x_c + d t: the
+    // same t, offsets of a quarter cell), so this grid starts from the half grid's image
+    // exactly; interpolating directions would blend neighbours that throw their light to
+    // different places (the ring's and the star's cells) and scatter it (docs/solvers.md).
     for (int j = 0; j < o.ny; ++j)
       for (int i = 0; i < o.nx; ++i) {
-        const double fx = std::clamp((i + 0.5) * h.nx / double(o.nx) - 0.5, 0.0, h.nx - 1.0);
-        const double fy = std::clamp((j + 0.5) * h.ny / double(o.ny) - 0.5, 0.0, h.ny - 1.0);
-        const int x0 = std::min(int(fx), h.nx - 1), y0 = std::min(int(fy), h.ny - 1);
-        const int x1 = std::min(x0 + 1, h.nx - 1), y1 = std::min(y0 + 1, h.ny - 1);
-        const double ax = fx - x0, ay = fy - y0;
-        double t[2];
-        for (int d = 0; d < 2; ++d) {
-          auto at = [&](int x, int y) { return tc[2 * (size_t(y) * h.nx + x) + d]; };
-          t[d] = (1 - ay) * ((1 - ax) * at(x0, y0) + ax * at(x1, y0)) +
-                 ay * ((1 - ax) * at(x0, y1) + ax * at(x1, y1));
-        }
+        const int pi = std::min(int((i + 0.5) * h.nx / o.nx), h.nx - 1);
+        const int pj = std::min(int((j + 0.5) * h.ny / o.ny), h.ny - 1);
+        double tx, ty;
+        directionOf(sc, size_t(pj) * h.nx + pi, half_frames, tx, ty);
         const size_t c = size_t(j) * o.nx + i;
-        variablesOf(t[0], t[1], frames, c, s[2 * c], s[2 * c + 1]);
+        variablesOf(tx, ty, frames, c, s[2 * c], s[2 * c + 1]);
       }
+    prolonged = true;
     levels = std::min(levels, finest + opts.refine_levels);
     iterations = opts.refine_iterations;
   }
@@ -591,7 +587,7 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
     pyramid[l] = levelImages(scene, targets, frames, opts, shrink(l));
   for (int l = levels - 1; l >= finest; --l) {
     const std::vector<LevelImage>& images = pyramid[l];
-    if (l == finest && opts.guide_smoothness > 0) {
+    if (l == finest && opts.guide_smoothness > 0 && !prolonged) {
       // The finest level first settles with a pull towards neighbouring directions (it
       // untangles cells that landed in each other's way), then without it.
       Problem guided(scene, images, frames, opts.smoothness + opts.guide_smoothness, bounds);

@@ -30,7 +30,7 @@ struct LbfgsOptions {
   double dark_weight = 0.0;
   double margin = 0.5;  ///< dark margin around every image, a fraction of its size per side
   int refine_levels =
-      5;  ///< grids above 128 cells per side: pyramid levels run after interpolation
+      4;  ///< grids above 128 cells per side: the finest pyramid levels run after prolongation
   int refine_iterations = 20;  ///< L-BFGS iterations per level on those grids
   /// Also move every receiver, within max_shift of its size in x and y and
   /// max_distance_change of its distance (the screens then go where the report says).
