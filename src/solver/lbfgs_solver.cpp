@@ -523,9 +523,45 @@ std::vector<double> receiverBounds(const Scene& scene, const std::vector<Target>
   return bounds;
 }
 
-/// The variables of every cell of `scene`'s grid. Grids larger than kBaseCells per side are
-/// first solved at half the cells (recursively), every cell started at its parent's
-/// direction, and refined on the finest opts.refine_levels levels of the image pyramid only.
+/// The half grid a grid above kBaseCells is first solved on: (n + 1) / 2 cells a side. Where
+/// the object is a rectangle every half-grid cell is exactly two of this grid's: an odd side
+/// gets an object one cell wider on its + side, which the half problem sees centred, so the
+/// receivers (and a point light) move by half a cell the other way, and the real rectangle
+/// becomes the half problem's outline (its parents half outside get half their light; its own
+/// half grid falls back to the centres). Returns whether cell i's
+/// parent is i / 2 (otherwise the half-grid cell that holds its centre, over the same object:
+/// an outline cut from a wider object would be another outline).
+bool halfGrid(const Scene& scene, const std::vector<Target>& targets, Scene& half,
+              std::vector<Target>& half_targets) {
+  const ObjectSpec& o = scene.object;
+  half = scene;
+  half_targets = targets;
+  half.object.nx = std::max(1, (o.nx + 1) / 2);
+  half.object.ny = std::max(1, (o.ny + 1) / 2);
+  if (o.outline.kind != Outline::Kind::Rectangle) return false;
+  const double dx = o.nx % 2 ? 0.5 * o.cellWidth() : 0.0;
+  const double dy = o.ny % 2 ? 0.5 * o.cellHeight() : 0.0;
+  half.object.width = o.width + 2 * dx;
+  half.object.height = o.height + 2 * dy;
+  for (Target& t : half_targets) {
+    t.receiver.cx -= dx;
+    t.receiver.cy -= dy;
+  }
+  for (Light& l : half.lights) l.position = l.position - Vec3{dx, dy, 0};
+  if (dx > 0 || dy > 0) {
+    // Light enters only the real object: the parents half outside it get half their share.
+    const double x0 = -0.5 * o.width - dx, x1 = 0.5 * o.width - dx;
+    const double y0 = -0.5 * o.height - dy, y1 = 0.5 * o.height - dy;
+    half.object.outline.kind = Outline::Kind::Polygon;
+    half.object.outline.points = {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
+  }
+  return true;
+}
+
+/// The variables of every cell of `scene`'s grid./// The variables of every cell of `scene`'s grid.
+/// Grids larger than kBaseCells per side are first solved at half the cells (recursively), every
+/// cell started at its parent's direction, and refined on the finest opts.refine_levels levels of
+/// the image pyramid only.
 std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>& targets,
                                    const LbfgsOptions& opts, LbfgsReport* report,
                                    int& evaluations) {
@@ -556,10 +592,10 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
   int iterations = opts.iterations;
   bool prolonged = false;  // started from the half grid's directions
   if (o.nx > kBaseCells || o.ny > kBaseCells) {
-    Scene half = scene;
-    half.object.nx = std::max(1, (o.nx + 1) / 2);
-    half.object.ny = std::max(1, (o.ny + 1) / 2);
-    const std::vector<double> sc = solveVariables(half, targets, opts, report, evaluations);
+    Scene half;
+    std::vector<Target> half_targets;
+    const bool pairs = halfGrid(scene, targets, half, half_targets);
+    const std::vector<double> sc = solveVariables(half, half_targets, opts, report, evaluations);
     const ObjectSpec& h = half.object;
     const CellFrames half_frames = cellFrames(half);
     std::copy(sc.end() - long(bounds.size()), sc.end(), s.end() - long(bounds.size()));
@@ -570,8 +606,8 @@ std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>
     // different places (the ring's and the star's cells) and scatter it (docs/solvers.md).
     for (int j = 0; j < o.ny; ++j)
       for (int i = 0; i < o.nx; ++i) {
-        const int pi = std::min(int((i + 0.5) * h.nx / o.nx), h.nx - 1);
-        const int pj = std::min(int((j + 0.5) * h.ny / o.ny), h.ny - 1);
+        const int pi = pairs ? i / 2 : std::min(int((i + 0.5) * h.nx / o.nx), h.nx - 1);
+        const int pj = pairs ? j / 2 : std::min(int((j + 0.5) * h.ny / o.ny), h.ny - 1);
         double tx, ty;
         directionOf(sc, size_t(pj) * h.nx + pi, half_frames, tx, ty);
         const size_t c = size_t(j) * o.nx + i;

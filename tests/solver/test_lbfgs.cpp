@@ -237,6 +237,36 @@ TEST(Lbfgs, FinerGridStartsFromTheHalfGridsImage) {
   for (size_t k = 0; k < a.size(); ++k) EXPECT_LT(c[k], a[k]) << k;
 }
 
+// An odd grid's half grid is solved over an object one cell wider, so that every half-grid
+// cell is exactly two cells again: the 131^2 grid starts as well as its 66^2 parent ends. Over
+// the same object the parents would not split evenly, and every other cell would straddle two.
+TEST(Lbfgs, OddGridStartsFromTheHalfGridsImage) {
+  TempDir dir;
+  Scene fine = loadScene(writeExample("default", dir.file("scene")), solverCatalog());
+  for (PatternSpec& p : fine.patterns) p.res_x = p.res_y = 131;
+  fine.object.nx = fine.object.ny = 131;
+  Scene half = fine;  // the parent grid over the object widened by one cell, centred
+  half.object.nx = half.object.ny = 66;
+  half.object.width = half.object.height = fine.object.width * 132 / 131;
+  const double d = 0.5 * fine.object.cellWidth(), w = 0.5 * fine.object.width;
+  half.object.outline.kind = Outline::Kind::Polygon;  // light enters the real object only
+  half.object.outline.points = {{-w - d, -w - d}, {w - d, -w - d}, {w - d, w - d}, {-w - d, w - d}};
+  std::vector<Target> targets = loadTargets(fine), shifted = targets;
+  for (Target& t : shifted) {
+    t.receiver.cx -= 0.5 * fine.object.cellWidth();
+    t.receiver.cy -= 0.5 * fine.object.cellHeight();
+  }
+  LbfgsOptions start;
+  start.refine_iterations = 0;
+  const std::vector<double> a = modelRelL2(half, shifted, solveLbfgs(half, shifted, {}));
+  const std::vector<double> b = modelRelL2(fine, targets, solveLbfgs(fine, targets, start));
+  ASSERT_EQ(a.size(), 2u);
+  // Within 15% (measured 7% and 10%): the parents' last row and column lie half outside the
+  // object, and their children throw half their beam. Parents over the same object (cells
+  // straddling two) started at +78%.
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_LT(b[k], 1.15 * a[k]) << k;
+}
+
 TEST(Lbfgs, SameDirectionsOnOneAndTwoThreads) {
   TempDir dir;
   const std::string scene_path = writeExample("default", dir.file("scene"));
