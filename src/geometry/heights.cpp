@@ -50,12 +50,14 @@ void integrateHeights(FacetField& f, double z_mean, double min_thickness) {
     for (double& h : f.z0) h += min_thickness - low;
 }
 
-void integrateAndReaim(FacetField& f, std::vector<Vec3>& dirs, const Illumination& light,
-                       double ior, double z_ref, const std::vector<Receiver>& receivers,
-                       const HeightOptions& opts) {
+Illumination integrateAndReaim(FacetField& f, std::vector<Vec3>& dirs, const ObjectSpec& obj,
+                               const Light& light, double z_ref,
+                               const std::vector<Receiver>& receivers, const HeightOptions& opts) {
   CAUSTICA_CHECK(dirs.size() == f.cells(), "one direction per cell");
   const std::vector<Vec3> aimed = dirs;  // what the solver chose, for centres at z_ref
+  Illumination lit;
   auto reaim = [&] {
+    lit = illuminate(obj, light, f.z0);
     for (size_t c = 0; c < f.cells(); ++c) {
       // Landing offsets D_k (u, v) from centres at z_ref; with the centre at z0 the offset is
       // (D_k - delta) (u', v'): the best single scale s = u'/u over all receivers.
@@ -69,7 +71,7 @@ void integrateAndReaim(FacetField& f, std::vector<Vec3>& dirs, const Illuminatio
       const double s = num / den;
       const Vec3& d = aimed[c];
       const Vec3 cand = normalize(Vec3{s * d.x / d.z, s * d.y / d.z, 1.0});
-      const Vec3 nrm = light.normalFor(c, cand);
+      const Vec3 nrm = lit.normalFor(c, cand);
       if (std::acos(std::clamp(nrm.z, -1.0, 1.0)) > opts.max_tilt_deg * M_PI / 180.0) continue;
       dirs[c] = cand;
       f.a[c] = -nrm.x / nrm.z;
@@ -86,6 +88,8 @@ void integrateAndReaim(FacetField& f, std::vector<Vec3>& dirs, const Illuminatio
     for (double& h : f.z0) h += lift;
     reaim();
   }
+  if (lit.cells.empty()) lit = illuminate(obj, light, f.z0);
+  return lit;
 }
 
 }  // namespace caustica

@@ -24,10 +24,11 @@ void integrateHeights(FacetField& facets, double z_mean, double min_thickness);
 
 /// Integrates heights and re-aims every facet so that its beam still lands where the solver
 /// aimed it (`dirs`, chosen for centres at `z_ref`), best over all receivers (weighted least
-/// squares); repeats `iterations` times. Updates `facets` and `dirs`.
-/// `light`: the light the directions are for (its d_in at every cell).
-void integrateAndReaim(FacetField& facets, std::vector<Vec3>& dirs, const Illumination& light,
-                       double ior, double z_ref, const std::vector<Receiver>& receivers,
-                       const HeightOptions& opts);
+/// squares); repeats `opts.iterations` times. Every re-aim refracts `light` as it meets the
+/// facet centres at their new heights (illuminate with front heights). Updates `facets` and
+/// `dirs`; returns that light at the final heights, the one the facets are aimed for.
+Illumination integrateAndReaim(FacetField& facets, std::vector<Vec3>& dirs, const ObjectSpec& obj,
+                               const Light& light, double z_ref,
+                               const std::vector<Receiver>& receivers, const HeightOptions& opts);
 
 }  // namespace caustica

@@ -302,18 +302,25 @@ void solveDirections(DesignRecord& r, std::ostream& log) {
   checkPatternPairs(r, log);
 }
 
-/// The facets for the solver's directions, with heights by `mode` ("equal" or "integrated").
-FacetField facetsForMode(const std::string& mode, const DesignRecord& r) {
+/// The facets for the solver's directions, with heights by `mode` ("equal" or "integrated");
+/// `lit`, when given, receives every scene light as it meets the facets at their heights.
+FacetField facetsForMode(const std::string& mode, const DesignRecord& r,
+                         std::vector<Illumination>* lit = nullptr) {
   const ObjectSpec& obj = r.scene.object;
   std::vector<Vec3> dirs = r.solve.field.dirs;
-  const Illumination& light = r.lights[size_t(r.scene.patterns[0].light)];
-  FacetField f = facetsFromDirections(obj, light, dirs, r.scene.referenceZ());
+  const size_t design = size_t(r.scene.patterns[0].light);
+  FacetField f = facetsFromDirections(obj, r.lights[design], dirs, r.scene.referenceZ());
+  std::vector<Illumination> at_heights = r.lights;  // equal heights: the reference plane's
   if (mode == "integrated") {
     HeightOptions ho;
     ho.min_thickness = obj.min_thickness;
     ho.max_tilt_deg = obj.max_tilt_deg;
-    integrateAndReaim(f, dirs, light, obj.ior, r.scene.referenceZ(), receiversOf(r.targets), ho);
+    at_heights[design] = integrateAndReaim(f, dirs, obj, r.scene.lights[design],
+                                           r.scene.referenceZ(), receiversOf(r.targets), ho);
+    for (size_t l = 0; l < r.scene.lights.size(); ++l)
+      if (l != design) at_heights[l] = illuminate(obj, r.scene.lights[l], f.z0);
   }
+  if (lit) *lit = std::move(at_heights);
   return f;
 }
 
@@ -321,7 +328,8 @@ FacetField facetsForMode(const std::string& mode, const DesignRecord& r) {
 void buildFacets(DesignRecord& r, Clock::time_point solve_start, std::ostream& log) {
   const ObjectSpec& obj = r.scene.object;
   const double direction_seconds = since(solve_start);
-  r.facets = facetsForMode(obj.heights, r);
+  std::vector<Illumination> lights_at_facets;
+  r.facets = facetsForMode(obj.heights, r, &lights_at_facets);
   const FacetField& facets = r.facets;
   const double solve_seconds = since(solve_start);
   log << "        facet heights (" << obj.heights << "): " << solve_seconds - direction_seconds
@@ -346,7 +354,7 @@ void buildFacets(DesignRecord& r, Clock::time_point solve_start, std::ostream& l
   }
   std::vector<const Illumination*> lit;  // each receiver's light
   for (size_t k = 0; k < r.targets.size(); ++k)
-    lit.push_back(&r.lights[size_t(r.scene.patterns[k].light)]);
+    lit.push_back(&lights_at_facets[size_t(r.scene.patterns[k].light)]);
   StageResult model =
       evaluateModel("model", fastModel(facets, lit, obj.ior, receiversOf(r.targets)), r.targets);
   model.seconds = solve_seconds;

@@ -39,6 +39,11 @@ Vec2 backFacePoint(const Light& l, double ior, double thickness, const Vec2& tar
 }  // namespace
 
 Illumination illuminate(const ObjectSpec& o, const Light& l) {
+  return illuminate(o, l, std::vector<double>(size_t(o.nx) * o.ny, o.thickness));
+}
+
+Illumination illuminate(const ObjectSpec& o, const Light& l, const std::vector<double>& front_z) {
+  CAUSTICA_CHECK(front_z.size() == size_t(o.nx) * o.ny, "one front height per cell");
   Illumination il;
   il.surface = o.surface;
   il.ior = o.ior;
@@ -56,7 +61,7 @@ Illumination illuminate(const ObjectSpec& o, const Light& l) {
       } else {
         CAUSTICA_CHECK(o.surface == Surface::Refract, "a mirror is lit by directional light");
         double jac = 1;
-        const Vec2 p = backFacePoint(l, o.ior, o.thickness, centre, jac);
+        const Vec2 p = backFacePoint(l, o.ior, front_z[size_t(j) * o.nx + i], centre, jac);
         c.d_air = l.incidentAt(p.x, p.y);
         // The back face's irradiance (optics/light.h: (h / r)^4 for the emitting disc),
         // gathered from the area that maps onto the cell (1 / the map's Jacobian).

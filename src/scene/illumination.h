@@ -50,4 +50,10 @@ struct Illumination {
 /// The light `l` at every cell of `o`'s grid, its centre on the reference plane z = thickness.
 Illumination illuminate(const ObjectSpec& o, const Light& l);
 
+/// The same with cell c's centre at height `front_z[c]` above the back face (the facets'
+/// centres once their heights are chosen). A point light's central ray then crosses more or
+/// less glass and meets the front from another direction: over the 2 to 8 mm of a 256 x 256
+/// lamp design, up to 0.75 of a pixel on its receiver. Parallel light is the same at any height.
+Illumination illuminate(const ObjectSpec& o, const Light& l, const std::vector<double>& front_z);
+
 }  // namespace caustica

@@ -8,6 +8,7 @@
 #include "geometry/heights.h"
 #include "geometry/solid.h"
 #include "geometry/validate.h"
+#include "optics/optics.h"
 
 namespace caustica {
 namespace {
@@ -77,11 +78,77 @@ TEST(Heights, ReaimKeepsTheLandingPointOnASingleReceiver) {
   o.thickness = 5;
   Light light;
   light.direction = d_in;
-  integrateAndReaim(f, dirs, illuminate(o, light), 1.49, 5.0, {r}, ho);
+  integrateAndReaim(f, dirs, o, light, 5.0, {r}, ho);
   for (size_t c = 0; c < f.cells(); ++c) {
     const double before = (r.z - 5.0) * aimed[c].x / aimed[c].z;
     const double after = (r.z - f.z0[c]) * dirs[c].x / dirs[c].z;
     EXPECT_NEAR(after, before, 1e-9) << c;
+  }
+}
+
+/// Where the ray of a point light at `light` that meets (x, y, z) inside the glass (entering the
+/// back face z = 0) leaves a facet of normal `n` there, landing on the plane z = z_r: found by
+/// fixed-point iteration on the back-face point, independently of the solver's illumination.
+Vec2 landingOfPointLight(const Vec3& light, double ior, double x, double y, double z, const Vec3& n,
+                         double z_r) {
+  double px = x, py = y;
+  Vec3 d_in;
+  for (int it = 0; it < 60; ++it) {
+    d_in = *refract(normalize(Vec3{px, py, 0} - light), Vec3{0, 0, -1}, 1.0, ior);
+    px += x - (px + z * d_in.x / d_in.z);
+    py += y - (py + z * d_in.y / d_in.z);
+  }
+  const auto out = refract(normalize(d_in), n * -1.0, ior, 1.0);
+  EXPECT_TRUE(out.has_value());
+  return {x + (z_r - z) * out->x / out->z, y + (z_r - z) * out->y / out->z};
+}
+
+TEST(Heights, ReaimUnderAPointLightLandsEveryCentralRayWhereItWasAimed) {
+  // A lamp 150 mm behind the back face: a facet raised or lowered from the reference plane
+  // meets the lamp's light from another direction. Re-aimed with that light, every facet's
+  // central ray, traced exactly, lands where the solver aimed it; with the reference plane's
+  // light (the old re-aim) the landings stray by over 0.2 mm here.
+  for (uint64_t seed = 1; seed <= 6; ++seed) {
+    FacetField f = randomField(seed, 12, 0.15);
+    ObjectSpec o;
+    o.width = f.width;
+    o.height = f.height;
+    o.nx = f.nx;
+    o.ny = f.ny;
+    o.thickness = 5;
+    Light lamp;
+    lamp.kind = Light::Kind::Point;
+    lamp.position = {3.0 * double(seed % 3) - 3, 2, -150};
+    const Illumination flat = illuminate(o, lamp);
+    std::vector<Vec3> dirs(f.cells());
+    Rng rng(seed + 100);
+    for (size_t c = 0; c < f.cells(); ++c) {
+      // A converging lens (heights that bow by millimetres) with random aims on top.
+      const double x = f.xCenter(int(c % f.nx)), y = f.yCenter(int(c / f.nx));
+      dirs[c] =
+          normalize(flat.cells[c].d_air + Vec3{-0.02 * x + 0.05 * (2 * rng.uniform() - 1),
+                                               -0.02 * y + 0.05 * (2 * rng.uniform() - 1), 0});
+    }
+    f = facetsFromDirections(o, flat, dirs, o.thickness);
+    Receiver r;
+    r.z = 205;
+    const std::vector<Vec3> aimed = dirs;
+    HeightOptions ho;
+    ho.min_thickness = 1.0;
+    integrateAndReaim(f, dirs, o, lamp, o.thickness, {r}, ho);
+    double spread = 0, worst = 0;
+    for (size_t c = 0; c < f.cells(); ++c) {
+      const int i = int(c % f.nx), j = int(c / f.nx);
+      spread = std::max(spread, std::abs(f.z0[c] - o.thickness));
+      const Vec3 n = normalize(Vec3{-f.a[c], -f.b[c], 1.0});
+      const Vec2 got =
+          landingOfPointLight(lamp.position, o.ior, f.xCenter(i), f.yCenter(j), f.z0[c], n, r.z);
+      const double want_x = f.xCenter(i) + (r.z - o.thickness) * aimed[c].x / aimed[c].z;
+      const double want_y = f.yCenter(j) + (r.z - o.thickness) * aimed[c].y / aimed[c].z;
+      worst = std::max(worst, std::hypot(got.x - want_x, got.y - want_y));
+    }
+    EXPECT_GT(spread, 1.0) << "seed " << seed << ": heights must move for the test to bite";
+    EXPECT_LT(worst, 1e-6) << "seed " << seed << " (mm)";
   }
 }
 
