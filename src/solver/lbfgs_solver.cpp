@@ -10,10 +10,12 @@
 #include <deque>
 
 #include "core/error.h"
+#include "core/rng.h"
 #include "metrics/metrics.h"
 #include "optics/optics.h"
 #include "scene/illumination.h"
 #include "solver/candidates.h"
+#include "solver/fast_model.h"
 #include "solver/optimize.h"
 #include "solver/pillbox.h"
 #include "solver/registry.h"
@@ -558,82 +560,222 @@ bool halfGrid(const Scene& scene, const std::vector<Target>& targets, Scene& hal
   return true;
 }
 
-/// The variables of every cell of `scene`'s grid./// The variables of every cell of `scene`'s grid.
-/// Grids larger than kBaseCells per side are first solved at half the cells (recursively), every
-/// cell started at its parent's direction, and refined on the finest opts.refine_levels levels of
-/// the image pyramid only.
-std::vector<double> solveVariables(const Scene& scene, const std::vector<Target>& targets,
-                                   const LbfgsOptions& opts, LbfgsReport* report,
-                                   int& evaluations) {
-  constexpr int kBaseCells = 128;
-  const ObjectSpec& o = scene.object;
-  const size_t n = size_t(o.nx) * o.ny;
-  const CellFrames frames = cellFrames(scene);
+/// Grids above this many cells per side are solved from their half grid only; the grid asked
+/// for, when above kTryHalfCells (and up to kBaseCells), is solved both directly and from its
+/// half grid, and keeps the one whose fast-model image is closer to the targets (modelError),
+/// the half grids of larger grids directly (LbfgsOptions::start): at 128 x 128
+/// cells the half grid's start wins on the default scene (stl 0.086 / 0.055 -> 0.083 / 0.050)
+/// and the lamp (0.095 -> 0.070), the direct solve on the single star (0.045 against 0.147).
+/// The solver's own loss would keep the direct solve on the default scene (0.0190 against
+/// 0.0208): its smooth footprints flatter the direct solve's scattered cells.
+constexpr int kBaseCells = 128;
+constexpr int kTryHalfCells = 64;
+/// The jitter of LbfgsOptions::restarts when start_jitter is 0.
+constexpr double kRestartJitter = 0.01;
 
+/// The image pyramid's levels for `scene`: `levels` in all, `finest` the first one used.
+struct PyramidLevels {
+  int levels = 1, finest = 0;
+  static double shrink(int l) { return std::pow(2.0, 0.5 * l); }
+};
+
+PyramidLevels pyramidLevels(const Scene& scene, const std::vector<Target>& targets,
+                            const LbfgsOptions& opts) {
+  const ObjectSpec& o = scene.object;
   // Pyramid depth: the coarsest level's smaller image side has about opts.coarsest_pixels.
   int min_side = 1 << 30;
   for (const Target& t : targets)
     min_side = std::min({min_side, t.receiver.res_x, t.receiver.res_y});
   // Levels shrink the images by sqrt(2) each: gentle steps keep the layout found on the
   // coarser level while the finer one adds detail.
-  auto shrink = [](int l) { return std::pow(2.0, 0.5 * l); };
-  int levels = 1;
+  PyramidLevels p;
   // (rounded: a 3.97-pixel level is a 4-pixel image; starting from 5.6 pixels instead
   // left the single star at 127^2 cells in a poor minimum, rel_l2 0.20 against 0.06.)
-  while (std::lround(min_side / shrink(levels)) >= opts.coarsest_pixels) ++levels;
-
+  while (std::lround(min_side / PyramidLevels::shrink(p.levels)) >= opts.coarsest_pixels)
+    ++p.levels;
   // Images much finer than the cells add cost, not detail: the finest level used has at most
   // twice as many pixels per side as the grid has cells.
-  int finest = 0;
-  while (finest + 1 < levels && min_side / shrink(finest) > 2.0 * std::min(o.nx, o.ny)) ++finest;
-  // Receiver moves (opts.place_receivers): bounds per pattern, variables after the cells'.
+  while (p.finest + 1 < p.levels &&
+         min_side / PyramidLevels::shrink(p.finest) > 2.0 * std::min(o.nx, o.ny))
+    ++p.finest;
+  return p;
+}
+
+/// Minimises on pyramid levels levels - 1 down to finest, from `s`; returns the finest loss.
+/// `guided`: the finest level first settles with a pull towards neighbouring directions (it
+/// untangles cells that landed in each other's way), then without it.
+double descendPyramid(const Scene& scene, const std::vector<Target>& targets,
+                      const LbfgsOptions& opts, const CellFrames& frames, int levels, int finest,
+                      int iterations, bool guided, std::vector<double>& s, LbfgsReport* report,
+                      int& evaluations) {
   const std::vector<double> bounds = receiverBounds(scene, targets, opts);
-  std::vector<double> s(2 * n + bounds.size(), 0.0);  // straight through, receivers in place
-  int iterations = opts.iterations;
-  bool prolonged = false;  // started from the half grid's directions
-  if (o.nx > kBaseCells || o.ny > kBaseCells) {
-    Scene half;
-    std::vector<Target> half_targets;
-    const bool pairs = halfGrid(scene, targets, half, half_targets);
-    const std::vector<double> sc = solveVariables(half, half_targets, opts, report, evaluations);
-    const ObjectSpec& h = half.object;
-    const CellFrames half_frames = cellFrames(half);
-    std::copy(sc.end() - long(bounds.size()), sc.end(), s.end() - long(bounds.size()));
-    // Every cell takes the direction of the half grid's cell that holds its centre. Children
-    // sharing a parent's direction land as the pieces of the parent's beam (x_c + d t: the
-    // same t, offsets of a quarter cell), so this grid starts from the half grid's image
-    // exactly; interpolating directions would blend neighbours that throw their light to
-    // different places (the ring's and the star's cells) and scatter it (docs/solvers.md).
-    for (int j = 0; j < o.ny; ++j)
-      for (int i = 0; i < o.nx; ++i) {
-        const int pi = pairs ? i / 2 : std::min(int((i + 0.5) * h.nx / o.nx), h.nx - 1);
-        const int pj = pairs ? j / 2 : std::min(int((j + 0.5) * h.ny / o.ny), h.ny - 1);
-        double tx, ty;
-        directionOf(sc, size_t(pj) * h.nx + pi, half_frames, tx, ty);
-        const size_t c = size_t(j) * o.nx + i;
-        variablesOf(tx, ty, frames, c, s[2 * c], s[2 * c + 1]);
-      }
-    prolonged = true;
-    levels = std::min(levels, finest + opts.refine_levels);
-    iterations = opts.refine_iterations;
-  }
-  // The pyramid: every pattern at every level used.
-  std::vector<std::vector<LevelImage>> pyramid(levels);
-  for (int l = finest; l < levels; ++l)
-    pyramid[l] = levelImages(scene, targets, frames, opts, shrink(l));
+  double f = 0;
   for (int l = levels - 1; l >= finest; --l) {
-    const std::vector<LevelImage>& images = pyramid[l];
-    if (l == finest && opts.guide_smoothness > 0 && !prolonged) {
-      // The finest level first settles with a pull towards neighbouring directions (it
-      // untangles cells that landed in each other's way), then without it.
-      Problem guided(scene, images, frames, opts.smoothness + opts.guide_smoothness, bounds);
-      minimise(guided, s, iterations, opts.history, evaluations);
+    const std::vector<LevelImage> images =
+        levelImages(scene, targets, frames, opts, PyramidLevels::shrink(l));
+    if (l == finest && guided && opts.guide_smoothness > 0) {
+      Problem pull(scene, images, frames, opts.smoothness + opts.guide_smoothness, bounds);
+      minimise(pull, s, iterations, opts.history, evaluations);
     }
     Problem p(scene, images, frames, opts.smoothness, bounds);
-    const double f = minimise(p, s, iterations, opts.history, evaluations);
+    f = minimise(p, s, iterations, opts.history, evaluations);
     if (report) report->loss_per_level.push_back(f);
   }
-  return s;
+  return f;
+}
+
+double solveVariables(const Scene& scene, const std::vector<Target>& targets,
+                      const LbfgsOptions& opts, LbfgsReport* report, int& evaluations,
+                      std::vector<double>& s);
+
+/// The unit direction in glass of every cell the variables `s` hold.
+std::vector<Vec3> directionsOf(const std::vector<double>& s, const CellFrames& frames, size_t n) {
+  std::vector<Vec3> dirs(n);
+  for (size_t c = 0; c < n; ++c) {
+    double tx, ty;
+    directionOf(s, c, frames, tx, ty);
+    dirs[c] = normalize(Vec3{tx, ty, 1.0});
+  }
+  return dirs;
+}
+
+/// The weighted mean rel_l2 against the targets of the fast model's images (solver/fast_model.h:
+/// every facet's beam landing where its central ray does, Fresnel-weighted, the reference
+/// plane's heights) of the directions `s` holds.
+double modelError(const Scene& scene, const std::vector<Target>& targets, const CellFrames& frames,
+                  const std::vector<double>& s) {
+  const ObjectSpec& o = scene.object;
+  std::vector<Illumination> lights;
+  for (const Light& l : scene.lights) lights.push_back(illuminate(o, l));
+  const size_t design = size_t(scene.patterns[0].light);
+  const FacetField facets = facetsFromDirections(
+      o, lights[design], directionsOf(s, frames, size_t(o.nx) * o.ny), scene.referenceZ());
+  std::vector<const Illumination*> lit;
+  for (const PatternSpec& p : scene.patterns) lit.push_back(&lights[size_t(p.light)]);
+  const std::vector<Image> renders = fastModel(facets, lit, o.ior, receiversOf(targets));
+  double error = 0, weights = 0;
+  for (size_t k = 0; k < targets.size(); ++k) {
+    const double w = scene.patterns[k].weight;
+    error += w * compareImages(renders[k], targets[k].pmf, 1.0).rel_l2;
+    weights += w;
+  }
+  return weights > 0 ? error / weights : error;
+}
+
+/// Solves the half grid (solveVariables), starts every cell at its parent's direction and
+/// refines on the finest opts.refine_levels levels; returns the finest loss.
+double refineFromHalfGrid(const Scene& scene, const std::vector<Target>& targets,
+                          const LbfgsOptions& opts, const CellFrames& frames,
+                          const PyramidLevels& pl, std::vector<double>& s, LbfgsReport* report,
+                          int& evaluations) {
+  const ObjectSpec& o = scene.object;
+  Scene half;
+  std::vector<Target> half_targets;
+  const bool pairs = halfGrid(scene, targets, half, half_targets);
+  // The half grid one way only: trying both there cost the 256^2 default scene 8 s of solve
+  // and changed nothing its trace can see (the same start won); the lamp at 256^2 read 0.087 /
+  // SSIM 0.72 against 0.082 / 0.63.
+  LbfgsOptions half_opts = opts;
+  if (half_opts.start == LbfgsOptions::Start::Best) half_opts.start = LbfgsOptions::Start::Direct;
+  std::vector<double> sc;
+  solveVariables(half, half_targets, half_opts, report, evaluations, sc);
+  const ObjectSpec& h = half.object;
+  const CellFrames half_frames = cellFrames(half);
+  const size_t n_bounds = s.size() - 2 * size_t(o.nx) * o.ny;
+  std::copy(sc.end() - long(n_bounds), sc.end(), s.end() - long(n_bounds));
+  // Every cell takes the direction of the half grid's cell that holds its centre. Children
+  // sharing a parent's direction land as the pieces of the parent's beam (x_c + d t: the
+  // same t, offsets of a quarter cell), so this grid starts from the half grid's image
+  // exactly; interpolating directions would blend neighbours that throw their light to
+  // different places (the ring's and the star's cells) and scatter it (docs/solvers.md).
+  for (int j = 0; j < o.ny; ++j)
+    for (int i = 0; i < o.nx; ++i) {
+      const int pi = pairs ? i / 2 : std::min(int((i + 0.5) * h.nx / o.nx), h.nx - 1);
+      const int pj = pairs ? j / 2 : std::min(int((j + 0.5) * h.ny / o.ny), h.ny - 1);
+      double tx, ty;
+      directionOf(sc, size_t(pj) * h.nx + pi, half_frames, tx, ty);
+      const size_t c = size_t(j) * o.nx + i;
+      variablesOf(tx, ty, frames, c, s[2 * c], s[2 * c + 1]);
+    }
+  // The guided pass only hurts from this start.
+  return descendPyramid(scene, targets, opts, frames,
+                        std::min(pl.levels, pl.finest + opts.refine_levels), pl.finest,
+                        opts.refine_iterations, false, s, report, evaluations);
+}
+
+/// One finished solve of a grid: its variables, its finest loss and its levels' losses.
+struct Solve {
+  std::vector<double> s;
+  double loss = 0;
+  std::vector<double> levels;
+};
+
+/// The solve from straight through, moved by `jitter` (deterministic: stream `restart` of the
+/// grid's own seed), coarse to fine over the whole pyramid.
+Solve solveFromStraight(const Scene& scene, const std::vector<Target>& targets,
+                        const LbfgsOptions& opts, const CellFrames& frames, const PyramidLevels& pl,
+                        size_t n_vars, double jitter, uint64_t restart, int& evaluations) {
+  const ObjectSpec& o = scene.object;
+  Solve r;
+  r.s.assign(n_vars, 0.0);  // straight through, receivers in place
+  if (jitter > 0) {
+    Rng rng(uint64_t(o.nx) << 32 | uint64_t(o.ny), restart);
+    for (size_t i = 0; i < 2 * size_t(o.nx) * o.ny; ++i) r.s[i] = jitter * (2 * rng.uniform() - 1);
+  }
+  LbfgsReport rep;
+  r.loss = descendPyramid(scene, targets, opts, frames, pl.levels, pl.finest, opts.iterations, true,
+                          r.s, &rep, evaluations);
+  r.levels = std::move(rep.loss_per_level);
+  return r;
+}
+
+/// The variables of every cell of `scene`'s grid (and the receivers' moves) into `s`; returns
+/// the finest level's loss. Grids above kBaseCells per side are refined from their half grid
+/// (recursively); the others are solved coarse to fine over the whole pyramid from straight
+/// through (and from opts.restarts jittered starts), and the grid asked for, when above
+/// kTryHalfCells, from its half grid too. Of several solves, the one whose fast-model image is
+/// closest to the targets is kept (with the receivers moving, the lowest loss: the solves'
+/// images lie on different screens).
+double solveVariables(const Scene& scene, const std::vector<Target>& targets,
+                      const LbfgsOptions& opts, LbfgsReport* report, int& evaluations,
+                      std::vector<double>& s) {
+  const ObjectSpec& o = scene.object;
+  const CellFrames frames = cellFrames(scene);
+  const PyramidLevels pl = pyramidLevels(scene, targets, opts);
+  const size_t n_vars = 2 * size_t(o.nx) * o.ny + receiverBounds(scene, targets, opts).size();
+  const int side = std::max(o.nx, o.ny);
+  using Start = LbfgsOptions::Start;
+  if (side > kBaseCells || (side > kTryHalfCells && opts.start == Start::HalfGrid)) {
+    s.assign(n_vars, 0.0);
+    return refineFromHalfGrid(scene, targets, opts, frames, pl, s, report, evaluations);
+  }
+  std::vector<Solve> solves;
+  solves.push_back(solveFromStraight(scene, targets, opts, frames, pl, n_vars, opts.start_jitter, 0,
+                                     evaluations));
+  const double restart_jitter = opts.start_jitter > 0 ? opts.start_jitter : kRestartJitter;
+  for (int r = 1; r <= opts.restarts; ++r)
+    solves.push_back(solveFromStraight(scene, targets, opts, frames, pl, n_vars, restart_jitter,
+                                       uint64_t(r), evaluations));
+  if (side > kTryHalfCells && opts.start == Start::Best) {
+    Solve h;
+    h.s.assign(n_vars, 0.0);
+    LbfgsReport rep;
+    h.loss = refineFromHalfGrid(scene, targets, opts, frames, pl, h.s, &rep, evaluations);
+    h.levels = std::move(rep.loss_per_level);
+    solves.push_back(std::move(h));
+  }
+  size_t best = 0;
+  if (solves.size() > 1) {
+    std::vector<double> score;
+    for (const Solve& v : solves)
+      score.push_back(opts.place_receivers ? v.loss : modelError(scene, targets, frames, v.s));
+    best = size_t(std::min_element(score.begin(), score.end()) - score.begin());
+  }
+  if (report)
+    report->loss_per_level.insert(report->loss_per_level.end(), solves[best].levels.begin(),
+                                  solves[best].levels.end());
+  s = std::move(solves[best].s);
+  return solves[best].loss;
 }
 
 }  // namespace
@@ -651,7 +793,8 @@ DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets
                           const LbfgsOptions& opts, LbfgsReport* report) {
   const ObjectSpec& o = scene.object;
   int evaluations = 0;
-  const std::vector<double> s = solveVariables(scene, targets, opts, report, evaluations);
+  std::vector<double> s;
+  solveVariables(scene, targets, opts, report, evaluations, s);
   const CellFrames frames = cellFrames(scene);
   if (report) report->max_deflection_tan = frames.radius;
   if (report) report->evaluations = evaluations;
@@ -667,13 +810,8 @@ DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets
   DirectionField field;
   field.nx = o.nx;
   field.ny = o.ny;
-  field.dirs.resize(n);
   field.missing_mask.assign(n, 0);
-  for (size_t c = 0; c < n; ++c) {
-    double tx, ty;
-    directionOf(s, c, frames, tx, ty);
-    field.dirs[c] = normalize(Vec3{tx, ty, 1.0});
-  }
+  field.dirs = directionsOf(s, frames, n);
   return field;
 }
 
@@ -689,6 +827,8 @@ class LbfgsSettings final : public SolverSettings {
     w.number("smoothness", options.smoothness);
     w.number("guide_smoothness", options.guide_smoothness);
     if (options.dark_weight > 0) w.number("dark_weight", options.dark_weight);
+    if (options.start_jitter > 0) w.number("start_jitter", options.start_jitter);
+    if (options.restarts > 0) w.integer("restarts", options.restarts);
     if (options.place_receivers) {
       SettingsWriter& p = w.object("placement");
       p.number("max_shift", options.max_shift);
@@ -705,6 +845,8 @@ std::shared_ptr<const SolverSettings> parseLbfgs(SettingsReader& r) {
   o.guide_smoothness =
       r.number("guide_smoothness", 0, 1e6, false, "a weight in [0, 1000000]", o.guide_smoothness);
   o.dark_weight = r.number("dark_weight", 0, 1e6, false, "a weight in [0, 1000000]", o.dark_weight);
+  o.restarts = r.integer("restarts", 0, 16, "an integer in [0, 16]", o.restarts);
+  o.start_jitter = r.number("start_jitter", 0, 1, false, "a number in [0, 1]", o.start_jitter);
   if (r.has("placement")) {
     std::unique_ptr<SettingsReader> p = r.object("placement");
     o.place_receivers = true;
@@ -759,7 +901,8 @@ SolverEntry lbfgsSolverEntry() {
   e.summary =
       "every cell's direction at once by L-BFGS on the footprint model, coarse to fine; "
       "solver.placement also moves the receivers";
-  e.fields = "iterations, smoothness, guide_smoothness, dark_weight, placement";
+  e.fields =
+      "iterations, smoothness, guide_smoothness, dark_weight, start_jitter, restarts, placement";
   e.parse = parseLbfgs;
   e.optimizes = false;
   e.solve = solveWithLbfgs;

@@ -30,8 +30,19 @@ struct LbfgsOptions {
   double dark_weight = 0.0;
   double margin = 0.5;  ///< dark margin around every image, a fraction of its size per side
   int refine_levels =
-      4;  ///< grids above 128 cells per side: the finest pyramid levels run after prolongation
+      4;  ///< grids started from their half grid: the finest pyramid levels then run
   int refine_iterations = 20;  ///< L-BFGS iterations per level on those grids
+  /// Grids of 65 to 128 cells per side: solved directly and from their half grid, the one with
+  /// the better fast-model image kept (Best), or one way only (for tests and studies). Smaller
+  /// grids are always solved directly, larger ones from their half grid.
+  enum class Start { Best, Direct, HalfGrid } start = Start::Best;
+  /// Every straight-through start moved by a deterministic pseudo-random amount, uniform in
+  /// +-start_jitter, in every cell variable: how much the result depends on the path.
+  double start_jitter = 0.0;
+  /// Also solve from this many more jittered starts (+-start_jitter, 0.01 when that is 0) and
+  /// keep the solve with the best fast-model image; grids above 128 cells per side restart
+  /// their base grid (docs/solvers.md).
+  int restarts = 0;
   /// Also move every receiver, within max_shift of its size in x and y and
   /// max_distance_change of its distance (the screens then go where the report says).
   bool place_receivers = false;

@@ -92,11 +92,21 @@ BENCHMARK(BM_LbfgsLossAndGradient)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+/// The default scene's solve; the second argument is LbfgsOptions::start (0 best of both, 1
+/// direct, 2 from the half grid: only grids of 65 to 128 cells try both).
 void BM_LbfgsSolve(benchmark::State& state) {
   const Setup& s = defaultScene(int(state.range(0)));
-  for (auto _ : state) benchmark::DoNotOptimize(solveLbfgs(s.scene, s.targets, {}));
+  LbfgsOptions opts;
+  opts.start = LbfgsOptions::Start(state.range(1));
+  for (auto _ : state) benchmark::DoNotOptimize(solveLbfgs(s.scene, s.targets, opts));
 }
-BENCHMARK(BM_LbfgsSolve)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_LbfgsSolve)
+    ->Args({64, 0})
+    ->Args({128, 0})
+    ->Args({128, 1})
+    ->Args({128, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_BuildSolid(benchmark::State& state) {
   const FacetField f = randomField(int(state.range(0)));

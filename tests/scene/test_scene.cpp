@@ -202,6 +202,10 @@ INSTANTIATE_TEST_SUITE_P(
                 },
                 "solver.placement.max_shift: 2 is not allowed: a fraction of the pattern's size in "
                 "[0, 1]"},
+        BadCase{"lbfgs restarts", [](auto& j) { j["solver"]["restarts"] = 17; },
+                "solver.restarts: 17 is not allowed: an integer in [0, 16]"},
+        BadCase{"lbfgs start jitter", [](auto& j) { j["solver"]["start_jitter"] = -0.1; },
+                "solver.start_jitter: -0.1 is not allowed: a number in [0, 1]"},
         BadCase{"light type",
                 [](auto& j) {
                   j["light"] = {{"type", "spot"}};

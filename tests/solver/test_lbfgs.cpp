@@ -267,6 +267,53 @@ TEST(Lbfgs, OddGridStartsFromTheHalfGridsImage) {
   for (size_t k = 0; k < a.size(); ++k) EXPECT_LT(b[k], 1.15 * a[k]) << k;
 }
 
+// Grids of 65 to 128 cells per side are solved both directly and from their half grid, and
+// keep the solve whose fast-model image is closer to the targets: at 128^2 the direct solve
+// wins on the single star (0.045 against 0.147 traced), the half grid's start on the default
+// scene (0.083 / 0.050 against 0.086 / 0.055), where the solver's own loss prefers the other.
+TEST(Lbfgs, MidSizedGridsKeepTheBetterOfTwoStarts) {
+  TempDir dir;
+  for (const char* example : {"single", "default"}) {
+    Scene scene = loadScene(writeExample(example, dir.file(example)), solverCatalog());
+    scene.object.nx = scene.object.ny = 80;
+    const std::vector<Target> targets = loadTargets(scene);
+    auto meanError = [&](LbfgsOptions::Start start) {
+      LbfgsOptions opts;
+      opts.start = start;
+      double sum = 0;
+      for (double e : modelRelL2(scene, targets, solveLbfgs(scene, targets, opts))) sum += e;
+      return sum / double(targets.size());
+    };
+    const double best = meanError(LbfgsOptions::Start::Best);
+    const double direct = meanError(LbfgsOptions::Start::Direct);
+    const double half = meanError(LbfgsOptions::Start::HalfGrid);
+    EXPECT_NE(direct, half) << example;
+    EXPECT_NEAR(best, std::min(direct, half), 1e-12) << example << ": " << direct << ", " << half;
+  }
+}
+
+// Jittered starts (solver.start_jitter) are deterministic and lead elsewhere; restarts keep the
+// best of the straight start and the jittered ones, so never a worse model image. Measured
+// (docs/solvers.md): a +-0.01 jitter moves the single star at 128^2 from 0.045 to 0.018.
+TEST(Lbfgs, JitteredStartsAreDeterministicAndRestartsKeepTheBest) {
+  TempDir dir;
+  Scene scene = loadScene(writeExample("single", dir.file("scene")), solverCatalog());
+  scene.object.nx = scene.object.ny = 48;
+  const std::vector<Target> targets = loadTargets(scene);
+  auto solve = [&](double jitter, int restarts) {
+    LbfgsOptions opts;
+    opts.start_jitter = jitter;
+    opts.restarts = restarts;
+    return solveLbfgs(scene, targets, opts);
+  };
+  const DirectionField plain = solve(0, 0), jittered = solve(0.01, 0);
+  EXPECT_EQ(jittered.dirs, solve(0.01, 0).dirs);
+  EXPECT_NE(jittered.dirs, plain.dirs);
+  const double e_plain = modelRelL2(scene, targets, plain)[0];
+  const double e_best = modelRelL2(scene, targets, solve(0, 2))[0];
+  EXPECT_LE(e_best, e_plain + 1e-12) << e_plain;
+}
+
 TEST(Lbfgs, SameDirectionsOnOneAndTwoThreads) {
   TempDir dir;
   const std::string scene_path = writeExample("default", dir.file("scene"));
