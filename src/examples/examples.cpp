@@ -247,6 +247,9 @@ std::string writeExample(const std::string& name, const std::string& dir) {
                                         {{"type", "directional"}, {"direction", {tan_in, 0, -1}}});
     auto j = nlohmann::json::parse(readFileBytes(path));
     j["patterns"][0]["center"] = {tan_in * distance, 0};
+    // A mirror's direct light is traced, not computed exactly: its 0.020 error needs 4096 rays
+    // a cell to converge (noise floor 0.0037; 0.0078 at 1024).
+    j["trace"]["max_rays_per_cell"] = 4096;
     writeFileAtomically(path, [&](std::ostream& out) { out << j.dump(2) << '\n'; });
     return path;
   }

@@ -572,6 +572,9 @@ constexpr int kBaseCells = 128;
 constexpr int kTryHalfCells = 64;
 /// The jitter of LbfgsOptions::restarts when start_jitter is 0.
 constexpr double kRestartJitter = 0.01;
+/// LbfgsOptions::restarts = -1 on grids of at most kTryHalfCells per side: the single star at
+/// 64^2 reads 0.0206 instead of 0.0307 (docs/solvers.md) for 1.3 s more.
+constexpr int kAutoRestarts = 2;
 
 /// The image pyramid's levels for `scene`: `levels` in all, `finest` the first one used.
 struct PyramidLevels {
@@ -677,6 +680,7 @@ double refineFromHalfGrid(const Scene& scene, const std::vector<Target>& targets
   // SSIM 0.72 against 0.082 / 0.63.
   LbfgsOptions half_opts = opts;
   if (half_opts.start == LbfgsOptions::Start::Best) half_opts.start = LbfgsOptions::Start::Direct;
+  if (half_opts.restarts < 0) half_opts.restarts = 0;  // automatic restarts: the grid asked for
   std::vector<double> sc;
   solveVariables(half, half_targets, half_opts, report, evaluations, sc);
   const ObjectSpec& h = half.object;
@@ -749,11 +753,13 @@ double solveVariables(const Scene& scene, const std::vector<Target>& targets,
     s.assign(n_vars, 0.0);
     return refineFromHalfGrid(scene, targets, opts, frames, pl, s, report, evaluations);
   }
+  const int restarts =
+      opts.restarts >= 0 ? opts.restarts : (side <= kTryHalfCells ? kAutoRestarts : 0);
   std::vector<Solve> solves;
   solves.push_back(solveFromStraight(scene, targets, opts, frames, pl, n_vars, opts.start_jitter, 0,
                                      evaluations));
   const double restart_jitter = opts.start_jitter > 0 ? opts.start_jitter : kRestartJitter;
-  for (int r = 1; r <= opts.restarts; ++r)
+  for (int r = 1; r <= restarts; ++r)
     solves.push_back(solveFromStraight(scene, targets, opts, frames, pl, n_vars, restart_jitter,
                                        uint64_t(r), evaluations));
   if (side > kTryHalfCells && opts.start == Start::Best) {
@@ -828,7 +834,7 @@ class LbfgsSettings final : public SolverSettings {
     w.number("guide_smoothness", options.guide_smoothness);
     if (options.dark_weight > 0) w.number("dark_weight", options.dark_weight);
     if (options.start_jitter > 0) w.number("start_jitter", options.start_jitter);
-    if (options.restarts > 0) w.integer("restarts", options.restarts);
+    if (options.restarts >= 0) w.integer("restarts", options.restarts);
     if (options.place_receivers) {
       SettingsWriter& p = w.object("placement");
       p.number("max_shift", options.max_shift);
