@@ -776,6 +776,10 @@ double solveVariables(const Scene& scene, const std::vector<Target>& targets,
     for (const Solve& v : solves)
       score.push_back(opts.place_receivers ? v.loss : modelError(scene, targets, frames, v.s));
     best = size_t(std::min_element(score.begin(), score.end()) - score.begin());
+    if (report) {
+      report->start_scores = score;
+      report->start_kept = int(best);
+    }
   }
   if (report)
     report->loss_per_level.insert(report->loss_per_level.end(), solves[best].levels.begin(),
@@ -879,6 +883,12 @@ SolveResult solveWithLbfgs(const SolveInput& in) {
   res.details = {{"loss_per_level", rep.loss_per_level},
                  {"evaluations", int64_t(rep.evaluations)},
                  {"max_deflection_tan", rep.max_deflection_tan}};
+  if (!rep.start_scores.empty()) {
+    res.details.push_back({"start_scores", rep.start_scores});
+    res.details.push_back({"start_kept", int64_t(rep.start_kept)});
+    in.log << "        " << rep.start_scores.size() << " starts compared, kept start "
+           << rep.start_kept << " (score " << rep.start_scores[size_t(rep.start_kept)] << ")\n";
+  }
   if (lo.place_receivers) {
     // The receivers moved: every later stage uses them, and the scene with them (which no
     // longer asks to move them) says where the screens go.

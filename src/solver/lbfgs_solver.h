@@ -56,6 +56,11 @@ struct LbfgsReport {
   int evaluations = 0;                 ///< loss and gradient evaluations in all
   double max_deflection_tan = 0;       ///< radius of the feasible disc of t used
   std::vector<std::array<double, 3>> receiver_moves;  ///< place_receivers: (x, y, distance) mm each
+  /// Where several solves were compared (restarts, the half grid's start): their scores in
+  /// order (straight through, each restart, from the half grid; the fast model's mean rel_l2,
+  /// or the loss with place_receivers) and the one kept. The outermost grid that compared.
+  std::vector<double> start_scores;
+  int start_kept = 0;
 };
 
 /// Solves the refraction direction of every cell. `targets` on their receivers, the light and

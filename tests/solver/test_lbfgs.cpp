@@ -312,6 +312,16 @@ TEST(Lbfgs, JitteredStartsAreDeterministicAndRestartsKeepTheBest) {
   const double e_plain = modelRelL2(scene, targets, plain)[0];
   const double e_best = modelRelL2(scene, targets, solve(0, 2))[0];
   EXPECT_LE(e_best, e_plain + 1e-12) << e_plain;
+  // The report names the scores compared and the one kept: the lowest, the kept solve's error.
+  LbfgsOptions opts;
+  opts.restarts = 2;
+  LbfgsReport rep;
+  solveLbfgs(scene, targets, opts, &rep);
+  ASSERT_EQ(rep.start_scores.size(), 3u);
+  EXPECT_NEAR(rep.start_scores[0], e_plain, 1e-12);
+  EXPECT_EQ(rep.start_kept, int(std::min_element(rep.start_scores.begin(), rep.start_scores.end()) -
+                                rep.start_scores.begin()));
+  EXPECT_NEAR(rep.start_scores[size_t(rep.start_kept)], e_best, 1e-12);
 }
 
 TEST(Lbfgs, SameDirectionsOnOneAndTwoThreads) {
