@@ -30,15 +30,16 @@ struct LevelImage {
   double x_left = 0, y_top = 0;  // world x of column 0's outer edge (+x side), y of row 0's (+y)
   double dist = 0;               // reference plane to receiver, mm
   double weight = 1, inv_norm = 1;
-  double len_x = 1, len_y = 1;       // footprint size in pixels (at least one pixel)
+  double len_x = 1, len_y = 1;  // footprint size in pixels (at least one pixel)
+  double inv_len_x = 1, inv_len_y = 1;
   size_t light = 0;                  // index into the scene's lights
   Pillbox blur;                      // the light source's image at this distance (may be empty)
   std::vector<double> target;        // unit sum
   std::vector<double> pixel_weight;  // per pixel, with opts.dark_weight (empty: all 1)
 };
 
-/// Overlaps of [lo, lo + len] (len >= 1) with the unit intervals [p, p + 1], p in [0, n), as
-/// fractions of len, and their derivatives with respect to lo.
+/// Overlaps of [lo, lo + len] (len >= 1, inv = 1 / len) with the unit intervals [p, p + 1], p in
+/// [0, n), as fractions of len, and their derivatives with respect to lo.
 constexpr int kMaxFootprint = 64;  // pixels per axis; wider footprints are clamped (LevelImage)
 
 struct Overlap {
@@ -47,18 +48,26 @@ struct Overlap {
   double w[kMaxFootprint + 2], dw[kMaxFootprint + 2];
 };
 
-void overlap(double lo, double len, int n, Overlap& o) {
-  const double hi = lo + len;
-  const int p0 = std::max(0, int(std::floor(lo)));
-  const int p1 = std::min(n - 1, int(std::ceil(hi)) - 1);
-  o.first = p0;
+/// floor(x) for |x| < 2^31, without a call to libm (the hottest loop of the solver).
+inline int floorInt(double x) {
+  const int i = int(x);
+  return i - (x < double(i));
+}
+
+void overlap(double lo, double len, double inv, int n, Overlap& o) {
+  o.first = 0;
   o.count = 0;
+  const double hi = lo + len;
+  if (!(hi > 0 && lo < n)) return;  // off the image (or not a number)
+  const int p0 = std::max(0, floorInt(lo));
+  const int p1 = std::min(n - 1, -floorInt(-hi) - 1);  // ceil(hi) - 1
+  o.first = p0;
   for (int p = p0; p <= p1 && o.count < kMaxFootprint + 2; ++p) {
     const double a = std::max(lo, double(p)), b = std::min(hi, p + 1.0);
     if (!(b > a)) continue;
     if (o.count == 0) o.first = p;
-    o.w[o.count] = (b - a) / len;
-    o.dw[o.count] = ((hi < p + 1.0 ? 1.0 : 0.0) - (lo > p ? 1.0 : 0.0)) / len;
+    o.w[o.count] = (b - a) * inv;
+    o.dw[o.count] = ((hi < p + 1.0 ? inv : 0.0) - (lo > p ? inv : 0.0));
     ++o.count;
   }
 }
@@ -175,21 +184,36 @@ class Problem {
       : o_(scene.object), images_(images), f_(frames), smooth_(smoothness), bounds_(bounds) {
     n_ = size_t(o_.nx) * o_.ny;
     residual_.resize(images.size());
+    parts_.resize(images.size());
+    centre_x_.resize(n_);
+    centre_y_.resize(n_);
+    for (size_t c = 0; c < n_; ++c) {
+      const int i = int(c % o_.nx), j = int(c / o_.nx);
+      centre_x_[c] = -0.5 * o_.width + (i + 0.5) * o_.cellWidth();
+      centre_y_[c] = -0.5 * o_.height + (j + 0.5) * o_.cellHeight();
+    }
     move_.assign(3 * images.size(), 0.0);
   }
 
   double evaluate(const std::vector<double>& s, std::vector<double>& grad) {
-    std::vector<double> t(2 * n_);
-    for (size_t c = 0; c < n_; ++c) directionOf(s, c, f_, t[2 * c], t[2 * c + 1]);
+    std::vector<double>& t = t_;
+    t.resize(2 * n_);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 4096),
+                      [&](const tbb::blocked_range<size_t>& br) {
+                        for (size_t c = br.begin(); c < br.end(); ++c)
+                          directionOf(s, c, f_, t[2 * c], t[2 * c + 1]);
+                      });
     const bool placing = !bounds_.empty();
     const size_t nk = images_.size();
     if (placing)
       for (size_t i = 0; i < 3 * nk; ++i) move_[i] = bounds_[i] * std::tanh(s[2 * n_ + i]);
     double f = dataLoss(t);
     // Per cell and pattern: d loss / d (shift x, shift y, distance), summed in cell order below.
-    std::vector<double> dmove(placing ? 3 * nk * n_ : 0, 0.0);
+    std::vector<double>& dmove = dmove_;
+    dmove.assign(placing ? 3 * nk * n_ : 0, 0.0);
     grad.assign(2 * n_, 0.0);
-    std::vector<double> off(n_, 0.0);
+    std::vector<double>& off = off_;
+    off.assign(n_, 0.0);
     tbb::parallel_for(
         tbb::blocked_range<size_t>(0, n_, 256), [&](const tbb::blocked_range<size_t>& br) {
           for (size_t c = br.begin(); c < br.end(); ++c)
@@ -210,28 +234,54 @@ class Problem {
   }
 
  private:
-  /// The images of the boxes and their residuals against the targets, one pattern per task
-  /// (cells in order: the same sums on any thread count); returns the data term.
+  /// Cells [first, last)'s boxes added to pattern k's image e.
+  void splat(size_t k, const std::vector<double>& t, size_t first, size_t last,
+             std::vector<double>& e) const {
+    const LevelImage& L = images_[k];
+    Overlap ox, oy;
+    const std::vector<CellLight>& lit = f_.lights[L.light].cells;
+    for (size_t c = first; c < last; ++c) {
+      double u = t[2 * c], v = t[2 * c + 1];
+      if (L.light != f_.design && !exitFor(f_, L.light, c, t[2 * c], t[2 * c + 1], u, v)) continue;
+      double lx, ly;
+      boxOf(k, c, u, v, lx, ly);
+      overlap(lx, L.len_x, L.inv_len_x, L.w, ox);
+      overlap(ly, L.len_y, L.inv_len_y, L.h, oy);
+      const double share = lit[c].share;
+      for (int b = 0; b < oy.count; ++b)
+        for (int a = 0; a < ox.count; ++a)
+          e[size_t(oy.first + b) * L.w + ox.first + a] += share * ox.w[a] * oy.w[b];
+    }
+  }
+
+  /// Pattern k's image of the boxes: the cells in a fixed number of slices (one per 4096 cells,
+  /// at most 4, fewer where clearing and adding the slices' images would cost more than the
+  /// cells), each splatted into its own image on its own task and the images added in slice
+  /// order, so the sums are the same on any thread count. The images are kept from one
+  /// evaluation to the next (fresh large buffers cost a page fault per 4 KiB every time).
+  std::vector<double>& boxImage(size_t k, const std::vector<double>& t) {
+    const LevelImage& L = images_[k];
+    const size_t pixels = size_t(L.w) * L.h;
+    size_t slices = std::clamp<size_t>(n_ / 4096, 1, 4);
+    while (slices > 1 && slices * pixels > 8 * n_) --slices;  // clearing and adding images
+    std::vector<std::vector<double>>& part = parts_[k];
+    part.resize(slices);
+    tbb::parallel_for(size_t(0), slices, [&](size_t q) {
+      part[q].assign(size_t(L.w) * L.h, 0.0);
+      splat(k, t, q * n_ / slices, (q + 1) * n_ / slices, part[q]);
+    });
+    for (size_t q = 1; q < slices; ++q)
+      for (size_t i = 0; i < part[0].size(); ++i) part[0][i] += part[q][i];
+    return part[0];
+  }
+
+  /// The images of the boxes and their residuals against the targets, one pattern per task;
+  /// returns the data term.
   double dataLoss(const std::vector<double>& t) {
     std::vector<double> loss(images_.size(), 0.0);
     tbb::parallel_for(size_t(0), images_.size(), [&](size_t k) {
       const LevelImage& L = images_[k];
-      std::vector<double> e(size_t(L.w) * L.h, 0.0);
-      Overlap ox, oy;
-      const std::vector<CellLight>& lit = f_.lights[L.light].cells;
-      for (size_t c = 0; c < n_; ++c) {
-        double u = t[2 * c], v = t[2 * c + 1];
-        if (L.light != f_.design && !exitFor(f_, L.light, c, t[2 * c], t[2 * c + 1], u, v))
-          continue;
-        double lx, ly;
-        boxOf(k, c, u, v, lx, ly);
-        overlap(lx, L.len_x, L.w, ox);
-        overlap(ly, L.len_y, L.h, oy);
-        const double share = lit[c].share;
-        for (int b = 0; b < oy.count; ++b)
-          for (int a = 0; a < ox.count; ++a)
-            e[size_t(oy.first + b) * L.w + ox.first + a] += share * ox.w[a] * oy.w[b];
-      }
+      std::vector<double>& e = boxImage(k, t);
       convolve(e, L.w, L.h, L.blur);  // the source's size blurs every cell's box
       std::vector<double>& r = residual_[k];
       r.resize(e.size());
@@ -269,8 +319,8 @@ class Problem {
       const double share = f_.lights[L.light].cells[c].share;
       double lx, ly;
       boxOf(k, c, u, v, lx, ly);
-      overlap(lx, L.len_x, L.w, ox);
-      overlap(ly, L.len_y, L.h, oy);
+      overlap(lx, L.len_x, L.inv_len_x, L.w, ox);
+      overlap(ly, L.len_y, L.inv_len_y, L.h, oy);
       double dlx = 0, dly = 0;
       for (int b = 0; b < oy.count; ++b)
         for (int a = 0; a < ox.count; ++a) {
@@ -342,10 +392,9 @@ class Problem {
   /// image, its receiver moved by move_.
   void boxOf(size_t k, size_t c, double tx, double ty, double& lx, double& ly) const {
     const LevelImage& L = images_[k];
-    const int i = int(c % o_.nx), j = int(c / o_.nx);
     const double dist = L.dist + move_[3 * k + 2];
-    const double px = -0.5 * o_.width + (i + 0.5) * o_.cellWidth() + dist * tx;
-    const double py = -0.5 * o_.height + (j + 0.5) * o_.cellHeight() + dist * ty;
+    const double px = centre_x_[c] + dist * tx;
+    const double py = centre_y_[c] + dist * ty;
     lx = (L.x_left + move_[3 * k] - px) / L.pw - 0.5 * L.len_x;
     ly = (L.y_top + move_[3 * k + 1] - py) / L.ph - 0.5 * L.len_y;
   }
@@ -357,7 +406,27 @@ class Problem {
   std::vector<double> bounds_, move_;
   size_t n_ = 0;
   std::vector<std::vector<double>> residual_;
+  // Scratch kept between evaluations: directions, off-canvas penalties, receiver gradients,
+  // and per pattern the slices' images.
+  std::vector<double> t_, off_, dmove_;
+  std::vector<double> centre_x_, centre_y_;  // every cell's centre, mm
+  std::vector<std::vector<std::vector<double>>> parts_;
 };
+
+/// sum a[i] b[i] in four interleaved partial sums (a fixed order, so the same on every run;
+/// four times the throughput of one running sum, whose every add waits for the last).
+double dot(const double* a, const double* b, size_t n) {
+  double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+  size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    s0 += a[i] * b[i];
+    s1 += a[i + 1] * b[i + 1];
+    s2 += a[i + 2] * b[i + 2];
+    s3 += a[i + 3] * b[i + 3];
+  }
+  for (; i < n; ++i) s0 += a[i] * b[i];
+  return (s0 + s1) + (s2 + s3);
+}
 
 /// Limited-memory BFGS with a backtracking (Armijo) line search; returns the final loss.
 double minimise(Problem& p, std::vector<double>& x, int iterations, int history, int& evaluations) {
@@ -367,10 +436,8 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
   ++evaluations;
   std::deque<std::vector<double>> S, Y;
   std::deque<double> rho;
-  auto dotp = [&](const std::vector<double>& a, const std::vector<double>& b) {
-    double s = 0;
-    for (size_t i = 0; i < n; ++i) s += a[i] * b[i];
-    return s;
+  auto dotp = [n](const std::vector<double>& a, const std::vector<double>& b) {
+    return dot(a.data(), b.data(), n);
   };
   for (int it = 0; it < iterations; ++it) {
     // Two-loop recursion: d = -H g.
@@ -472,6 +539,8 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
                  ch = o.cellHeight() * il.spreadAt(L.dist);
     L.len_x = std::clamp(cw / L.pw, 1.0, double(kMaxFootprint));
     L.len_y = std::clamp(ch / L.ph, 1.0, double(kMaxFootprint));
+    L.inv_len_x = 1.0 / L.len_x;
+    L.inv_len_y = 1.0 / L.len_y;
     L.blur = pillbox(il.blurAt(L.dist) / std::sqrt(L.pw * L.ph));
     std::vector<double> img = areaResample(t.pmf, w0, h0);
     double total = 0;
