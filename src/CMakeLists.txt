@@ -57,7 +57,7 @@ caustica_library(report
 caustica_library(solver
   SOURCES solver/candidates.cpp solver/joint_pmf.cpp solver/fast_model.cpp solver/optimize.cpp
           solver/lbfgs_solver.cpp solver/seed_optimization.cpp solver/joint_pmf_entry.cpp
-          solver/registry.cpp solver/pillbox.cpp solver/pattern_pairs.cpp
+          solver/registry.cpp solver/pillbox.cpp solver/pattern_pairs.cpp solver/tent.cpp
   DEPENDS caustica_geometry caustica_metrics TBB::tbb)
 caustica_library(examples
   SOURCES examples/examples.cpp

@@ -19,6 +19,7 @@
 #include "solver/optimize.h"
 #include "solver/pillbox.h"
 #include "solver/registry.h"
+#include "solver/tent.h"
 
 namespace caustica {
 namespace {
@@ -36,6 +37,16 @@ struct LevelImage {
   Pillbox blur;                      // the light source's image at this distance (may be empty)
   std::vector<double> target;        // unit sum
   std::vector<double> pixel_weight;  // per pixel, with opts.dark_weight (empty: all 1)
+  /// The target's coarser copies (each the last one tent-shrunk by 2, shrinkByTwo), compared
+  /// too, with opts.coarse_weight: a residual that only the pixel under a box sees gives no
+  /// box in a uniformly lit dark area a reason to leave; the coarse copies' residuals, spread
+  /// back by linear interpolation, slope towards where light is missing.
+  struct Coarse {
+    int w = 0, h = 0;
+    double inv_norm = 0;  // weight / |target|^2 (opts.coarse_weight included)
+    std::vector<double> target;
+  };
+  std::vector<Coarse> coarse;
 };
 
 /// Overlaps of [lo, lo + len] (len >= 1, inv = 1 / len) with the unit intervals [p, p + 1], p in
@@ -185,6 +196,7 @@ class Problem {
     n_ = size_t(o_.nx) * o_.ny;
     residual_.resize(images.size());
     parts_.resize(images.size());
+    coarse_scratch_.resize(images.size());
     centre_x_.resize(n_);
     centre_y_.resize(n_);
     for (size_t c = 0; c < n_; ++c) {
@@ -292,12 +304,46 @@ class Problem {
         sum += m * d * d;
         r[i] = 2.0 * L.weight * L.inv_norm * m * d;
       }
+      loss[k] = L.weight * L.inv_norm * sum + coarseLoss(k, e, r);
       convolve(r, L.w, L.h, L.blur);  // back through the (symmetric) blur
-      loss[k] = L.weight * L.inv_norm * sum;
     });
     double f = 0;
     for (double v : loss) f += v;
     return f;
+  }
+
+  /// The coarse copies' part of pattern k's loss for its image e; their gradient with respect
+  /// to e added to r.
+  double coarseLoss(size_t k, const std::vector<double>& e, std::vector<double>& r) {
+    const LevelImage& L = images_[k];
+    const size_t n = L.coarse.size();
+    if (n == 0) return 0.0;
+    CoarseScratch& m = coarse_scratch_[k];
+    m.img.resize(n);
+    m.res.resize(n);
+    double loss = 0;
+    for (size_t l = 0; l < n; ++l) {  // down: every copy's image and residual
+      const LevelImage::Coarse& C = L.coarse[l];
+      if (l == 0)
+        shrinkByTwo(e, L.w, L.h, m.img[0], m.rows);
+      else
+        shrinkByTwo(m.img[l - 1], L.coarse[l - 1].w, L.coarse[l - 1].h, m.img[l], m.rows);
+      const std::vector<double>& img = m.img[l];
+      std::vector<double>& res = m.res[l];
+      res.resize(img.size());
+      double sum = 0;
+      for (size_t i = 0; i < img.size(); ++i) {
+        const double d = img[i] - C.target[i];
+        sum += d * d;
+        res[i] = 2.0 * C.inv_norm * d;
+      }
+      loss += C.inv_norm * sum;
+    }
+    // Up: every residual grown into the next finer one's, the finest copy's into r.
+    for (size_t l = n; l-- > 1;)
+      addGrownByTwo(m.res[l], L.coarse[l - 1].w, L.coarse[l - 1].h, m.res[l - 1], m.rows);
+    addGrownByTwo(m.res[0], L.w, L.h, r, m.rows);
+    return loss;
   }
 
   /// Cell c's gradient: with respect to its box's corner on every pattern, then t, then s.
@@ -411,6 +457,11 @@ class Problem {
   std::vector<double> t_, off_, dmove_;
   std::vector<double> centre_x_, centre_y_;  // every cell's centre, mm
   std::vector<std::vector<std::vector<double>>> parts_;
+  struct CoarseScratch {
+    std::vector<std::vector<double>> img, res;  // per coarse copy
+    std::vector<double> rows;
+  };
+  std::vector<CoarseScratch> coarse_scratch_;  // per pattern
 };
 
 /// sum a[i] b[i] in four interleaved partial sums (a fixed order, so the same on every run;
@@ -509,6 +560,37 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
   return f;
 }
 
+/// LbfgsOptions::coarse_weight = -1 with one pattern (with several: 0). Measured in
+/// docs/solvers.md: single-pattern examples gain 5-90% (the single star at 256^2 0.257 ->
+/// 0.0225), the default pair, `similar` and the rotating star lose 5-9%, the QR pair gains 10%.
+constexpr double kAutoCoarseWeight = 1.0;
+
+/// LbfgsOptions::coarse_weight, -1 resolved: kAutoCoarseWeight for one pattern, 0 for several.
+double coarseWeight(const LbfgsOptions& opts, size_t patterns) {
+  if (opts.coarse_weight >= 0) return opts.coarse_weight;
+  return patterns == 1 ? kAutoCoarseWeight : 0.0;
+}
+
+/// L's coarse copies: opts.coarse_levels of them, fewer where a copy would have a side under
+/// 4 pixels, each weighted `weight` against its own target's norm.
+void addCoarseCopies(LevelImage& L, const LbfgsOptions& opts, double weight) {
+  if (!(weight > 0)) return;
+  L.coarse.reserve(size_t(std::max(0, opts.coarse_levels)));  // `fine` points into it
+  const std::vector<double>* fine = &L.target;
+  int w = L.w, h = L.h;
+  for (int l = 0; l < opts.coarse_levels && std::min((w + 1) / 2, (h + 1) / 2) >= 4; ++l) {
+    LevelImage::Coarse C;
+    C.target = shrinkByTwo(*fine, w, h);
+    C.w = w = (w + 1) / 2;
+    C.h = h = (h + 1) / 2;
+    double norm = 0;
+    for (double v : C.target) norm += v * v;
+    C.inv_norm = norm > 0 ? L.weight * weight / norm : 0.0;
+    L.coarse.push_back(std::move(C));
+    fine = &L.coarse.back().target;
+  }
+}
+
 /// Every pattern at one pyramid level (images shrunk by `factor`), each with a dark margin of
 /// opts.margin of its size on every side, so that light thrown off the pattern still feels
 /// the loss.
@@ -562,6 +644,7 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
       for (size_t i = 0; i < L.target.size(); ++i)
         L.pixel_weight[i] = L.target[i] < dark ? 1.0 + opts.dark_weight : 1.0;
     }
+    addCoarseCopies(L, opts, coarseWeight(opts, targets.size()));
     out.push_back(std::move(L));
   }
   return out;
@@ -908,6 +991,8 @@ class LbfgsSettings final : public SolverSettings {
     if (options.dark_weight > 0) w.number("dark_weight", options.dark_weight);
     if (options.start_jitter > 0) w.number("start_jitter", options.start_jitter);
     if (options.restarts >= 0) w.integer("restarts", options.restarts);
+    w.integer("coarse_levels", options.coarse_levels);
+    if (options.coarse_weight >= 0) w.number("coarse_weight", options.coarse_weight);
     if (options.place_receivers) {
       SettingsWriter& p = w.object("placement");
       p.number("max_shift", options.max_shift);
@@ -926,6 +1011,9 @@ std::shared_ptr<const SolverSettings> parseLbfgs(SettingsReader& r) {
   o.dark_weight = r.number("dark_weight", 0, 1e6, false, "a weight in [0, 1000000]", o.dark_weight);
   o.restarts = r.integer("restarts", 0, 16, "an integer in [0, 16]", o.restarts);
   o.start_jitter = r.number("start_jitter", 0, 1, false, "a number in [0, 1]", o.start_jitter);
+  o.coarse_levels = r.integer("coarse_levels", 0, 8, "an integer in [0, 8]", o.coarse_levels);
+  o.coarse_weight =
+      r.number("coarse_weight", 0, 1e6, false, "a weight in [0, 1000000]", o.coarse_weight);
   if (r.has("placement")) {
     std::unique_ptr<SettingsReader> p = r.object("placement");
     o.place_receivers = true;
@@ -987,7 +1075,8 @@ SolverEntry lbfgsSolverEntry() {
       "every cell's direction at once by L-BFGS on the footprint model, coarse to fine; "
       "solver.placement also moves the receivers";
   e.fields =
-      "iterations, smoothness, guide_smoothness, dark_weight, start_jitter, restarts, placement";
+      "iterations, smoothness, guide_smoothness, dark_weight, start_jitter, restarts, "
+      "coarse_levels, coarse_weight, placement";
   e.parse = parseLbfgs;
   e.optimizes = false;
   e.solve = solveWithLbfgs;

@@ -29,6 +29,13 @@ struct LbfgsOptions {
   /// some cost in rel_l2 (docs/solvers.md).
   double dark_weight = 0.0;
   double margin = 0.5;  ///< dark margin around every image, a fraction of its size per side
+  /// Every level's images are also compared at coarse_levels coarser copies (each half the
+  /// last one's side, tent-filtered), each with weight coarse_weight relative to the level's
+  /// own term: their residuals, interpolated back, pull light left in dark areas towards where
+  /// it is missing (docs/solvers.md). coarse_weight 0 compares the level's images only; -1
+  /// is 1 for a single pattern and 0 for several (where it cost most examples 5-9%).
+  int coarse_levels = 4;
+  double coarse_weight = -1;
   int refine_levels =
       4;  ///< grids started from their half grid: the finest pyramid levels then run
   int refine_iterations = 20;  ///< L-BFGS iterations per level on those grids

@@ -206,6 +206,10 @@ INSTANTIATE_TEST_SUITE_P(
                 "solver.restarts: 17 is not allowed: an integer in [0, 16]"},
         BadCase{"lbfgs start jitter", [](auto& j) { j["solver"]["start_jitter"] = -0.1; },
                 "solver.start_jitter: -0.1 is not allowed: a number in [0, 1]"},
+        BadCase{"lbfgs coarse levels", [](auto& j) { j["solver"]["coarse_levels"] = 9; },
+                "solver.coarse_levels: 9 is not allowed: an integer in [0, 8]"},
+        BadCase{"lbfgs coarse weight", [](auto& j) { j["solver"]["coarse_weight"] = -1; },
+                "solver.coarse_weight: -1 is not allowed: a weight in [0, 1000000]"},
         BadCase{"light type",
                 [](auto& j) {
                   j["light"] = {{"type", "spot"}};

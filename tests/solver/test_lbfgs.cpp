@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/rng.h"
@@ -17,6 +18,7 @@
 #include "solver/lbfgs_solver.h"
 #include "solver/optimize.h"
 #include "solver/registry.h"
+#include "solver/tent.h"
 #include "test_util.h"
 #include "trace/tracer.h"
 
@@ -58,11 +60,13 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
                                           {{"ring", 100, 20, 20, ring}, {"flat", 200, 24, 24, {}}});
   const Scene scene = loadScene(path, solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
-  // Plain, and with the dark pixels weighed more (solver.dark_weight).
-  for (double dark_weight : {0.0, 8.0}) {
+  // Plain, with the dark pixels weighed more (solver.dark_weight), and without the coarse
+  // copies of the images (solver.coarse_weight 0).
+  for (auto [dark_weight, coarse_weight] : {std::pair{0.0, 1.0}, {8.0, 1.0}, {0.0, 0.0}}) {
     LbfgsOptions opts;
     opts.smoothness = 1e-3;
     opts.dark_weight = dark_weight;
+    opts.coarse_weight = coarse_weight;
     Rng rng(5);
     std::vector<double> s(2 * 144);
     for (double& v : s) v = 0.6 * (2 * rng.uniform() - 1);
@@ -76,7 +80,8 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
       ++checked;
       agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
     }
-    EXPECT_GE(agreeing, checked - 2) << agreeing << " of " << checked << ", dark " << dark_weight;
+    EXPECT_GE(agreeing, checked - 2) << agreeing << " of " << checked << ", dark " << dark_weight
+                                     << ", coarse " << coarse_weight;
   }
 }
 
@@ -195,6 +200,65 @@ TEST(Lbfgs, NeverExceedsTheTiltLimit) {
       scene.object, illuminate(scene.object, scene.designLight()), f.dirs, scene.referenceZ());
   EXPECT_LE(maxTiltDeg(facets), 10.0 + 1e-9);
   EXPECT_GT(maxTiltDeg(facets), 9.0);  // it does lean as far as allowed towards the spot
+}
+
+// The coarse copies' filters: the shrink is the interpolation's transpose (so the gradient
+// through them is exact), keeps the total light, and the interpolation reproduces a constant
+// everywhere and a linear ramp away from the edges, on even and odd sizes.
+TEST(Tent, ShrinkIsTheTransposeOfGrowAndKeepsTheTotal) {
+  Rng rng(3);
+  for (auto [w, h] : {std::pair{8, 6}, {7, 5}, {1, 4}, {33, 17}}) {
+    const int w2 = (w + 1) / 2, h2 = (h + 1) / 2;
+    std::vector<double> fine(size_t(w) * h), coarse(size_t(w2) * h2), scratch;
+    for (double& v : fine) v = rng.uniform();
+    for (double& v : coarse) v = rng.uniform();
+    const std::vector<double> shrunk = shrinkByTwo(fine, w, h);
+    std::vector<double> grown(fine.size(), 0.0);
+    addGrownByTwo(coarse, w, h, grown, scratch);
+    double lhs = 0, rhs = 0, total = 0, shrunk_total = 0;
+    for (size_t i = 0; i < coarse.size(); ++i) lhs += shrunk[i] * coarse[i];
+    for (size_t i = 0; i < fine.size(); ++i) rhs += fine[i] * grown[i];
+    for (double v : fine) total += v;
+    for (double v : shrunk) shrunk_total += v;
+    EXPECT_NEAR(lhs, rhs, 1e-12 * std::abs(rhs)) << w << " x " << h;
+    EXPECT_NEAR(shrunk_total, total, 1e-12 * total) << w << " x " << h;
+    // A ramp along x: coarse pixel j's centre is fine coordinate 2 j + 1/2.
+    for (int y = 0; y < h2; ++y)
+      for (int x = 0; x < w2; ++x) coarse[size_t(y) * w2 + x] = 3.0 + 0.5 * (2 * x + 0.5);
+    std::fill(grown.begin(), grown.end(), 0.0);
+    addGrownByTwo(coarse, w, h, grown, scratch);
+    for (int y = 0; y < h; ++y)
+      for (int x = 1; x + 1 < w; ++x)
+        EXPECT_NEAR(grown[size_t(y) * w + x], 3.0 + 0.5 * x, 1e-12) << w << " x " << h;
+    std::fill(coarse.begin(), coarse.end(), 2.0);
+    std::fill(grown.begin(), grown.end(), 0.0);
+    addGrownByTwo(coarse, w, h, grown, scratch);
+    for (double v : grown) EXPECT_NEAR(v, 2.0, 1e-12);
+  }
+}
+
+// At two pixels per cell (the half grid of a 128^2 design solves 64^2 cells against 128-pixel
+// images), the fine residual alone left part of the single star's light in a haze around it,
+// by an amount a 1e-9 jitter of the start changed: 0.082, 0.064 and 0.115 for jitters 0, 1e-9
+// and 2e-9 (fast model, restarts off). A box in a uniformly lit dark area sees the same
+// residual on every side; the coarse copies' interpolated residuals slope towards the star.
+// Measured with them: 0.040, 0.045, 0.039.
+TEST(Lbfgs, CoarseCopiesPullTheHazeIntoTheStarWhateverTheJitter) {
+  TempDir dir;
+  Scene scene = loadScene(writeExample("single", dir.file("scene")), solverCatalog());
+  scene.object.nx = scene.object.ny = 64;
+  for (PatternSpec& p : scene.patterns) p.res_x = p.res_y = 128;
+  const std::vector<Target> targets = loadTargets(scene);
+  std::vector<double> errors;
+  for (double jitter : {0.0, 1e-9, 2e-9}) {
+    LbfgsOptions opts;
+    opts.restarts = 0;
+    opts.start_jitter = jitter;
+    errors.push_back(modelRelL2(scene, targets, solveLbfgs(scene, targets, opts))[0]);
+  }
+  const auto [lo, hi] = std::minmax_element(errors.begin(), errors.end());
+  EXPECT_LT(*hi, 0.055) << errors[0] << ", " << errors[1] << ", " << errors[2];
+  EXPECT_LT(*hi, 1.25 * *lo) << errors[0] << ", " << errors[1] << ", " << errors[2];
 }
 
 // The bundled single star at grid sizes whose image pyramid does not halve evenly: the
