@@ -214,11 +214,18 @@ std::string writeExample(const std::string& name, const std::string& dir) {
                       {{"qr_caustica", nullptr, 150.0, qrImage("caustica", 4)},
                        {"qr_2026", nullptr, 300.0, qrImage("2026", 4)}},
                       40.0, 128, trace);
-  if (name == "lamp")
+  if (name == "lamp") {
     // A torch or a bare LED 300 mm behind the object: the beams diverge, so the star is
     // thrown larger than the object (60 mm at 200 mm, where straight-through light covers 66).
-    return writeScene(dir, object, {{"star", star(5, 0.9, 0.4, 0.0), 200.0}}, 60.0, 128, trace,
-                      {{"type", "point"}, {"position", {0, 0, -300}}});
+    const std::string path =
+        writeScene(dir, object, {{"star", star(5, 0.9, 0.4, 0.0), 200.0}}, 60.0, 128, trace,
+                   {{"type", "point"}, {"position", {0, 0, -300}}});
+    // Its 0.040 error needs more than 1024 rays a cell to converge (noise floor 0.0084 there).
+    auto j = nlohmann::json::parse(readFileBytes(path));
+    j["trace"]["max_rays_per_cell"] = 4096;
+    writeFileAtomically(path, [&](std::ostream& out) { out << j.dump(2) << '\n'; });
+    return path;
+  }
   if (name == "sun") {
     // A sun-catcher: the sun's 0.53 degree disc blurs every detail by 1.4 mm at 150 mm, so
     // the cells are 1.67 mm (48 over 80 mm), about what the sun can show there.
