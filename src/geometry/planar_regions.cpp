@@ -1,5 +1,10 @@
 #include "geometry/planar_regions.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+#include <tbb/parallel_sort.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -24,7 +29,8 @@ std::vector<uint32_t> oppositeEdges(const TriMesh& m) {
       const uint32_t a = m.triangles[t][e], b = m.triangles[t][(e + 1) % 3];
       keys.push_back({std::min(a, b), std::max(a, b), 3 * t + e});
     }
-  std::sort(keys.begin(), keys.end(), [](const Key& p, const Key& q) {
+  // Every key is distinct (it holds its edge), so the parallel sort's order is unique.
+  tbb::parallel_sort(keys.begin(), keys.end(), [](const Key& p, const Key& q) {
     return p.lo != q.lo ? p.lo < q.lo : p.hi != q.hi ? p.hi < q.hi : p.edge < q.edge;
   });
   std::vector<uint32_t> opp(keys.size(), kNone);
@@ -100,12 +106,15 @@ std::vector<PlanarRegion> planarRegions(const TriMesh& m, const RegionOptions& o
   const std::vector<Face> kinds = faceKinds(m);
   const size_t nt = m.triangles.size();
   std::vector<double> area(nt);
-  for (uint32_t t = 0; t < nt; ++t) area[t] = length(areaVector(m, t));
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(nt), 4096), [&](const auto& ts) {
+    for (uint32_t t = ts.begin(); t != ts.end(); ++t) area[t] = length(areaVector(m, t));
+  });
   // Seeds in decreasing area: a large triangle's normal is the accurate one.
   std::vector<uint32_t> order(nt);
   std::iota(order.begin(), order.end(), 0u);
-  std::stable_sort(order.begin(), order.end(),
-                   [&](uint32_t a, uint32_t b) { return area[a] > area[b]; });
+  tbb::parallel_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+    return area[a] != area[b] ? area[a] > area[b] : a < b;  // a stable sort's order
+  });
   std::vector<uint32_t> region(nt, kNone);
   std::vector<PlanarRegion> out;
   std::vector<uint32_t> stack;
@@ -140,42 +149,57 @@ std::vector<PlanarRegion> planarRegions(const TriMesh& m, const RegionOptions& o
     r.normal = length(sum) > 0 ? sum / length(sum) : n0;
     out.push_back(std::move(r));
   }
-  for (uint32_t id = 0; id < out.size(); ++id) {
-    PlanarRegion& r = out[id];
-    r.loops = boundaryLoops(m, r.triangles, region, opp, id);
-    std::stable_sort(r.loops.begin(), r.loops.end(), [&](const auto& a, const auto& b) {
-      return loopArea(m, a, r.normal) > loopArea(m, b, r.normal);
-    });
-    Vec3 c{0, 0, 0};
-    size_t count = 0;
-    for (const auto& loop : r.loops)
-      for (uint32_t v : loop) c += m.vertices[v], ++count;
-    r.centroid = c / double(std::max<size_t>(count, 1));
-  }
+  tbb::parallel_for(
+      tbb::blocked_range<uint32_t>(0, uint32_t(out.size()), 64), [&](const auto& ids) {
+        for (uint32_t id = ids.begin(); id != ids.end(); ++id) {
+          PlanarRegion& r = out[id];
+          r.loops = boundaryLoops(m, r.triangles, region, opp, id);
+          std::stable_sort(r.loops.begin(), r.loops.end(), [&](const auto& a, const auto& b) {
+            return loopArea(m, a, r.normal) > loopArea(m, b, r.normal);
+          });
+          Vec3 c{0, 0, 0};
+          size_t count = 0;
+          for (const auto& loop : r.loops)
+            for (uint32_t v : loop) c += m.vertices[v], ++count;
+          r.centroid = c / double(std::max<size_t>(count, 1));
+        }
+      });
   return out;
 }
 
 TriangleQuality triangleQuality(const TriMesh& m) {
-  TriangleQuality q;
+  // Counts, a minimum and a maximum: the same whatever the split between threads.
+  auto range = [&](const tbb::blocked_range<size_t>& ts, TriangleQuality q) {
+    for (size_t i = ts.begin(); i != ts.end(); ++i) {
+      const auto& t = m.triangles[i];
+      const Vec3 &p0 = m.vertices[t[0]], &p1 = m.vertices[t[1]], &p2 = m.vertices[t[2]];
+      const Vec3 n = cross(p1 - p0, p2 - p0);
+      const double area = 0.5 * length(n);
+      const double longest = std::max({length(p1 - p0), length(p2 - p1), length(p0 - p2)});
+      if (!(area > 0) || !(longest > 0)) {
+        ++q.degenerate;
+        continue;
+      }
+      q.max_aspect_ratio = std::max(q.max_aspect_ratio, longest * longest / (2 * area));
+      const Vec3* p[3] = {&p0, &p1, &p2};
+      for (int k = 0; k < 3; ++k) {
+        // atan2 of |cross| and dot keeps a thin triangle's small angle accurate.
+        const Vec3 a = *p[(k + 1) % 3] - *p[k], b = *p[(k + 2) % 3] - *p[k];
+        const double angle = std::atan2(length(cross(a, b)), dot(a, b));
+        q.min_angle_deg = std::min(q.min_angle_deg, angle * 180.0 / M_PI);
+      }
+    }
+    return q;
+  };
+  auto join = [](TriangleQuality a, const TriangleQuality& b) {
+    a.degenerate += b.degenerate;
+    a.max_aspect_ratio = std::max(a.max_aspect_ratio, b.max_aspect_ratio);
+    a.min_angle_deg = std::min(a.min_angle_deg, b.min_angle_deg);
+    return a;
+  };
+  TriangleQuality q = tbb::parallel_reduce(tbb::blocked_range<size_t>(0, m.triangles.size(), 8192),
+                                           TriangleQuality{}, range, join);
   q.triangles = m.triangles.size();
-  for (const auto& t : m.triangles) {
-    const Vec3 &p0 = m.vertices[t[0]], &p1 = m.vertices[t[1]], &p2 = m.vertices[t[2]];
-    const Vec3 n = cross(p1 - p0, p2 - p0);
-    const double area = 0.5 * length(n);
-    const double longest = std::max({length(p1 - p0), length(p2 - p1), length(p0 - p2)});
-    if (!(area > 0) || !(longest > 0)) {
-      ++q.degenerate;
-      continue;
-    }
-    q.max_aspect_ratio = std::max(q.max_aspect_ratio, longest * longest / (2 * area));
-    const Vec3* p[3] = {&p0, &p1, &p2};
-    for (int k = 0; k < 3; ++k) {
-      // atan2 of |cross| and dot keeps a thin triangle's small angle accurate.
-      const Vec3 a = *p[(k + 1) % 3] - *p[k], b = *p[(k + 2) % 3] - *p[k];
-      const double angle = std::atan2(length(cross(a, b)), dot(a, b));
-      q.min_angle_deg = std::min(q.min_angle_deg, angle * 180.0 / M_PI);
-    }
-  }
   return q;
 }
 

@@ -9,6 +9,8 @@
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Triangulation_face_base_with_info_2.h>
 #include <CGAL/Triangulation_vertex_base_with_info_2.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
@@ -108,25 +110,32 @@ std::optional<std::vector<std::array<uint32_t, 3>>> triangulateRegion(const TriM
 TriMesh retriangulate(const TriMesh& mesh, const std::vector<PlanarRegion>& regions,
                       RetriangulationStats* stats) {
   const std::vector<Face> kinds = faceKinds(mesh);
+  // The back is one polygon with many points on each of its straight sides: its Delaunay
+  // triangles would run across the whole object (the builder's fan from the centre keeps
+  // angles of a degree or more). Everything else is re-cut, each region on its own task; the
+  // triangles are gathered in region order, whatever the thread count.
+  std::vector<std::optional<std::vector<std::array<uint32_t, 3>>>> fresh(regions.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, regions.size(), 16), [&](const auto& range) {
+    for (size_t i = range.begin(); i != range.end(); ++i)
+      if (regions[i].face != Face::Back) fresh[i] = triangulateRegion(mesh, regions[i]);
+  });
   TriMesh out;
   std::vector<std::array<uint32_t, 3>> tris;
   std::vector<Face> faces;
+  tris.reserve(mesh.triangles.size());
+  faces.reserve(mesh.triangles.size());
   size_t kept = 0;
-  for (const PlanarRegion& r : regions) {
-    // The back is one polygon with many points on each of its straight sides: its Delaunay
-    // triangles would run across the whole object (the builder's fan from the centre keeps
-    // angles of a degree or more). Everything else is re-cut.
-    const bool recut = r.face != Face::Back;
-    auto fresh = recut ? triangulateRegion(mesh, r) : std::nullopt;
-    if (!fresh) {
-      kept += recut;
+  for (size_t i = 0; i < regions.size(); ++i) {
+    const PlanarRegion& r = regions[i];
+    if (!fresh[i]) {
+      kept += r.face != Face::Back;
       for (uint32_t t : r.triangles) {
         tris.push_back(mesh.triangles[t]);
         faces.push_back(kinds[t]);
       }
       continue;
     }
-    for (const auto& t : *fresh) {
+    for (const auto& t : *fresh[i]) {
       tris.push_back(t);
       faces.push_back(r.face);
     }
