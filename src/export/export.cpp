@@ -6,6 +6,7 @@
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -79,8 +80,49 @@ struct Release {
 }  // namespace
 
 void writeObj(const std::string& path, const TriMesh& mesh) {
-  writeWithOpenMesh(path, mesh, OpenMesh::IO::Options::Default,
-                    [](std::string s) { return "# caustica caustic object, units: mm\n" + s; });
+  // Each coordinate as the shortest decimal that reads back as the same float32 (std::to_chars),
+  // formatted in blocks on their own tasks and written in order: OpenMesh's stream writer took
+  // 2.3 s for a 256² solid, ten times the other formats.
+  constexpr size_t kBlock = 1 << 14;
+  const size_t nv = mesh.vertices.size(), nt = mesh.triangles.size();
+  const size_t vblocks = (nv + kBlock - 1) / kBlock, blocks = vblocks + (nt + kBlock - 1) / kBlock;
+  std::vector<std::string> text(blocks);
+  tbb::parallel_for(size_t(0), blocks, [&](size_t b) {
+    std::string& out = text[b];
+    char buf[64];
+    auto put = [&](char* end) { out.append(buf, end); };
+    if (b < vblocks) {
+      out.reserve(40 * kBlock);
+      for (size_t i = b * kBlock; i < std::min(nv, (b + 1) * kBlock); ++i) {
+        char* p = buf;
+        *p++ = 'v';
+        for (int c = 0; c < 3; ++c) {
+          *p++ = ' ';
+          p = std::to_chars(p, buf + sizeof buf, float(mesh.vertices[i][c])).ptr;
+        }
+        *p++ = '\n';
+        put(p);
+      }
+      return;
+    }
+    out.reserve(24 * kBlock);
+    const size_t first = (b - vblocks) * kBlock;
+    for (size_t i = first; i < std::min(nt, first + kBlock); ++i) {
+      char* p = buf;
+      *p++ = 'f';
+      for (uint32_t v : mesh.triangles[i]) {
+        CAUSTICA_CHECK(v < nv, "triangle names a missing vertex");
+        *p++ = ' ';
+        p = std::to_chars(p, buf + sizeof buf, v + 1).ptr;  // OBJ counts from 1
+      }
+      *p++ = '\n';
+      put(p);
+    }
+  });
+  writeFileAtomically(path, [&](std::ostream& o) {
+    o << "# caustica caustic object, units: mm\n# " << nv << " vertices, " << nt << " faces\n";
+    for (const std::string& t : text) o.write(t.data(), std::streamsize(t.size()));
+  });
 }
 
 void writePly(const std::string& path, const TriMesh& mesh) {

@@ -40,7 +40,7 @@ const std::vector<MeshExporter>& meshExporters();
 std::vector<ExportedFile> exportMesh(const std::string& dir, const std::string& stem,
                                      const TriMesh& mesh, const ExportOptions& opts);
 
-/// OBJ with a "# units: mm" comment (OpenMesh's writer).
+/// OBJ with a "# units: mm" comment; every coordinate reads back as the same float32.
 void writeObj(const std::string& path, const TriMesh& mesh);
 
 /// Binary little-endian PLY with a "comment units: mm" header line (OpenMesh's writer).

@@ -8,6 +8,7 @@
 
 #include "core/rng.h"
 #include "examples/examples.h"
+#include "export/export.h"
 #include "export/step.h"
 #include "geometry/facets.h"
 #include "geometry/planar_regions.h"
@@ -159,6 +160,25 @@ void BM_WriteStep(benchmark::State& state) {
   std::filesystem::remove(path);
 }
 BENCHMARK(BM_WriteStep)->Arg(32)->Arg(64)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Each mesh format alone (arg 1: its index in meshExporters(): STL, OBJ, PLY, 3MF), on the
+// written solid of a random field (arg 0 cells a side); the design writes them at once.
+void BM_ExportFormat(benchmark::State& state) {
+  const TriMesh m = writtenSolid(int(state.range(0)));
+  const MeshExporter& format = meshExporters().at(size_t(state.range(1)));
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("caustica-bench-kernels." + format.extension))
+          .string();
+  for (auto _ : state) format.write(path, m, {});
+  state.SetLabel(format.format);
+  state.counters["triangles"] = double(m.triangles.size());
+  state.counters["MB"] = double(std::filesystem::file_size(path)) / 1e6;
+  std::filesystem::remove(path);
+}
+BENCHMARK(BM_ExportFormat)
+    ->ArgsProduct({{256}, {0, 1, 2, 3}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // The polygon-mesh precondition alone: checkMesh's sorted-array test (arg 1) against CGAL's
 // is_polygon_soup_a_polygon_mesh (arg 0), on the same solid.
