@@ -393,7 +393,8 @@ void closeAndTrace(DesignRecord& r, const DesignOptions& opts, std::ostream& log
   r.profile.push_back({"solid: planar regions re-cut", st.recut_seconds});
   r.profile.push_back({"solid: CGAL check", st.check_seconds});
   const auto t_trace = Clock::now();
-  StageResult s = convergedStage("closed", r.solid, r.scene, r.targets,
+  r.solid_tracer = std::make_shared<const Tracer>(r.solid);
+  StageResult s = convergedStage("closed", *r.solid_tracer, r.scene, r.targets,
                                  {false, progressLog(opts, log)}, r.warnings, log);
   r.profile.push_back({"closed trace (BVH, rays, metrics)", since(t_trace)});
   s.seconds = since(t0);
@@ -517,6 +518,7 @@ void report(const DesignRecord& r, const DesignOptions& opts) {
   ro.ior = r.scene.object.ior;
   ro.tool_radius_mm = opts.tool_radius_mm;
   ro.check = &r.check;  // the check closedSolid made of this solid
+  ro.tracer = r.solid_tracer.get();
   ro.min_thickness_mm = r.scene.object.min_thickness;
   ro.density_g_cm3 = r.scene.object.density;
   ReportInput in{"caustica design: " + r.scene_path,    analyseMesh(r.solid, ro),  &r.targets, {},
@@ -530,6 +532,7 @@ void report(const DesignRecord& r, const DesignOptions& opts) {
   in.lights = &r.scene.lights;
   in.surface = r.scene.object.surface;
   in.solid = &r.solid;
+  in.solid_tracer = r.solid_tracer.get();
   in.scene = &r.scene;
   in.triangulation = &r.solid_stats.triangulation;
   in.step = &r.step;

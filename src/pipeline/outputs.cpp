@@ -203,10 +203,15 @@ int raysFactor(const StageResult& s, double ratio) {
 StageResult convergedStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
                            const std::vector<Target>& targets, const StageTrace& how,
                            std::vector<std::string>& warnings, std::ostream& log) {
+  return convergedStage(name, Tracer(mesh), scene, targets, how, warnings, log);
+}
+
+StageResult convergedStage(const std::string& name, const Tracer& tracer, const Scene& scene,
+                           const std::vector<Target>& targets, const StageTrace& how,
+                           std::vector<std::string>& warnings, std::ostream& log) {
   const TraceSpec& spec = scene.trace;
   StageTrace t = how;
   if (t.rays_per_cell <= 0) t.rays_per_cell = spec.rays_per_cell;
-  const Tracer tracer(mesh);  // one BVH for every pass
   StageResult s = traceWith(tracer, name, scene, targets, t);
   double seconds = s.seconds;
   while (spec.noise_ratio > 0) {

@@ -73,6 +73,10 @@ StageResult traceStage(const std::string& name, const TriMesh& mesh, const Scene
 StageResult convergedStage(const std::string& name, const TriMesh& mesh, const Scene& scene,
                            const std::vector<Target>& targets, const StageTrace& how,
                            std::vector<std::string>& warnings, std::ostream& log);
+/// convergedStage with Embree's BVH of the mesh already built (`tracer`).
+StageResult convergedStage(const std::string& name, const Tracer& tracer, const Scene& scene,
+                           const std::vector<Target>& targets, const StageTrace& how,
+                           std::vector<std::string>& warnings, std::ostream& log);
 
 /// Metrics of the fast model's images (flux as a fraction of the light inside the glass).
 StageResult evaluateModel(const std::string& name, std::vector<Image> renders,

@@ -3,6 +3,7 @@
 // (pipeline/serialize.h: metrics.json, report.json; pipeline/report_content.cpp: the report).
 #pragma once
 
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -121,7 +122,10 @@ struct DesignRecord {
   // What was built and traced.
   TriMesh solid;  ///< the closed solid, float32 coordinates, as written
   SolidStats solid_stats;
-  MeshCheck check;                  ///< CGAL's check of `solid`
+  MeshCheck check;  ///< CGAL's check of `solid`
+  /// Embree's BVH of `solid`, built once for the closed trace, the report's probes and the
+  /// preview (each build of a 256² solid takes about half a second).
+  std::shared_ptr<const Tracer> solid_tracer;
   std::vector<StageResult> stages;  ///< model, facets, closed, stl (and smoothed)
   HeightComparison heights;
   std::optional<SmoothingReport> smoothing;

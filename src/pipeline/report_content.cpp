@@ -341,7 +341,11 @@ void optimizationSection(Document& d, const OptimizationReport& op) {
 void writeReport(const std::string& dir, const ReportInput& in) {
   ensureDirectory(dir);
   writeJson(dir + "/report.json", reportJson(in));
-  if (in.solid) writePreview(dir + "/preview.png", *in.solid);
+  if (in.solid) {
+    PreviewOptions po;
+    po.tracer = in.solid_tracer;
+    writePreview(dir + "/preview.png", *in.solid, po);
+  }
   Document d(in.title);
   verdictSection(d, in.mesh.verdict);
   partSection(d, in, dir);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "image/image.h"
 #include "trace/tracer.h"
@@ -36,7 +37,8 @@ double writePreview(const std::string& path, const TriMesh& mesh, const PreviewO
   // The key light grazes the front (25 degrees above it), so that tilts of a degree or two
   // between neighbouring facets show as visibly different shades.
   const Vec3 key = normalize(Vec3{-0.75, 0.55, 0.6});
-  const Tracer tracer(mesh);
+  std::optional<Tracer> own;
+  const Tracer& tracer = o.tracer ? *o.tracer : own.emplace(mesh);
   std::vector<uint8_t> hit(size_t(o.width) * o.height, 0);
   tbb::parallel_for(0, o.height, [&](int row) {
     for (int col = 0; col < o.width; ++col) {

@@ -9,6 +9,8 @@
 
 namespace caustica {
 
+class Tracer;
+
 struct PreviewOptions {
   int width = 960, height = 640;  ///< pixels
   double elevation_deg = 38;      ///< camera above the back face's plane
@@ -16,6 +18,7 @@ struct PreviewOptions {
   /// A key light grazing the front from the upper left, a fill from the camera: the facets' tilts
   /// show as shades of the part's colour.
   float colour[3] = {0.62f, 0.74f, 0.86f};
+  const Tracer* tracer = nullptr;  ///< Embree's BVH of this very mesh, when the caller has one
 };
 
 /// Renders `mesh` (closed, outward) and writes it as an 8-bit RGB PNG to `path` (atomically).

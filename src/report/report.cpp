@@ -1,7 +1,10 @@
 #include "report/report.h"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 #include "core/error.h"
@@ -68,23 +71,34 @@ void measureTriangles(const TriMesh& mesh, double ior, FabricationReport& f) {
 }
 
 /// Vertical probes: thickness, heightfield, and the top surface (for the milling check).
-std::vector<double> probe(const TriMesh& mesh, const Box3& b, int N, FabricationReport& f) {
+/// One row of probes per task; counts and a minimum, so the same whatever the split.
+std::vector<double> probe(const TriMesh& mesh, const Tracer* shared, const Box3& b, int N,
+                          FabricationReport& f) {
   std::vector<double> top(size_t(N) * N, b.lo.z);
-  double min_thick = 1e300;
-  const Tracer tracer(mesh);
-  std::vector<double> ts;
-  for (int j = 0; j < N; ++j)
+  std::optional<Tracer> own;
+  const Tracer& tracer = shared ? *shared : own.emplace(mesh);
+  std::vector<double> row_thick(N, 1e300);
+  std::vector<size_t> row_hit(N, 0), row_odd(N, 0);
+  tbb::parallel_for(0, N, [&](int j) {
+    std::vector<double> ts;
     for (int i = 0; i < N; ++i) {
       // Off the grid lines caustica's cells lie on (an irrational fraction of the pitch).
       const double x = b.lo.x + (i + 0.5 + 0.0137) * (b.hi.x - b.lo.x) / N;
       const double y = b.lo.y + (j + 0.5 + 0.0291) * (b.hi.y - b.lo.y) / N;
       tracer.hitsAlong({x, y, b.lo.z - 1.0}, {0, 0, 1}, ts);
       if (ts.empty()) continue;
-      ++f.probes_hit;
-      if (ts.size() != 2) ++f.probes_not_two_crossings;
-      if (ts.size() >= 2) min_thick = std::min(min_thick, ts[1] - ts[0]);
+      ++row_hit[j];
+      if (ts.size() != 2) ++row_odd[j];
+      if (ts.size() >= 2) row_thick[j] = std::min(row_thick[j], ts[1] - ts[0]);
       top[size_t(j) * N + i] = b.lo.z - 1.0 + ts.back();
     }
+  });
+  double min_thick = 1e300;
+  for (int j = 0; j < N; ++j) {
+    f.probes_hit += row_hit[j];
+    f.probes_not_two_crossings += row_odd[j];
+    min_thick = std::min(min_thick, row_thick[j]);
+  }
   if (min_thick < 1e299) f.min_thickness_mm = min_thick;
   return top;
 }
@@ -288,7 +302,7 @@ MeshReport analyseMesh(const TriMesh& mesh, const ReportOptions& opts) {
   const double pitch = std::max(b.hi.x - b.lo.x, b.hi.y - b.lo.y) / N;
   const bool probed = !mesh.triangles.empty() && pitch > 0;
   if (probed) {
-    const std::vector<double> top = probe(mesh, b, N, f);
+    const std::vector<double> top = probe(mesh, opts.tracer, b, N, f);
     if (f.probes_hit) f.milling = millingCheck(top, N, pitch, opts.tool_radius_mm);
   }
   f.heightfield = probed && f.probes_hit > 0 && f.probes_not_two_crossings == 0;

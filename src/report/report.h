@@ -13,6 +13,8 @@
 
 namespace caustica {
 
+class Tracer;
+
 struct ReportOptions {
   double tool_radius_mm = 1.0;  ///< ball-end tool for the 3-axis milling check
   double ior = 1.49;            ///< for the total-internal-reflection limit of facet tilts
@@ -20,6 +22,9 @@ struct ReportOptions {
   /// The CGAL check of this very mesh when the caller has just made it (the design has); null:
   /// the report checks the mesh itself.
   const MeshCheck* check = nullptr;
+  /// Embree's BVH of this very mesh when the caller has one (the design has); null: the report
+  /// builds its own for its probes.
+  const Tracer* tracer = nullptr;
   double min_thickness_mm = 1.0;   ///< the thinnest the part may be (the scene's min_thickness)
   double layer_height_mm = 0.025;  ///< the printer's layer (a fine resin print)
   double density_g_cm3 = 1.18;     ///< PMMA (cast acrylic)

@@ -22,6 +22,7 @@
 #include "solver/joint_pmf.h"
 #include "solver/lbfgs_solver.h"
 #include "solver/registry.h"
+#include "trace/tracer.h"
 
 namespace caustica {
 namespace {
@@ -179,6 +180,15 @@ BENCHMARK(BM_ExportFormat)
     ->ArgsProduct({{256}, {0, 1, 2, 3}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// The tracer's set-up on the written solid of a random field (arg cells a side): Embree's BVH
+// (build quality high) and the per-triangle data every trace, probe and preview needs.
+void BM_TracerBuild(benchmark::State& state) {
+  const TriMesh m = writtenSolid(int(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(Tracer(m).bounds());
+  state.counters["triangles"] = double(m.triangles.size());
+}
+BENCHMARK(BM_TracerBuild)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The polygon-mesh precondition alone: checkMesh's sorted-array test (arg 1) against CGAL's
 // is_polygon_soup_a_polygon_mesh (arg 0), on the same solid.
