@@ -34,7 +34,7 @@ struct TraceOptions {
   int rays_per_cell = 16;  ///< stratified samples per aperture cell
   int max_depth = 12;      ///< interfaces a path may cross before its flux counts as trapped
   uint64_t seed = 1;       ///< jitter seed; results do not depend on the thread count
-  double min_flux = 1e-6;  ///< branches below this fraction of a ray's flux stop (negligible)
+  double min_flux = 1e-3;  ///< branches below this fraction of a ray's flux stop (negligible)
   double ior = 1.49;       ///< the mesh's refractive index (outside is air, 1.0)
   Light light;             ///< every ray is launched through light.sampleAt
   /// Refract: the mesh is glass, lit through its back. Mirror: the light comes from above
