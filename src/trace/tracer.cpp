@@ -59,6 +59,7 @@ struct Accum {
   Quanta exact_landed = 0;  ///< the exact direct light deposited on the receivers
   std::vector<Quanta> landed;
   uint64_t segments = 0, self_hits = 0;
+  uint64_t culled = 0;  ///< segments that leave the bounding box, decided without Embree
   std::vector<Branch> stack;
 };
 
@@ -222,6 +223,10 @@ class PathTracer {
   PathTracer(const TracerMesh& mesh, const Box3& bounds, const std::vector<Receiver>& receivers,
              const TraceOptions& opts)
       : m_(mesh), receivers_(receivers), opts_(opts), nrec_(receivers.size()) {
+    for (int a = 0; a < 3; ++a) {
+      lo_[a] = float(bounds.lo[a]);  // exact: the bounds of float32 vertices
+      hi_[a] = float(bounds.hi[a]);
+    }
     for (const Receiver& r : receivers)
       if (!(r.z > bounds.hi.z))
         throw InputError("receiver '" + r.name + "' at z = " + std::to_string(r.z) +
@@ -416,6 +421,17 @@ class PathTracer {
         {p + nf * m_.err[prim], normalize(reflect(b.d, nf)), b.q, b.depth + 1, false, prim});
   }
 
+  /// True when a ray from o along d certainly meets nothing: its origin (as Embree receives it,
+  /// in float32) lies beyond a face of the mesh's bounding box and it runs away from that face.
+  /// Light leaving the back face downwards is such a ray: about a quarter of a solid's segments.
+  bool leavesBox(const Vec3& o, const Vec3& d) const {
+    for (int a = 0; a < 3; ++a) {
+      const float oa = float(o[a]);
+      if ((oa < lo_[a] && d[a] <= 0) || (oa > hi_[a] && d[a] >= 0)) return true;
+    }
+    return false;
+  }
+
   void tracePath(Accum& acc, RTCIntersectContext& ctx, const Branch& start) const {
     acc.stack.clear();
     acc.stack.push_back(start);
@@ -423,6 +439,11 @@ class PathTracer {
     while (!acc.stack.empty()) {
       const Branch b = acc.stack.back();
       acc.stack.pop_back();
+      if (leavesBox(b.o, b.d)) {
+        ++acc.culled;
+        escape(acc, b);
+        continue;
+      }
       setRay(rh, b.o, b.d);
       rtcIntersect1(m_.scene, &ctx, &rh);
       ++acc.segments;
@@ -464,6 +485,7 @@ class PathTracer {
     total.wall_hits += a.wall_hits;
     total.exact_landed += a.exact_landed;
     total.segments += a.segments;
+    total.culled += a.culled;
     total.self_hits += a.self_hits;
   }
 
@@ -572,6 +594,7 @@ class PathTracer {
     res.direct_flux = double(total.exact_landed) / qtot;
     res.paths = nrays_;
     res.segments = total.segments;
+    res.culled_segments = total.culled;
     res.self_hits = total.self_hits;
     return res;
   }
@@ -588,6 +611,7 @@ class PathTracer {
   bool mirror_ = false;
   bool exact_ = false;   ///< the direct light is computed exactly (DirectLight::Exact applies)
   double t_back_ = 1.0;  ///< the back face's Fresnel transmission at normal incidence
+  float lo_[3] = {}, hi_[3] = {};  ///< the mesh's bounding box, float32
 };
 
 }  // namespace

@@ -79,11 +79,12 @@ struct TraceResult {
   /// rays (the noise floor compares it with the other half, renders - half).
   std::vector<Image> half;
   FluxBudget budget;
-  uint64_t paths = 0;         ///< rays sent
-  uint64_t segments = 0;      ///< rays traced by Embree (all branches)
-  uint64_t self_hits = 0;     ///< continuing rays that met the triangle they left (must be 0)
-  bool direct_exact = false;  ///< the direct light was computed exactly (DirectLight::Exact)
-  double direct_flux = 0;     ///< that exact light landing on the receivers, summed (fraction)
+  uint64_t paths = 0;            ///< rays sent
+  uint64_t segments = 0;         ///< rays traced by Embree (all branches)
+  uint64_t culled_segments = 0;  ///< branches that left the bounding box: no Embree call needed
+  uint64_t self_hits = 0;        ///< continuing rays that met the triangle they left (must be 0)
+  bool direct_exact = false;     ///< the direct light was computed exactly (DirectLight::Exact)
+  double direct_flux = 0;        ///< that exact light landing on the receivers, summed (fraction)
   double seconds = 0;
 };
 

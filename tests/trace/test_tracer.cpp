@@ -59,6 +59,23 @@ double budgetGap(const FluxBudget& b) {
          (b.reflected_back + b.forward + b.trapped + b.negligible + b.lost_in_glass + b.absorbed);
 }
 
+// Light leaving the bounding box away from it needs no Embree call. Through a flat slab at
+// normal incidence, with branches under 0.1% of a ray dropped, every path is four rays inside
+// or towards the glass (launch, up, down, up) and four leaving it (the back's reflection, the
+// front's transmission, the back's transmission of the first internal reflection, the front's
+// of the second): the four that leave are decided from the box alone, and the light is the
+// two-interface Fresnel fraction up to the dropped 0.0064%.
+TEST(Tracer, RaysLeavingTheBoxAreDecidedWithoutEmbree) {
+  Tracer tracer(makeBox(20, 20, 5));
+  TraceOptions o = options(20, 20, 16, 4);
+  o.min_flux = 1e-3;
+  const TraceResult res = tracer.trace({square("slab", 30, 20, 16)}, o);
+  EXPECT_EQ(res.culled_segments, 4 * res.paths);
+  EXPECT_EQ(res.segments, 4 * res.paths);
+  EXPECT_NEAR(res.budget.forward, slabTransmission(o.ior), 1e-4);
+  EXPECT_EQ(res.self_hits, 0u);
+}
+
 TEST(Tracer, FlatSlabTransmitsTheTwoInterfaceFresnelFraction) {
   for (double ior : {1.33, 1.49, 1.8}) {
     Tracer tracer(makeBox(20, 20, 5));
