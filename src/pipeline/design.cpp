@@ -531,6 +531,7 @@ void report(const DesignRecord& r, const DesignOptions& opts) {
   in.pattern_pairs = &r.pattern_pairs;
   in.lights = &r.scene.lights;
   in.surface = r.scene.object.surface;
+  in.black_sides = blackSides(r.scene);
   in.solid = &r.solid;
   in.solid_tracer = r.solid_tracer.get();
   in.scene = &r.scene;

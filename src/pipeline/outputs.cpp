@@ -37,6 +37,7 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
   t.ior = scene.object.ior;
   t.light = scene.designLight();
   t.surface = scene.object.surface;
+  t.black_sides = blackSides(scene);
   if (scene.object.outline.kind != Outline::Kind::Rectangle) {
     const ObjectSpec o = scene.object;
     t.aperture = [o](double x, double y) { return o.outline.contains(x, y, o.width, o.height); };

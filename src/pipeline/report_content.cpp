@@ -37,6 +37,11 @@ void verdictSection(Document& d, const Verdict& v) {
   processVerdict(d, "Printing (back face down)", v.print);
 }
 
+constexpr const char* kBlackSides =
+    "black: paint them matte black or hold the part in an opaque frame. The light runs "
+    "outwards through the glass; what reaches a side before the front would be totally "
+    "reflected back into the image (traced absorbed)";
+
 /// What the part is, what to order, how it stands: the preview, the set-up sheet, material.
 void partSection(Document& d, const ReportInput& in, const std::string& dir) {
   d.heading(2, "The part");
@@ -55,7 +60,10 @@ void partSection(Document& d, const ReportInput& in, const std::string& dir) {
                               " x " + formatNumber(m.stock_mm.z, 4) + " mm"},
        {"faces the light", mirror ? "the faceted front (top, +z)" : "the flat back (z = 0)"},
        {"polish", mirror ? "the faceted front, or coat it as a mirror"
-                         : "both the flat back and the faceted front, optically clear"}});
+                         : "both the flat back and the faceted front, optically clear"},
+       {"sides", mirror           ? "take no part in the image"
+                 : in.black_sides ? kBlackSides
+                                  : "clear (as machined or polished)"}});
   if (in.scene) {
     const std::string svg = setupSheetSvg(*in.scene);
     writeFileAtomically(dir + "/setup.svg", [&](std::ostream& o) { o << svg; });

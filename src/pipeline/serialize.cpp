@@ -435,6 +435,7 @@ json reportJson(const ReportInput& in) {
   j["title"] = in.title;
   j["verdict"] = toJson(in.mesh.verdict);
   j["material"] = toJson(in.mesh.material);
+  j["sides"] = in.surface == Surface::Mirror ? "take no part" : in.black_sides ? "black" : "clear";
   j["images"] = {{"preview", in.solid ? json("preview.png") : json(nullptr)},
                  {"setup_sheet", in.scene ? json("setup.svg") : json(nullptr)}};
   if (in.triangulation) j["triangulation"] = triangulationJson(*in.triangulation);

@@ -35,6 +35,7 @@ struct ReportInput {
   const std::vector<PatternPair>* pattern_pairs = nullptr;  ///< with `scene`: what pairs demand
   const std::vector<Light>* lights = nullptr;
   Surface surface = Surface::Refract;    ///< what the front does (which face to polish or coat)
+  bool black_sides = false;              ///< the sides are blackened or framed (blackSides)
   const TriMesh* solid = nullptr;        ///< for the preview (preview.png)
   const Tracer* solid_tracer = nullptr;  ///< Embree's BVH of `solid`, when the caller has one
   const Scene* scene = nullptr;          ///< for the set-up sheet (setup.svg)

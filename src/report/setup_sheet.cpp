@@ -58,7 +58,8 @@ void drawLight(std::ostringstream& o, const View& v, const Light& l, const Objec
     o << "<circle cx='" << v.px(l.position.z) << "' cy='" << v.py(l.position.y)
       << "' r='6' fill='#ffcc33' stroke='#a07000'/>\n";
     text(o, v.px(l.position.z), v.py(l.position.y) - 12,
-         (l.name.empty() ? "lamp" : l.name) + ", " + num(-l.position.z) + " mm behind", "middle");
+         (l.name.empty() ? "lamp" : l.name) + ", " + num(-l.position.z) + " mm behind",
+         "start");  // from the lamp rightwards: the lamp is at the sheet's left edge
   }
 }
 
@@ -130,6 +131,8 @@ std::string setupSheetSvg(const Scene& scene, int width) {
        mirror ? "faceted front (right): the mirror, polish or coat it"
               : "flat back (left) faces the light; faceted front (right) faces the screens",
        "start", 11, "#2a5d8a");
+  if (blackSides(scene))
+    text(o, v.px(0), 72, "sides: black (paint them or frame the part)", "start", 11, "#2a5d8a");
   for (size_t k = 0; k < scene.patterns.size(); ++k) {
     const PatternSpec& p = scene.patterns[k];
     const double z = scene.receiverZ(k);

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "core/error.h"
+#include "optics/optics.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -275,9 +276,13 @@ void parseObject(FieldReader& r, ObjectSpec& o, const std::string& base_dir) {
   if (mode != "refract" && mode != "mirror")
     r.fail(r.full("mode"), mode, "\"refract\" or \"mirror\"");
   o.surface = mode == "mirror" ? Surface::Mirror : Surface::Refract;
+  const char* sides_allowed = "\"auto\", \"clear\" or \"black\"";
+  o.sides = r.string("sides", sides_allowed, o.sides);
+  if (o.sides != "auto" && o.sides != "clear" && o.sides != "black")
+    r.fail(r.full("sides"), o.sides, sides_allowed);
   r.rejectUnknown(
       "width, height, cells, thickness, ior, max_tilt_deg, min_thickness, density, heights, mode, "
-      "outline");
+      "outline, sides");
 }
 
 bool isSafeName(const std::string& s);
@@ -542,6 +547,22 @@ void parseOptimize(FieldReader& r, OptimizeSpec& o, const std::string& source) {
 
 }  // namespace
 
+bool blackSides(const Scene& scene) {
+  const ObjectSpec& o = scene.object;
+  if (o.surface == Surface::Mirror || o.sides == "clear") return false;
+  if (o.sides == "black") return true;
+  // "auto": the design light's central ray, refracted by the flat back, at the back's corners;
+  // black where it runs outwards across the glass by more than a thousandth of a cell.
+  const Light& l = scene.designLight();
+  const double tol = 1e-3 * std::min(o.cellWidth(), o.cellHeight());
+  for (double u : {-0.5, 0.5})
+    for (double v : {-0.5, 0.5}) {
+      const Vec3 d = directionInGlass(l.incidentAt(u * o.width, v * o.height), o.ior);
+      if (u * o.thickness * d.x / d.z > tol || v * o.thickness * d.y / d.z > tol) return true;
+    }
+  return false;
+}
+
 Scene parseScene(const std::string& text, const std::string& source, const std::string& base_dir,
                  const SolverCatalog& solvers) {
   json root;
@@ -639,7 +660,8 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                  {"min_thickness", o.min_thickness},
                  {"density", o.density},
                  {"heights", o.heights},
-                 {"mode", surfaceName(o.surface)}};
+                 {"mode", surfaceName(o.surface)},
+                 {"sides", o.sides}};
   if (o.outline.kind != Outline::Kind::Rectangle) {
     j["object"]["outline"] = {{"type", o.outline.typeName()}};
     if (o.outline.kind == Outline::Kind::Mask) {

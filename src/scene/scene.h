@@ -30,6 +30,11 @@ struct ObjectSpec {
   /// is a mirror lit from the front (the light travels towards -z).
   Surface surface = Surface::Refract;
   Outline outline;  ///< seen from +z; only the cells inside carry light
+  /// The side faces: "clear" (polished), "black" (painted or framed: light meeting them is
+  /// absorbed) or "auto": black where the design light runs outwards through the glass (a
+  /// lamp's spreading rays, a tilted beam), so that light carried out through a side before it
+  /// reaches the front is not totally reflected back into the image; clear otherwise.
+  std::string sides = "auto";
 
   double cellWidth() const { return width / nx; }
   double cellHeight() const { return height / ny; }
@@ -132,6 +137,10 @@ struct Scene {
   /// z of pattern k's receiver plane.
   double receiverZ(size_t k) const { return object.thickness + patterns[k].distance; }
 };
+
+/// What object.sides decides for this scene (a mirror has no glass to carry light out: never
+/// black).
+bool blackSides(const Scene& scene);
 
 /// Reads and checks a scene file; `solvers` parses the "solver" section's own fields. Throws
 /// InputError naming the file and field on bad input, IoError when the file cannot be read.

@@ -462,6 +462,8 @@ class PathTracer {
       }
       if (mirror_)
         mirrorBounce(acc, b, prim, rh.hit.u, rh.hit.v);
+      else if (opts_.black_sides && m_.kind[prim] == Face::Side)
+        acc.absorbed += b.q;
       else
         split(acc, b, prim, rh.hit.u, rh.hit.v);
     }

@@ -41,6 +41,9 @@ struct TraceOptions {
   /// (travelling towards -z) and every front and wall triangle reflects it all; the other
   /// triangles (back, sides) absorb what meets them.
   Surface surface = Surface::Refract;
+  /// Refract: the side faces (Face::Side) are black, painted or held in a frame: light that
+  /// meets them, from inside or out, is absorbed. False: they are polished glass like the rest.
+  bool black_sides = false;
   double width = 0, height = 0;  ///< mm, the aperture, centred on the z axis
   int nx = 1, ny = 1;            ///< aperture cells
   /// Rays start inside the glass (travelling along the light refracted by the flat back face),

@@ -30,7 +30,10 @@ double stlRelL2(const nlohmann::json& m, size_t pattern) {
 }
 
 // The goal: a single star under a point light 300 mm behind the object, 64^2 cells,
-// converged stl rel_l2 at most 0.15.
+// converged stl rel_l2 at most 0.15. The lamp's rays run outwards through the glass, so the
+// sides are black (object.sides "auto"): the light that reaches them is absorbed, not totally
+// reflected back into the image, and the traced solid agrees with the solver's model within
+// 10% (0.040 against 0.019 with clear sides).
 TEST(Lights, LampExampleReachesItsGoal) {
   TempDir dir;
   const auto m = testing::designExample("lamp", dir.path());
@@ -40,6 +43,10 @@ TEST(Lights, LampExampleReachesItsGoal) {
   const double noise = m["stages"][3]["patterns"][0]["noise_floor"].get<double>();
   EXPECT_LE(noise, 0.2 * stlRelL2(m, 0) + 1e-9);  // converged
   EXPECT_LT(stlRelL2(m, 0), 0.15);
+  const double model = m["stages"][0]["patterns"][0]["rel_l2"].get<double>();
+  EXPECT_LT(std::abs(stlRelL2(m, 0) - model), 0.1 * model);
+  EXPECT_GT(m["stages"][3]["flux"]["absorbed"].get<double>(), 0.0);
+  EXPECT_EQ(readJson(dir.file("out/report.json"))["sides"], "black");
   EXPECT_EQ(m["source_blur"][0]["blur_mm"].get<double>(), 0.0);  // a point: no blur
 }
 

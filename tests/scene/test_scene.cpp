@@ -92,6 +92,28 @@ TEST(Scene, OutlinesParseAndRoundTrip) {
   EXPECT_EQ(s.object.insideFraction(16, 12), 1.0);
 }
 
+// object.sides "auto": black where the design light runs outwards through the glass (a lamp,
+// a tilted beam), clear under a beam along the axis and on a mirror; the field round-trips.
+TEST(Scene, SidesAreBlackWhereTheLightRunsOutwardsThroughTheGlass) {
+  auto j = goodScene();
+  EXPECT_FALSE(blackSides(parse(j)));  // parallel light along +z
+  j["light"] = {{"type", "point"}, {"position", {0, 0, -300}}};
+  EXPECT_TRUE(blackSides(parse(j)));
+  j["light"] = {{"direction", {0.05, 0, 1}}};
+  EXPECT_TRUE(blackSides(parse(j)));
+  j["object"]["sides"] = "clear";
+  Scene s = parse(j);
+  EXPECT_FALSE(blackSides(s));
+  EXPECT_EQ(
+      parseScene(sceneToJson(s, "/base"), "again.json", "/base", solverCatalog()).object.sides,
+      "clear");
+  j["object"]["sides"] = "black";
+  j.erase("light");
+  EXPECT_TRUE(blackSides(parse(j)));
+  j["object"]["mode"] = "mirror";
+  EXPECT_FALSE(blackSides(parse(j)));
+}
+
 TEST(Scene, MirrorIsLitFromTheFrontByDefault) {
   auto j = goodScene();
   j["object"]["mode"] = "mirror";
@@ -274,6 +296,8 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"pattern naming a light of the one-light form",
                 [](auto& j) { j["patterns"][0]["light"] = "sun"; },
                 "patterns[0].light: \"sun\" is not allowed: nothing (the scene has one light"},
+        BadCase{"unknown sides", [](auto& j) { j["object"]["sides"] = "grey"; },
+                "object.sides: \"grey\" is not allowed: \"auto\", \"clear\" or \"black\""},
         BadCase{"unknown mode", [](auto& j) { j["object"]["mode"] = "glass"; },
                 "object.mode: \"glass\" is not allowed: \"refract\" or \"mirror\""},
         BadCase{"mirror lit from behind",

@@ -76,6 +76,28 @@ TEST(Tracer, RaysLeavingTheBoxAreDecidedWithoutEmbree) {
   EXPECT_EQ(res.self_hits, 0u);
 }
 
+// A beam tilted in x runs sideways through a 5 mm slab by s = 5 tan(theta in glass): the strip
+// of the back within s of the +x side sends its light into that side. Black sides absorb it
+// (the back's transmitted fraction of s / width), and at most the front's reflection of the
+// next strip besides; clear sides absorb nothing.
+TEST(Tracer, BlackSidesAbsorbTheLightThatRunsOutThroughThem) {
+  Tracer tracer(makeBox(20, 20, 5));
+  TraceOptions o = options(20, 20, 32, 4);
+  o.light.direction = normalize(Vec3{0.3, 0, 1});
+  const Vec3 d = directionInGlass(o.light.direction, o.ior);
+  const double strip = 5 * d.x / d.z / 20;
+  const double cos_in = o.light.direction.z;
+  const double t_back = 1 - fresnelReflectance(cos_in, d.z, 1.0, o.ior);
+  const Receiver r = square("r", 30, 60, 32);
+  EXPECT_EQ(tracer.trace({r}, o).budget.absorbed, 0.0);
+  o.black_sides = true;
+  const TraceResult res = tracer.trace({r}, o);
+  const double r_front = fresnelReflectance(d.z, cos_in, o.ior, 1.0);
+  EXPECT_GT(res.budget.absorbed, t_back * strip);
+  EXPECT_LT(res.budget.absorbed, t_back * strip * (1 + r_front));
+  EXPECT_NEAR(budgetGap(res.budget), 0.0, 1e-9);
+}
+
 TEST(Tracer, FlatSlabTransmitsTheTwoInterfaceFresnelFraction) {
   for (double ior : {1.33, 1.49, 1.8}) {
     Tracer tracer(makeBox(20, 20, 5));
