@@ -47,6 +47,14 @@ struct LevelImage {
     std::vector<double> target;
   };
   std::vector<Coarse> coarse;
+  /// On the finest level of a supersampled solve (LbfgsOptions::supersample = f): the
+  /// receiver's own grid, each of its pixels the sum of f x f pixels inside the margin,
+  /// compared too with opts.receiver_weight; empty elsewhere.
+  struct OwnGrid {
+    int f = 0, w = 0, h = 0, mx = 0, my = 0;  // factor, size, the fine image's margins
+    double inv_norm = 0;                      // weight / |target|^2
+    std::vector<double> target;
+  } own;
 };
 
 /// Overlaps of [lo, lo + len] (len >= 1, inv = 1 / len) with the unit intervals [p, p + 1], p in
@@ -304,7 +312,7 @@ class Problem {
         sum += m * d * d;
         r[i] = 2.0 * L.weight * L.inv_norm * m * d;
       }
-      loss[k] = L.weight * L.inv_norm * sum + coarseLoss(k, e, r);
+      loss[k] = L.weight * L.inv_norm * sum + coarseLoss(k, e, r) + receiverLoss(L, e, r);
       convolve(r, L.w, L.h, L.blur);  // back through the (symmetric) blur
     });
     double f = 0;
@@ -344,6 +352,28 @@ class Problem {
       addGrownByTwo(m.res[l], L.coarse[l - 1].w, L.coarse[l - 1].h, m.res[l - 1], m.rows);
     addGrownByTwo(m.res[0], L.w, L.h, r, m.rows);
     return loss;
+  }
+
+  /// The receiver grid's part of a supersampled level's loss (LevelImage::own) for its image
+  /// e; its gradient with respect to e added to r.
+  static double receiverLoss(const LevelImage& L, const std::vector<double>& e,
+                             std::vector<double>& r) {
+    const LevelImage::OwnGrid& R = L.own;
+    if (R.target.empty()) return 0.0;
+    double sum = 0;
+    for (int y = 0; y < R.h; ++y)
+      for (int x = 0; x < R.w; ++x) {
+        const size_t first = size_t(R.my + y * R.f) * L.w + R.mx + x * R.f;
+        double v = 0;
+        for (int b = 0; b < R.f; ++b)
+          for (int a = 0; a < R.f; ++a) v += e[first + size_t(b) * L.w + a];
+        const double d = v - R.target[size_t(y) * R.w + x];
+        sum += d * d;
+        const double g = 2.0 * R.inv_norm * d;
+        for (int b = 0; b < R.f; ++b)
+          for (int a = 0; a < R.f; ++a) r[first + size_t(b) * L.w + a] += g;
+      }
+    return R.inv_norm * sum;
   }
 
   /// Cell c's gradient: with respect to its box's corner on every pattern, then t, then s.
@@ -591,6 +621,24 @@ void addCoarseCopies(LevelImage& L, const LbfgsOptions& opts, double weight) {
   }
 }
 
+/// L's receiver grid (LevelImage::own): its w0 x h0 target inside margins mx, my summed over
+/// f x f blocks (w0, h0 multiples of f: the solve's targets are f times the receivers').
+void addReceiverGrid(LevelImage& L, int f, int w0, int h0, int mx, int my, double weight) {
+  LevelImage::OwnGrid& R = L.own;
+  R.f = f;
+  R.w = w0 / f;
+  R.h = h0 / f;
+  R.mx = mx;
+  R.my = my;
+  R.target.assign(size_t(R.w) * R.h, 0.0);
+  for (int y = 0; y < R.h * f; ++y)
+    for (int x = 0; x < R.w * f; ++x)
+      R.target[size_t(y / f) * R.w + x / f] += L.target[size_t(y + my) * L.w + x + mx];
+  double norm = 0;
+  for (double v : R.target) norm += v * v;
+  R.inv_norm = norm > 0 ? L.weight * weight / norm : 0.0;
+}
+
 /// Every pattern at one pyramid level (images shrunk by `factor`), each with a dark margin of
 /// opts.margin of its size on every side, so that light thrown off the pattern still feels
 /// the loss.
@@ -645,6 +693,8 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
         L.pixel_weight[i] = L.target[i] < dark ? 1.0 + opts.dark_weight : 1.0;
     }
     addCoarseCopies(L, opts, coarseWeight(opts, targets.size()));
+    if (factor == 1.0 && opts.supersample > 1 && opts.receiver_weight > 0)
+      addReceiverGrid(L, opts.supersample, w0, h0, mx, my, opts.receiver_weight);
     out.push_back(std::move(L));
   }
   return out;
@@ -853,9 +903,16 @@ double refineFromHalfGrid(const Scene& scene, const std::vector<Target>& targets
       const size_t c = size_t(j) * o.nx + i;
       variablesOf(tx, ty, frames, c, s[2 * c], s[2 * c + 1]);
     }
-  // The guided pass only hurts from this start.
+  // The guided pass only hurts from this start. Above kBaseCells, where this is the only
+  // start, the levels refined reach as coarse as without supersampling (each sqrt(2) step of
+  // the pyramid is half an octave): the single star at 256^2 read 0.0274 / 0.0168 at its own
+  // grid / 64 px with the finest four levels, 0.0249 / 0.0133 so; where the half grid's
+  // start is compared with the direct one it lost on the text at 128^2 (0.074 -> 0.085).
+  const int extra = std::max(o.nx, o.ny) > kBaseCells
+                        ? int(std::lround(2 * std::log2(std::max(1, opts.supersample))))
+                        : 0;
   return descendPyramid(scene, targets, opts, frames,
-                        std::min(pl.levels, pl.finest + opts.refine_levels), pl.finest,
+                        std::min(pl.levels, pl.finest + opts.refine_levels + extra), pl.finest,
                         opts.refine_iterations, false, s, report, evaluations);
 }
 
@@ -942,18 +999,20 @@ double solveVariables(const Scene& scene, const std::vector<Target>& targets,
 
 }  // namespace
 
-double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets,
+double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& receiver_targets,
                        const LbfgsOptions& opts, const std::vector<double>& s,
                        std::vector<double>& grad) {
+  const std::vector<Target> targets = finerTargets(receiver_targets, opts.supersample);
   const CellFrames frames = cellFrames(scene);
   const std::vector<LevelImage> images = levelImages(scene, targets, frames, opts, 1.0);
   Problem p(scene, images, frames, opts.smoothness, receiverBounds(scene, targets, opts));
   return p.evaluate(s, grad);
 }
 
-DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets,
+DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& receiver_targets,
                           const LbfgsOptions& opts, LbfgsReport* report) {
   const ObjectSpec& o = scene.object;
+  const std::vector<Target> targets = finerTargets(receiver_targets, opts.supersample);
   int evaluations = 0;
   std::vector<double> s;
   solveVariables(scene, targets, opts, report, evaluations, s);
@@ -986,6 +1045,8 @@ class LbfgsSettings final : public SolverSettings {
 
   void write(SettingsWriter& w) const override {
     w.integer("iterations", options.iterations);
+    w.integer("supersample", options.supersample);
+    w.number("receiver_weight", options.receiver_weight);
     w.number("smoothness", options.smoothness);
     w.number("guide_smoothness", options.guide_smoothness);
     if (options.dark_weight > 0) w.number("dark_weight", options.dark_weight);
@@ -1005,6 +1066,9 @@ std::shared_ptr<const SolverSettings> parseLbfgs(SettingsReader& r) {
   auto s = std::make_shared<LbfgsSettings>();
   LbfgsOptions& o = s->options;
   o.iterations = r.integer("iterations", 1, 100000, "an integer in [1, 100000]", o.iterations);
+  o.supersample = r.integer("supersample", 1, 4, "an integer in [1, 4]", o.supersample);
+  o.receiver_weight =
+      r.number("receiver_weight", 0, 1e6, false, "a weight in [0, 1000000]", o.receiver_weight);
   o.smoothness = r.number("smoothness", 0, 1e6, false, "a weight in [0, 1000000]", o.smoothness);
   o.guide_smoothness =
       r.number("guide_smoothness", 0, 1e6, false, "a weight in [0, 1000000]", o.guide_smoothness);
@@ -1075,7 +1139,8 @@ SolverEntry lbfgsSolverEntry() {
       "every cell's direction at once by L-BFGS on the footprint model, coarse to fine; "
       "solver.placement also moves the receivers";
   e.fields =
-      "iterations, smoothness, guide_smoothness, dark_weight, start_jitter, restarts, "
+      "iterations, supersample, receiver_weight, smoothness, guide_smoothness, dark_weight, "
+      "start_jitter, restarts, "
       "coarse_levels, coarse_weight, placement";
   e.parse = parseLbfgs;
   e.optimizes = false;

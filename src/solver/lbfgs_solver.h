@@ -29,6 +29,16 @@ struct LbfgsOptions {
   /// some cost in rel_l2 (docs/solvers.md).
   double dark_weight = 0.0;
   double margin = 0.5;  ///< dark margin around every image, a fraction of its size per side
+  /// The solve sees every target on a grid this many times finer per axis than its receiver
+  /// (solveLbfgs; the pyramid still stops at twice as many pixels per side as the cells). On
+  /// the receiver's own grid the cells settle into a lattice that only that grid and its
+  /// divisors read as the image: the single star at 64^2 cells, solved on 64 px and traced on
+  /// 100 px, reads 0.218; solved on 128 px, 0.061 (docs/solvers.md).
+  int supersample = 2;
+  /// With supersample > 1, the finest level also compares its image summed back to the
+  /// receivers' own grid, with this weight relative to the fine term: the fine grid keeps the
+  /// light even inside every receiver pixel, this term keeps the receiver grid's accuracy.
+  double receiver_weight = 1.0;
   /// Every level's images are also compared at coarse_levels coarser copies (each half the
   /// last one's side, tent-filtered), each with weight coarse_weight relative to the level's
   /// own term: their residuals, interpolated back, pull light left in dark areas towards where
@@ -70,14 +80,15 @@ struct LbfgsReport {
   int start_kept = 0;
 };
 
-/// Solves the refraction direction of every cell. `targets` on their receivers, the light and
-/// the tilt limit from `scene`.
+/// Solves the refraction direction of every cell. `targets` on their receivers (worked on
+/// opts.supersample times finer), the light and the tilt limit from `scene`.
 DirectionField solveLbfgs(const Scene& scene, const std::vector<Target>& targets,
                           const LbfgsOptions& opts, LbfgsReport* report = nullptr);
 
 /// The loss the finest pyramid level minimises and its gradient with respect to the solver's
 /// variables s (two per cell; s = 0 is straight through; with opts.place_receivers three more
-/// per pattern, 0 = in place), for tests and benchmarks.
+/// per pattern, 0 = in place), for tests and benchmarks (on the supersampled grid, with the
+/// receiver grid's term).
 double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& targets,
                        const LbfgsOptions& opts, const std::vector<double>& s,
                        std::vector<double>& grad);

@@ -205,5 +205,54 @@ TEST(Targets, NormalisedOnTheWorkingGrid) {
   EXPECT_NEAR(t[0].pmf.sum(), 1.0, 1e-5);
 }
 
+TEST(Targets, FinerTargetsComeFromTheSourceImage) {
+  // An 80 x 40 image lit from column 25 on: the 8 x 4 receiver's pixel 2 (columns 20-30) is
+  // half lit, the 16 x 8 grid made finer from the source keeps the edge sharp (its column 4,
+  // 20-25, dark; column 5, 25-30, lit), which splitting the receiver's pixels would not.
+  TempDir dir;
+  std::vector<float> px(3200, 0.f);
+  for (int y = 0; y < 40; ++y)
+    for (int x = 25; x < 80; ++x) px[size_t(y) * 80 + x] = 1.f;
+  writeRaw(dir.file("e.png"), 80, 40, 1, OIIO::TypeDesc::UINT8, px);
+  const Scene s =
+      parseScene(R"({"object": {"width": 10, "height": 5, "cells": [8, 4], "thickness": 3},
+     "patterns": [{"name": "e", "image": "e.png", "distance": 50, "size": [10, 5]}]})",
+                 "s.json", dir.path(), solverCatalog());
+  const std::vector<Target> t = loadTargets(s);
+  ASSERT_TRUE(t[0].source);
+  EXPECT_NEAR(t[0].pmf.at(2, 0), 0.5 * t[0].pmf.at(3, 0), 1e-6);
+  const std::vector<Target> f = finerTargets(t, 2);
+  ASSERT_EQ(f[0].pmf.width, 16);
+  ASSERT_EQ(f[0].pmf.height, 8);
+  EXPECT_EQ(f[0].receiver.res_x, 16);
+  EXPECT_EQ(f[0].receiver.w, t[0].receiver.w);
+  EXPECT_NEAR(f[0].pmf.sum(), 1.0, 1e-5);
+  for (int y = 0; y < 8; ++y) {
+    EXPECT_NEAR(f[0].pmf.at(4, y), 0.0, 1e-7);
+    EXPECT_NEAR(f[0].pmf.at(5, y), 1.0 / 88, 1e-6);  // 11 lit columns of 8 rows
+  }
+  // Summed back over 2 x 2 blocks the finer pmf is the receiver's.
+  for (int y = 0; y < 4; ++y)
+    for (int x = 0; x < 8; ++x) {
+      const double sum = f[0].pmf.at(2 * x, 2 * y) + f[0].pmf.at(2 * x + 1, 2 * y) +
+                         f[0].pmf.at(2 * x, 2 * y + 1) + f[0].pmf.at(2 * x + 1, 2 * y + 1);
+      EXPECT_NEAR(sum, t[0].pmf.at(x, y), 1e-6) << x << ", " << y;
+    }
+}
+
+TEST(Targets, FinerTargetsWithoutASourceSplitEveryPixel) {
+  Target t;
+  t.receiver.res_x = 3;
+  t.receiver.res_y = 2;
+  t.pmf = Image(3, 2);
+  for (int i = 0; i < 6; ++i) t.pmf.pixels[size_t(i)] = float(i) / 15.f;  // sums to 1
+  const std::vector<Target> f = finerTargets({t}, 3);
+  ASSERT_EQ(f[0].pmf.width, 9);
+  ASSERT_EQ(f[0].pmf.height, 6);
+  for (int y = 0; y < 6; ++y)
+    for (int x = 0; x < 9; ++x) EXPECT_NEAR(f[0].pmf.at(x, y), t.pmf.at(x / 3, y / 3) / 9.0, 1e-7);
+  EXPECT_EQ(finerTargets({t}, 1)[0].pmf.width, 3);
+}
+
 }  // namespace
 }  // namespace caustica

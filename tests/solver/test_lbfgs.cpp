@@ -261,6 +261,29 @@ TEST(Lbfgs, CoarseCopiesPullTheHazeIntoTheStarWhateverTheJitter) {
   EXPECT_LT(*hi, 1.25 * *lo) << errors[0] << ", " << errors[1] << ", " << errors[2];
 }
 
+// A design is seen on a screen, not on its receiver's pixel grid. Solved on its own grid (one
+// pixel a cell) the single star's 48^2 cells settle into a lattice that only that grid reads
+// as the star: its STL traced onto 64 pixels read 0.183, solved on the grid twice as fine
+// (with the receiver grid's term) 0.055, and on its own grid 0.0147 against 0.0121. The fast
+// model here: 0.182 -> 0.054 on 64 px, 0.0117 -> 0.0144 on its own grid.
+TEST(Lbfgs, SupersampledSolveReadsTheImageOnOtherGrids) {
+  TempDir dir;
+  Scene scene = loadScene(writeExample("single", dir.file("scene")), solverCatalog());
+  scene.object.nx = scene.object.ny = 48;
+  Scene screen = scene;
+  for (PatternSpec& p : screen.patterns) p.res_x = p.res_y = 64;
+  const std::vector<Target> own = loadTargets(scene), at64 = loadTargets(screen);
+  LbfgsOptions plain;
+  plain.supersample = 1;
+  const DirectionField a = solveLbfgs(scene, own, plain), b = solveLbfgs(scene, own, {});
+  const double own_a = modelRelL2(scene, own, a)[0], own_b = modelRelL2(scene, own, b)[0];
+  const double at64_a = modelRelL2(scene, at64, a)[0], at64_b = modelRelL2(scene, at64, b)[0];
+  std::printf("48^2 single star, own grid / 64 px: plain %.4f / %.4f, supersampled %.4f / %.4f\n",
+              own_a, at64_a, own_b, at64_b);
+  EXPECT_LT(at64_b, 0.5 * at64_a);
+  EXPECT_LT(own_b, 1.4 * own_a);
+}
+
 // The bundled single star at grid sizes whose image pyramid does not halve evenly: the
 // coarsest level is rounded to four pixels (starting at 5.6 pixels, 63^2 cells ended at a
 // loss of 0.055, 40 times 64^2's).
@@ -373,8 +396,10 @@ TEST(Lbfgs, JitteredStartsAreDeterministicAndRestartsKeepTheBest) {
   const DirectionField plain = solve(0, 0), jittered = solve(0.01, 0);
   EXPECT_EQ(jittered.dirs, solve(0.01, 0).dirs);
   EXPECT_NE(jittered.dirs, plain.dirs);
-  const double e_plain = modelRelL2(scene, targets, plain)[0];
-  const double e_best = modelRelL2(scene, targets, solve(0, 2))[0];
+  // The starts are scored on the grid the solve works on (LbfgsOptions::supersample).
+  const std::vector<Target> fine = finerTargets(targets, LbfgsOptions{}.supersample);
+  const double e_plain = modelRelL2(scene, fine, plain)[0];
+  const double e_best = modelRelL2(scene, fine, solve(0, 2))[0];
   EXPECT_LE(e_best, e_plain + 1e-12) << e_plain;
   // The report names the scores compared and the one kept: the lowest, the kept solve's error.
   LbfgsOptions opts;
