@@ -56,10 +56,15 @@ struct RunResult {
   /// The STL stage's mean rel_l2 with render and image both area-resampled to 64 px across
   /// (kCommonPixels): grids compared at one resolution.
   double rel_l2_common = NAN;
+  /// The default scene's runs: the STL traced again onto receivers kOffGrid times finer than
+  /// the run's own (converged), the mean rel_l2 there: a design the lattice of its own grid
+  /// flatters reads badly on any other.
+  double rel_l2_off_grid = NAN;
   size_t patterns = 0;
 };
 
 constexpr int kCommonPixels = 64;
+constexpr double kOffGrid = 1.5;
 
 /// Mean over the run's patterns of rel_l2 at a common resolution: the STL stage's render and the
 /// pattern's own image, each area-resampled to kCommonPixels across.
@@ -106,13 +111,11 @@ std::string writeRunScene(const BenchRun& r, const std::string& scene_dir,
   return path;
 }
 
-/// Runs `caustica design` on the scene as a child process; its output goes to `log_path`.
-RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::string& run_dir) {
-  RunResult res;
-  res.run = r;
+/// Runs this caustica binary with `args` as a child process, its output into `log_path`;
+/// returns its wait status, its resource use in `ru`.
+int runCaustica(std::vector<std::string> args, const std::string& log_path, struct rusage& ru) {
   const std::string exe = fs::read_symlink("/proc/self/exe").string();
-  const std::string out = run_dir + "/out", log_path = run_dir + "/log.txt";
-  std::vector<std::string> args = {exe, "design", scene_path, "-o", out};
+  args.insert(args.begin(), exe);
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
@@ -120,15 +123,48 @@ RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::st
   posix_spawn_file_actions_init(&fa);
   posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_adddup2(&fa, 1, 2);
-  const auto t0 = std::chrono::steady_clock::now();
   pid_t pid = 0;
   const int rc = posix_spawn(&pid, exe.c_str(), &fa, nullptr, argv.data(), environ);
   posix_spawn_file_actions_destroy(&fa);
   if (rc != 0) throw IoError("bench: cannot start " + exe + ": " + std::strerror(rc));
   int status = 0;
-  struct rusage ru {};
+  ru = {};
   while (wait4(pid, &status, 0, &ru) < 0 && errno == EINTR) {
   }
+  return status;
+}
+
+/// The mean rel_l2 of the run's STL traced onto receivers kOffGrid times finer than the run's
+/// own (RunResult::rel_l2_off_grid); NAN where the trace fails.
+double offGridRelL2(const std::string& scene_path, const std::string& run_dir, int cells) {
+  json j = json::parse(readFileBytes(scene_path));
+  for (auto& p : j["patterns"]) {
+    const int rx = p.contains("resolution") ? p["resolution"][0].get<int>() : cells;
+    const int ry = p.contains("resolution") ? p["resolution"][1].get<int>() : cells;
+    p["resolution"] = {int(std::lround(kOffGrid * rx)), int(std::lround(kOffGrid * ry))};
+  }
+  const std::string off_scene = run_dir + "/scene_off_grid.json";
+  writeFileAtomically(off_scene, [&](std::ostream& o) { o << j.dump(2) << "\n"; });
+  struct rusage ru {};
+  const int status = runCaustica(
+      {"trace", run_dir + "/out/object.stl", "--scene", off_scene, "-o", run_dir + "/off_grid"},
+      run_dir + "/off_grid_log.txt", ru);
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) return NAN;
+  const json m = json::parse(readFileBytes(run_dir + "/off_grid/metrics.json"));
+  const json& ps = m["stages"].back()["patterns"];
+  double sum = 0;
+  for (const json& p : ps) sum += p["rel_l2"].get<double>();
+  return ps.empty() ? NAN : sum / double(ps.size());
+}
+
+/// Runs `caustica design` on the scene as a child process; its output goes to `log_path`.
+RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::string& run_dir) {
+  RunResult res;
+  res.run = r;
+  const std::string out = run_dir + "/out", log_path = run_dir + "/log.txt";
+  const auto t0 = std::chrono::steady_clock::now();
+  struct rusage ru {};
+  const int status = runCaustica({"design", scene_path, "-o", out}, log_path, ru);
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   res.peak_mb = double(ru.ru_maxrss) / 1024.0;
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
@@ -162,6 +198,7 @@ RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::st
     res.rays_per_cell = s["rays_per_cell"].get<int>();
   }
   res.rel_l2_common = commonRelL2(scene_path, out);
+  if (r.scene == "default") res.rel_l2_off_grid = offGridRelL2(scene_path, run_dir, r.cells);
   return res;
 }
 
@@ -409,6 +446,7 @@ json runJson(const RunResult& r) {
   rj["mean_leak"] = r.leak;
   rj["stl_rays_per_cell"] = r.rays_per_cell;
   rj["mean_rel_l2_at_64px"] = r.rel_l2_common;
+  if (!std::isnan(r.rel_l2_off_grid)) rj["mean_rel_l2_off_grid"] = r.rel_l2_off_grid;
   rj["stages"] = r.metrics["stages"];
   return rj;
 }
@@ -568,8 +606,15 @@ void docSweep(std::ostream& md, const std::vector<RunResult>& results) {
         "stage's mean rel_l2 at its own resolution (one pixel per cell) and at a common "
      << kCommonPixels
      << " px (the render and the pattern's own image both area-resampled): a finer grid "
-        "must not look worse at the common resolution.\n\n| solver | cells | rel_l2 | rel_l2 at "
-     << kCommonPixels << " px | ssim | leak |\n| --- | --- | --- | --- | --- | --- |\n";
+        "must not look worse at the common resolution. `off its grid`: the STL traced again "
+        "(converged) onto receivers "
+     << kOffGrid
+     << " times finer than its own, where a design that only its own pixel grid reads as "
+        "the image shows the lattice of its cells (docs/solvers.md).\n\n| solver | cells | "
+        "rel_l2 | rel_l2 at "
+     << kCommonPixels
+     << " px | rel_l2 off its grid | ssim | leak |\n| --- | --- | --- | --- | --- | --- | --- "
+        "|\n";
   for (const std::string& cfg : benchConfigs()) {
     std::vector<const RunResult*> v;
     for (const RunResult& r : results)
@@ -578,8 +623,8 @@ void docSweep(std::ostream& md, const std::vector<RunResult>& results) {
     std::sort(v.begin(), v.end(), [](auto* a, auto* b) { return a->run.cells < b->run.cells; });
     for (const RunResult* r : v)
       md << "| " << cfg << " | " << r->run.cells << "² | " << fmt(r->rel_l2) << " | "
-         << fmt(r->rel_l2_common) << " | " << fmt(r->ssim) << " | " << fmt(100 * r->leak, 3)
-         << "% |\n";
+         << fmt(r->rel_l2_common) << " | " << fmt(r->rel_l2_off_grid) << " | " << fmt(r->ssim)
+         << " | " << fmt(100 * r->leak, 3) << "% |\n";
   }
 }
 

@@ -47,6 +47,14 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
     // error, larger than zero and below a black render's 1.
     const double common = r["mean_rel_l2_at_64px"];
     EXPECT_TRUE(common > 0 && common < 1) << r.dump();
+    // The default scene's runs are traced again off their own grid (1.5 times finer).
+    if (r["scene"] == "default") {
+      ASSERT_TRUE(r.contains("mean_rel_l2_off_grid")) << r.dump();
+      const double off = r["mean_rel_l2_off_grid"];
+      EXPECT_TRUE(off > 0 && off < 2) << r.dump();
+    } else {
+      EXPECT_FALSE(r.contains("mean_rel_l2_off_grid")) << r.dump();
+    }
     ids.insert(r["id"]);
   }
   for (const BenchRun& r : suite) EXPECT_TRUE(ids.count(r.id())) << r.id();
