@@ -270,7 +270,7 @@ json toJson(const SmoothingReport& s, const std::vector<Target>& targets) {
   j["table"] = json::array();
   for (const SmoothingRow& r : s.table)
     j["table"].push_back({{"amount", r.amount},
-                          {"crease_sharpness", r.crease_sharpness},
+                          {"blend", r.blend},
                           {"rel_l2", byPattern(r.rel_l2, targets)},
                           {"ssim", byPattern(r.ssim, targets)},
                           {"max_slope_deg", r.max_slope_deg},

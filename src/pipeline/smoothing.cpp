@@ -7,6 +7,7 @@
 #include "core/error.h"
 #include "meshio/mesh_io.h"
 #include "report/chart.h"
+#include "report/document.h"
 #include "smooth/smooth.h"
 
 namespace caustica {
@@ -23,7 +24,7 @@ std::string tradeOffSvg(const SmoothingReport& r, const std::vector<Target>& tar
   static const char* colours[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
   ChartSpec spec;
   spec.title = "Smoothing: fidelity against amount";
-  spec.x_label = "smoothing amount (0: sharp creases, 1: none)";
+  spec.x_label = "smoothing amount (blend width / " + formatNumber(kMaxBlend) + " of a cell side)";
   spec.y_label = "rel_l2 (stl stage)";
   spec.width = 640;
   spec.height = 360;
@@ -57,7 +58,7 @@ SmoothingRow tryAmount(double amount, const FacetField& facets, const Scene& sce
       traceStage("smoothed", solid, scene, targets, {false, nullptr, faceted_stage.rays_per_cell});
   SmoothingRow row;
   row.amount = amount;
-  row.crease_sharpness = creaseSharpness(amount, so.level);
+  row.blend = blendWidth(amount);
   row.max_slope_deg = smoothMaxSlopeDeg(solid);
   row.triangles = solid.triangles.size();
   row.within_tolerance = true;
@@ -85,7 +86,7 @@ SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene,
   rep.tolerance = scene.mesh.smooth_tolerance;
   log << "[smoothed] OpenSubdiv limit surfaces, tolerance +" << 100 * rep.tolerance << "% rel_l2\n";
   TriMesh chosen;
-  for (double amount : {1.0, 0.75, 0.5, 0.25, 0.0}) {
+  for (double amount : {1.0, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.015625}) {
     TriMesh solid;
     rep.table.push_back(tryAmount(amount, facets, scene, targets, faceted, solid));
     if (rep.table.back().within_tolerance && !rep.chosen_amount) {

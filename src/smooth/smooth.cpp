@@ -18,7 +18,7 @@ using namespace OpenSubdiv;
 struct Point3 {
   double p[3] = {0, 0, 0};
   void Clear(void* = nullptr) { p[0] = p[1] = p[2] = 0; }
-  void AddWithWeight(const Point3& s, float w) {
+  void AddWithWeight(const Point3& s, double w) {
     p[0] += w * s.p[0];
     p[1] += w * s.p[1];
     p[2] += w * s.p[2];
@@ -27,23 +27,40 @@ struct Point3 {
 
 }  // namespace
 
-double creaseSharpness(double amount, int level) {
-  return (1.0 - std::clamp(amount, 0.0, 1.0)) * std::max(1, level);
-}
+double blendWidth(double amount) { return kMaxBlend * std::clamp(amount, 1e-3, 1.0); }
 
 namespace {
 
-/// The control grid (k points per cell side): inside a cell on the facet plane; on a cell
-/// boundary the mean of the facets meeting there (so the control surface is continuous).
-std::vector<Point3> controlGrid(const FacetField& f, int k) {
-  const int gx = f.nx * k + 1, gy = f.ny * k + 1;
+/// Control lines per cell along each axis.
+constexpr int kLinesPerCell = 7;
+
+/// The control lines' positions along one axis, in cells: cell c has lines at c and at
+/// b / 2, b, 3b / 2 from either end of it (kLinesPerCell), the last line is at n. Every line but
+/// the cell's boundary holds the facet, so the limit surface over [c + b, c + 1 - b] (whose
+/// control points all lie on it) is the facet's plane exactly; the lines are evenly spaced
+/// from 3b / 2 before a boundary to 3b / 2 after it, so the blend's limit stays within b of it.
+std::vector<double> controlLines(int n, double b) {
+  std::vector<double> u;
+  for (int c = 0; c < n; ++c)
+    for (double o : {0.0, 0.5 * b, b, 1.5 * b, 1 - 1.5 * b, 1 - b, 1 - 0.5 * b}) u.push_back(c + o);
+  u.push_back(n);
+  return u;
+}
+
+/// The control grid on lines ux x uy (in cells): off the cell boundaries on the cell's facet
+/// plane; on a cell boundary the mean of the facets meeting there (so the control surface is
+/// continuous).
+std::vector<Point3> controlGrid(const FacetField& f, const std::vector<double>& ux,
+                                const std::vector<double>& uy) {
+  const int gx = int(ux.size()), gy = int(uy.size());
   std::vector<Point3> ctrl(size_t(gx) * gy);
   for (int j = 0; j < gy; ++j)
     for (int i = 0; i < gx; ++i) {
-      const double x = -0.5 * f.width + double(i) / k * f.dx(),
-                   y = -0.5 * f.height + double(j) / k * f.dy();
+      const double x = -0.5 * f.width + ux[size_t(i)] * f.dx(),
+                   y = -0.5 * f.height + uy[size_t(j)] * f.dy();
       double z = 0;
       int n = 0;
+      const int k = kLinesPerCell;
       const bool on_x = i % k == 0, on_y = j % k == 0;
       for (int dj = (on_y ? -1 : 0); dj <= 0; ++dj)
         for (int di = (on_x ? -1 : 0); di <= 0; ++di) {
@@ -57,15 +74,14 @@ std::vector<Point3> controlGrid(const FacetField& f, int k) {
   return ctrl;
 }
 
-/// OpenSubdiv's description of the control grid's quads, with creases of `sharp` on the
-/// interior cell boundaries. The vectors keep the arrays the descriptor points into.
+/// OpenSubdiv's description of the control grid's quads. The vectors keep the arrays the
+/// descriptor points into.
 struct ControlMesh {
-  std::vector<int> verts_per_face, face_verts, crease_pairs;
-  std::vector<float> crease_w;
+  std::vector<int> verts_per_face, face_verts;
   Far::TopologyDescriptor desc;
 };
 
-void describe(ControlMesh& cm, int gx, int gy, int k, float sharp) {
+void describe(ControlMesh& cm, int gx, int gy) {
   auto id = [&](int i, int j) { return j * gx + i; };
   for (int j = 0; j + 1 < gy; ++j)
     for (int i = 0; i + 1 < gx; ++i) {
@@ -73,47 +89,50 @@ void describe(ControlMesh& cm, int gx, int gy, int k, float sharp) {
       cm.face_verts.insert(cm.face_verts.end(),
                            {id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)});
     }
-  if (sharp > 0) {
-    for (int j = 0; j < gy; ++j)
-      for (int i = 0; i + 1 < gx; ++i)
-        if (j % k == 0 && j > 0 && j + 1 < gy)
-          cm.crease_pairs.insert(cm.crease_pairs.end(), {id(i, j), id(i + 1, j)}),
-              cm.crease_w.push_back(sharp);
-    for (int i = 0; i < gx; ++i)
-      for (int j = 0; j + 1 < gy; ++j)
-        if (i % k == 0 && i > 0 && i + 1 < gx)
-          cm.crease_pairs.insert(cm.crease_pairs.end(), {id(i, j), id(i, j + 1)}),
-              cm.crease_w.push_back(sharp);
-  }
   cm.desc.numVertices = gx * gy;
   cm.desc.numFaces = int(cm.verts_per_face.size());
   cm.desc.numVertsPerFace = cm.verts_per_face.data();
   cm.desc.vertIndicesPerFace = cm.face_verts.data();
-  cm.desc.numCreases = int(cm.crease_w.size());
-  cm.desc.creaseVertexIndexPairs = cm.crease_pairs.data();
-  cm.desc.creaseWeights = cm.crease_w.data();
 }
 
-/// The limit surface's heights on the refined regular grid (rx x ry points).
-std::vector<double> limitHeights(const FacetField& f, const SmoothOptions& opts, int& rx, int& ry) {
-  const int k = std::max(1, opts.control_per_cell);
-  const int gx = f.nx * k + 1, gy = f.ny * k + 1;  // control points per side
-  const std::vector<Point3> ctrl = controlGrid(f, k);
+/// The distinct values of `v` (within `tol`), ascending.
+std::vector<double> distinct(std::vector<double> v, double tol) {
+  std::sort(v.begin(), v.end());
+  std::vector<double> out;
+  for (double x : v)
+    if (out.empty() || x - out.back() > tol) out.push_back(x);
+  return out;
+}
+
+/// The limit surface on its refined grid: heights (xs.size() x ys.size(), row-major) and the
+/// grid's x and y lines.
+struct LimitGrid {
+  std::vector<double> xs, ys, top;
+};
+
+/// The limit surface of the facets' control mesh at opts.amount.
+LimitGrid limitSurface(const FacetField& f, const SmoothOptions& opts) {
+  const double b = blendWidth(opts.amount);
+  const std::vector<double> ux = controlLines(f.nx, b), uy = controlLines(f.ny, b);
+  const int gx = int(ux.size()), gy = int(uy.size());
+  const std::vector<Point3> ctrl = controlGrid(f, ux, uy);
   ControlMesh cm;
-  describe(cm, gx, gy, k, float(creaseSharpness(opts.amount, opts.level)));
+  describe(cm, gx, gy);
   Sdc::Options sdc;
   sdc.SetVtxBoundaryInterpolation(Sdc::Options::VTX_BOUNDARY_EDGE_AND_CORNER);
   using Factory = Far::TopologyRefinerFactory<Far::TopologyDescriptor>;
   std::unique_ptr<Far::TopologyRefiner> refiner(
       Factory::Create(cm.desc, Factory::Options(Sdc::SCHEME_CATMARK, sdc)));
   CAUSTICA_CHECK(refiner != nullptr, "OpenSubdiv could not build the control mesh");
-  Far::TopologyRefiner::UniformOptions uo(opts.level);
-  uo.fullTopologyInLastLevel = true;
-  refiner->RefineUniform(uo);
+  if (opts.level > 0) {
+    Far::TopologyRefiner::UniformOptions uo(opts.level);
+    uo.fullTopologyInLastLevel = true;
+    refiner->RefineUniform(uo);
+  }
   // Interpolate level by level, then take limit positions at the finest level.
   std::vector<Point3> buf(refiner->GetNumVerticesTotal());
   std::copy(ctrl.begin(), ctrl.end(), buf.begin());
-  Far::PrimvarRefiner pr(*refiner);
+  Far::PrimvarRefinerReal<double> pr(*refiner);  // double weights: planar to 1e-12
   Point3* src = buf.data();
   for (int l = 1; l <= opts.level; ++l) {
     Point3* dst = src + refiner->GetLevel(l - 1).GetNumVertices();
@@ -125,30 +144,41 @@ std::vector<double> limitHeights(const FacetField& f, const SmoothOptions& opts,
   Point3* limit_out = limit.data();
   pr.Limit(src, limit_out);
 
-  // The refined grid is regular: recover it by position (xy stay on the uniform grid).
+  // The control grid is a tensor product of lines (x depends on the column only, y on the
+  // row), and so are Catmull-Clark's rules on it: the limit points lie on a grid of x and y
+  // lines. Recover it by position.
   const int m = 1 << opts.level;
-  rx = (gx - 1) * m + 1;
-  ry = (gy - 1) * m + 1;
-  std::vector<double> top(size_t(rx) * ry, 0.0);
+  const int rx = (gx - 1) * m + 1, ry = (gy - 1) * m + 1;
+  std::vector<double> xv, yv;
+  for (const Point3& p : limit) xv.push_back(p.p[0]), yv.push_back(p.p[1]);
+  const double tol = 1e-9 * std::max(f.width, f.height);  // lines are at least 1e-4 cells apart
+  LimitGrid g;
+  g.xs = distinct(xv, tol);
+  g.ys = distinct(yv, tol);
+  CAUSTICA_CHECK(int(g.xs.size()) == rx && int(g.ys.size()) == ry,
+                 "the limit points do not lie on a grid of lines");
+  g.top.assign(size_t(rx) * ry, 0.0);
   std::vector<int> seen(size_t(rx) * ry, 0);
-  for (int v = 0; v < last.GetNumVertices(); ++v) {
-    const Point3& p = limit[v];
-    const int i = int(std::lround((p.p[0] + 0.5 * f.width) / f.width * (rx - 1)));
-    const int j = int(std::lround((p.p[1] + 0.5 * f.height) / f.height * (ry - 1)));
-    CAUSTICA_CHECK(i >= 0 && j >= 0 && i < rx && j < ry, "limit point off the grid");
-    top[size_t(j) * rx + i] = p.p[2];
-    ++seen[size_t(j) * rx + i];
+  auto index = [&](const std::vector<double>& lines, double v) {
+    return int(std::lower_bound(lines.begin(), lines.end(), v - tol) - lines.begin());
+  };
+  for (const Point3& p : limit) {
+    const size_t at = size_t(index(g.ys, p.p[1])) * rx + size_t(index(g.xs, p.p[0]));
+    g.top[at] = p.p[2];
+    ++seen[at];
   }
-  for (int s : seen) CAUSTICA_CHECK(s == 1, "limit points do not form the refined grid");
-  return top;
+  for (int n : seen) CAUSTICA_CHECK(n == 1, "limit points do not form the refined grid");
+  return g;
 }
 
-/// The solid under a heightfield of rx x ry points over the facets' rectangle: the top grid,
-/// four sides down to z = 0, the back (fanned from its centre), every triangle tagged.
-TriMesh solidUnder(const std::vector<double>& top, int rx, int ry, double width, double height) {
+/// The solid under the limit grid: the top grid, four sides down to z = 0, the back (fanned
+/// from its centre), every triangle tagged.
+TriMesh solidUnder(const LimitGrid& g) {
   TriMesh mesh;
-  auto X = [&](int i) { return -0.5 * width + double(i) / (rx - 1) * width; };
-  auto Y = [&](int j) { return -0.5 * height + double(j) / (ry - 1) * height; };
+  const std::vector<double>& top = g.top;
+  const int rx = int(g.xs.size()), ry = int(g.ys.size());
+  auto X = [&](int i) { return g.xs[size_t(i)]; };
+  auto Y = [&](int j) { return g.ys[size_t(j)]; };
   for (int j = 0; j < ry; ++j)
     for (int i = 0; i < rx; ++i) {
       const double z = top[size_t(j) * rx + i];
@@ -190,9 +220,7 @@ TriMesh solidUnder(const std::vector<double>& top, int rx, int ry, double width,
 }  // namespace
 
 TriMesh smoothSolid(const FacetField& f, const SmoothOptions& opts) {
-  int rx = 0, ry = 0;
-  const std::vector<double> top = limitHeights(f, opts, rx, ry);
-  return solidUnder(top, rx, ry, f.width, f.height);
+  return solidUnder(limitSurface(f, opts));
 }
 
 double smoothMaxSlopeDeg(const TriMesh& solid) {

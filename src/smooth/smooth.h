@@ -1,6 +1,7 @@
-// A smooth front surface from the facets: the Catmull-Clark limit surface (OpenSubdiv) of a
-// control mesh that follows the facets, with creases along the cell boundaries whose sharpness
-// sets how much is smoothed. OpenSubdiv types stay in smooth.cpp.
+// A smooth front surface from the facets for polished parts: the Catmull-Clark limit surface
+// (OpenSubdiv) of a control mesh that lies on every facet over the middle of its cell and
+// blends into the neighbours only within `blend` of each cell edge, so the facets' centres stay
+// exactly planar and the walls become short ramps. OpenSubdiv types stay in smooth.cpp.
 #pragma once
 
 #include <vector>
@@ -11,16 +12,20 @@
 namespace caustica {
 
 struct SmoothOptions {
-  /// 0 keeps the facets' shape as far as a continuous surface can (sharp creases on every cell
-  /// boundary), 1 is the plain Catmull-Clark limit surface (no creases).
+  /// 1: the widest blend (kMaxBlend of a cell side at every edge); towards 0 the blends narrow
+  /// in proportion and the surface approaches the facets.
   double amount = 0.5;
-  int control_per_cell = 3;  ///< control quads per cell side (the inner ones lie on the facet)
-  int level = 1;             ///< uniform refinement level before taking limit positions
+  /// Uniform refinement levels before taking limit positions (0: the limit points of the
+  /// control vertices, which already resolve the blends: kLinesPerCell a cell side).
+  int level = 0;
 };
 
-/// The crease sharpness used for `amount` at refinement `level`: (1 - amount) * level, so the
-/// whole range of semi-sharp creases is used (a crease sharper than the level is fully sharp).
-double creaseSharpness(double amount, int level);
+/// The widest blend, a fraction of the cell side at each cell edge (amount 1).
+constexpr double kMaxBlend = 0.3;
+
+/// How far into its cell, as a fraction of the side, the surface leaves a facet at `amount`:
+/// the facet is exact over the middle [blend, 1 - blend] of its cell, in both directions.
+double blendWidth(double amount);
 
 /// The closed solid under the smooth front: a heightfield (one continuous top surface, so no
 /// walls at all), side walls down to z = 0 and the flat back. Valid by construction; the caller

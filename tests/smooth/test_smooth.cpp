@@ -1,7 +1,10 @@
-// Smoothing: the OpenSubdiv limit-surface solid is valid for every amount, and design keeps the
-// strongest amount within the fidelity tolerance.
+// Smoothing: the OpenSubdiv limit-surface solid is valid for every amount, its facets stay
+// planar away from their edges, and design keeps the strongest amount within the fidelity
+// tolerance.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -38,7 +41,8 @@ TEST(Smooth, LimitSurfaceSolidIsValidForEveryAmount) {
       EXPECT_GT(smoothMaxSlopeDeg(m), 0.0);
     }
   }
-  // Less crease, smoother: the steepest slope does not grow with the amount on a stepped field.
+  // A wider blend, gentler ramps: the steepest slope does not grow with the amount on a stepped
+  // field.
   FacetField steps;
   steps.nx = 6;
   steps.ny = 1;
@@ -51,6 +55,49 @@ TEST(Smooth, LimitSurfaceSolidIsValidForEveryAmount) {
   smooth.amount = 1;
   EXPECT_LE(smoothMaxSlopeDeg(smoothSolid(steps, smooth)),
             smoothMaxSlopeDeg(smoothSolid(steps, sharp)) + 1e-9);
+}
+
+// The blend is local: over the middle [b, 1 - b] of every cell (b = blendWidth(amount)) the
+// limit surface is the facet's plane exactly (all the control points it depends on lie on it),
+// and only nearer the cell edges does it leave the facet to meet the neighbours.
+TEST(Smooth, FacetsStayExactlyPlanarAwayFromTheirEdges) {
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    FacetField f;
+    f.nx = 5;
+    f.ny = 4;
+    f.width = 10;
+    f.height = 8;
+    Rng rng(seed);
+    for (size_t c = 0; c < f.cells(); ++c) {
+      f.z0.push_back(4 + rng.uniform());
+      f.a.push_back(0.4 * rng.uniform() - 0.2);
+      f.b.push_back(0.4 * rng.uniform() - 0.2);
+    }
+    for (double amount : {1.0, 0.25, 0.0625}) {
+      SmoothOptions so;
+      so.amount = amount;
+      const double b = blendWidth(amount);
+      const TriMesh m = smoothSolid(f, so);
+      size_t inside = 0;
+      double edge_departure = 0;
+      for (const Vec3& p : m.vertices) {
+        if (p.z <= 0) continue;  // the back
+        const double u = (p.x + 0.5 * f.width) / f.dx(), v = (p.y + 0.5 * f.height) / f.dy();
+        const int i = std::min(f.nx - 1, int(u)), j = std::min(f.ny - 1, int(v));
+        const double fu = u - i, fv = v - j;
+        const double off = std::abs(p.z - f.zAt(size_t(j) * f.nx + i, p.x, p.y));
+        if (fu > b + 1e-9 && fu < 1 - b - 1e-9 && fv > b + 1e-9 && fv < 1 - b - 1e-9) {
+          EXPECT_LT(off, 1e-9) << "seed " << seed << " amount " << amount << " at " << p.x << ", "
+                               << p.y;
+          ++inside;
+        } else {
+          edge_departure = std::max(edge_departure, off);
+        }
+      }
+      EXPECT_GT(inside, f.cells()) << "amount " << amount;     // every cell has a planar middle
+      EXPECT_GT(edge_departure, 1e-3) << "amount " << amount;  // and blends at its edges
+    }
+  }
 }
 
 TEST(Smooth, DesignKeepsTheStrongestSmoothingWithinTolerance) {
@@ -71,7 +118,7 @@ TEST(Smooth, DesignKeepsTheStrongestSmoothingWithinTolerance) {
   std::ifstream mj(dir.file("o/metrics.json"));
   const auto m = nlohmann::json::parse(mj);
   const auto& sm = m["smoothing"];
-  ASSERT_EQ(sm["table"].size(), 5u);
+  ASSERT_EQ(sm["table"].size(), 7u);
   double faceted = 0, faceted_ssim = 0;
   for (const auto& s : m["stages"])
     if (s["name"] == "stl")
