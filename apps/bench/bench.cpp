@@ -135,10 +135,15 @@ int runCaustica(std::vector<std::string> args, const std::string& log_path, stru
 }
 
 /// The mean rel_l2 of the run's STL traced onto receivers kOffGrid times finer than the run's
-/// own (RunResult::rel_l2_off_grid); NAN where the trace fails.
+/// own (RunResult::rel_l2_off_grid), where the screens go (scene_adjusted.json, where the run
+/// moved them); NAN where the trace fails.
 double offGridRelL2(const std::string& scene_path, const std::string& run_dir, int cells) {
-  json j = json::parse(readFileBytes(scene_path));
+  const std::string adjusted = run_dir + "/out/scene_adjusted.json";
+  const std::string base = fs::exists(adjusted) ? adjusted : scene_path;
+  json j = json::parse(readFileBytes(base));
+  const fs::path base_dir = fs::path(base).parent_path();
   for (auto& p : j["patterns"]) {
+    p["image"] = fs::absolute(base_dir / p["image"].get<std::string>()).string();
     const int rx = p.contains("resolution") ? p["resolution"][0].get<int>() : cells;
     const int ry = p.contains("resolution") ? p["resolution"][1].get<int>() : cells;
     p["resolution"] = {int(std::lround(kOffGrid * rx)), int(std::lround(kOffGrid * ry))};
