@@ -43,7 +43,7 @@ struct HeightComparison {
 /// One smoothing amount tried: its traced fidelity and shape.
 struct SmoothingRow {
   double amount = 0, blend = 0, max_slope_deg = 0;  ///< blend: blendWidth(amount)
-  std::vector<double> rel_l2, ssim;  ///< per pattern
+  std::vector<double> rel_l2, ssim;                 ///< per pattern
   size_t triangles = 0;
   bool within_tolerance = false;
 };

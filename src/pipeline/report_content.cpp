@@ -216,10 +216,9 @@ void smoothingSection(Document& d, const SmoothingReport& sm, const std::vector<
               (sm.chosen_amount ? formatNumber(*sm.chosen_amount) : std::string("none")));
   std::vector<std::vector<std::string>> rows;
   for (const SmoothingRow& r : sm.table)
-    rows.push_back({formatNumber(r.amount), formatNumber(r.blend),
-                    perPattern(r.rel_l2, targets), perPattern(r.ssim, targets),
-                    formatNumber(r.max_slope_deg), std::to_string(r.triangles),
-                    yesNo(r.within_tolerance)});
+    rows.push_back({formatNumber(r.amount), formatNumber(r.blend), perPattern(r.rel_l2, targets),
+                    perPattern(r.ssim, targets), formatNumber(r.max_slope_deg),
+                    std::to_string(r.triangles), yesNo(r.within_tolerance)});
   d.table({"amount", "blend (of a cell side)", "rel_l2", "ssim", "max slope (°)", "triangles",
            "within tolerance"},
           rows);
