@@ -71,6 +71,7 @@ class SolidBuilder {
     bottom();
     if (stats) {
       stats_.mean_step = step_count_ ? step_sum_ / double(step_count_) : 0.0;
+      stats_.merge_mm = tol_z_;
       *stats = stats_;
     }
     return std::move(mesh_);
@@ -103,15 +104,22 @@ class SolidBuilder {
                          "facet corner at or below the back face");
         }
       }
-    // Heights within the tolerance at one grid point become one height (the lowest).
+    // Heights at one grid point that follow each other within the tolerance become one height,
+    // their mean: each corner moves half as far as it would to the lowest, and so tilts its
+    // facet half as much.
     forEachGridPoint([&](int, int, std::vector<std::pair<size_t, int>>& inc) {
       std::sort(inc.begin(), inc.end(), [&](auto& p, auto& q) {
         return corner(p.first, p.second) < corner(q.first, q.second);
       });
-      for (size_t k = 1; k < inc.size(); ++k) {
-        double& prev = corner(inc[k - 1].first, inc[k - 1].second);
-        double& cur = corner(inc[k].first, inc[k].second);
-        if (cur - prev <= tol_z_) cur = prev;
+      for (size_t a = 0, b; a < inc.size(); a = b) {
+        double sum = corner(inc[a].first, inc[a].second);
+        for (b = a + 1; b < inc.size(); ++b) {
+          const double h = corner(inc[b].first, inc[b].second);
+          if (h - corner(inc[b - 1].first, inc[b - 1].second) > tol_z_) break;
+          sum += h;
+        }
+        const double mean = sum / double(b - a);
+        for (size_t k = a; k < b; ++k) corner(inc[k].first, inc[k].second) = mean;
       }
     });
   }
@@ -514,11 +522,6 @@ MeshCheck timedCheck(const TriMesh& solid) {
 
 }  // namespace
 
-namespace {
-
-/// The solid as written: rounded to float32, welded, and its planar regions re-cut by CGAL's
-/// constrained Delaunay triangulation; the builder's own triangles where the re-cut one fails
-/// CGAL's check. Empty (no triangles) when neither passes; `check` is the last check's.
 TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
   auto t0 = std::chrono::steady_clock::now();
   auto lap = [&t0](double* into) {
@@ -550,8 +553,6 @@ TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
   }
   return recut;
 }
-
-}  // namespace
 
 double mergeFractionFor(double pixel_mm, double distance_mm, bool mirror, double pixels) {
   const double deflection = mirror ? 2.0 : 1.0;  // beam angle per facet tilt, rad / rad

@@ -16,13 +16,14 @@ struct SolidOptions {
   /// this size (fraction of the smaller cell side) that lowers its corner.
   double notch_fraction = 0.05;
   /// Facet heights closer than this (fraction of the smaller cell side) at one point of a
-  /// cell's side are one height: a wall thinner than that would be a sliver (a wall that
-  /// tapers from height h to nothing over a cell side s has an angle of h / s that no
-  /// triangulation avoids). The corner moved (to the lower height) tilts half its facet by up
-  /// to this fraction (rad), which moves its beam: the design picks it per scene (at most this
-  /// default; mergeFractionFor, below). On the default design at 64², 5e-4 raises the smallest
-  /// angle from 0.014 to 0.029 deg and moves the star's traced rel_l2 by 0.0015; at 256² it
-  /// would move the beams by a third of a pixel.
+  /// cell's side are one height, their mean: a wall thinner than that would be a sliver (a wall
+  /// that tapers from height h to nothing over a cell side s has an angle of h / s that no
+  /// triangulation avoids, so the smallest angle of the solid is about this fraction, in rad).
+  /// The corner moved tilts half its facet by up to about this fraction (rad), which moves its
+  /// beam: the design picks it per scene (at most this default; mergeFractionFor, below).
+  /// On the default design at 64², 5e-4 raises the smallest angle from 0.0059 to 0.028 deg and
+  /// moves the star's converged rel_l2 by 0.0008 (0.0015 when merging to the lowest height);
+  /// at 256² it would move the beams by a third of a pixel.
   double merge_fraction = 5e-4;
 };
 
@@ -34,6 +35,9 @@ struct SolidStats {
   double mean_step = 0;  ///< mm, mean over interior edge end points
   size_t crossings = 0;  ///< facet edges that cross inside a wall
   size_t notches = 0;    ///< saddle corners resolved by a notch
+  /// mm: facet heights within this at a grid point were merged (the thinnest wall left, so the
+  /// smallest angle any triangulation of the solid can have is about merge_mm / cell side).
+  double merge_mm = 0;
   /// outlinedSolid: the builder's triangles (before) and the planar regions re-cut (after).
   RetriangulationStats triangulation;
   /// outlinedSolid's seconds: building the walls (and the outline's cut), rounding and welding,
@@ -55,12 +59,20 @@ struct SolidStats {
 TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,
                       MeshCheck& check, const SolidOptions& opts = {});
 
+/// The solid as written, from a built one (buildSolid): rounded to float32, welded, and its
+/// planar regions re-cut by CGAL's constrained Delaunay triangulation; the builder's own
+/// triangles where the re-cut one fails CGAL's check. Empty (no triangles) when neither
+/// passes; `check` is the last check's. outlinedSolid's last step, for a rectangle.
+TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check);
+
 /// The merge size for a scene's receivers: heights merged within it tilt a facet so little
-/// that its beam moves by at most `pixels` (0.05) of the finest pattern's pixel on the farthest
+/// that its beam moves by at most `pixels` (0.15) of the finest pattern's pixel on the farthest
 /// receiver (a deflection of about the tilt for refraction, twice it for a mirror), and never
 /// more than the default fraction. `pixel_mm` and `distance_mm`: the finest pattern pixel and
-/// the farthest receiver's distance from the front.
-double mergeFractionFor(double pixel_mm, double distance_mm, bool mirror, double pixels = 0.05);
+/// the farthest receiver's distance from the front. 0.15 keeps every converged rel_l2 measured
+/// within its noise floor (docs/fabrication.md, "Triangles"); 0.05, the first choice, left
+/// the smallest angle three times smaller.
+double mergeFractionFor(double pixel_mm, double distance_mm, bool mirror, double pixels = 0.15);
 
 TriMesh buildSolid(const FacetField& facets, const SolidOptions& opts = {},
                    SolidStats* stats = nullptr);

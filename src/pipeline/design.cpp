@@ -535,7 +535,7 @@ void report(const DesignRecord& r, const DesignOptions& opts) {
   in.solid = &r.solid;
   in.solid_tracer = r.solid_tracer.get();
   in.scene = &r.scene;
-  in.triangulation = &r.solid_stats.triangulation;
+  in.solid_stats = &r.solid_stats;
   in.step = &r.step;
   writeReport(r.out_dir, in);
 }

@@ -33,7 +33,18 @@ std::string plotSvg(const MillingStudy& st) {
     s.y.push_back(100 * row.increase);
   }
   s.colour = "#1f5fa8";
-  return lineChartSvg(spec, {s});
+  // The deciding tool's first trace, on sub-facets twice as wide, beside its refined one.
+  ChartSeries coarse;
+  coarse.label = "coarser sub-facets";
+  coarse.colour = "#888888";
+  coarse.line = false;
+  for (const MillingRow& row : st.rows)
+    if (row.coarse_increase >= 0) {
+      coarse.x.push_back(row.radius_mm);
+      coarse.y.push_back(100 * row.coarse_increase);
+    }
+  if (coarse.x.empty()) return lineChartSvg(spec, {s});
+  return lineChartSvg(spec, {s, coarse});
 }
 
 }  // namespace
@@ -45,42 +56,39 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
   const FacetField& f = r.facets;
   // Sub-facets per cell side; samples per sub-facet side chosen per radius so that the ball
   // spans at least 4 samples (a smaller ball falls between the samples and cuts nothing).
+  // The deciding tool is traced once more on sub-facets half as wide (kSub * 2).
   constexpr int kSub = 8;
   const double cell = std::min(f.dx(), f.dy());
-  auto samplesFor = [&](double radius) {
-    return std::max(2, int(std::ceil(cell / (kSub * 0.5 * radius))));
+  auto samplesFor = [&](double radius, int sub) {
+    return std::max(2, int(std::ceil(cell / (sub * 0.5 * radius))));
   };
-  // At most kMaxSamples samples across (about 400 MB for the cut's three grids): tools too
-  // small to resolve within that are not tried.
+  // At most kMaxSamples samples across (about 400 MB for the cut's three grids at kSub): tools
+  // too small to resolve within that are not tried.
   constexpr int kMaxSamples = 4096;
-  const int max_q = kMaxSamples / (kSub * std::max(f.nx, f.ny));
+  auto fits = [&](double radius, int sub) {
+    return sub * samplesFor(radius, sub) * std::max(f.nx, f.ny) <= kMaxSamples;
+  };
   std::vector<double> radii;
   for (double radius : kRadii)
-    if (samplesFor(radius) <= max_q) radii.push_back(radius);
+    if (fits(radius, kSub)) radii.push_back(radius);
   if (radii.empty()) return st;  // cells too large, or too many, for any tool tried
-  st.samples_per_cell = kSub * samplesFor(radii[0]);
+  st.samples_per_cell = kSub * samplesFor(radii[0], kSub);
   st.pitch_mm = cell / st.samples_per_cell;
   log << "[milling] ball-end tools from " << radii[0] << " mm, the front sampled every "
       << st.pitch_mm << " mm at the smallest\n";
-  ObjectSpec fine = r.scene.object;
-  fine.nx = f.nx * kSub;
-  fine.ny = f.ny * kSub;
-  // One tool: its cut surface, traced as built (rounded and welded, as written); only the
-  // solid written is re-cut and checked by CGAL, below (the same shape: the re-cut moves no
-  // vertex).
-  std::vector<std::optional<MillingRow>> rows(radii.size());
-  std::vector<FacetField> milled(radii.size());
-  auto within = [&](size_t i) {
-    if (rows[i]) return rows[i]->within_tolerance;
+  // One tool on sub x sub sub-facets a cell: its cut surface, traced as built (rounded and
+  // welded, as written); only the solid written is re-cut and checked by CGAL, below (the same
+  // shape: the re-cut moves no vertex).
+  auto evaluate = [&](double radius, int sub, TriMesh& solid) {
     double changed = 0;
-    milled[i] = millFacets(f, radii[i], kSub, samplesFor(radii[i]), &changed);
-    TriMesh solid = buildSolid(milled[i]);
+    solid = buildSolid(millFacets(f, radius, sub, samplesFor(radius, sub), &changed));
     roundToFloat(solid);
     weldExact(solid);
     const StageResult s =
         traceStage("milled", solid, r.scene, r.targets, {false, nullptr, stl.rays_per_cell});
     MillingRow row;
-    row.radius_mm = radii[i];
+    row.radius_mm = radius;
+    row.sub_facets = sub;
     row.cut_fraction = changed;
     for (size_t k = 0; k < s.patterns.size(); ++k) {
       row.rel_l2.push_back(s.patterns[k].rel_l2);
@@ -88,16 +96,25 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
       row.increase = std::max(row.increase, (s.patterns[k].rel_l2 - ref) / std::max(ref, 1e-9));
     }
     row.within_tolerance = row.increase <= st.tolerance;
-    log << "        r = " << radii[i] << " mm: " << 100 * changed << "% of the front cut off its "
-        << "facets' planes, +" << 100 * row.increase << "% rel_l2\n";
-    rows[i] = row;
-    return row.within_tolerance;
+    log << "        r = " << radius << " mm on " << sub << " x " << sub
+        << " sub-facets: " << 100 * changed << "% of the front cut off its facets' planes, +"
+        << 100 * row.increase << "% rel_l2\n";
+    return row;
+  };
+  std::vector<std::optional<MillingRow>> rows(radii.size());
+  std::vector<TriMesh> milled(radii.size());
+  auto within = [&](size_t i) {
+    if (!rows[i]) rows[i] = evaluate(radii[i], kSub, milled[i]);
+    return rows[i]->within_tolerance;
   };
   // A larger ball cuts more of every facet: the error only grows with the radius, so the
   // largest tool within tolerance is found by bisection (the smallest first: a design no tool
   // can cut costs one solid; the largest next: one every tool can cut costs two).
-  size_t best = 0;  // the largest within tolerance, or the smallest when none is
-  if (within(0) && radii.size() > 1) {
+  size_t best = 0;                  // the largest within tolerance, or the smallest when none is
+  size_t first_out = radii.size();  // the smallest tool past the tolerance, if any
+  if (!within(0)) {
+    first_out = 0;
+  } else if (radii.size() > 1) {
     size_t lo = 0, hi = radii.size() - 1;
     if (within(hi)) lo = hi;
     while (hi - lo > 1) {
@@ -105,10 +122,24 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
       (within(mid) ? lo : hi) = mid;
     }
     best = lo;
+    if (lo != hi) first_out = hi;
   }
-  for (const std::optional<MillingRow>& row : rows)
-    if (row) st.rows.push_back(*row);
-  const FacetField& kept = milled[best];
+  // A plane per sub-facet overstates the fillets the ball leaves, so the error falls as the
+  // sub-facets shrink (docs/fabrication.md). The deciding tool, the smallest past the
+  // tolerance, is traced again on sub-facets half as wide: its row then counts, and where it
+  // passes there, it is the answer.
+  std::optional<MillingRow> refined;
+  if (first_out < radii.size() && fits(radii[first_out], 2 * kSub)) {
+    TriMesh finer;  // three times the triangles: traced, not kept
+    refined = evaluate(radii[first_out], 2 * kSub, finer);
+    refined->coarse_increase = rows[first_out]->increase;
+  }
+  for (size_t i = 0; i < radii.size(); ++i)
+    if (rows[i]) st.rows.push_back(i == first_out && refined ? *refined : *rows[i]);
+  // The solid written, on kSub x kSub sub-facets a cell: the answer's tool, or the smallest
+  // tool's when none passes.
+  if (refined && refined->within_tolerance) best = first_out;
+  TriMesh& kept = milled[best];
   st.limit.tolerance = st.tolerance;
   st.limit.smallest_tried_mm = radii[0];
   st.limit.error_increase = st.rows.front().increase;
@@ -119,7 +150,10 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
     }
   st.stl = "object_milled.stl";
   MeshCheck check;
-  writeStl(r.out_dir + "/" + st.stl, outlinedSolid(kept, fine, nullptr, check), false);
+  const TriMesh written = finishSolid(std::move(kept), nullptr, check);
+  if (written.triangles.empty())
+    throw InternalError("the milled solid failed its CGAL check (" + check.problem() + ")");
+  writeStl(r.out_dir + "/" + st.stl, written, false);
   st.plot = "milling.svg";
   const std::string svg = plotSvg(st);
   writeFileAtomically(r.out_dir + "/" + st.plot, [&](std::ostream& o) { o << svg; });

@@ -86,7 +86,7 @@ void partSection(Document& d, const ReportInput& in, const std::string& dir) {
   }
 }
 
-void meshSection(Document& d, const MeshCheck& c, const RetriangulationStats* tri) {
+void meshSection(Document& d, const MeshCheck& c, const SolidStats* solid) {
   d.heading(2, "Mesh");
   if (c.validSolid())
     d.paragraph("Valid solid", "good");
@@ -107,11 +107,16 @@ void meshSection(Document& d, const MeshCheck& c, const RetriangulationStats* tr
            {"area (mm²)", formatNumber(c.area_mm2)},
            {"bounding box min (mm)", triple(c.bounds.lo)},
            {"bounding box max (mm)", triple(c.bounds.hi)}});
-  if (!tri) return;
+  if (!solid) return;
+  const RetriangulationStats* tri = &solid->triangulation;
   d.paragraph(
       "Each planar region (a facet, a wall piece, a side) is triangulated as one "
       "polygon by CGAL's constrained Delaunay triangulation: the same shape, fewer and "
-      "better triangles.");
+      "better triangles. Facet heights that meet within " +
+      formatNumber(1e3 * solid->merge_mm, 3) +
+      " µm at a cell corner were merged to their mean, so no wall is thinner: a wall that "
+      "tapers from that height to nothing along a cell side sets the smallest angle any "
+      "triangulation of this shape can have.");
   auto row = [](const std::string& what, const TriangleQuality& q) {
     return std::vector<std::string>{what, std::to_string(q.triangles),
                                     formatNumber(q.min_angle_deg, 3),
@@ -312,12 +317,22 @@ void millingSection(Document& d, const MillingStudy& m, const std::string& dir) 
   for (const MillingRow& r : m.rows) {
     std::string per;
     for (double v : r.rel_l2) per += (per.empty() ? "" : ", ") + formatNumber(v, 3);
-    rows.push_back({mmText(r.radius_mm), formatNumber(100 * r.cut_fraction, 3) + "%", per,
-                    "+" + formatNumber(100 * r.increase, 3) + "%", yesNo(r.within_tolerance)});
+    std::string increase = "+" + formatNumber(100 * r.increase, 3) + "%";
+    if (r.coarse_increase >= 0)
+      increase +=
+          " (+" + formatNumber(100 * r.coarse_increase, 3) + "% on sub-facets twice as wide)";
+    rows.push_back(
+        {mmText(r.radius_mm), std::to_string(r.sub_facets) + " x " + std::to_string(r.sub_facets),
+         formatNumber(100 * r.cut_fraction, 3) + "%", per, increase, yesNo(r.within_tolerance)});
   }
-  d.table({"tool radius", "front the ball cannot reach", "rel_l2 per pattern", "worst increase",
-           "within tolerance"},
+  d.table({"tool radius", "sub-facets a cell", "front the ball cannot reach", "rel_l2 per pattern",
+           "worst increase", "within tolerance"},
           rows);
+  d.paragraph(
+      "Each sub-facet the ball cannot reach whole is one plane through the cut surface over it, "
+      "which overstates the fillets: the error falls as the sub-facets shrink. The tool that "
+      "decides (the smallest past the tolerance) is traced again on sub-facets half as wide, and "
+      "that row counts.");
   d.svg(readFileBytes(dir + "/" + m.plot), m.plot);
 }
 
@@ -361,7 +376,7 @@ void writeReport(const std::string& dir, const ReportInput& in) {
   if (in.pattern_pairs && in.scene && !in.pattern_pairs->empty())
     pairsSection(d, *in.pattern_pairs, *in.scene);
   fabricationSection(d, in.mesh.fabrication);
-  meshSection(d, in.mesh.check, in.triangulation);
+  meshSection(d, in.mesh.check, in.solid_stats);
   if (in.milling) millingSection(d, *in.milling, dir);
   if (in.smoothing) smoothingSection(d, *in.smoothing, *in.targets, dir);
   if (in.optimization) optimizationSection(d, *in.optimization);

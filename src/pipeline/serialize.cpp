@@ -92,6 +92,7 @@ json geometryJson(const DesignRecord& r) {
           {"mean_step_mm", s.mean_step},
           {"crossings", s.crossings},
           {"notches", s.notches},
+          {"merge_mm", s.merge_mm},
           {"triangulation", triangulationJson(s.triangulation)}};
 }
 
@@ -331,11 +332,14 @@ json toJson(const FabricationReport& f) {
 json toJson(const MillingStudy& m) {
   json rows = json::array();
   for (const MillingRow& r : m.rows)
-    rows.push_back({{"radius_mm", r.radius_mm},
-                    {"rel_l2", r.rel_l2},
-                    {"increase", r.increase},
-                    {"cut_fraction", r.cut_fraction},
-                    {"within_tolerance", r.within_tolerance}});
+    rows.push_back(
+        {{"radius_mm", r.radius_mm},
+         {"rel_l2", r.rel_l2},
+         {"increase", r.increase},
+         {"cut_fraction", r.cut_fraction},
+         {"within_tolerance", r.within_tolerance},
+         {"sub_facets", r.sub_facets},
+         {"coarse_increase", r.coarse_increase >= 0 ? json(r.coarse_increase) : json(nullptr)}});
   return {{"tool", "ball end, 3-axis from above"},
           {"tolerance", m.tolerance},
           {"pitch_mm", m.pitch_mm},
@@ -438,7 +442,10 @@ json reportJson(const ReportInput& in) {
   j["sides"] = in.surface == Surface::Mirror ? "take no part" : in.black_sides ? "black" : "clear";
   j["images"] = {{"preview", in.solid ? json("preview.png") : json(nullptr)},
                  {"setup_sheet", in.scene ? json("setup.svg") : json(nullptr)}};
-  if (in.triangulation) j["triangulation"] = triangulationJson(*in.triangulation);
+  if (in.solid_stats) {
+    j["triangulation"] = triangulationJson(in.solid_stats->triangulation);
+    j["triangulation"]["merge_mm"] = in.solid_stats->merge_mm;
+  }
   if (in.milling) j["milling_study"] = toJson(*in.milling);
   if (in.step)
     j["step"] = {{"written", in.step->written},

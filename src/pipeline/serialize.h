@@ -34,14 +34,14 @@ struct ReportInput {
   const std::vector<SourceBlur>* source_blur = nullptr;     ///< the lights section, per pattern
   const std::vector<PatternPair>* pattern_pairs = nullptr;  ///< with `scene`: what pairs demand
   const std::vector<Light>* lights = nullptr;
-  Surface surface = Surface::Refract;    ///< what the front does (which face to polish or coat)
-  bool black_sides = false;              ///< the sides are blackened or framed (blackSides)
-  const TriMesh* solid = nullptr;        ///< for the preview (preview.png)
-  const Tracer* solid_tracer = nullptr;  ///< Embree's BVH of `solid`, when the caller has one
-  const Scene* scene = nullptr;          ///< for the set-up sheet (setup.svg)
-  const RetriangulationStats* triangulation = nullptr;  ///< the design's re-cut triangles
-  const StepRecord* step = nullptr;                     ///< object.step, written or not
-  const MillingStudy* milling = nullptr;                ///< which ball-end tool cuts it
+  Surface surface = Surface::Refract;       ///< what the front does (which face to polish or coat)
+  bool black_sides = false;                 ///< the sides are blackened or framed (blackSides)
+  const TriMesh* solid = nullptr;           ///< for the preview (preview.png)
+  const Tracer* solid_tracer = nullptr;     ///< Embree's BVH of `solid`, when the caller has one
+  const Scene* scene = nullptr;             ///< for the set-up sheet (setup.svg)
+  const SolidStats* solid_stats = nullptr;  ///< the solid's merge size and re-cut triangles
+  const StepRecord* step = nullptr;         ///< object.step, written or not
+  const MillingStudy* milling = nullptr;    ///< which ball-end tool cuts it
 };
 
 /// report.json.

@@ -80,12 +80,19 @@ TEST_F(DefaultDesign, MillingStudyNamesTheLargestToolWithinToleranceAndWritesIts
   const auto& rows = st["rows"];
   ASSERT_FALSE(rows.empty());
   const double limit = st["largest_radius_mm"].get<double>();
+  double deciding_radius = -1;  // the smallest tool past the tolerance, traced again finer
+  for (const auto& row : rows)
+    if (deciding_radius < 0 && !row["within_tolerance"].get<bool>())
+      deciding_radius = row["radius_mm"].get<double>();
   double previous = 0;
   for (const auto& row : rows) {
     const double r = row["radius_mm"].get<double>();
     EXPECT_GT(r, previous) << "rows in radius order";
     previous = r;
     EXPECT_EQ(row["within_tolerance"].get<bool>(), r <= limit && limit > 0) << r;
+    const bool deciding = r == deciding_radius;
+    EXPECT_EQ(row["sub_facets"].get<int>(), deciding ? 16 : 8) << r;
+    EXPECT_EQ(row["coarse_increase"].is_number(), deciding) << r;
   }
   const MeshCheck c = checkMesh(readMesh(dir_->file("out/object_milled.stl")));
   EXPECT_TRUE(c.validSolid()) << c.problem();

@@ -395,6 +395,26 @@ TEST(Solid, MergedHeightsTiltFacetsByTheMergeFractionAtMost) {
   }
 }
 
+// Two flat cells side by side, 0.6 of the merge size apart in height: they meet at their mean
+// height, with no wall between them (the lower one would tilt the upper facet twice as much).
+TEST(Solid, MergedHeightsMeetAtTheirMean) {
+  FacetField f = field(2, 1, 2, 1);
+  SolidOptions o;
+  o.merge_fraction = 1e-3;  // of the 1 mm cell side
+  f.z0 = {5.0, 5.0 + 0.6e-3};
+  const TriMesh m = buildSolid(f, o);
+  ASSERT_TRUE(checkMesh(m).validSolid());
+  // The front's vertices on the shared side x = 0: one height per end, the mean.
+  size_t on_side = 0;
+  for (const Vec3& v : m.vertices)
+    if (std::abs(v.x) < 1e-9 && v.z > 1) {
+      EXPECT_NEAR(v.z, 5.0 + 0.3e-3, 1e-12);
+      ++on_side;
+    }
+  EXPECT_EQ(on_side, 2u);
+  for (size_t t = 0; t < m.triangles.size(); ++t) EXPECT_NE(m.faces[t], Face::Wall);
+}
+
 TEST(Solid, Grid512x512) {
   FacetField f = field(512, 512, 100, 100);
   Rng rng(512);
