@@ -1,7 +1,6 @@
 #include "geometry/heights.h"
 
-#include <Eigen/Sparse>
-#include <Eigen/SparseCholesky>
+#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 
@@ -10,41 +9,60 @@
 
 namespace caustica {
 
+namespace {
+
+/// The orthonormal eigenvectors (columns, DCT-II) of the Laplacian of a path of n nodes, and
+/// their eigenvalues 4 sin^2(pi k / 2n).
+Eigen::MatrixXd pathEigenbasis(int n, Eigen::VectorXd& eigenvalues) {
+  Eigen::MatrixXd q(n, n);
+  eigenvalues.resize(n);
+  for (int k = 0; k < n; ++k) {
+    const double scale = std::sqrt((k == 0 ? 1.0 : 2.0) / n);
+    for (int i = 0; i < n; ++i) q(i, k) = scale * std::cos(M_PI * k * (i + 0.5) / n);
+    const double s = std::sin(M_PI * k / (2.0 * n));
+    eigenvalues[k] = 4 * s * s;
+  }
+  return q;
+}
+
+}  // namespace
+
 void integrateHeights(FacetField& f, double z_mean, double min_thickness) {
-  const int n = int(f.cells());
-  std::vector<Eigen::Triplet<double>> trip;
-  Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
-  // One equation per interior edge: z0_p - z0_q = g, weight w (the edge's length).
-  auto edge = [&](int p, int q, double g, double w) {
-    trip.emplace_back(p, p, w);
-    trip.emplace_back(q, q, w);
-    trip.emplace_back(p, q, -w);
-    trip.emplace_back(q, p, -w);
-    rhs[p] += w * g;
-    rhs[q] -= w * g;
-  };
+  // Least squares over every interior edge: x-edges (weight dy, the edge's length) ask
+  // z(i) - z(i+1) = g, y-edges (weight dx) likewise along y. The normal equations are
+  // (dy Lx (x) I + dx I (x) Ly + reg I) z = rhs with Lx, Ly the Laplacians of a path of nx
+  // and ny cells: both are diagonal in the cosine basis, so the solve is two transforms.
+  const int nx = f.nx, ny = f.ny;
   const double dx = f.dx(), dy = f.dy();
-  for (int j = 0; j < f.ny; ++j)
-    for (int i = 0; i < f.nx; ++i) {
-      const int c = j * f.nx + i;
-      if (i + 1 < f.nx) edge(c, c + 1, -(f.a[c] + f.a[c + 1]) * dx / 2, dy);
-      if (j + 1 < f.ny) edge(c, c + f.nx, -(f.b[c] + f.b[c + f.nx]) * dy / 2, dx);
+  using Grid = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  Grid rhs = Grid::Zero(ny, nx);  // row j, column i: cell j * nx + i
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const size_t c = size_t(j) * nx + i;
+      if (i + 1 < nx) {
+        const double g = -(f.a[c] + f.a[c + 1]) * dx / 2;
+        rhs(j, i) += dy * g;
+        rhs(j, i + 1) -= dy * g;
+      }
+      if (j + 1 < ny) {
+        const double g = -(f.b[c] + f.b[c + nx]) * dy / 2;
+        rhs(j, i) += dx * g;
+        rhs(j + 1, i) -= dx * g;
+      }
     }
   // The Laplacian is singular (heights are defined up to a constant): a tiny pull towards the
   // mean fixes the constant without bending the solution.
   const double reg = 1e-9 * std::max(dx, dy);
-  for (int c = 0; c < n; ++c) {
-    trip.emplace_back(c, c, reg);
-    rhs[c] += reg * z_mean;
-  }
-  Eigen::SparseMatrix<double> A(n, n);
-  A.setFromTriplets(trip.begin(), trip.end());
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> solver(A);
-  CAUSTICA_CHECK(solver.info() == Eigen::Success, "height integration: factorisation failed");
-  Eigen::VectorXd z = solver.solve(rhs);
-  CAUSTICA_CHECK(solver.info() == Eigen::Success, "height integration: solve failed");
+  rhs.array() += reg * z_mean;
+  Eigen::VectorXd lx, ly;
+  const Eigen::MatrixXd qx = pathEigenbasis(nx, lx), qy = pathEigenbasis(ny, ly);
+  Grid t = qy.transpose() * rhs * qx;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) t(j, i) /= dy * lx[i] + dx * ly[j] + reg;
+  const Grid z = qy * t * qx.transpose();
   const double shift = z_mean - z.mean();
-  for (int c = 0; c < n; ++c) f.z0[c] = z[c] + shift;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) f.z0[size_t(j) * nx + i] = z(j, i) + shift;
   const double low = f.minCornerZ();
   if (low < min_thickness)
     for (double& h : f.z0) h += min_thickness - low;

@@ -19,7 +19,8 @@ struct HeightOptions {
 /// Least-squares heights for the facets' current slopes: for every interior edge the two
 /// planes' mean mismatch along the edge is driven to zero (weighted by the edge's length), the
 /// mean height kept at `z_mean`, then everything raised if a corner would dip under
-/// min_thickness. Solved with Eigen's sparse Cholesky (SimplicialLDLT).
+/// min_thickness. Solved exactly in the grid Laplacian's cosine eigenbasis (two dense
+/// transforms a side, O(n^1.5) for n cells; the sparse Cholesky it replaces took 179 ms at 256²).
 void integrateHeights(FacetField& facets, double z_mean, double min_thickness);
 
 /// Integrates heights and re-aims every facet so that its beam still lands where the solver

@@ -11,6 +11,7 @@
 #include "export/export.h"
 #include "export/step.h"
 #include "geometry/facets.h"
+#include "geometry/heights.h"
 #include "geometry/planar_regions.h"
 #include "geometry/retriangulate.h"
 #include "geometry/solid.h"
@@ -109,6 +110,17 @@ BENCHMARK(BM_LbfgsSolve)
     ->Args({128, 2})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// The facet heights: the least-squares integration of the slopes (one sparse factorisation,
+// then a solve per pass).
+void BM_IntegrateHeights(benchmark::State& state) {
+  FacetField f = randomField(int(state.range(0)));
+  for (auto _ : state) {
+    integrateHeights(f, 6.0, 2.0);
+    benchmark::DoNotOptimize(f.z0.data());
+  }
+}
+BENCHMARK(BM_IntegrateHeights)->Arg(256)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_BuildSolid(benchmark::State& state) {
   const FacetField f = randomField(int(state.range(0)));

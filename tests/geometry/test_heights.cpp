@@ -2,7 +2,10 @@
 // slopes that come from a real surface.
 #include <gtest/gtest.h>
 
+#include <Eigen/Sparse>
+#include <Eigen/SparseCholesky>
 #include <cmath>
+#include <vector>
 
 #include "core/rng.h"
 #include "geometry/heights.h"
@@ -38,6 +41,61 @@ TEST(Heights, IntegrationShrinksWallsOnRandomFieldsAndKeepsMinThickness) {
     EXPECT_LT(si.wall_area, se.wall_area) << "seed " << seed;
     EXPECT_GE(integrated.minCornerZ(), min_t - 1e-9) << "seed " << seed;
     EXPECT_TRUE(checkMesh(m).validSolid()) << "seed " << seed;
+  }
+}
+
+// The cosine-basis solve against the least-squares problem it solves, assembled as a sparse
+// matrix and factorised by Eigen's LDLT: the same heights on random fields, rectangular grids
+// and cells, one row or column included.
+TEST(Heights, IntegrationMatchesASparseLeastSquaresSolve) {
+  for (uint64_t seed = 1; seed <= 30; ++seed) {
+    Rng rng(seed);
+    FacetField f;
+    f.nx = 1 + int(rng.below(40));
+    f.ny = 1 + int(rng.below(40));
+    f.width = 5 + 50 * rng.uniform();
+    f.height = 5 + 50 * rng.uniform();
+    for (size_t c = 0; c < size_t(f.nx) * f.ny; ++c) {
+      f.z0.push_back(0);
+      f.a.push_back(0.6 * rng.uniform() - 0.3);
+      f.b.push_back(0.6 * rng.uniform() - 0.3);
+    }
+    const int n = int(f.cells());
+    const double dx = f.dx(), dy = f.dy();
+    std::vector<Eigen::Triplet<double>> trip;
+    Eigen::VectorXd rhs = Eigen::VectorXd::Zero(n);
+    auto edge = [&](int p, int q, double g, double w) {
+      trip.emplace_back(p, p, w);
+      trip.emplace_back(q, q, w);
+      trip.emplace_back(p, q, -w);
+      trip.emplace_back(q, p, -w);
+      rhs[p] += w * g;
+      rhs[q] -= w * g;
+    };
+    for (int j = 0; j < f.ny; ++j)
+      for (int i = 0; i < f.nx; ++i) {
+        const int c = j * f.nx + i;
+        if (i + 1 < f.nx) edge(c, c + 1, -(f.a[c] + f.a[c + 1]) * dx / 2, dy);
+        if (j + 1 < f.ny) edge(c, c + f.nx, -(f.b[c] + f.b[c + f.nx]) * dy / 2, dx);
+      }
+    // The same tiny pull towards the mean height as integrateHeights (it fixes the constant).
+    const double reg = 1e-9 * std::max(dx, dy);
+    for (int c = 0; c < n; ++c) {
+      trip.emplace_back(c, c, reg);
+      rhs[c] += reg * 5.0;
+    }
+    Eigen::SparseMatrix<double> A(n, n);
+    A.setFromTriplets(trip.begin(), trip.end());
+    const Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(A);
+    ASSERT_EQ(ldlt.info(), Eigen::Success);
+    Eigen::VectorXd want = ldlt.solve(rhs);
+    want.array() += 5.0 - want.mean();
+    integrateHeights(f, 5.0, -1e300);  // no lift: the least-squares heights themselves
+    double scale = 0;
+    for (int c = 0; c < n; ++c) scale = std::max(scale, std::abs(want[c] - 5.0));
+    for (int c = 0; c < n; ++c)
+      ASSERT_NEAR(f.z0[c], want[c], 1e-9 * (1 + scale))
+          << "seed " << seed << ", " << f.nx << " x " << f.ny << " cells, cell " << c;
   }
 }
 
