@@ -11,6 +11,7 @@
 #include <CGAL/Polygon_mesh_processing/shape_predicates.h>
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/boost/graph/helpers.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
@@ -56,7 +57,7 @@ bool certainlyPolygonMesh(const std::vector<std::array<size_t, 3>>& polygons, si
     if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return false;
     for (int e = 0; e < 3; ++e) directed.push_back({t[e], t[(e + 1) % 3]});
   }
-  std::sort(directed.begin(), directed.end());
+  tbb::parallel_sort(directed.begin(), directed.end());
   if (std::adjacent_find(directed.begin(), directed.end()) != directed.end()) return false;
   // Corners grouped by vertex (counting sort); each corner's link edge runs from the next
   // vertex of its triangle to the previous one.
@@ -159,7 +160,7 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
   edges.reserve(3 * polygons.size());
   for (const auto& t : polygons)
     for (int e = 0; e < 3; ++e) edges.push_back(std::minmax(t[e], t[(e + 1) % 3]));
-  std::sort(edges.begin(), edges.end());
+  tbb::parallel_sort(edges.begin(), edges.end());
   for (size_t i = 0; i < edges.size();) {
     size_t j = i + 1;
     while (j < edges.size() && edges[j] == edges[i]) ++j;
