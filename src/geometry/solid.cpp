@@ -520,8 +520,9 @@ MeshCheck timedCheck(const TriMesh& solid) {
   return c;
 }
 
-}  // namespace
-
+/// The solid as written: rounded to float32, welded, and its planar regions re-cut by CGAL's
+/// constrained Delaunay triangulation; the builder's own triangles where the re-cut one fails
+/// CGAL's check. Empty (no triangles) when neither passes; `check` is the last check's.
 TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
   auto t0 = std::chrono::steady_clock::now();
   auto lap = [&t0](double* into) {
@@ -553,6 +554,8 @@ TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
   }
   return recut;
 }
+
+}  // namespace
 
 double mergeFractionFor(double pixel_mm, double distance_mm, bool mirror, double pixels) {
   const double deflection = mirror ? 2.0 : 1.0;  // beam angle per facet tilt, rad / rad

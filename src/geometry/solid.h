@@ -59,12 +59,6 @@ struct SolidStats {
 TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,
                       MeshCheck& check, const SolidOptions& opts = {});
 
-/// The solid as written, from a built one (buildSolid): rounded to float32, welded, and its
-/// planar regions re-cut by CGAL's constrained Delaunay triangulation; the builder's own
-/// triangles where the re-cut one fails CGAL's check. Empty (no triangles) when neither
-/// passes; `check` is the last check's. outlinedSolid's last step, for a rectangle.
-TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check);
-
 /// The merge size for a scene's receivers: heights merged within it tilt a facet so little
 /// that its beam moves by at most `pixels` (0.15) of the finest pattern's pixel on the farthest
 /// receiver (a deflection of about the tilt for refraction, twice it for a mirror), and never

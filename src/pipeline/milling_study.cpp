@@ -79,9 +79,10 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
   // One tool on sub x sub sub-facets a cell: its cut surface, traced as built (rounded and
   // welded, as written); only the solid written is re-cut and checked by CGAL, below (the same
   // shape: the re-cut moves no vertex).
-  auto evaluate = [&](double radius, int sub, TriMesh& solid) {
+  auto evaluate = [&](double radius, int sub, FacetField& milled) {
     double changed = 0;
-    solid = buildSolid(millFacets(f, radius, sub, samplesFor(radius, sub), &changed));
+    milled = millFacets(f, radius, sub, samplesFor(radius, sub), &changed);
+    TriMesh solid = buildSolid(milled);
     roundToFloat(solid);
     weldExact(solid);
     const StageResult s =
@@ -102,7 +103,7 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
     return row;
   };
   std::vector<std::optional<MillingRow>> rows(radii.size());
-  std::vector<TriMesh> milled(radii.size());
+  std::vector<FacetField> milled(radii.size());
   auto within = [&](size_t i) {
     if (!rows[i]) rows[i] = evaluate(radii[i], kSub, milled[i]);
     return rows[i]->within_tolerance;
@@ -125,12 +126,15 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
     if (lo != hi) first_out = hi;
   }
   // A plane per sub-facet overstates the fillets the ball leaves, so the error falls as the
-  // sub-facets shrink (docs/fabrication.md). The deciding tool, the smallest past the
-  // tolerance, is traced again on sub-facets half as wide: its row then counts, and where it
-  // passes there, it is the answer.
+  // sub-facets shrink (docs/fabrication.md): by 4x from sub-facets 1.6 radii wide to 0.8, by
+  // a tenth more to 0.4. The deciding tool, the smallest past the tolerance, is traced again
+  // on sub-facets half as wide where they are wider than 0.4 of its radius: its row then
+  // counts, and where it passes there, it is the answer. (A large tool cuts much of the front,
+  // and its finer solid is the costliest of the study: a poor design's 1 mm ball took 77 s.)
   std::optional<MillingRow> refined;
-  if (first_out < radii.size() && fits(radii[first_out], 2 * kSub)) {
-    TriMesh finer;  // three times the triangles: traced, not kept
+  if (first_out < radii.size() && cell / kSub > 0.4 * radii[first_out] &&
+      fits(radii[first_out], 2 * kSub)) {
+    FacetField finer;  // three times the triangles: traced, not kept
     refined = evaluate(radii[first_out], 2 * kSub, finer);
     refined->coarse_increase = rows[first_out]->increase;
   }
@@ -139,7 +143,10 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
   // The solid written, on kSub x kSub sub-facets a cell: the answer's tool, or the smallest
   // tool's when none passes.
   if (refined && refined->within_tolerance) best = first_out;
-  TriMesh& kept = milled[best];
+  const FacetField& kept = milled[best];
+  ObjectSpec fine = r.scene.object;
+  fine.nx = kept.nx;
+  fine.ny = kept.ny;
   st.limit.tolerance = st.tolerance;
   st.limit.smallest_tried_mm = radii[0];
   st.limit.error_increase = st.rows.front().increase;
@@ -150,10 +157,7 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
     }
   st.stl = "object_milled.stl";
   MeshCheck check;
-  const TriMesh written = finishSolid(std::move(kept), nullptr, check);
-  if (written.triangles.empty())
-    throw InternalError("the milled solid failed its CGAL check (" + check.problem() + ")");
-  writeStl(r.out_dir + "/" + st.stl, written, false);
+  writeStl(r.out_dir + "/" + st.stl, outlinedSolid(kept, fine, nullptr, check), false);
   st.plot = "milling.svg";
   const std::string svg = plotSvg(st);
   writeFileAtomically(r.out_dir + "/" + st.plot, [&](std::ostream& o) { o << svg; });

@@ -80,7 +80,7 @@ TEST_F(DefaultDesign, MillingStudyNamesTheLargestToolWithinToleranceAndWritesIts
   const auto& rows = st["rows"];
   ASSERT_FALSE(rows.empty());
   const double limit = st["largest_radius_mm"].get<double>();
-  double deciding_radius = -1;  // the smallest tool past the tolerance, traced again finer
+  double deciding_radius = -1;  // the smallest tool past the tolerance
   for (const auto& row : rows)
     if (deciding_radius < 0 && !row["within_tolerance"].get<bool>())
       deciding_radius = row["radius_mm"].get<double>();
@@ -90,7 +90,9 @@ TEST_F(DefaultDesign, MillingStudyNamesTheLargestToolWithinToleranceAndWritesIts
     EXPECT_GT(r, previous) << "rows in radius order";
     previous = r;
     EXPECT_EQ(row["within_tolerance"].get<bool>(), r <= limit && limit > 0) << r;
-    const bool deciding = r == deciding_radius;
+    // Traced again finer where its sub-facets (an eighth of the 40 / 24 mm cell) are wider
+    // than 0.4 of its radius.
+    const bool deciding = r == deciding_radius && 40.0 / 24 / 8 > 0.4 * r;
     EXPECT_EQ(row["sub_facets"].get<int>(), deciding ? 16 : 8) << r;
     EXPECT_EQ(row["coarse_increase"].is_number(), deciding) << r;
   }
