@@ -557,8 +557,7 @@ TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
 
 }  // namespace
 
-double mergeFractionFor(double pixel_mm, double distance_mm, bool mirror, double pixels) {
-  const double deflection = mirror ? 2.0 : 1.0;  // beam angle per facet tilt, rad / rad
+double mergeFractionFor(double pixel_mm, double distance_mm, double deflection, double pixels) {
   const double fraction = pixels * pixel_mm / (deflection * distance_mm);
   return std::clamp(fraction, 0.0, SolidOptions{}.merge_fraction);
 }

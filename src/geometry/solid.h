@@ -60,13 +60,15 @@ TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStat
                       MeshCheck& check, const SolidOptions& opts = {});
 
 /// The merge size for a scene's receivers: heights merged within it tilt a facet so little
-/// that its beam moves by at most `pixels` (0.15) of the finest pattern's pixel on the farthest
-/// receiver (a deflection of about the tilt for refraction, twice it for a mirror), and never
-/// more than the default fraction. `pixel_mm` and `distance_mm`: the finest pattern pixel and
-/// the farthest receiver's distance from the front. 0.15 keeps every converged rel_l2 measured
-/// within its noise floor (docs/fabrication.md, "Triangles"); 0.05, the first choice, left
-/// the smallest angle three times smaller.
-double mergeFractionFor(double pixel_mm, double distance_mm, bool mirror, double pixels = 0.15);
+/// that its beam moves by at most `pixels` (0.075) of the finest pattern pixel on the farthest
+/// receiver, and never more than the default fraction. `pixel_mm` and `distance_mm`: the
+/// finest pattern pixel and the farthest receiver's distance from the front; `deflection`: the
+/// beam's turn per facet tilt (rad / rad), ior - 1 for refraction, 2 for a mirror. 0.075 keeps
+/// every converged rel_l2 measured within its noise floor (docs/fabrication.md, "Planar
+/// regions"); the first choice, 0.05 px against a deflection of 1 (twice the true one for
+/// refraction), left the smallest angle three times smaller.
+double mergeFractionFor(double pixel_mm, double distance_mm, double deflection,
+                        double pixels = 0.075);
 
 TriMesh buildSolid(const FacetField& facets, const SolidOptions& opts = {},
                    SolidStats* stats = nullptr);

@@ -59,7 +59,8 @@ SolidOptions solidOptionsFor(const Scene& scene, const std::vector<Target>& targ
   }
   SolidOptions o;
   if (distance > 0 && std::isfinite(pixel))
-    o.merge_fraction = mergeFractionFor(pixel, distance, scene.object.surface == Surface::Mirror);
+    o.merge_fraction = mergeFractionFor(
+        pixel, distance, scene.object.surface == Surface::Mirror ? 2.0 : scene.object.ior - 1.0);
   return o;
 }
 
