@@ -11,10 +11,12 @@
 #include <CGAL/Polygon_mesh_processing/shape_predicates.h>
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/boost/graph/helpers.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <iterator>
 #include <map>
 #include <sstream>
@@ -99,6 +101,70 @@ bool certainlyPolygonMesh(const std::vector<std::array<size_t, 3>>& polygons, si
     if (reached != k) return false;
   }
   return true;
+}
+
+/// CGAL's self-intersection test run tile by tile. The faces are binned into tiles of the
+/// mesh's bounding box by their own boxes (a face goes to every tile its box reaches), and each
+/// tile is handed to PMP::self_intersections on its own, the tiles in parallel. Two faces
+/// whose boxes overlap share the tile that holds the lowest corner of the overlap, so every
+/// pair that CGAL's box test would meet on the whole mesh is met there and judged by CGAL's own
+/// exact test; each pair is counted in that tile only, so the pairs are exactly those of one
+/// call on the whole mesh. A tile's faces lie close together in memory, where the one call
+/// shuffles its boxes to balance its tasks, and the back face's long fan triangles share a
+/// tile with the sides only. Self-intersections of the single star's solid at 256² (573k
+/// triangles): 2.7-3.0 s -> 1.4-1.5 s; BM_CgalCheck's whole check of a random 256² solid:
+/// 13.2 -> 3.5 s.
+/// Returns the pairs found, at most `cap`; `capped` says when counting stopped there.
+size_t tiledSelfIntersections(const SurfaceMesh& sm, size_t tile_faces, size_t cap, bool* capped) {
+  using Face = SurfaceMesh::Face_index;
+  const size_t n = sm.number_of_faces();
+  std::vector<CGAL::Bbox_3> box(n);
+  tbb::parallel_for(size_t(0), n, [&](size_t i) {
+    CGAL::Bbox_3 b;
+    for (auto v : CGAL::vertices_around_face(sm.halfedge(Face(SurfaceMesh::size_type(i))), sm))
+      b += sm.point(v).bbox();
+    box[i] = b;
+  });
+  CGAL::Bbox_3 all;
+  for (const CGAL::Bbox_3& b : box) all += b;
+  // About `tile_faces` to a tile in plan, two tiles in height.
+  const int side = std::clamp(int(std::lround(std::sqrt(double(n) / double(tile_faces)))), 1, 256);
+  const std::array<int, 3> count = {side, side, 2};
+  std::array<double, 3> width;
+  for (int d = 0; d < 3; ++d) width[d] = std::max(all.max(d) - all.min(d), 1e-300) / count[d];
+  // Monotone in v, so a point inside a box falls in a tile of the box's range.
+  auto tile = [&](int d, double v) {
+    return std::clamp(int((v - all.min(d)) / width[d]), 0, count[d] - 1);
+  };
+  auto index = [&](int x, int y, int z) { return (size_t(z) * count[1] + y) * count[0] + x; };
+  std::vector<std::vector<Face>> faces(size_t(count[0]) * count[1] * count[2]);
+  for (size_t i = 0; i < n; ++i) {
+    const CGAL::Bbox_3& b = box[i];
+    for (int z = tile(2, b.zmin()); z <= tile(2, b.zmax()); ++z)
+      for (int y = tile(1, b.ymin()); y <= tile(1, b.ymax()); ++y)
+        for (int x = tile(0, b.xmin()); x <= tile(0, b.xmax()); ++x)
+          faces[index(x, y, z)].push_back(Face(SurfaceMesh::size_type(i)));
+  }
+  std::vector<std::vector<std::pair<Face, Face>>> found(faces.size());
+  std::vector<char> stopped(faces.size(), 0);  // a tile whose own count reached the cap
+  tbb::parallel_for(size_t(0), faces.size(), [&](size_t k) {
+    if (faces[k].size() < 2) return;
+    std::vector<std::pair<Face, Face>> pairs;
+    PMP::self_intersections<CGAL::Sequential_tag>(
+        faces[k], sm, std::back_inserter(pairs),
+        CGAL::parameters::maximum_number(static_cast<unsigned int>(cap)));
+    stopped[k] = pairs.size() >= cap;
+    for (const auto& [f, g] : pairs) {
+      const CGAL::Bbox_3 &a = box[f.idx()], &b = box[g.idx()];
+      auto low = [&](int d) { return tile(d, std::max(a.min(d), b.min(d))); };
+      if (index(low(0), low(1), low(2)) == k) found[k].push_back({f, g});
+    }
+  });
+  size_t total = 0;
+  for (const auto& f : found) total += f.size();
+  // A tile's own pairs are distinct real pairs too: when they reach the cap, so does the count.
+  *capped = total >= cap || std::find(stopped.begin(), stopped.end(), 1) != stopped.end();
+  return *capped ? cap : total;
 }
 
 std::vector<std::array<size_t, 3>> polygonsOf(const TriMesh& mesh) {
@@ -201,14 +267,19 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
   }
   if (r.degenerate_faces == 0) {
     // CGAL's self-intersection test needs non-degenerate faces.
-    size_t count = 0;
-    try {
-      PMP::self_intersections<CGAL::Parallel_if_available_tag>(
-          sm, CappedCounter{&count, opts.max_self_intersections});
-    } catch (const CappedCounter::Stop&) {
-      r.self_intersection_capped = true;
+    if (opts.tile_faces > 0) {
+      r.self_intersections = tiledSelfIntersections(
+          sm, opts.tile_faces, opts.max_self_intersections, &r.self_intersection_capped);
+    } else {
+      size_t count = 0;
+      try {
+        PMP::self_intersections<CGAL::Parallel_if_available_tag>(
+            sm, CappedCounter{&count, opts.max_self_intersections});
+      } catch (const CappedCounter::Stop&) {
+        r.self_intersection_capped = true;
+      }
+      r.self_intersections = count;
     }
-    r.self_intersections = count;
   }
   return r;
 }

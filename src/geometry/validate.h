@@ -41,6 +41,10 @@ struct MeshCheck {
 
 struct CheckOptions {
   size_t max_self_intersections = 1000;  ///< stop counting intersecting pairs after this many
+  /// Self-intersections tile by tile, about this many faces to a tile in plan: the same pairs
+  /// as one call of CGAL's test on the whole mesh, in half the time or less (16000 was the
+  /// fastest on the 256² single-pattern solid). 0: that one call, CGAL's parallel variant.
+  size_t tile_faces = 16000;
 };
 
 /// Checks `mesh` with CGAL (exact predicates, Epick kernel).

@@ -130,14 +130,24 @@ void BM_BuildSolid(benchmark::State& state) {
 }
 BENCHMARK(BM_BuildSolid)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// CGAL's whole check; the second argument 0: its self-intersection test as one call on the
+// whole mesh, 1: tile by tile (CheckOptions::tile_faces, the default).
 void BM_CgalCheck(benchmark::State& state) {
   TriMesh m = buildSolid(randomField(int(state.range(0))), {}, nullptr);
   roundToFloat(m);
   weldExact(m);
-  for (auto _ : state) benchmark::DoNotOptimize(checkMesh(m));
+  CheckOptions opts;
+  if (state.range(1) == 0) opts.tile_faces = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(checkMesh(m, opts));
   state.counters["triangles"] = double(m.triangles.size());
 }
-BENCHMARK(BM_CgalCheck)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_CgalCheck)
+    ->Args({128, 0})
+    ->Args({128, 1})
+    ->Args({256, 0})
+    ->Args({256, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 /// A random field's solid as the design writes it (rounded, welded, regions re-cut).
 TriMesh writtenSolid(int cells) {

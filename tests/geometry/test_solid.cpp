@@ -501,5 +501,47 @@ TEST(Validate, FastPolygonMeshTestAgreesWithCgal) {
   EXPECT_EQ(fast_yes, cgal_yes);
 }
 
+// The self-intersection test tile by tile finds the same pairs as CGAL's one call on the whole
+// mesh: random solids with random vertices moved (up to a cell, so that faces cross), checked
+// with tiles of 40 to 400 faces (so a face reaches several tiles), and with a cap of 5.
+TEST(Validate, TiledSelfIntersectionsAgreeWithOneCall) {
+  int intersecting = 0, capped = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    Rng r(uint64_t(trial), 93);
+    const int nx = 2 + int(r.below(12)), ny = 2 + int(r.below(12));
+    FacetField f = field(nx, ny, 2.0 * nx, 2.0 * ny);
+    for (size_t c = 0; c < f.cells(); ++c) {
+      f.z0[c] = 2 + r.uniform();
+      f.a[c] = 0.3 * (2 * r.uniform() - 1);
+      f.b[c] = 0.3 * (2 * r.uniform() - 1);
+    }
+    TriMesh m = buildSolid(f);
+    const int moved = int(r.below(4));
+    for (int k = 0; k < moved; ++k) {
+      Vec3& v = m.vertices[r.below(uint32_t(m.vertices.size()))];
+      v = {v.x + 2 * (2 * r.uniform() - 1), v.y + 2 * (2 * r.uniform() - 1),
+           v.z + 2 * (2 * r.uniform() - 1)};
+    }
+    CheckOptions whole, tiled, whole5, tiled5;
+    whole.tile_faces = whole5.tile_faces = 0;
+    tiled.tile_faces = tiled5.tile_faces = 40 + r.below(360);
+    whole.max_self_intersections = tiled.max_self_intersections = 1u << 30;
+    whole5.max_self_intersections = tiled5.max_self_intersections = 5;
+    const MeshCheck a = checkMesh(m, whole), b = checkMesh(m, tiled);
+    const std::string what = "trial " + std::to_string(trial);
+    ASSERT_EQ(a.degenerate_faces, b.degenerate_faces) << what;
+    EXPECT_EQ(a.self_intersections, b.self_intersections) << what;
+    EXPECT_FALSE(a.self_intersection_capped || b.self_intersection_capped) << what;
+    const MeshCheck a5 = checkMesh(m, whole5), b5 = checkMesh(m, tiled5);
+    EXPECT_EQ(a5.self_intersection_capped, b5.self_intersection_capped) << what;
+    EXPECT_EQ(a5.self_intersections, b5.self_intersections) << what;
+    intersecting += a.self_intersections > 0;
+    capped += a5.self_intersection_capped;
+  }
+  // The moved vertices do make solids that cross themselves, some many times.
+  EXPECT_GT(intersecting, 15);
+  EXPECT_GT(capped, 5);
+}
+
 }  // namespace
 }  // namespace caustica
