@@ -137,7 +137,8 @@ size_t tiledSelfIntersections(const SurfaceMesh& sm, size_t tile_faces, size_t c
     return std::clamp(int((v - all.min(d)) / width[d]), 0, count[d] - 1);
   };
   auto index = [&](int x, int y, int z) { return (size_t(z) * count[1] + y) * count[0] + x; };
-  std::vector<std::vector<Face>> faces(size_t(count[0]) * count[1] * count[2]);
+  const size_t tiles = size_t(count[0]) * size_t(count[1]) * size_t(count[2]);
+  std::vector<std::vector<Face>> faces(tiles);
   for (size_t i = 0; i < n; ++i) {
     const CGAL::Bbox_3& b = box[i];
     for (int z = tile(2, b.zmin()); z <= tile(2, b.zmax()); ++z)
