@@ -509,7 +509,32 @@ double dot(const double* a, const double* b, size_t n) {
   return (s0 + s1) + (s2 + s3);
 }
 
-/// Limited-memory BFGS with a backtracking (Armijo) line search; returns the final loss.
+/// The solver's long vectors in fixed chunks, each on its own task: fn(first, last) per chunk.
+constexpr size_t kVectorChunk = 16384;
+template <class Fn>
+void forChunks(size_t n, const Fn& fn) {
+  const size_t chunks = (n + kVectorChunk - 1) / kVectorChunk;
+  if (chunks <= 1) return fn(size_t(0), n);
+  tbb::parallel_for(size_t(0), chunks,
+                    [&](size_t c) { fn(c * kVectorChunk, std::min(n, (c + 1) * kVectorChunk)); });
+}
+
+/// dot() of two long vectors: each fixed chunk summed on its own task, the chunks added in
+/// order, so the sum is the same on any thread count.
+double chunkedDot(const std::vector<double>& a, const std::vector<double>& b) {
+  const size_t n = a.size(), chunks = (n + kVectorChunk - 1) / kVectorChunk;
+  std::vector<double> part(std::max<size_t>(chunks, 1), 0.0);
+  forChunks(n, [&](size_t first, size_t last) {
+    part[first / kVectorChunk] = dot(a.data() + first, b.data() + first, last - first);
+  });
+  double sum = 0;
+  for (double v : part) sum += v;
+  return sum;
+}
+
+/// Limited-memory BFGS with a backtracking (Armijo) line search; returns the final loss. The
+/// two-loop recursion's dot products and updates run on fixed chunks in parallel (on one
+/// thread they were a third of the single star's solve time at 256²).
 double minimise(Problem& p, std::vector<double>& x, int iterations, int history, int& evaluations) {
   const size_t n = x.size();
   std::vector<double> g, g_new, d(n), x_new(n);
@@ -517,16 +542,22 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
   ++evaluations;
   std::deque<std::vector<double>> S, Y;
   std::deque<double> rho;
-  auto dotp = [n](const std::vector<double>& a, const std::vector<double>& b) {
-    return dot(a.data(), b.data(), n);
+  auto dotp = [](const std::vector<double>& a, const std::vector<double>& b) {
+    return chunkedDot(a, b);
   };
   for (int it = 0; it < iterations; ++it) {
     // Two-loop recursion: d = -H g.
-    for (size_t i = 0; i < n; ++i) d[i] = -g[i];
+    forChunks(n, [&](size_t first, size_t last) {
+      for (size_t i = first; i < last; ++i) d[i] = -g[i];
+    });
     std::vector<double> alpha(S.size());
     for (size_t m = S.size(); m-- > 0;) {
       alpha[m] = rho[m] * dotp(S[m], d);
-      for (size_t i = 0; i < n; ++i) d[i] -= alpha[m] * Y[m][i];
+      const double am = alpha[m];
+      const std::vector<double>& ym = Y[m];
+      forChunks(n, [&](size_t first, size_t last) {
+        for (size_t i = first; i < last; ++i) d[i] -= am * ym[i];
+      });
     }
     double gamma = 1.0;
     if (!S.empty())
@@ -536,10 +567,15 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
       for (double v : g) gmax = std::max(gmax, std::abs(v));
       gamma = gmax > 0 ? 0.5 / gmax : 1.0;  // first step moves a variable by at most 0.5
     }
-    for (size_t i = 0; i < n; ++i) d[i] *= gamma;
+    forChunks(n, [&](size_t first, size_t last) {
+      for (size_t i = first; i < last; ++i) d[i] *= gamma;
+    });
     for (size_t m = 0; m < S.size(); ++m) {
-      const double beta = rho[m] * dotp(Y[m], d);
-      for (size_t i = 0; i < n; ++i) d[i] += S[m][i] * (alpha[m] - beta);
+      const double am = alpha[m] - rho[m] * dotp(Y[m], d);
+      const std::vector<double>& sm = S[m];
+      forChunks(n, [&](size_t first, size_t last) {
+        for (size_t i = first; i < last; ++i) d[i] += sm[i] * am;
+      });
     }
     double slope = dotp(g, d);
     if (!(slope < 0)) {  // not a descent direction: restart from steepest descent
@@ -555,7 +591,9 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
     double step = 1.0, f_new = f;
     bool accepted = false;
     for (int ls = 0; ls < 30; ++ls) {
-      for (size_t i = 0; i < n; ++i) x_new[i] = x[i] + step * d[i];
+      forChunks(n, [&](size_t first, size_t last) {
+        for (size_t i = first; i < last; ++i) x_new[i] = x[i] + step * d[i];
+      });
       f_new = p.evaluate(x_new, g_new);
       ++evaluations;
       if (f_new <= f + 1e-4 * step * slope) {
@@ -566,10 +604,12 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
     }
     if (!accepted) break;
     std::vector<double> s(n), y(n);
-    for (size_t i = 0; i < n; ++i) {
-      s[i] = x_new[i] - x[i];
-      y[i] = g_new[i] - g[i];
-    }
+    forChunks(n, [&](size_t first, size_t last) {
+      for (size_t i = first; i < last; ++i) {
+        s[i] = x_new[i] - x[i];
+        y[i] = g_new[i] - g[i];
+      }
+    });
     const double sy = dotp(s, y);
     if (sy > 1e-300) {
       S.push_back(std::move(s));
