@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <limits>
+#include <sstream>
 
 #include "core/atomic_file.h"
 #include "core/error.h"
@@ -381,23 +382,43 @@ TriMesh closedSolid(const FacetField& facets, const DesignRecord& r, SolidStats&
   return outlinedSolid(facets, r.scene.object, &stats, check, solidOptionsFor(r.scene, r.targets));
 }
 
-/// The closed solid, checked by CGAL before anything is written, traced lit from outside.
-void closeAndTrace(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
+/// The closed solid, checked by CGAL before anything is written.
+void closeSolid(DesignRecord& r, std::ostream& log) {
   const auto t0 = Clock::now();
   log << "[closed] building walls, checking with CGAL\n";
   r.solid = closedSolid(r.facets, r, r.solid_stats, r.check);
   log << "        " << r.solid.triangles.size() << " triangles, built and checked in " << since(t0)
       << " s\n";
+}
+
+/// The facets' trace and the closed solid's build and check at once: the walls and the
+/// welding run on one thread, and the trace keeps the other core busy. Each writes its own log,
+/// the facets' first, as when one ran after the other. The profile keeps adding up to the
+/// whole: the solid's steps as they ran, the facets trace as what it added to them.
+void traceFacetsAndCloseSolid(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
+  const auto t0 = Clock::now();
+  std::ostringstream facets_log, solid_log;
+  tbb::parallel_invoke([&] { traceFacetSheet(r, opts, facets_log); },
+                       [&] { closeSolid(r, solid_log); });
+  log << facets_log.str() << solid_log.str();
   const SolidStats& st = r.solid_stats;
+  const double solid = st.build_seconds + st.recut_seconds + st.check_seconds;
+  r.profile.push_back({"facets trace (beside the solid's build: the time it added)",
+                       std::max(0.0, since(t0) - solid)});
   r.profile.push_back({"solid: walls, rounding, welding", st.build_seconds});
   r.profile.push_back({"solid: planar regions re-cut", st.recut_seconds});
   r.profile.push_back({"solid: CGAL check", st.check_seconds});
-  const auto t_trace = Clock::now();
+}
+
+/// The closed solid traced lit from outside; its stage's seconds include the solid's build.
+void traceClosed(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
+  const auto t0 = Clock::now();
   r.solid_tracer = std::make_shared<const Tracer>(r.solid);
   StageResult s = convergedStage("closed", *r.solid_tracer, r.scene, r.targets,
                                  {false, progressLog(opts, log)}, r.warnings, log);
-  r.profile.push_back({"closed trace (BVH, rays, metrics)", since(t_trace)});
-  s.seconds = since(t0);
+  r.profile.push_back({"closed trace (BVH, rays, metrics)", since(t0)});
+  const SolidStats& st = r.solid_stats;
+  s.seconds = since(t0) + st.build_seconds + st.recut_seconds + st.check_seconds;
   r.stages.push_back(std::move(s));
 }
 
@@ -579,8 +600,8 @@ DesignRecord runDesign(const DesignOptions& opts, std::ostream& log) {
     checkReach(r, reach(r), true, log);  // where the receivers are now: warnings
   });
   timed(r, "facet heights and model image", [&] { buildFacets(r, solve_start, log); });
-  timed(r, "facets trace", [&] { traceFacetSheet(r, opts, log); });
-  closeAndTrace(r, opts, log);
+  traceFacetsAndCloseSolid(r, opts, log);
+  traceClosed(r, opts, log);
   exportAndVerify(r, opts, log);
   timed(r, "milling study", [&] { studyMilling(r, opts, log); });
   timed(r, "smoothing", [&] { smooth(r, opts, log); });
