@@ -630,15 +630,17 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
   return f;
 }
 
-/// LbfgsOptions::coarse_weight = -1 with one pattern (with several: 0). Measured in
-/// docs/solvers.md: single-pattern examples gain 5-90% (the single star at 256^2 0.257 ->
-/// 0.0225), the default pair, `similar` and the rotating star lose 5-9%, the QR pair gains 10%.
-constexpr double kAutoCoarseWeight = 1.0;
+/// LbfgsOptions::coarse_weight = -1, for any number of patterns. Measured in docs/solvers.md
+/// ("Coarse copies"): against 1 for one pattern and 0 for several (the weights before), the
+/// single star at 256² reads 0.0258 -> 0.0101 (0.0136 -> 0.0032 at 64 px), text at 64²
+/// 0.0745 -> 0.0307, the default pair at 256² 0.0867 / 0.0559 -> 0.0773 / 0.0417; `similar`
+/// loses 2% and the disc's ring 17%. 4 and 8 were worse than 16 on most examples measured, 32
+/// and 64 no better.
+constexpr double kAutoCoarseWeight = 16.0;
 
-/// LbfgsOptions::coarse_weight, -1 resolved: kAutoCoarseWeight for one pattern, 0 for several.
-double coarseWeight(const LbfgsOptions& opts, size_t patterns) {
-  if (opts.coarse_weight >= 0) return opts.coarse_weight;
-  return patterns == 1 ? kAutoCoarseWeight : 0.0;
+/// LbfgsOptions::coarse_weight, -1 resolved.
+double coarseWeight(const LbfgsOptions& opts) {
+  return opts.coarse_weight >= 0 ? opts.coarse_weight : kAutoCoarseWeight;
 }
 
 /// L's coarse copies: opts.coarse_levels of them, fewer where a copy would have a side under
@@ -732,7 +734,7 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
       for (size_t i = 0; i < L.target.size(); ++i)
         L.pixel_weight[i] = L.target[i] < dark ? 1.0 + opts.dark_weight : 1.0;
     }
-    addCoarseCopies(L, opts, coarseWeight(opts, targets.size()));
+    addCoarseCopies(L, opts, coarseWeight(opts));
     if (factor == 1.0 && opts.supersample > 1 && opts.receiver_weight > 0)
       addReceiverGrid(L, opts.supersample, w0, h0, mx, my, opts.receiver_weight);
     out.push_back(std::move(L));

@@ -43,7 +43,7 @@ struct LbfgsOptions {
   /// last one's side, tent-filtered), each with weight coarse_weight relative to the level's
   /// own term: their residuals, interpolated back, pull light left in dark areas towards where
   /// it is missing (docs/solvers.md). coarse_weight 0 compares the level's images only; -1
-  /// is 1 for a single pattern and 0 for several (where it cost most examples 5-9%).
+  /// is 16, for any number of patterns.
   int coarse_levels = 4;
   double coarse_weight = -1;
   int refine_levels =

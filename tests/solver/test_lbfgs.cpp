@@ -364,11 +364,13 @@ TEST(Lbfgs, MidSizedGridsKeepTheBetterOfTwoStarts) {
     Scene scene = loadScene(writeExample(example, dir.file(example)), solverCatalog());
     scene.object.nx = scene.object.ny = 80;
     const std::vector<Target> targets = loadTargets(scene);
+    // The starts are scored on the grid the solve works on (LbfgsOptions::supersample).
+    const std::vector<Target> fine = finerTargets(targets, LbfgsOptions{}.supersample);
     auto meanError = [&](LbfgsOptions::Start start) {
       LbfgsOptions opts;
       opts.start = start;
       double sum = 0;
-      for (double e : modelRelL2(scene, targets, solveLbfgs(scene, targets, opts))) sum += e;
+      for (double e : modelRelL2(scene, fine, solveLbfgs(scene, targets, opts))) sum += e;
       return sum / double(targets.size());
     };
     const double best = meanError(LbfgsOptions::Start::Best);
