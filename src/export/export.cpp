@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <cstring>
+#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -135,6 +137,27 @@ void writePly(const std::string& path, const TriMesh& mesh) {
   });
 }
 
+/// The 3MF package as lib3mf writes it, kept in memory: lib3mf 1.8 throws from a destructor
+/// (and so ends the process) when the file it writes to fails, on a full disk for one, so it
+/// never sees the file: writeFileAtomically writes the bytes and reports a failure cleanly.
+struct PackageBytes {
+  std::string bytes;
+  size_t at = 0;
+  static unsigned int write(unsigned char* data, unsigned int n, void* self) {
+    auto* p = static_cast<PackageBytes*>(self);
+    if (p->at + n > p->bytes.size()) p->bytes.resize(p->at + n);
+    std::memcpy(&p->bytes[p->at], data, n);
+    p->at += n;
+    return 0;
+  }
+  static unsigned int seek(unsigned long long to, void* self) {
+    auto* p = static_cast<PackageBytes*>(self);
+    if (to > p->bytes.size()) p->bytes.resize(size_t(to));
+    p->at = size_t(to);
+    return 0;
+  }
+};
+
 void write3mf(const std::string& path, const TriMesh& mesh, const std::string& name) {
   Release model, obj, item, writer;
   PLib3MFModel* m = nullptr;
@@ -160,10 +183,13 @@ void write3mf(const std::string& path, const TriMesh& mesh, const std::string& n
   PLib3MFModelWriter* w = nullptr;
   check3mf(lib3mf_model_querywriter(m, "3mf", &w), m, path + ": no 3MF writer");
   writer.p = w;
-  TemporaryFile tmp(path);
-  check3mf(lib3mf_writer_writetofileutf8(w, tmp.path().c_str()), w,
-           path + ": cannot write the 3MF file");
-  tmp.commit();
+  PackageBytes package;
+  check3mf(lib3mf_writer_writetocallback(w, reinterpret_cast<void*>(&PackageBytes::write),
+                                         reinterpret_cast<void*>(&PackageBytes::seek), &package),
+           w, path + ": cannot write the 3MF package");
+  writeFileAtomically(path, [&](std::ostream& o) {
+    o.write(package.bytes.data(), std::streamsize(package.bytes.size()));
+  });
 }
 
 TriMesh read3mf(const std::string& path) {
@@ -272,10 +298,18 @@ std::vector<ExportedFile> exportMesh(const std::string& dir, const std::string& 
                                      const TriMesh& mesh, const ExportOptions& opts) {
   const std::vector<MeshExporter>& list = meshExporters();
   std::vector<ExportedFile> files(list.size());
+  std::vector<std::exception_ptr> failed(list.size());
   tbb::parallel_for(size_t(0), list.size(), [&](size_t i) {
     files[i] = {list[i].format, stem + "." + list[i].extension};
-    list[i].write(dir + "/" + files[i].path, mesh, opts);
+    try {
+      list[i].write(dir + "/" + files[i].path, mesh, opts);
+    } catch (...) {
+      failed[i] = std::current_exception();
+    }
   });
+  // The first format's failure in the list's order (STL first), whichever failed first.
+  for (const std::exception_ptr& e : failed)
+    if (e) std::rethrow_exception(e);
   return files;
 }
 

@@ -8,6 +8,7 @@
 #include <BRepGProp.hxx>
 #include <BRepLib.hxx>
 #include <BRep_Builder.hxx>
+#include <BRep_Tool.hxx>
 #include <GProp_GProps.hxx>
 #include <Geom_Plane.hxx>
 #include <IFSelect_ReturnStatus.hxx>
@@ -33,6 +34,7 @@
 #include <cctype>
 #include <chrono>
 #include <filesystem>
+#include <gp_Vec.hxx>
 #include <mutex>
 #include <sstream>
 #include <unordered_map>
@@ -99,17 +101,34 @@ class BrepBuilder {
     return TopoDS::Edge(a < b ? it->second : it->second.Reversed());
   }
 
+  /// The region's plane (its area-weighted normal through its centroid) holds every boundary
+  /// vertex within the region's tolerance of its first triangle's plane, so a vertex may lie up
+  /// to about twice that off it: the face, its edges and their vertices get a tolerance of
+  /// twice the farthest vertex's distance, kTolerance at least (OCCT's order: vertex >= edge
+  /// >= face). With kTolerance everywhere, the single star cut to an annulus mask at 48²
+  /// failed OCCT's check (BRepCheck_InvalidCurveOnSurface).
   TopoDS_Face face(const PlanarRegion& r) {
-    Handle(Geom_Plane) plane = new Geom_Plane(gp_Pnt(r.centroid.x, r.centroid.y, r.centroid.z),
-                                              gp_Dir(r.normal.x, r.normal.y, r.normal.z));
+    const gp_Pnt origin(r.centroid.x, r.centroid.y, r.centroid.z);
+    const gp_Dir normal(r.normal.x, r.normal.y, r.normal.z);
+    double off = 0;
+    for (const auto& loop : r.loops)
+      for (uint32_t v : loop) {
+        const Vec3& p = m_.vertices[v];
+        off = std::max(off, std::abs(gp_Vec(origin, gp_Pnt(p.x, p.y, p.z)).Dot(gp_Vec(normal))));
+      }
+    const double tol = std::max(kTolerance, 2 * off);
+    Handle(Geom_Plane) plane = new Geom_Plane(origin, normal);
     TopoDS_Face f;
-    b_.MakeFace(f, plane, kTolerance);
+    b_.MakeFace(f, plane, tol);
     TopTools_ListOfShape face_edges;
     for (const auto& loop : r.loops) {
       TopoDS_Wire w;
       b_.MakeWire(w);
       for (size_t k = 0; k < loop.size(); ++k) {
         const TopoDS_Edge e = edge(loop[k], loop[(k + 1) % loop.size()]);
+        if (tol > BRep_Tool::Tolerance(e)) b_.UpdateEdge(e, tol);
+        for (uint32_t v : {loop[k], loop[(k + 1) % loop.size()]})
+          if (tol > BRep_Tool::Tolerance(vertex(v))) b_.UpdateVertex(vertex(v), tol);
         b_.Add(w, e);
         face_edges.Append(e);
       }

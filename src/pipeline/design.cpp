@@ -2,14 +2,15 @@
 // solid -> exports, with every stage re-traced by the Embree tracer and measured against the
 // targets. runDesign at the bottom reads as the list of stages; each fills the DesignRecord.
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_invoke.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
+#include <functional>
 #include <limits>
 #include <sstream>
 
@@ -41,6 +42,21 @@ double since(Clock::time_point t0) {
 }
 
 /// Runs `f`, adding its seconds to the record's profile as `step`.
+/// Runs every task at once and rethrows the first task's exception in the list's order,
+/// whichever failed first in time: the same error for the same input.
+void invokeAll(const std::vector<std::function<void()>>& tasks) {
+  std::vector<std::exception_ptr> failed(tasks.size());
+  tbb::parallel_for(size_t(0), tasks.size(), [&](size_t i) {
+    try {
+      tasks[i]();
+    } catch (...) {
+      failed[i] = std::current_exception();
+    }
+  });
+  for (const std::exception_ptr& e : failed)
+    if (e) std::rethrow_exception(e);
+}
+
 template <class F>
 void timed(DesignRecord& r, const char* step, F&& f) {
   const auto t0 = Clock::now();
@@ -398,8 +414,7 @@ void closeSolid(DesignRecord& r, std::ostream& log) {
 void traceFacetsAndCloseSolid(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   std::ostringstream facets_log, solid_log;
-  tbb::parallel_invoke([&] { traceFacetSheet(r, opts, facets_log); },
-                       [&] { closeSolid(r, solid_log); });
+  invokeAll({[&] { traceFacetSheet(r, opts, facets_log); }, [&] { closeSolid(r, solid_log); }});
   log << facets_log.str() << solid_log.str();
   const SolidStats& st = r.solid_stats;
   const double solid = st.build_seconds + st.recut_seconds + st.check_seconds;
@@ -414,8 +429,13 @@ void traceFacetsAndCloseSolid(DesignRecord& r, const DesignOptions& opts, std::o
 void traceClosed(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   r.solid_tracer = std::make_shared<const Tracer>(r.solid);
+  // The facets' trace has the same direct light and about the same noise: its converged ray
+  // count is where this one starts (instead of tracing at trace.rays_per_cell and again).
+  int rays = 0;
+  for (const StageResult& f : r.stages)
+    if (f.name == "facets") rays = f.rays_per_cell;
   StageResult s = convergedStage("closed", *r.solid_tracer, r.scene, r.targets,
-                                 {false, progressLog(opts, log)}, r.warnings, log);
+                                 {false, progressLog(opts, log), rays}, r.warnings, log);
   r.profile.push_back({"closed trace (BVH, rays, metrics)", since(t0)});
   const SolidStats& st = r.solid_stats;
   s.seconds = since(t0) + st.build_seconds + st.recut_seconds + st.check_seconds;
@@ -448,16 +468,17 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
   ExportOptions eo;
   eo.ascii_stl = opts.ascii_stl;
   const auto t_exports = Clock::now();
-  tbb::parallel_invoke(
-      [&] { r.exports = exportMesh(r.out_dir, "object", r.solid, eo); },
-      [&] { r.step = stepFile(r, opts, eo.name); },
-      [&] {
-        const ObjectSpec& o = r.scene.object;
-        std::function<bool(double, double)> inside;
-        if (o.outline.kind != Outline::Kind::Rectangle)
-          inside = [&o](double x, double y) { return o.outline.contains(x, y, o.width, o.height); };
-        r.heightmap = writeHeightmap(r.out_dir + "/heightmap", r.facets, 4, inside);
-      });
+  invokeAll({[&] { r.exports = exportMesh(r.out_dir, "object", r.solid, eo); },
+             [&] { r.step = stepFile(r, opts, eo.name); },
+             [&] {
+               const ObjectSpec& o = r.scene.object;
+               std::function<bool(double, double)> inside;
+               if (o.outline.kind != Outline::Kind::Rectangle)
+                 inside = [&o](double x, double y) {
+                   return o.outline.contains(x, y, o.width, o.height);
+                 };
+               r.heightmap = writeHeightmap(r.out_dir + "/heightmap", r.facets, 4, inside);
+             }});
   r.profile.push_back({"exports (STL, OBJ, PLY, 3MF, STEP, heightmap at once)", since(t_exports)});
   const auto t_back = Clock::now();
   StageResult s;
