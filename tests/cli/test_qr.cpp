@@ -1,5 +1,5 @@
 // Dark stays dark where it matters most: both QR codes of `caustica example qr` decode with a
-// real decoder (libzbar) from the converged STL renders at 128 x 128 cells.
+// real decoder (libzbar) from the converged STL renders at 128 x 128 and 256 x 256 cells.
 #include <gtest/gtest.h>
 #include <zbar.h>
 
@@ -40,17 +40,18 @@ std::string decode(const Image& render, const Image& target) {
   return image.symbol_begin()->get_data();
 }
 
-TEST(Qr, BothCodesDecodeFromTheConvergedStlAt128Cells) {
+/// Designs the QR example at cells x cells (no STEP, no milling study: neither is read here).
+void expectBothCodesDecode(int cells) {
   TempDir dir;
   ASSERT_EQ(runCommand(causticaBinary() + " example qr -o " + dir.file("ex")), 0);
   nlohmann::json scene = testing::readJsonFile(dir.file("ex/scene.json"));
-  scene["object"]["cells"] = {128, 128};
-  std::ofstream(dir.file("ex/qr128.json")) << scene.dump(2);
+  scene["object"]["cells"] = {cells, cells};
+  std::ofstream(dir.file("ex/qr.json")) << scene.dump(2);
   std::string out;
-  ASSERT_EQ(
-      runCommand(causticaBinary() + " design " + dir.file("ex/qr128.json") + " -o " + dir.file("o"),
-                 &out),
-      0)
+  ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("ex/qr.json") + " -o " +
+                           dir.file("o") + " --step off --milling off",
+                       &out),
+            0)
       << out;
   const nlohmann::json m = testing::readJsonFile(dir.file("o/metrics.json"));
   for (const auto& [name, text] : {std::pair{"qr_caustica", "caustica"}, {"qr_2026", "2026"}}) {
@@ -63,6 +64,10 @@ TEST(Qr, BothCodesDecodeFromTheConvergedStlAt128Cells) {
   for (const auto& p : m["stages"].back()["patterns"])
     EXPECT_LE(p["noise_floor"].get<double>(), 0.25 * p["rel_l2"].get<double>()) << p.dump();
 }
+
+TEST(Qr, BothCodesDecodeFromTheConvergedStlAt128Cells) { expectBothCodesDecode(128); }
+
+TEST(Qr, BothCodesDecodeFromTheConvergedStlAt256Cells) { expectBothCodesDecode(256); }
 
 }  // namespace
 }  // namespace caustica
