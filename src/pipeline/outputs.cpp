@@ -34,6 +34,7 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
   t.max_depth = scene.trace.max_depth;
   t.seed = scene.trace.seed;
   t.min_flux = scene.trace.min_flux;
+  t.roulette = scene.trace.roulette;
   t.ior = scene.object.ior;
   t.light = scene.designLight();
   t.surface = scene.object.surface;
@@ -119,6 +120,7 @@ FluxBudget meanBudget(const std::vector<FluxBudget>& bs, size_t receivers) {
     m.negligible += w * b.negligible;
     m.lost_in_glass += w * b.lost_in_glass;
     m.wall_hits += w * b.wall_hits;
+    m.roulette += w * b.roulette;
   }
   return m;
 }

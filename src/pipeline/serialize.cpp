@@ -216,11 +216,17 @@ json toJson(const StageResult& s, const std::vector<Target>& targets) {
     if (s.direct_exact) j["direct_flux"] = s.direct_flux;
     j["paths"] = s.paths;
     j["segments"] = s.segments;
-    j["flux"] = {{"incident", b.incident},     {"missed", b.missed},
-                 {"entered", b.entered},       {"reflected_back", b.reflected_back},
-                 {"forward", b.forward},       {"trapped", b.trapped},
-                 {"negligible", b.negligible}, {"lost_in_glass", b.lost_in_glass},
-                 {"wall_hits", b.wall_hits},   {"landed", byPattern(b.landed, targets)}};
+    j["flux"] = {{"incident", b.incident},
+                 {"missed", b.missed},
+                 {"entered", b.entered},
+                 {"reflected_back", b.reflected_back},
+                 {"forward", b.forward},
+                 {"trapped", b.trapped},
+                 {"negligible", b.negligible},
+                 {"lost_in_glass", b.lost_in_glass},
+                 {"wall_hits", b.wall_hits},
+                 {"roulette", b.roulette},
+                 {"landed", byPattern(b.landed, targets)}};
     if (b.absorbed > 0) j["flux"]["absorbed"] = b.absorbed;
     if (!s.light_budgets.empty()) {
       // Several lights: each one's own budget (landed: on its own patterns, in their order).

@@ -453,6 +453,8 @@ void parseTrace(FieldReader& r, TraceSpec& t) {
     t.seed = v.get<uint64_t>();
   }
   t.min_flux = r.number("min_flux", 0, 0.1, false, "a fraction in [0, 0.1]", t.min_flux);
+  t.roulette =
+      r.number("roulette", 0, 0.5, false, "a fraction in [0, 0.5] (0: no roulette)", t.roulette);
   t.noise_ratio =
       r.number("noise_ratio", 0, 1, false, "a fraction in [0, 1] (0: no raising)", t.noise_ratio);
   t.max_rays_per_cell = r.integer("max_rays_per_cell", 1, 65536, "an integer in [1, 65536]",
@@ -460,7 +462,8 @@ void parseTrace(FieldReader& r, TraceSpec& t) {
   if (t.max_rays_per_cell < t.rays_per_cell)
     r.fail(r.full("max_rays_per_cell"), t.max_rays_per_cell,
            "at least trace.rays_per_cell (" + std::to_string(t.rays_per_cell) + ")");
-  r.rejectUnknown("rays_per_cell, max_depth, seed, min_flux, noise_ratio, max_rays_per_cell");
+  r.rejectUnknown(
+      "rays_per_cell, max_depth, seed, min_flux, roulette, noise_ratio, max_rays_per_cell");
 }
 
 void parseSolver(JsonSettingsReader& r, SolverSpec& s, const SolverCatalog& solvers) {
@@ -702,6 +705,7 @@ std::string sceneToJson(const Scene& s, const std::string& base_dir) {
                 {"max_depth", s.trace.max_depth},
                 {"seed", s.trace.seed},
                 {"min_flux", s.trace.min_flux},
+                {"roulette", s.trace.roulette},
                 {"noise_ratio", s.trace.noise_ratio},
                 {"max_rays_per_cell", s.trace.max_rays_per_cell}};
   j["solver"] = settingsJson(s.solver);

@@ -70,6 +70,9 @@ struct TraceSpec {
   /// fewer segments than at 1e-6, and every metric of the bundled examples reads the same to
   /// five digits (the dropped light, counted as negligible, is under 0.03% of the flux).
   double min_flux = 1e-3;
+  /// Branches under this fraction of their ray play Russian roulette (TraceOptions::roulette):
+  /// unbiased, and min_flux then no longer applies; 0 keeps every branch down to min_flux.
+  double roulette = 0.05;
   /// The design traces the facets and closed stages with more rays (x4 a step) until every
   /// pattern's noise floor is at most this fraction of its rel_l2; 0 traces once.
   double noise_ratio = 0.2;

@@ -17,6 +17,7 @@
 #include "core/rng.h"
 #include "optics/optics.h"
 #include "trace/coverage.h"
+#include "trace/vertical_hits.h"
 
 namespace caustica {
 namespace {
@@ -52,14 +53,17 @@ struct Accum {
   std::vector<std::vector<Quanta>> render, context;
   std::vector<std::vector<Quanta>> half;  ///< render of the odd-numbered samples of every cell
   bool odd = false;                       ///< the path being traced is an odd-numbered sample
+  Rng roulette{0};                        ///< the path's own draws (TraceOptions::roulette)
   Quanta sent = 0;  ///< flux launched (rays carry the light's weight at their source sample)
   Quanta absorbed = 0;
   Quanta missed = 0, reflected_back = 0, forward = 0, trapped = 0, negligible = 0, lost = 0;
   Quanta wall_hits = 0;
+  Quanta roulette_net = 0;  ///< flux the survivors of roulette gained less what it stopped
   Quanta exact_landed = 0;  ///< the exact direct light deposited on the receivers
   std::vector<Quanta> landed;
   uint64_t segments = 0, self_hits = 0;
-  uint64_t culled = 0;  ///< segments that leave the bounding box, decided without Embree
+  uint64_t culled = 0;    ///< segments that leave the bounding box, decided without Embree
+  uint64_t vertical = 0;  ///< vertical segments, answered by VerticalHits
   std::vector<Branch> stack;
 };
 
@@ -73,6 +77,7 @@ struct TracerMesh {
   std::vector<uint8_t> wall;    ///< per triangle: an interior wall between facets
   std::vector<uint8_t> mirror;  ///< per triangle: part of the faceted front (front or wall)
   std::vector<Face> kind;       ///< per triangle: front, wall, side or back
+  std::unique_ptr<VerticalHits> vertical;  ///< hits of vertical rays, without Embree
 };
 
 }  // namespace
@@ -138,6 +143,7 @@ Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
     m.wall[t] = kinds[t] == Face::Wall;
     m.mirror[t] = kinds[t] == Face::Wall || kinds[t] == Face::Front;
   }
+  m.vertical = std::make_unique<VerticalHits>(m.verts, m.tris);
   rtcCommitGeometry(geom);
   rtcAttachGeometry(m.scene, geom);
   rtcReleaseGeometry(geom);
@@ -240,6 +246,7 @@ class PathTracer {
     q0_ = static_cast<Quanta>(kTotalQuanta / double(nrays_));
     CAUSTICA_CHECK(q0_ > 0, "too many rays for the flux quantum");
     qmin_ = static_cast<Quanta>(std::ceil(opts.min_flux * double(q0_)));
+    qrr_ = static_cast<Quanta>(std::llround(opts.roulette * double(q0_)));
     // Start every ray on a plane just below the mesh, on the line through its aperture point.
     const double margin = std::max(1e-3, 1e-4 * std::max(1.0, bounds.magnitude()));
     mirror_ = opts.surface == Surface::Mirror;
@@ -316,6 +323,7 @@ class PathTracer {
       for (size_t si = 0; si < pts.size(); ++si) {
         const Vec2& s = pts[si];
         acc.odd = si % 2 == 1;
+        acc.roulette = Rng(opts_.seed ^ 0x5eed0f5011e77eull, uint64_t(c) * pts.size() + si);
         // Aperture point on z = 0 (a mirror's: on the plane over its top); cell (0, 0) at
         // (-width/2, -height/2).
         const double x = -0.5 * opts_.width + (ix + s.x) * cw;
@@ -396,7 +404,14 @@ class PathTracer {
     if (b.direct == Direct::InGlass && m_.kind[prim] == Face::Front) next = Direct::Leaving;
     auto push = [&](const Vec3& dir, Quanta q, bool same_side, bool inside, Direct direct) {
       if (q <= 0) return;
-      if (q < qmin_) {
+      if (q < qrr_) {  // goes on with probability q / qrr_, carrying qrr_
+        if (acc.roulette.uniform() * double(qrr_) >= double(q)) {
+          acc.roulette_net -= q;
+          return;
+        }
+        acc.roulette_net += qrr_ - q;
+        q = qrr_;
+      } else if (q < qmin_) {
         acc.negligible += q;
         return;
       }
@@ -444,14 +459,12 @@ class PathTracer {
         escape(acc, b);
         continue;
       }
-      setRay(rh, b.o, b.d);
-      rtcIntersect1(m_.scene, &ctx, &rh);
-      ++acc.segments;
-      if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
+      uint32_t prim;
+      double u, v;
+      if (!nextHit(acc, ctx, rh, b, prim, u, v)) {
         escape(acc, b);
         continue;
       }
-      const uint32_t prim = rh.hit.primID;
       if (prim == b.from_prim) ++acc.self_hits;  // a planar triangle cannot be met twice
       if (m_.wall[prim]) acc.wall_hits += b.q;
       // A direct beam intercepted on its way: take back the landing the exact image gave it.
@@ -461,12 +474,37 @@ class PathTracer {
         continue;
       }
       if (mirror_)
-        mirrorBounce(acc, b, prim, rh.hit.u, rh.hit.v);
+        mirrorBounce(acc, b, prim, u, v);
       else if (opts_.black_sides && m_.kind[prim] == Face::Side)
         acc.absorbed += b.q;
       else
-        split(acc, b, prim, rh.hit.u, rh.hit.v);
+        split(acc, b, prim, u, v);
     }
+  }
+
+  /// The triangle branch b meets first and the hit's barycentrics; false when it meets none.
+  /// A vertical branch asks VerticalHits (from its origin rounded to float32, as Embree would
+  /// receive it), any other Embree.
+  bool nextHit(Accum& acc, RTCIntersectContext& ctx, RTCRayHit& rh, const Branch& b, uint32_t& prim,
+               double& u, double& v) const {
+    if (b.d.x == 0 && b.d.y == 0) {
+      ++acc.vertical;
+      VerticalHits::Hit h;
+      if (!m_.vertical->nearest(float(b.o.x), float(b.o.y), float(b.o.z), b.d.z > 0, h))
+        return false;
+      prim = h.prim;
+      u = h.u;
+      v = h.v;
+      return true;
+    }
+    setRay(rh, b.o, b.d);
+    rtcIntersect1(m_.scene, &ctx, &rh);
+    ++acc.segments;
+    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+    prim = rh.hit.primID;
+    u = rh.hit.u;
+    v = rh.hit.v;
+    return true;
   }
 
   void add(Accum& total, const Accum& a) const {
@@ -485,9 +523,11 @@ class PathTracer {
     total.lost += a.lost;
     total.absorbed += a.absorbed;
     total.wall_hits += a.wall_hits;
+    total.roulette_net += a.roulette_net;
     total.exact_landed += a.exact_landed;
     total.segments += a.segments;
     total.culled += a.culled;
+    total.vertical += a.vertical;
     total.self_hits += a.self_hits;
   }
 
@@ -593,10 +633,12 @@ class PathTracer {
     fb.lost_in_glass = double(total.lost) / qtot;
     fb.absorbed = double(total.absorbed) / qtot;
     fb.wall_hits = double(total.wall_hits) / qtot;
+    fb.roulette = double(total.roulette_net) / qtot;
     res.direct_flux = double(total.exact_landed) / qtot;
     res.paths = nrays_;
     res.segments = total.segments;
     res.culled_segments = total.culled;
+    res.vertical_segments = total.vertical;
     res.self_hits = total.self_hits;
     return res;
   }
@@ -609,6 +651,7 @@ class PathTracer {
   int64_t ncells_ = 0;
   uint64_t nrays_ = 0;
   Quanta q0_ = 0, qmin_ = 0;
+  Quanta qrr_ = 0;  ///< branches under this play roulette (TraceOptions::roulette; 0: none)
   double z_start_ = 0, z_aperture_ = 0;
   bool mirror_ = false;
   bool exact_ = false;   ///< the direct light is computed exactly (DirectLight::Exact applies)

@@ -35,8 +35,15 @@ struct TraceOptions {
   int max_depth = 12;      ///< interfaces a path may cross before its flux counts as trapped
   uint64_t seed = 1;       ///< jitter seed; results do not depend on the thread count
   double min_flux = 1e-3;  ///< branches below this fraction of a ray's flux stop (negligible)
-  double ior = 1.49;       ///< the mesh's refractive index (outside is air, 1.0)
-  Light light;             ///< every ray is launched through light.sampleAt
+  /// Branches below this fraction of a ray's flux play Russian roulette: one goes on with
+  /// probability (its flux / this), carrying this fraction, or stops. Unbiased: every image
+  /// keeps its mean, and min_flux no longer applies. The faint branches (a solid's second
+  /// internal reflection, 0.16% of a ray, and what follows it) then cost a few rays in a
+  /// hundred instead of one per path, for a little noise. 0: every branch goes on, down to
+  /// min_flux.
+  double roulette = 0;
+  double ior = 1.49;  ///< the mesh's refractive index (outside is air, 1.0)
+  Light light;        ///< every ray is launched through light.sampleAt
   /// Refract: the mesh is glass, lit through its back. Mirror: the light comes from above
   /// (travelling towards -z) and every front and wall triangle reflects it all; the other
   /// triangles (back, sides) absorb what meets them.
@@ -72,6 +79,9 @@ struct FluxBudget {
   /// Flux of the branches that met an interior wall: a vertical triangle not on the mesh's
   /// outer sides (each meeting counts; a measure of the light the walls disturb).
   double wall_hits = 0;
+  /// Flux that roulette (TraceOptions::roulette) added to its survivors less the flux of the
+  /// branches it stopped: zero on average, and what makes the budget close exactly.
+  double roulette = 0;
   std::vector<double> landed;  ///< per receiver: landed inside its rectangle
 };
 
@@ -85,9 +95,12 @@ struct TraceResult {
   uint64_t paths = 0;            ///< rays sent
   uint64_t segments = 0;         ///< rays traced by Embree (all branches)
   uint64_t culled_segments = 0;  ///< branches that left the bounding box: no Embree call needed
-  uint64_t self_hits = 0;        ///< continuing rays that met the triangle they left (must be 0)
-  bool direct_exact = false;     ///< the direct light was computed exactly (DirectLight::Exact)
-  double direct_flux = 0;        ///< that exact light landing on the receivers, summed (fraction)
+  /// Vertical branches (every path's start under a light along z), whose hits a plan grid of
+  /// the triangles answers (VerticalHits) instead of Embree.
+  uint64_t vertical_segments = 0;
+  uint64_t self_hits = 0;     ///< continuing rays that met the triangle they left (must be 0)
+  bool direct_exact = false;  ///< the direct light was computed exactly (DirectLight::Exact)
+  double direct_flux = 0;     ///< that exact light landing on the receivers, summed (fraction)
   double seconds = 0;
 };
 

@@ -15,6 +15,7 @@
 #include "test_util.h"
 #include "trace/coverage.h"
 #include "trace/tracer.h"
+#include "trace/vertical_hits.h"
 
 namespace caustica {
 namespace {
@@ -55,25 +56,112 @@ double meanX(const Image& img, const Receiver& r, double& sum) {
 }
 
 double budgetGap(const FluxBudget& b) {
-  return b.entered -
+  return b.entered + b.roulette -
          (b.reflected_back + b.forward + b.trapped + b.negligible + b.lost_in_glass + b.absorbed);
 }
 
-// Light leaving the bounding box away from it needs no Embree call. Through a flat slab at
-// normal incidence, with branches under 0.1% of a ray dropped, every path is four rays inside
-// or towards the glass (launch, up, down, up) and four leaving it (the back's reflection, the
-// front's transmission, the back's transmission of the first internal reflection, the front's
-// of the second): the four that leave are decided from the box alone, and the light is the
+// Light leaving the bounding box away from it needs no Embree call, nor does a vertical ray.
+// Through a flat slab at normal incidence, with branches under 0.1% of a ray dropped, every
+// path is four rays inside or towards the glass (launch, up, down, up) and four leaving it
+// (the back's reflection, the front's transmission, the back's transmission of the first
+// internal reflection, the front's of the second): the four that leave are decided from the
+// box alone, the four others by the plan grid (all vertical), and the light is the
 // two-interface Fresnel fraction up to the dropped 0.0064%.
-TEST(Tracer, RaysLeavingTheBoxAreDecidedWithoutEmbree) {
+TEST(Tracer, RaysLeavingTheBoxAndVerticalRaysAreDecidedWithoutEmbree) {
   Tracer tracer(makeBox(20, 20, 5));
   TraceOptions o = options(20, 20, 16, 4);
   o.min_flux = 1e-3;
   const TraceResult res = tracer.trace({square("slab", 30, 20, 16)}, o);
   EXPECT_EQ(res.culled_segments, 4 * res.paths);
-  EXPECT_EQ(res.segments, 4 * res.paths);
+  EXPECT_EQ(res.vertical_segments, 4 * res.paths);
+  EXPECT_EQ(res.segments, 0u);
   EXPECT_NEAR(res.budget.forward, slabTransmission(o.ior), 1e-4);
   EXPECT_EQ(res.self_hits, 0u);
+}
+
+// The plan grid's answer for vertical rays is Embree's: on random heightfield solids (facets
+// and walls, closed by buildSolid) and random triangle soups, up and down from random points,
+// the same triangle (where no other lies within 1e-5 mm of the ray in plan) and the same
+// distance; and on the solids, whose plan is covered twice everywhere (front and back), no
+// ray through the aperture misses, even one on a shared edge or vertex of the grid.
+TEST(VerticalHits, AgreeWithEmbreeAndLeaveNoGaps) {
+  Rng rng(11);
+  int compared = 0, on_edges = 0;
+  for (int trial = 0; trial < 24; ++trial) {
+    TriMesh mesh;
+    const bool solid = trial % 2 == 0;
+    const int n = 3 + trial % 7;
+    if (solid) {
+      FacetField f;
+      f.nx = n;
+      f.ny = n + 1;
+      f.width = 10;
+      f.height = 11;
+      for (int c = 0; c < f.nx * f.ny; ++c) {
+        f.z0.push_back(3 + rng.uniform());
+        f.a.push_back(0.4 * rng.uniform() - 0.2);
+        f.b.push_back(0.4 * rng.uniform() - 0.2);
+      }
+      mesh = buildSolid(f);
+    } else {
+      for (int t = 0; t < 40; ++t) {
+        for (int k = 0; k < 3; ++k)
+          mesh.vertices.push_back(
+              {10 * rng.uniform() - 5, 10 * rng.uniform() - 5, 10 * rng.uniform()});
+        const uint32_t b = uint32_t(3 * t);
+        mesh.triangles.push_back({b, b + 1, b + 2});
+      }
+    }
+    Tracer tracer(mesh);
+    std::vector<Vec3> verts;
+    for (const Vec3& v : mesh.vertices) verts.push_back({float(v.x), float(v.y), float(v.z)});
+    const VerticalHits hits(verts, mesh.triangles);
+    for (int k = 0; k < 400; ++k) {
+      // Solids: every fourth ray on a grid line or corner of the facets.
+      double x = 10 * rng.uniform() - 5, y = 10 * rng.uniform() - 5;
+      if (solid && k % 4 == 0) {
+        x = -5 + 10.0 / n * double(rng.below(n + 1));
+        y = -5.5 + 11.0 / (n + 1) * double(rng.below(n + 2));
+        x = std::clamp(x, -4.999, 4.999);
+        y = std::clamp(y, -5.499, 5.499);
+        ++on_edges;
+      }
+      for (const bool up : {true, false}) {
+        const Vec3 o{float(x), float(y), up ? -1.0 : 12.0};
+        VerticalHits::Hit h;
+        const bool hit = hits.nearest(o.x, o.y, o.z, up, h);
+        uint32_t prim = UINT32_MAX;
+        const double t = tracer.intersect(o, {0, 0, up ? 1.0 : -1.0}, &prim);
+        if (solid) {
+          EXPECT_TRUE(hit) << "trial " << trial << " at " << x << ", " << y;
+        }
+        // Near an edge in plan either neighbour is right: compare only clear of every edge.
+        bool clear = true;
+        for (const auto& tri : mesh.triangles)
+          for (int e = 0; e < 3 && clear; ++e) {
+            const Vec3 &a = verts[tri[e]], &b = verts[tri[(e + 1) % 3]];
+            const double len = std::hypot(b.x - a.x, b.y - a.y);
+            if (len == 0) continue;
+            const double s = std::clamp(
+                ((o.x - a.x) * (b.x - a.x) + (o.y - a.y) * (b.y - a.y)) / (len * len), 0.0, 1.0);
+            clear = std::hypot(o.x - a.x - s * (b.x - a.x), o.y - a.y - s * (b.y - a.y)) > 1e-5;
+          }
+        if (!clear) continue;
+        ++compared;
+        ASSERT_EQ(hit, t >= 0) << "trial " << trial << " at " << x << ", " << y;
+        if (!hit) continue;
+        EXPECT_EQ(h.prim, prim) << "trial " << trial;
+        EXPECT_NEAR(h.t, t, 1e-4) << "trial " << trial;
+        const auto& tri = mesh.triangles[h.prim];
+        const Vec3 p = verts[tri[0]] * (1 - h.u - h.v) + verts[tri[1]] * h.u + verts[tri[2]] * h.v;
+        EXPECT_NEAR(p.x, o.x, 1e-9);
+        EXPECT_NEAR(p.y, o.y, 1e-9);
+        EXPECT_NEAR(std::abs(p.z - o.z), h.t, 1e-9);
+      }
+    }
+  }
+  EXPECT_GT(compared, 12000);
+  EXPECT_GT(on_edges, 1000);
 }
 
 // A beam tilted in x runs sideways through a 5 mm slab by s = 5 tan(theta in glass): the strip
@@ -115,6 +203,31 @@ TEST(Tracer, FlatSlabTransmitsTheTwoInterfaceFresnelFraction) {
     EXPECT_LT(compareImages(res.renders[0], uniform, res.budget.entered).rel_l2, 1e-3);
     EXPECT_EQ(res.self_hits, 0u);
   }
+}
+
+// Russian roulette keeps the light's mean: through the flat slab, whose internal reflections
+// are faint branches (4%, then 0.16%, ... of a ray), the same two-interface transmission and
+// the same uniform image as keeping every branch, with the segments of the faint branches cut
+// to the few that survive; and the budget closes with the roulette's net gain counted.
+TEST(Tracer, RouletteKeepsTheSlabsTransmissionWithFewerSegments) {
+  Tracer tracer(makeBox(20, 20, 5));
+  TraceOptions o = options(20, 20, 32, 16);
+  o.min_flux = 1e-9;
+  o.max_depth = 40;
+  const Receiver r = square("slab", 30, 20, 16);
+  const TraceResult all = tracer.trace({r}, o);
+  o.roulette = 0.05;
+  const TraceResult rr = tracer.trace({r}, o);
+  EXPECT_NEAR(rr.budget.forward, slabTransmission(o.ior), 2e-4);
+  EXPECT_NEAR(rr.budget.reflected_back, 1 - slabTransmission(o.ior), 2e-4);
+  EXPECT_NEAR(budgetGap(rr.budget), 0.0, 1e-9);
+  EXPECT_NE(rr.budget.roulette, 0.0);
+  EXPECT_LT(std::abs(rr.budget.roulette), 1e-3);
+  const Image uniform(16, 16, 1.f);
+  EXPECT_LT(compareImages(rr.renders[0], uniform, rr.budget.entered).rel_l2, 2e-3);
+  const uint64_t n_all = all.vertical_segments + all.culled_segments;
+  const uint64_t n_rr = rr.vertical_segments + rr.culled_segments;
+  EXPECT_LT(double(n_rr), 0.7 * double(n_all)) << n_rr << " against " << n_all;
 }
 
 TEST(Tracer, PrismSpotLandsWhereSnellsLawPutsIt) {
@@ -352,6 +465,7 @@ TEST(Tracer, FluxBudgetSumsToTheEnteredFlux) {
       o.start_inside = inside;
       o.max_depth = 3 + int(seed % 4);
       o.min_flux = 1e-3;
+      o.roulette = seed % 2 ? 0.05 : 0.0;
       TraceResult res = tracer.trace({square("a", 50, 60, 32), square("b", 90, 30, 16)}, o);
       const FluxBudget& b = res.budget;
       EXPECT_NEAR(b.incident, b.missed + b.entered, 1e-12);
@@ -422,6 +536,7 @@ TEST(Tracer, OneAndTwoThreadsGiveIdenticalImages) {
     for (const Light& light : everyKindOfLight()) {
       o.light = light;
       o.direct = direct;
+      o.roulette = direct == DirectLight::Exact ? 0.05 : 0.1;
       const TraceResult a = run(1), b = run(2);
       EXPECT_EQ(a.renders[0].pixels, b.renders[0].pixels);
       EXPECT_EQ(a.context[0].pixels, b.context[0].pixels);

@@ -1,0 +1,133 @@
+#include "trace/vertical_hits.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace caustica {
+namespace {
+
+/// Twice the signed area of (a, b, p) in plan: positive when p lies left of a -> b.
+inline double orient(const Vec3& a, const Vec3& b, double px, double py) {
+  return (b.x - a.x) * (py - a.y) - (b.y - a.y) * (px - a.x);
+}
+
+/// The edge (i, j)'s line as a x + b y + c, positive on its left, its coefficients computed
+/// with the end points in index order: the two triangles that share an edge hold exactly
+/// opposite coefficients, so exactly opposite values at any point.
+std::array<double, 3> edgeLine(const std::vector<Vec3>& v, uint32_t i, uint32_t j) {
+  const bool in_order = i < j;
+  const Vec3 &p = v[in_order ? i : j], &q = v[in_order ? j : i];
+  // Differences and products of float32 values: exact in double, but for c's one rounding.
+  std::array<double, 3> e = {p.y - q.y, q.x - p.x, p.x * q.y - p.y * q.x};
+  if (!in_order)
+    for (double& k : e) k = -k;
+  return e;
+}
+
+}  // namespace
+
+VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
+                           const std::vector<std::array<uint32_t, 3>>& tris) {
+  std::vector<uint32_t> kept;
+  double x1 = 0, y1 = 0;
+  for (uint32_t t = 0; t < tris.size(); ++t) {
+    const Vec3 &a = verts[tris[t][0]], &b = verts[tris[t][1]], &c = verts[tris[t][2]];
+    if (orient(a, b, c.x, c.y) == 0) continue;  // vertical (or degenerate): never met
+    if (kept.empty()) {
+      x0_ = x1 = a.x;
+      y0_ = y1 = a.y;
+    }
+    for (const Vec3* p : {&a, &b, &c}) {
+      x0_ = std::min(x0_, p->x);
+      x1 = std::max(x1, p->x);
+      y0_ = std::min(y0_, p->y);
+      y1 = std::max(y1, p->y);
+    }
+    kept.push_back(t);
+    Plan pl;
+    pl.prim = t;
+    pl.z = {a.z, b.z, c.z};
+    pl.edge[0] = edgeLine(verts, tris[t][1], tris[t][2]);
+    pl.edge[1] = edgeLine(verts, tris[t][2], tris[t][0]);
+    pl.edge[2] = edgeLine(verts, tris[t][0], tris[t][1]);
+    plans_.push_back(pl);
+  }
+  indexed_ = kept.size();
+  if (kept.empty()) return;
+  // About two triangles to a grid cell, the cells about square.
+  const double w = std::max(x1 - x0_, 1e-9), h = std::max(y1 - y0_, 1e-9);
+  const double cells = std::max(1.0, double(kept.size()) * 1.0);
+  nx_ = std::clamp(int(std::ceil(std::sqrt(cells * w / h))), 1, 4096);
+  ny_ = std::clamp(int(std::ceil(cells / nx_)), 1, 4096);
+  inv_cell_x_ = nx_ / w;
+  inv_cell_y_ = ny_ / h;
+  // Every triangle in the cells its plan overlaps: per grid row, the columns that the
+  // triangle clipped to the row's band spans (a long thin triangle across the plan, as a flat
+  // back face's fan has, then sits in the few cells it crosses, not in its whole box).
+  const double ex = 1e-3 / inv_cell_x_, ey = 1e-3 / inv_cell_y_;  // slack: a thousandth of a cell
+  auto forCells = [&](uint32_t t, auto&& add) {
+    const Vec3* p[3] = {&verts[tris[t][0]], &verts[tris[t][1]], &verts[tris[t][2]]};
+    const double ylo = std::min({p[0]->y, p[1]->y, p[2]->y});
+    const double yhi = std::max({p[0]->y, p[1]->y, p[2]->y});
+    const int j0 = std::clamp(int((ylo - ey - y0_) * inv_cell_y_), 0, ny_ - 1);
+    const int j1 = std::clamp(int((yhi + ey - y0_) * inv_cell_y_), 0, ny_ - 1);
+    for (int j = j0; j <= j1; ++j) {
+      const double ya = std::max(ylo, y0_ + j / inv_cell_y_ - ey);
+      const double yb = std::min(yhi, y0_ + (j + 1) / inv_cell_y_ + ey);
+      double xa = INFINITY, xb = -INFINITY;
+      for (int k = 0; k < 3; ++k) {
+        const Vec3 &a = *p[k], &b = *p[(k + 1) % 3];
+        if (a.y >= ya && a.y <= yb) {
+          xa = std::min(xa, a.x);
+          xb = std::max(xb, a.x);
+        }
+        for (const double yl : {ya, yb})
+          if ((a.y - yl) * (b.y - yl) < 0) {
+            const double x = a.x + (b.x - a.x) * (yl - a.y) / (b.y - a.y);
+            xa = std::min(xa, x);
+            xb = std::max(xb, x);
+          }
+      }
+      if (!(xa <= xb)) continue;
+      // With slack on every side: the band's ends are rounded, and the lookup's cell too.
+      const int i0 = std::clamp(int((xa - ex - x0_) * inv_cell_x_), 0, nx_ - 1);
+      const int i1 = std::clamp(int((xb + ex - x0_) * inv_cell_x_), 0, nx_ - 1);
+      for (int i = i0; i <= i1; ++i) add(size_t(j) * nx_ + i);
+    }
+  };
+  first_.assign(size_t(nx_) * ny_ + 1, 0);
+  for (uint32_t t : kept) forCells(t, [&](size_t cell) { ++first_[cell + 1]; });
+  for (size_t k = 1; k < first_.size(); ++k) first_[k] += first_[k - 1];
+  list_.resize(first_.back());
+  std::vector<uint32_t> fill(first_.begin(), first_.end() - 1);
+  for (uint32_t k = 0; k < kept.size(); ++k)  // in index order within every cell
+    forCells(kept[k], [&](size_t cell) { list_[fill[cell]++] = k; });
+}
+
+bool VerticalHits::nearest(double x, double y, double z, bool up, Hit& hit) const {
+  if (list_.empty()) return false;
+  const double fx = (x - x0_) * inv_cell_x_, fy = (y - y0_) * inv_cell_y_;
+  if (!(fx >= 0 && fy >= 0 && fx <= nx_ && fy <= ny_)) return false;  // off the plan (or NaN)
+  const int i = std::min(int(fx), nx_ - 1), j = std::min(int(fy), ny_ - 1);
+  const size_t cell = size_t(j) * nx_ + i;
+  bool found = false;
+  for (uint32_t k = first_[cell]; k < first_[cell + 1]; ++k) {
+    const Plan& pl = plans_[list_[k]];
+    // e_k: the line of the edge opposite vertex k, positive inside a counter-clockwise plan.
+    double e[3];
+    for (int m = 0; m < 3; ++m) e[m] = pl.edge[m][0] * x + pl.edge[m][1] * y + pl.edge[m][2];
+    const bool inside =
+        (e[0] >= 0 && e[1] >= 0 && e[2] >= 0) || (e[0] <= 0 && e[1] <= 0 && e[2] <= 0);
+    const double sum = e[0] + e[1] + e[2];
+    if (!inside || sum == 0) continue;
+    const double u = e[1] / sum, v = e[2] / sum;
+    const double zt = pl.z[0] * (1 - u - v) + pl.z[1] * u + pl.z[2] * v;
+    const double dist = up ? zt - z : z - zt;
+    if (!(dist > 0) || (found && dist >= hit.t)) continue;  // behind, or not nearer
+    hit = {pl.prim, dist, u, v};
+    found = true;
+  }
+  return found;
+}
+
+}  // namespace caustica
