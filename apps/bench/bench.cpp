@@ -241,6 +241,7 @@ double logLogSlope(const std::vector<double>& x, const std::vector<double>& y) {
 struct Throughput {
   double segments_per_s = 0, paths_per_s = 0, raw_rays_per_s = 0;
   double segments_per_path = 0;  ///< a count: what the rates are made of
+  double vertical_per_path = 0;  ///< of those, answered by the plan grid (VerticalHits)
 };
 
 /// The tracer on the fixture's faceted sheet beside raw rtcIntersect1 on the same mesh.
@@ -248,12 +249,14 @@ Throughput measureTracer() {
   const TracerFixture fx;
   Throughput t;
   double trace_s = 0, raw_s = 0;
-  uint64_t segments = 0, paths = 0, raw = 0;
+  uint64_t segments = 0, vertical = 0, paths = 0, raw = 0;
   for (int rep = 0; rep < 3; ++rep) {
     auto t0 = std::chrono::steady_clock::now();
     const TraceResult tr = fx.tracer.trace(fx.receivers, fx.options);
     trace_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    segments += tr.segments;
+    // Every ray the tracer resolved: Embree's and the plan grid's (vertical ones).
+    segments += tr.segments + tr.vertical_segments;
+    vertical += tr.vertical_segments;
     paths += tr.paths;
     t0 = std::chrono::steady_clock::now();
     fx.rawRays();
@@ -264,6 +267,7 @@ Throughput measureTracer() {
   t.paths_per_s = paths / trace_s;
   t.raw_rays_per_s = raw / raw_s;
   t.segments_per_path = double(segments) / double(paths);
+  t.vertical_per_path = double(vertical) / double(paths);
   return t;
 }
 
@@ -540,7 +544,8 @@ json benchJson(const BenchOptions& opts, const std::string& machine, double seco
                   {"paths_per_s", tp.paths_per_s},
                   {"raw_rtcIntersect1_rays_per_s", tp.raw_rays_per_s},
                   {"ratio", tp.segments_per_s / tp.raw_rays_per_s},
-                  {"segments_per_path", tp.segments_per_path}};
+                  {"segments_per_path", tp.segments_per_path},
+                  {"vertical_segments_per_path", tp.vertical_per_path}};
   bj["pareto_front"] = sum.pareto;
   return bj;
 }
@@ -690,7 +695,9 @@ void docMeasures(std::ostream& md, const Summary& sum) {
      << "## Tracer throughput\n\nA 256 x 256-cell faceted sheet (random tilts up to 0.3), 4 rays "
         "per cell from inside the glass, against raw `rtcIntersect1` rays straight up through the "
         "same mesh: tracer "
-     << fmt(tp.segments_per_s / 1e6) << " M segments/s (" << fmt(tp.paths_per_s / 1e6)
+     << fmt(tp.segments_per_s / 1e6) << " M segments/s (Embree's and, for "
+     << fmt(tp.vertical_per_path) << " of its " << fmt(tp.segments_per_path)
+     << " segments a path, the plan grid's; " << fmt(tp.paths_per_s / 1e6)
      << " M paths/s), raw Embree " << fmt(tp.raw_rays_per_s / 1e6) << " M rays/s, ratio "
      << fmt(tp.segments_per_s / tp.raw_rays_per_s) << ".\n\n![tracer](bench/tracer.svg)\n\n"
      << "## Kernels (Google Benchmark)\n\n`build/bin/bench_tracer` (tracer against raw Embree) and "

@@ -1,6 +1,6 @@
 // Tracer throughput on a 256 x 256-cell faceted sheet, beside raw Embree rtcIntersect1 on the
-// same mesh in the same run. Counters: segments/s and paths/s of the tracer, rays/s of raw
-// Embree, and their ratio.
+// same mesh in the same run. Counters: segments/s (Embree's and the plan grid's vertical
+// ones) and paths/s of the tracer, rays/s of raw Embree, and their ratio.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -29,7 +29,7 @@ void BM_TracerVsRawEmbree(benchmark::State& state) {
   for (auto _ : state) {
     TraceResult r;
     trace_s += secondsOf([&] { r = fx.tracer.trace(fx.receivers, fx.options); });
-    segments += r.segments;
+    segments += r.segments + r.vertical_segments;  // Embree's and the plan grid's
     paths += r.paths;
     raw_s += secondsOf([&] { benchmark::DoNotOptimize(fx.rawRays()); });
     raw_rays += uint64_t(TracerFixture::kRawSide) * TracerFixture::kRawSide;
@@ -46,7 +46,10 @@ BENCHMARK(BM_TracerVsRawEmbree)->Unit(benchmark::kMillisecond)->MinTime(2.0)->Us
 void BM_Tracer(benchmark::State& state) {
   const TracerFixture& fx = fixture();
   uint64_t segments = 0;
-  for (auto _ : state) segments += fx.tracer.trace(fx.receivers, fx.options).segments;
+  for (auto _ : state) {
+    const TraceResult r = fx.tracer.trace(fx.receivers, fx.options);
+    segments += r.segments + r.vertical_segments;
+  }
   state.counters["segments_per_s"] =
       benchmark::Counter(double(segments), benchmark::Counter::kIsRate);
 }
