@@ -73,21 +73,26 @@ inline int floorInt(double x) {
   return i - (x < double(i));
 }
 
-void overlap(double lo, double len, double inv, int n, Overlap& o) {
+inline void overlap(double lo, double len, double inv, int n, Overlap& o) {
   o.first = 0;
   o.count = 0;
   const double hi = lo + len;
   if (!(hi > 0 && lo < n)) return;  // off the image (or not a number)
   const int p0 = std::max(0, floorInt(lo));
   const int p1 = std::min(n - 1, -floorInt(-hi) - 1);  // ceil(hi) - 1
+  // Every pixel from p0 to p1 overlaps (len >= 1 > 0): the first and the last in part, and
+  // only they move with lo; those between are covered whole.
   o.first = p0;
-  for (int p = p0; p <= p1 && o.count < kMaxFootprint + 2; ++p) {
+  o.count = std::min(p1 - p0 + 1, kMaxFootprint + 2);
+  for (int k = 0; k < o.count; ++k) {
+    o.w[k] = inv;
+    o.dw[k] = 0.0;
+  }
+  for (const int k : {0, o.count - 1}) {
+    const int p = p0 + k;
     const double a = std::max(lo, double(p)), b = std::min(hi, p + 1.0);
-    if (!(b > a)) continue;
-    if (o.count == 0) o.first = p;
-    o.w[o.count] = (b - a) * inv;
-    o.dw[o.count] = ((hi < p + 1.0 ? inv : 0.0) - (lo > p ? inv : 0.0));
-    ++o.count;
+    o.w[k] = (b - a) * inv;
+    o.dw[k] = (hi < p + 1.0 ? inv : 0.0) - (lo > p ? inv : 0.0);
   }
 }
 

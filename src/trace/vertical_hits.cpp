@@ -47,6 +47,7 @@ VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
     Plan pl;
     pl.prim = t;
     pl.z = {a.z, b.z, c.z};
+    pl.zmin = std::min({a.z, b.z, c.z});
     pl.edge[0] = edgeLine(verts, tris[t][1], tris[t][2]);
     pl.edge[1] = edgeLine(verts, tris[t][2], tris[t][0]);
     pl.edge[2] = edgeLine(verts, tris[t][0], tris[t][1]);
@@ -54,6 +55,23 @@ VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
   }
   indexed_ = kept.size();
   if (kept.empty()) return;
+  // Lowest first (then by index): a ray going up stops at the first triangle lower than its
+  // best hit so far.
+  std::vector<uint32_t> order(kept.size());
+  for (uint32_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+    return std::pair(plans_[a].zmin, a) < std::pair(plans_[b].zmin, b);
+  });
+  {
+    std::vector<Plan> sorted(plans_.size());
+    std::vector<uint32_t> kept_sorted(kept.size());
+    for (size_t k = 0; k < order.size(); ++k) {
+      sorted[k] = plans_[order[k]];
+      kept_sorted[k] = kept[order[k]];
+    }
+    plans_.swap(sorted);
+    kept.swap(kept_sorted);
+  }
   // About two triangles to a grid cell, the cells about square.
   const double w = std::max(x1 - x0_, 1e-9), h = std::max(y1 - y0_, 1e-9);
   const double cells = std::max(1.0, double(kept.size()) * 1.0);
@@ -113,6 +131,7 @@ bool VerticalHits::nearest(double x, double y, double z, bool up, Hit& hit) cons
   bool found = false;
   for (uint32_t k = first_[cell]; k < first_[cell + 1]; ++k) {
     const Plan& pl = plans_[list_[k]];
+    if (up && found && pl.zmin - z >= hit.t) break;  // this one and all after lie higher
     // e_k: the line of the edge opposite vertex k, positive inside a counter-clockwise plan.
     double e[3];
     for (int m = 0; m < 3; ++m) e[m] = pl.edge[m][0] * x + pl.edge[m][1] * y + pl.edge[m][2];

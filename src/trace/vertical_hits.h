@@ -39,13 +39,14 @@ class VerticalHits {
   struct Plan {
     std::array<std::array<double, 3>, 3> edge;  ///< edge opposite corner k: a x + b y + c
     std::array<double, 3> z;
+    double zmin;
     uint32_t prim;
   };
   std::vector<Plan> plans_;
   double x0_ = 0, y0_ = 0, inv_cell_x_ = 0, inv_cell_y_ = 0;
   int nx_ = 0, ny_ = 0;
   std::vector<uint32_t> first_;  ///< per grid cell: its triangles' range in `list_` (CSR)
-  std::vector<uint32_t> list_;   ///< indices into plans_
+  std::vector<uint32_t> list_;   ///< indices into plans_, lowest triangles first
   size_t indexed_ = 0;
 };
 
