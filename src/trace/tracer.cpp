@@ -77,13 +77,16 @@ struct TracerMesh {
   std::vector<uint8_t> wall;    ///< per triangle: an interior wall between facets
   std::vector<uint8_t> mirror;  ///< per triangle: part of the faceted front (front or wall)
   std::vector<Face> kind;       ///< per triangle: front, wall, side or back
-  std::unique_ptr<VerticalHits> vertical;  ///< hits of vertical rays, without Embree
 };
 
 }  // namespace
 
 struct Tracer::Impl : TracerMesh {
   RTCDevice device = nullptr;
+  /// Hits of vertical rays without Embree, built by the first trace with rays enough to pay
+  /// for it (verticalHits).
+  std::unique_ptr<VerticalHits> vertical;
+  std::once_flag vertical_once;
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -143,7 +146,6 @@ Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
     m.wall[t] = kinds[t] == Face::Wall;
     m.mirror[t] = kinds[t] == Face::Wall || kinds[t] == Face::Front;
   }
-  m.vertical = std::make_unique<VerticalHits>(m.verts, m.tris);
   rtcCommitGeometry(geom);
   rtcAttachGeometry(m.scene, geom);
   rtcReleaseGeometry(geom);
@@ -226,9 +228,10 @@ namespace {
 /// interface, deposited on the receivers, summed in integer quanta.
 class PathTracer {
  public:
-  PathTracer(const TracerMesh& mesh, const Box3& bounds, const std::vector<Receiver>& receivers,
-             const TraceOptions& opts)
-      : m_(mesh), receivers_(receivers), opts_(opts), nrec_(receivers.size()) {
+  /// `vertical`: answers vertical rays, or null (Embree answers every ray).
+  PathTracer(const TracerMesh& mesh, const VerticalHits* vertical, const Box3& bounds,
+             const std::vector<Receiver>& receivers, const TraceOptions& opts)
+      : m_(mesh), vertical_(vertical), receivers_(receivers), opts_(opts), nrec_(receivers.size()) {
     for (int a = 0; a < 3; ++a) {
       lo_[a] = float(bounds.lo[a]);  // exact: the bounds of float32 vertices
       hi_[a] = float(bounds.hi[a]);
@@ -487,11 +490,10 @@ class PathTracer {
   /// receive it), any other Embree.
   bool nextHit(Accum& acc, RTCIntersectContext& ctx, RTCRayHit& rh, const Branch& b, uint32_t& prim,
                double& u, double& v) const {
-    if (b.d.x == 0 && b.d.y == 0) {
+    if (vertical_ && b.d.x == 0 && b.d.y == 0) {
       ++acc.vertical;
       VerticalHits::Hit h;
-      if (!m_.vertical->nearest(float(b.o.x), float(b.o.y), float(b.o.z), b.d.z > 0, h))
-        return false;
+      if (!vertical_->nearest(float(b.o.x), float(b.o.y), float(b.o.z), b.d.z > 0, h)) return false;
       prim = h.prim;
       u = h.u;
       v = h.v;
@@ -644,6 +646,7 @@ class PathTracer {
   }
 
   const TracerMesh& m_;
+  const VerticalHits* vertical_;
   const std::vector<Receiver>& receivers_;
   const TraceOptions& opts_;
   size_t nrec_;
@@ -663,7 +666,19 @@ class PathTracer {
 
 TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOptions& opts) const {
   const auto t0 = std::chrono::steady_clock::now();
-  TraceResult res = PathTracer(*impl_, bounds_, receivers, opts).run();
+  // The plan grid costs about what Embree spends on as many vertical rays as it holds
+  // triangles, and a path starts with up to two of them: built where the paths are at least
+  // half as many as the triangles (a milled solid's millions of triangles traced with a few
+  // rays per design cell, for one, do without it).
+  const double paths = double(opts.nx) * opts.ny * opts.rays_per_cell;
+  const VerticalHits* vertical = nullptr;
+  if (2 * paths >= double(impl_->tris.size())) {
+    std::call_once(impl_->vertical_once, [&] {
+      impl_->vertical = std::make_unique<VerticalHits>(impl_->verts, impl_->tris);
+    });
+    vertical = impl_->vertical.get();
+  }
+  TraceResult res = PathTracer(*impl_, vertical, bounds_, receivers, opts).run();
   res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }

@@ -1,5 +1,9 @@
 #include "trace/vertical_hits.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -28,53 +32,53 @@ std::array<double, 3> edgeLine(const std::vector<Vec3>& v, uint32_t i, uint32_t 
 
 VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
                            const std::vector<std::array<uint32_t, 3>>& tris) {
+  // Every pass runs in parallel and leaves the same arrays on any thread count: each
+  // triangle's work writes its own slots, and the one serial pass (the counting sort into the
+  // cells) goes in a fixed order.
+  std::vector<uint8_t> flat(tris.size());  // has a plan: a vertical ray may meet it
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, tris.size(), 4096), [&](const auto& r) {
+    for (size_t t = r.begin(); t < r.end(); ++t) {
+      const Vec3 &a = verts[tris[t][0]], &b = verts[tris[t][1]], &c = verts[tris[t][2]];
+      flat[t] = orient(a, b, c.x, c.y) != 0;  // vertical (or degenerate): never met
+    }
+  });
   std::vector<uint32_t> kept;
-  double x1 = 0, y1 = 0;
-  for (uint32_t t = 0; t < tris.size(); ++t) {
-    const Vec3 &a = verts[tris[t][0]], &b = verts[tris[t][1]], &c = verts[tris[t][2]];
-    if (orient(a, b, c.x, c.y) == 0) continue;  // vertical (or degenerate): never met
-    if (kept.empty()) {
-      x0_ = x1 = a.x;
-      y0_ = y1 = a.y;
-    }
-    for (const Vec3* p : {&a, &b, &c}) {
-      x0_ = std::min(x0_, p->x);
-      x1 = std::max(x1, p->x);
-      y0_ = std::min(y0_, p->y);
-      y1 = std::max(y1, p->y);
-    }
-    kept.push_back(t);
-    Plan pl;
-    pl.prim = t;
-    pl.z = {a.z, b.z, c.z};
-    pl.zmin = std::min({a.z, b.z, c.z});
-    pl.edge[0] = edgeLine(verts, tris[t][1], tris[t][2]);
-    pl.edge[1] = edgeLine(verts, tris[t][2], tris[t][0]);
-    pl.edge[2] = edgeLine(verts, tris[t][0], tris[t][1]);
-    plans_.push_back(pl);
-  }
+  for (uint32_t t = 0; t < tris.size(); ++t)
+    if (flat[t]) kept.push_back(t);
   indexed_ = kept.size();
   if (kept.empty()) return;
+  plans_.resize(kept.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, kept.size(), 4096), [&](const auto& r) {
+    for (size_t k = r.begin(); k < r.end(); ++k) {
+      const uint32_t t = kept[k];
+      const Vec3 &a = verts[tris[t][0]], &b = verts[tris[t][1]], &c = verts[tris[t][2]];
+      Plan& pl = plans_[k];
+      pl.prim = t;
+      pl.z = {a.z, b.z, c.z};
+      pl.zmin = std::min({a.z, b.z, c.z});
+      pl.edge[0] = edgeLine(verts, tris[t][1], tris[t][2]);
+      pl.edge[1] = edgeLine(verts, tris[t][2], tris[t][0]);
+      pl.edge[2] = edgeLine(verts, tris[t][0], tris[t][1]);
+    }
+  });
   // Lowest first (then by index): a ray going up stops at the first triangle lower than its
   // best hit so far.
-  std::vector<uint32_t> order(kept.size());
-  for (uint32_t k = 0; k < order.size(); ++k) order[k] = k;
-  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-    return std::pair(plans_[a].zmin, a) < std::pair(plans_[b].zmin, b);
+  tbb::parallel_sort(plans_.begin(), plans_.end(), [](const Plan& a, const Plan& b) {
+    return std::pair(a.zmin, a.prim) < std::pair(b.zmin, b.prim);
   });
-  {
-    std::vector<Plan> sorted(plans_.size());
-    std::vector<uint32_t> kept_sorted(kept.size());
-    for (size_t k = 0; k < order.size(); ++k) {
-      sorted[k] = plans_[order[k]];
-      kept_sorted[k] = kept[order[k]];
+  double x1 = verts[tris[kept[0]][0]].x, y1 = verts[tris[kept[0]][0]].y;
+  x0_ = x1;
+  y0_ = y1;
+  for (uint32_t t : kept)
+    for (uint32_t v : tris[t]) {
+      x0_ = std::min(x0_, verts[v].x);
+      x1 = std::max(x1, verts[v].x);
+      y0_ = std::min(y0_, verts[v].y);
+      y1 = std::max(y1, verts[v].y);
     }
-    plans_.swap(sorted);
-    kept.swap(kept_sorted);
-  }
-  // About two triangles to a grid cell, the cells about square.
+  // About one triangle to a grid cell, the cells about square.
   const double w = std::max(x1 - x0_, 1e-9), h = std::max(y1 - y0_, 1e-9);
-  const double cells = std::max(1.0, double(kept.size()) * 1.0);
+  const double cells = double(kept.size());
   nx_ = std::clamp(int(std::ceil(std::sqrt(cells * w / h))), 1, 4096);
   ny_ = std::clamp(int(std::ceil(cells / nx_)), 1, 4096);
   inv_cell_x_ = nx_ / w;
@@ -83,8 +87,9 @@ VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
   // triangle clipped to the row's band spans (a long thin triangle across the plan, as a flat
   // back face's fan has, then sits in the few cells it crosses, not in its whole box).
   const double ex = 1e-3 / inv_cell_x_, ey = 1e-3 / inv_cell_y_;  // slack: a thousandth of a cell
-  auto forCells = [&](uint32_t t, auto&& add) {
-    const Vec3* p[3] = {&verts[tris[t][0]], &verts[tris[t][1]], &verts[tris[t][2]]};
+  auto forCells = [&](const Plan& pl, auto&& add) {
+    const auto& tri = tris[pl.prim];
+    const Vec3* p[3] = {&verts[tri[0]], &verts[tri[1]], &verts[tri[2]]};
     const double ylo = std::min({p[0]->y, p[1]->y, p[2]->y});
     const double yhi = std::max({p[0]->y, p[1]->y, p[2]->y});
     const int j0 = std::clamp(int((ylo - ey - y0_) * inv_cell_y_), 0, ny_ - 1);
@@ -110,16 +115,34 @@ VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
       // With slack on every side: the band's ends are rounded, and the lookup's cell too.
       const int i0 = std::clamp(int((xa - ex - x0_) * inv_cell_x_), 0, nx_ - 1);
       const int i1 = std::clamp(int((xb + ex - x0_) * inv_cell_x_), 0, nx_ - 1);
-      for (int i = i0; i <= i1; ++i) add(size_t(j) * nx_ + i);
+      for (int i = i0; i <= i1; ++i) add(uint32_t(size_t(j) * nx_ + i));
     }
   };
+  // Each triangle's cells into its own slots of one array, then a counting sort by cell that
+  // keeps the triangles' order (lowest first) within every cell.
+  std::vector<uint32_t> start(plans_.size() + 1, 0);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, plans_.size(), 4096), [&](const auto& r) {
+    for (size_t k = r.begin(); k < r.end(); ++k) {
+      uint32_t n = 0;
+      forCells(plans_[k], [&](uint32_t) { ++n; });
+      start[k + 1] = n;
+    }
+  });
+  for (size_t k = 1; k < start.size(); ++k) start[k] += start[k - 1];
+  std::vector<uint32_t> cell_of(start.back());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, plans_.size(), 4096), [&](const auto& r) {
+    for (size_t k = r.begin(); k < r.end(); ++k) {
+      uint32_t at = start[k];
+      forCells(plans_[k], [&](uint32_t cell) { cell_of[at++] = cell; });
+    }
+  });
   first_.assign(size_t(nx_) * ny_ + 1, 0);
-  for (uint32_t t : kept) forCells(t, [&](size_t cell) { ++first_[cell + 1]; });
+  for (uint32_t cell : cell_of) ++first_[cell + 1];
   for (size_t k = 1; k < first_.size(); ++k) first_[k] += first_[k - 1];
   list_.resize(first_.back());
   std::vector<uint32_t> fill(first_.begin(), first_.end() - 1);
-  for (uint32_t k = 0; k < kept.size(); ++k)  // in index order within every cell
-    forCells(kept[k], [&](size_t cell) { list_[fill[cell]++] = k; });
+  for (uint32_t k = 0; k < plans_.size(); ++k)
+    for (uint32_t e = start[k]; e < start[k + 1]; ++e) list_[fill[cell_of[e]]++] = k;
 }
 
 bool VerticalHits::nearest(double x, double y, double z, bool up, Hit& hit) const {
