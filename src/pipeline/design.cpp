@@ -459,8 +459,9 @@ StepRecord stepFile(const DesignRecord& r, const DesignOptions& opts, const std:
   return rec;
 }
 
-/// Every export of the solid and the front's heightmap (at once), then the STL read back: its
-/// stage is the closed stage's trace when the file holds exactly the triangles traced.
+/// Every export of the solid but STEP and the front's heightmap (at once), then the STL read
+/// back: its stage is the closed stage's trace when the file holds exactly the triangles
+/// traced.
 void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   const std::string stl_path = r.out_dir + "/object.stl";
@@ -469,7 +470,6 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
   eo.ascii_stl = opts.ascii_stl;
   const auto t_exports = Clock::now();
   invokeAll({[&] { r.exports = exportMesh(r.out_dir, "object", r.solid, eo); },
-             [&] { r.step = stepFile(r, opts, eo.name); },
              [&] {
                const ObjectSpec& o = r.scene.object;
                std::function<bool(double, double)> inside;
@@ -479,7 +479,7 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
                  };
                r.heightmap = writeHeightmap(r.out_dir + "/heightmap", r.facets, 4, inside);
              }});
-  r.profile.push_back({"exports (STL, OBJ, PLY, 3MF, STEP, heightmap at once)", since(t_exports)});
+  r.profile.push_back({"exports (STL, OBJ, PLY, 3MF, heightmap at once)", since(t_exports)});
   const auto t_back = Clock::now();
   StageResult s;
   if (binaryStlHolds(stl_path, r.solid)) {
@@ -512,6 +512,24 @@ void studyMilling(DesignRecord& r, const DesignOptions& opts, std::ostream& log)
   else
     r.milling_skipped = "the cells are too large for the sampling to resolve a 1 mm ball";
   if (!r.milling) log << "[milling] no study: " << r.milling_skipped << "\n";
+}
+
+/// The exports and the milling study, with the STEP file written beside them: OCCT's check of
+/// the B-rep runs mostly on one core, the milling study's solids are built on one. The profile
+/// counts the time the STEP file added, so that its steps still sum to the whole; an error of
+/// the STEP file comes first, as when it was written first.
+void exportsAndMilling(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
+  const auto t0 = Clock::now();
+  double others = 0;
+  invokeAll({[&] { r.step = stepFile(r, opts, ExportOptions{}.name); },
+             [&] {
+               const auto t = Clock::now();
+               exportAndVerify(r, opts, log);
+               timed(r, "milling study", [&] { studyMilling(r, opts, log); });
+               others = since(t);
+             }});
+  r.profile.push_back({"STEP file (beside the exports and the milling study: the time it added)",
+                       std::max(0.0, since(t0) - others)});
 }
 
 /// The smoothed stage under the fidelity constraint (on request).
@@ -623,8 +641,7 @@ DesignRecord runDesign(const DesignOptions& opts, std::ostream& log) {
   timed(r, "facet heights and model image", [&] { buildFacets(r, solve_start, log); });
   traceFacetsAndCloseSolid(r, opts, log);
   traceClosed(r, opts, log);
-  exportAndVerify(r, opts, log);
-  timed(r, "milling study", [&] { studyMilling(r, opts, log); });
+  exportsAndMilling(r, opts, log);
   timed(r, "smoothing", [&] { smooth(r, opts, log); });
   timed(r, "height modes compared", [&] { compareHeights(r, opts, log); });
   writeOutputs(r, opts, start, log);
