@@ -516,18 +516,31 @@ void studyMilling(DesignRecord& r, const DesignOptions& opts, std::ostream& log)
 
 /// The exports and the milling study, with the STEP file written beside them: OCCT's check of
 /// the B-rep runs mostly on one core, the milling study's solids are built on one. The profile
-/// counts the time the STEP file added, so that its steps still sum to the whole; an error of
-/// the STEP file comes first, as when it was written first.
+/// counts the time the STEP file added, so that its steps still sum to the whole. Errors come
+/// in the order the steps had one after the other: the other exports', the STEP file's, the
+/// milling study's (which does not run when the other exports fail).
 void exportsAndMilling(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   double others = 0;
-  invokeAll({[&] { r.step = stepFile(r, opts, ExportOptions{}.name); },
+  std::exception_ptr failed[3];  // exports, STEP, milling
+  auto guarded = [](std::exception_ptr& e, const std::function<void()>& f) {
+    try {
+      f();
+    } catch (...) {
+      e = std::current_exception();
+    }
+  };
+  invokeAll({[&] { guarded(failed[1], [&] { r.step = stepFile(r, opts, ExportOptions{}.name); }); },
              [&] {
                const auto t = Clock::now();
-               exportAndVerify(r, opts, log);
-               timed(r, "milling study", [&] { studyMilling(r, opts, log); });
+               guarded(failed[0], [&] { exportAndVerify(r, opts, log); });
+               if (!failed[0])
+                 guarded(failed[2],
+                         [&] { timed(r, "milling study", [&] { studyMilling(r, opts, log); }); });
                others = since(t);
              }});
+  for (const std::exception_ptr& e : failed)
+    if (e) std::rethrow_exception(e);
   r.profile.push_back({"STEP file (beside the exports and the milling study: the time it added)",
                        std::max(0.0, since(t0) - others)});
 }
