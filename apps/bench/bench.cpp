@@ -250,6 +250,9 @@ Throughput measureTracer() {
   Throughput t;
   double trace_s = 0, raw_s = 0;
   uint64_t segments = 0, vertical = 0, paths = 0, raw = 0;
+  // One trace first, untimed: it builds the plan grid for vertical rays, as the fixture built
+  // Embree's tree (neither is part of the rays' throughput).
+  fx.tracer.trace(fx.receivers, fx.options);
   for (int rep = 0; rep < 3; ++rep) {
     auto t0 = std::chrono::steady_clock::now();
     const TraceResult tr = fx.tracer.trace(fx.receivers, fx.options);
