@@ -103,27 +103,109 @@ bool certainlyPolygonMesh(const std::vector<std::array<size_t, 3>>& polygons, si
   return true;
 }
 
+/// A face's vertices and the coordinate its plane's normal is largest along: the coordinate a
+/// projection of the face drops.
+struct FaceCorners {
+  std::array<SurfaceMesh::Vertex_index, 3> v;
+  int drop;
+};
+
+/// True when faces f and g, which share one or two vertices, certainly meet in those alone, by
+/// a test cheaper than CGAL's own on the pairs a solid is made of. Two triangles meet only in
+/// what they share when, in a projection onto a coordinate plane, a line through the shared
+/// vertex (or along the shared edge) has each triangle's other vertices strictly on its own
+/// side: the projections then meet only on the line, and a triangle that projects to a proper
+/// triangle has just the shared vertex or edge over it. The sides are CGAL's exact 2D
+/// orientations; the projections tried are the two faces' own. False decides nothing: CGAL's
+/// test judges the pair. On the solids caustica builds half the box pairs are neighbours, many
+/// exactly coplanar (walls, flat regions), where CGAL's test falls back to exact arithmetic.
+bool onlyShareWhatTheyShare(const SurfaceMesh& sm, const FaceCorners& f, const FaceCorners& g) {
+  std::array<SurfaceMesh::Vertex_index, 3> a = f.v, b = g.v;
+  // Shared vertices first: a = (shared..., own...), likewise b.
+  int shared = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = shared; j < 3; ++j)
+      if (a[i] == b[j]) {
+        std::swap(a[shared], a[i]);
+        std::swap(b[shared], b[j]);
+        ++shared;
+        break;
+      }
+  if (shared == 0 || shared == 3) return false;
+  const Kernel::Orientation_2 orientation;
+  using Point2 = Kernel::Point_2;
+  for (int drop : {f.drop, g.drop}) {
+    auto project = [&](SurfaceMesh::Vertex_index v) {
+      const Point& p = sm.point(v);
+      return drop == 0   ? Point2(p.y(), p.z())
+             : drop == 1 ? Point2(p.z(), p.x())
+                         : Point2(p.x(), p.y());
+    };
+    const Point2 pa[3] = {project(a[0]), project(a[1]), project(a[2])};
+    const Point2 pb[3] = {project(b[0]), project(b[1]), project(b[2])};
+    // Each own vertex strictly on one side of the line (o, d), a's on one, b's on the other.
+    auto separates = [&](const Point2& o, const Point2& d, const Point2* own_a, int ka,
+                         const Point2* own_b, int kb) {
+      CGAL::Orientation side_a = CGAL::COLLINEAR;
+      for (int k = 0; k < ka; ++k) {
+        const CGAL::Orientation s = orientation(o, d, own_a[k]);
+        if (s == CGAL::COLLINEAR || (side_a != CGAL::COLLINEAR && s != side_a)) return false;
+        side_a = s;
+      }
+      for (int k = 0; k < kb; ++k)
+        if (orientation(o, d, own_b[k]) != -side_a) return false;
+      return true;
+    };
+    if (shared == 2) {
+      if (separates(pa[0], pa[1], pa + 2, 1, pb + 2, 1)) return true;
+    } else {
+      // One shared vertex: the line along one of the four edges through it.
+      const Point2 ca[2] = {pa[2], pa[1]}, cb[2] = {pb[2], pb[1]};
+      if (separates(pa[0], pa[1], ca, 1, pb + 1, 2) ||
+          separates(pa[0], pa[2], ca + 1, 1, pb + 1, 2) ||
+          separates(pa[0], pb[1], cb, 1, pa + 1, 2) ||
+          separates(pa[0], pb[2], cb + 1, 1, pa + 1, 2))
+        return true;
+    }
+    if (g.drop == f.drop) break;
+  }
+  return false;
+}
+
 /// CGAL's self-intersection test run tile by tile. The faces are binned into tiles of the
-/// mesh's bounding box by their own boxes (a face goes to every tile its box reaches), and each
-/// tile is handed to PMP::self_intersections on its own, the tiles in parallel. Two faces
+/// mesh's bounding box by their own boxes (a face goes to every tile its box reaches), and
+/// each tile's boxes are intersected by CGAL's box_self_intersection_d, the tiles in parallel;
+/// every pair of overlapping boxes is judged by CGAL's own pair test (the one
+/// PMP::self_intersections calls), unless onlyShareWhatTheyShare clears it first. Two faces
 /// whose boxes overlap share the tile that holds the lowest corner of the overlap, so every
-/// pair that CGAL's box test would meet on the whole mesh is met there and judged by CGAL's own
-/// exact test; each pair is counted in that tile only, so the pairs are exactly those of one
-/// call on the whole mesh. A tile's faces lie close together in memory, where the one call
-/// shuffles its boxes to balance its tasks, and the back face's long fan triangles share a
-/// tile with the sides only. Self-intersections of the single star's solid at 256² (573k
-/// triangles): 2.7-3.0 s -> 1.4-1.5 s; BM_CgalCheck's whole check of a random 256² solid:
-/// 13.2 -> 3.5 s.
+/// pair that CGAL's box test would meet on the whole mesh is met there; each pair is counted
+/// in that tile only, so the pairs are exactly those of one call on the whole mesh. A tile's
+/// faces lie close together in memory, where the one call shuffles its boxes to balance its
+/// tasks, and the back face's long fan triangles share a tile with the sides only.
+/// Self-intersections of the single star's solid at 256² (573k triangles): one call 2.7-3.0 s,
+/// tiles 1.4-1.5 s; BM_CgalCheck's whole check of a random 256² solid: 13.2 -> 3.5 s.
 /// Returns the pairs found, at most `cap`; `capped` says when counting stopped there.
 size_t tiledSelfIntersections(const SurfaceMesh& sm, size_t tile_faces, size_t cap, bool* capped) {
   using Face = SurfaceMesh::Face_index;
+  using FaceBox =
+      CGAL::Box_intersection_d::Box_with_info_d<double, 3, Face,
+                                                CGAL::Box_intersection_d::ID_FROM_BOX_ADDRESS>;
   const size_t n = sm.number_of_faces();
   std::vector<CGAL::Bbox_3> box(n);
+  std::vector<FaceCorners> corners(n);
   tbb::parallel_for(size_t(0), n, [&](size_t i) {
     CGAL::Bbox_3 b;
-    for (auto v : CGAL::vertices_around_face(sm.halfedge(Face(SurfaceMesh::size_type(i))), sm))
+    FaceCorners& c = corners[i];
+    int k = 0;
+    for (auto v : CGAL::vertices_around_face(sm.halfedge(Face(SurfaceMesh::size_type(i))), sm)) {
       b += sm.point(v).bbox();
+      c.v[k++] = v;
+    }
     box[i] = b;
+    const auto normal = CGAL::cross_product(sm.point(c.v[1]) - sm.point(c.v[0]),
+                                            sm.point(c.v[2]) - sm.point(c.v[0]));
+    const double m[3] = {std::abs(normal.x()), std::abs(normal.y()), std::abs(normal.z())};
+    c.drop = m[2] >= m[0] && m[2] >= m[1] ? 2 : m[0] >= m[1] ? 0 : 1;
   });
   CGAL::Bbox_3 all;
   for (const CGAL::Bbox_3& b : box) all += b;
@@ -148,17 +230,34 @@ size_t tiledSelfIntersections(const SurfaceMesh& sm, size_t tile_faces, size_t c
   }
   std::vector<std::vector<std::pair<Face, Face>>> found(faces.size());
   std::vector<char> stopped(faces.size(), 0);  // a tile whose own count reached the cap
+  const Kernel kernel;
+  struct Full {};
   tbb::parallel_for(size_t(0), faces.size(), [&](size_t k) {
     if (faces[k].size() < 2) return;
-    std::vector<std::pair<Face, Face>> pairs;
-    PMP::self_intersections<CGAL::Sequential_tag>(
-        faces[k], sm, std::back_inserter(pairs),
-        CGAL::parameters::maximum_number(static_cast<unsigned int>(cap)));
-    stopped[k] = pairs.size() >= cap;
-    for (const auto& [f, g] : pairs) {
+    std::vector<FaceBox> boxes;
+    boxes.reserve(faces[k].size());
+    for (Face f : faces[k]) boxes.emplace_back(box[f.idx()], f);
+    std::vector<const FaceBox*> ptrs;
+    ptrs.reserve(boxes.size());
+    for (const FaceBox& b : boxes) ptrs.push_back(&b);
+    size_t pairs = 0;
+    auto judge = [&](const FaceBox* p, const FaceBox* q) {
+      const Face f = p->info(), g = q->info();
+      if (onlyShareWhatTheyShare(sm, corners[f.idx()], corners[g.idx()])) return;
+      if (!PMP::internal::do_faces_intersect<Kernel>(
+              sm.halfedge(f), sm.halfedge(g), sm, sm.points(), kernel.construct_segment_3_object(),
+              kernel.construct_triangle_3_object(), kernel.do_intersect_3_object()))
+        return;
       const CGAL::Bbox_3 &a = box[f.idx()], &b = box[g.idx()];
       auto low = [&](int d) { return tile(d, std::max(a.min(d), b.min(d))); };
       if (index(low(0), low(1), low(2)) == k) found[k].push_back({f, g});
+      if (++pairs >= cap) throw Full{};
+    };
+    try {
+      CGAL::box_self_intersection_d<CGAL::Sequential_tag>(ptrs.begin(), ptrs.end(), judge,
+                                                          std::ptrdiff_t(2000));
+    } catch (const Full&) {
+      stopped[k] = 1;
     }
   });
   size_t total = 0;

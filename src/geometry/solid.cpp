@@ -562,20 +562,23 @@ double mergeFractionFor(double pixel_mm, double distance_mm, double deflection, 
   return std::clamp(fraction, 0.0, SolidOptions{}.merge_fraction);
 }
 
+TriMesh finishedSolid(TriMesh built, SolidStats* stats, MeshCheck& check) {
+  TriMesh solid = finishSolid(std::move(built), stats, check);
+  if (solid.triangles.empty())
+    throw InternalError("the closed solid failed its CGAL check (" + check.problem() +
+                        "); nothing was written");
+  return solid;
+}
+
 TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStats* stats,
                       MeshCheck& check, const SolidOptions& opts) {
   const auto t0 = std::chrono::steady_clock::now();
-  const TriMesh full = buildSolid(facets, opts, stats);
+  TriMesh full = buildSolid(facets, opts, stats);
   if (stats)
     stats->build_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (obj.outline.kind == Outline::Kind::Rectangle) {
-    TriMesh solid = finishSolid(full, stats, check);
-    if (solid.triangles.empty())
-      throw InternalError("the closed solid failed its CGAL check (" + check.problem() +
-                          "); nothing was written");
-    return solid;
-  }
+  if (obj.outline.kind == Outline::Kind::Rectangle)
+    return finishedSolid(std::move(full), stats, check);
   const std::vector<std::vector<Vec2>> rings = obj.outline.boundaries(obj.width, obj.height);
   std::string problem;
   for (int attempt = 0; attempt < 5; ++attempt) {

@@ -46,7 +46,6 @@ struct SolidStats {
   double build_seconds = 0, recut_seconds = 0, check_seconds = 0;
 };
 
-/// Builds the closed solid over `facets` (every facet corner must lie above z = 0).
 /// The closed solid over `facets` cut to `obj`'s outline (as buildSolid for a rectangle),
 /// rounded to float32 (what the STL stores) and welded: valid by CGAL's check, which `check`
 /// receives. The outline's vertices are kept 0.002 mm off the cell grid's lines (a vertex on a
@@ -70,7 +69,14 @@ TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStat
 double mergeFractionFor(double pixel_mm, double distance_mm, double deflection,
                         double pixels = 0.075);
 
+/// Builds the closed solid over `facets` (every facet corner must lie above z = 0).
 TriMesh buildSolid(const FacetField& facets, const SolidOptions& opts = {},
                    SolidStats* stats = nullptr);
+
+/// A solid from buildSolid finished as outlinedSolid finishes one: rounded to float32, welded,
+/// its planar regions re-cut where CGAL's check passes the re-cut. For a rectangular outline,
+/// outlinedSolid(f, obj, ...) is finishedSolid(buildSolid(f), ...). Throws InternalError when
+/// neither the re-cut nor the builder's own triangles pass.
+TriMesh finishedSolid(TriMesh built, SolidStats* stats, MeshCheck& check);
 
 }  // namespace caustica

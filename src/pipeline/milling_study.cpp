@@ -1,8 +1,12 @@
 #include "pipeline/milling_study.h"
 
+#include <tbb/parallel_invoke.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
+#include <functional>
 #include <optional>
 
 #include "core/atomic_file.h"
@@ -47,46 +51,110 @@ std::string plotSvg(const MillingStudy& st) {
   return lineChartSvg(spec, {s, coarse});
 }
 
-}  // namespace
+/// Both tasks at once; the first's exception first when both fail.
+void bothAtOnce(const std::function<void()>& a, const std::function<void()>& b) {
+  std::exception_ptr failed[2];
+  auto guarded = [&failed](int i, const std::function<void()>& f) {
+    try {
+      f();
+    } catch (...) {
+      failed[i] = std::current_exception();
+    }
+  };
+  tbb::parallel_invoke([&] { guarded(0, a); }, [&] { guarded(1, b); });
+  for (const std::exception_ptr& e : failed)
+    if (e) std::rethrow_exception(e);
+}
 
-MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
-  const auto t0 = std::chrono::steady_clock::now();
-  const StageResult& stl = r.stages.back();
-  MillingStudy st;
-  const FacetField& f = r.facets;
+/// The study's tools on one design: each tried tool's cut solid, traced against the stl stage.
+class ToolStudy {
+ public:
   // Sub-facets per cell side; samples per sub-facet side chosen per radius so that the ball
   // spans at least 4 samples (a smaller ball falls between the samples and cuts nothing).
   // The deciding tool is traced once more on sub-facets half as wide (kSub * 2).
-  constexpr int kSub = 8;
-  const double cell = std::min(f.dx(), f.dy());
-  auto samplesFor = [&](double radius, int sub) {
-    return std::max(2, int(std::ceil(cell / (sub * 0.5 * radius))));
-  };
+  static constexpr int kSub = 8;
   // At most kMaxSamples samples across (about 400 MB for the cut's three grids at kSub): tools
   // too small to resolve within that are not tried.
-  constexpr int kMaxSamples = 4096;
-  auto fits = [&](double radius, int sub) {
-    return sub * samplesFor(radius, sub) * std::max(f.nx, f.ny) <= kMaxSamples;
-  };
-  std::vector<double> radii;
-  for (double radius : kRadii)
-    if (fits(radius, kSub)) radii.push_back(radius);
-  if (radii.empty()) return st;  // cells too large, or too many, for any tool tried
-  st.samples_per_cell = kSub * samplesFor(radii[0], kSub);
-  st.pitch_mm = cell / st.samples_per_cell;
-  log << "[milling] ball-end tools from " << radii[0] << " mm, the front sampled every "
-      << st.pitch_mm << " mm at the smallest\n";
-  // One tool on sub x sub sub-facets a cell: its cut surface, traced as built (rounded and
-  // welded, as written); only the solid written is re-cut and checked by CGAL, below (the same
-  // shape: the re-cut moves no vertex).
-  auto evaluate = [&](double radius, int sub, FacetField& milled) {
+  static constexpr int kMaxSamples = 4096;
+
+  ToolStudy(const DesignRecord& r, MillingStudy& st, std::ostream& log)
+      : r_(r), st_(st), log_(log), cell_(std::min(r.facets.dx(), r.facets.dy())) {
+    for (double radius : kRadii)
+      if (fits(radius, kSub)) radii_.push_back(radius);
+    rows_.resize(radii_.size());
+    solids_.resize(radii_.size());
+  }
+
+  const std::vector<double>& radii() const { return radii_; }
+  int samplesFor(double radius, int sub) const {
+    return std::max(2, int(std::ceil(cell_ / (sub * 0.5 * radius))));
+  }
+  double cell() const { return cell_; }
+
+  /// Fills st.rows and st.limit, and returns the solid to write (re-cut, checked by CGAL).
+  TriMesh run() {
+    size_t best = 0, first_out = radii_.size();
+    bisect(best, first_out);
+    // A plane per sub-facet overstates the fillets the ball leaves, so the error falls as the
+    // sub-facets shrink (docs/fabrication.md): by 4x from sub-facets 1.6 radii wide to 0.8,
+    // by a tenth more to 0.4. The deciding tool, the smallest past the tolerance, is traced
+    // again on sub-facets half as wide where they are wider than 0.4 of its radius: its row
+    // then counts, and where it passes there, it is the answer. (A large tool cuts much of the
+    // front, and its finer solid is the costliest of the study: a poor design's 1 mm ball
+    // took 77 s.)
+    const bool refine = first_out < radii_.size() && cell_ / kSub > 0.4 * radii_[first_out] &&
+                        fits(radii_[first_out], 2 * kSub);
+    // The solid written, on kSub x kSub sub-facets a cell: the answer's tool, or the smallest
+    // tool's when none passes. It is re-cut and checked beside the refined trace where that
+    // trace cannot change which it is (no tool passes): the finer solid is built on one core,
+    // the re-cut and the check run on every core.
+    std::optional<MillingRow> refined;
+    TriMesh written;
+    MeshCheck check;
+    auto finish = [&](size_t i) { written = finishedSolid(std::move(solids_[i]), nullptr, check); };
+    auto refineRow = [&] {
+      TriMesh finer;  // three times the triangles: traced, not kept
+      refined = evaluate(radii_[first_out], 2 * kSub, finer);
+      refined->coarse_increase = rows_[first_out]->increase;
+    };
+    if (!refine) {
+      finish(best);
+    } else if (best == first_out) {
+      bothAtOnce(refineRow, [&] { finish(best); });
+    } else {
+      refineRow();
+      finish(refined->within_tolerance ? first_out : best);
+    }
+    for (size_t i = 0; i < radii_.size(); ++i)
+      if (rows_[i]) st_.rows.push_back(i == first_out && refined ? *refined : *rows_[i]);
+    st_.limit.tolerance = st_.tolerance;
+    st_.limit.smallest_tried_mm = radii_[0];
+    st_.limit.error_increase = st_.rows.front().increase;
+    for (const MillingRow& row : st_.rows)
+      if (row.within_tolerance) {
+        st_.limit.radius_mm = row.radius_mm;
+        st_.limit.error_increase = row.increase;
+      }
+    return written;
+  }
+
+ private:
+  bool fits(double radius, int sub) const {
+    return sub * samplesFor(radius, sub) * std::max(r_.facets.nx, r_.facets.ny) <= kMaxSamples;
+  }
+
+  /// One tool on sub x sub sub-facets a cell: its cut surface, traced as built (rounded and
+  /// welded, as written), and kept in `solid`; only the solid written is re-cut and checked by
+  /// CGAL (the same shape: the re-cut moves no vertex).
+  MillingRow evaluate(double radius, int sub, TriMesh& solid) {
+    const StageResult& stl = r_.stages.back();
     double changed = 0;
-    milled = millFacets(f, radius, sub, samplesFor(radius, sub), &changed);
-    TriMesh solid = buildSolid(milled);
+    const FacetField milled = millFacets(r_.facets, radius, sub, samplesFor(radius, sub), &changed);
+    solid = buildSolid(milled);
     roundToFloat(solid);
     weldExact(solid);
     const StageResult s =
-        traceStage("milled", solid, r.scene, r.targets, {false, nullptr, stl.rays_per_cell});
+        traceStage("milled", solid, r_.scene, r_.targets, {false, nullptr, stl.rays_per_cell});
     MillingRow row;
     row.radius_mm = radius;
     row.sub_facets = sub;
@@ -96,68 +164,65 @@ MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
       const double ref = stl.patterns[k].rel_l2;
       row.increase = std::max(row.increase, (s.patterns[k].rel_l2 - ref) / std::max(ref, 1e-9));
     }
-    row.within_tolerance = row.increase <= st.tolerance;
-    log << "        r = " << radius << " mm on " << sub << " x " << sub
-        << " sub-facets: " << 100 * changed << "% of the front cut off its facets' planes, +"
-        << 100 * row.increase << "% rel_l2\n";
+    row.within_tolerance = row.increase <= st_.tolerance;
+    log_ << "        r = " << radius << " mm on " << sub << " x " << sub
+         << " sub-facets: " << 100 * changed << "% of the front cut off its facets' planes, +"
+         << 100 * row.increase << "% rel_l2\n";
     return row;
-  };
-  std::vector<std::optional<MillingRow>> rows(radii.size());
-  std::vector<FacetField> milled(radii.size());
-  auto within = [&](size_t i) {
-    if (!rows[i]) rows[i] = evaluate(radii[i], kSub, milled[i]);
-    return rows[i]->within_tolerance;
-  };
-  // A larger ball cuts more of every facet: the error only grows with the radius, so the
-  // largest tool within tolerance is found by bisection (the smallest first: a design no tool
-  // can cut costs one solid; the largest next: one every tool can cut costs two).
-  size_t best = 0;                  // the largest within tolerance, or the smallest when none is
-  size_t first_out = radii.size();  // the smallest tool past the tolerance, if any
-  if (!within(0)) {
-    first_out = 0;
-  } else if (radii.size() > 1) {
-    size_t lo = 0, hi = radii.size() - 1;
+  }
+
+  bool within(size_t i) {
+    if (!rows_[i]) rows_[i] = evaluate(radii_[i], kSub, solids_[i]);
+    return rows_[i]->within_tolerance;
+  }
+
+  /// A larger ball cuts more of every facet: the error only grows with the radius, so the
+  /// largest tool within tolerance is found by bisection (the smallest first: a design no tool
+  /// can cut costs one solid; the largest next: one every tool can cut costs two). `best`: the
+  /// largest within tolerance, or the smallest when none is; `first_out`: the smallest past
+  /// it, if any. Only their solids are kept (a few hundred MB each at the finest sampling).
+  void bisect(size_t& best, size_t& first_out) {
+    if (!within(0)) {
+      first_out = 0;
+      return;
+    }
+    if (radii_.size() == 1) return;
+    size_t lo = 0, hi = radii_.size() - 1;
     if (within(hi)) lo = hi;
     while (hi - lo > 1) {
       const size_t mid = (lo + hi) / 2;
       (within(mid) ? lo : hi) = mid;
+      for (size_t i = 0; i < solids_.size(); ++i)
+        if (i != lo && i != hi) solids_[i] = TriMesh{};
     }
     best = lo;
     if (lo != hi) first_out = hi;
   }
-  // A plane per sub-facet overstates the fillets the ball leaves, so the error falls as the
-  // sub-facets shrink (docs/fabrication.md): by 4x from sub-facets 1.6 radii wide to 0.8, by
-  // a tenth more to 0.4. The deciding tool, the smallest past the tolerance, is traced again
-  // on sub-facets half as wide where they are wider than 0.4 of its radius: its row then
-  // counts, and where it passes there, it is the answer. (A large tool cuts much of the front,
-  // and its finer solid is the costliest of the study: a poor design's 1 mm ball took 77 s.)
-  std::optional<MillingRow> refined;
-  if (first_out < radii.size() && cell / kSub > 0.4 * radii[first_out] &&
-      fits(radii[first_out], 2 * kSub)) {
-    FacetField finer;  // three times the triangles: traced, not kept
-    refined = evaluate(radii[first_out], 2 * kSub, finer);
-    refined->coarse_increase = rows[first_out]->increase;
-  }
-  for (size_t i = 0; i < radii.size(); ++i)
-    if (rows[i]) st.rows.push_back(i == first_out && refined ? *refined : *rows[i]);
-  // The solid written, on kSub x kSub sub-facets a cell: the answer's tool, or the smallest
-  // tool's when none passes.
-  if (refined && refined->within_tolerance) best = first_out;
-  const FacetField& kept = milled[best];
-  ObjectSpec fine = r.scene.object;
-  fine.nx = kept.nx;
-  fine.ny = kept.ny;
-  st.limit.tolerance = st.tolerance;
-  st.limit.smallest_tried_mm = radii[0];
-  st.limit.error_increase = st.rows.front().increase;
-  for (const MillingRow& row : st.rows)
-    if (row.within_tolerance) {
-      st.limit.radius_mm = row.radius_mm;
-      st.limit.error_increase = row.increase;
-    }
+
+  const DesignRecord& r_;
+  MillingStudy& st_;
+  std::ostream& log_;
+  double cell_;
+  std::vector<double> radii_;
+  std::vector<std::optional<MillingRow>> rows_;
+  std::vector<TriMesh> solids_;  // per tool: its cut solid, while it may still be written
+};
+
+}  // namespace
+
+MillingStudy runMillingStudy(const DesignRecord& r, std::ostream& log) {
+  const auto t0 = std::chrono::steady_clock::now();
+  MillingStudy st;
+  ToolStudy tools(r, st, log);
+  const std::vector<double>& radii = tools.radii();
+  if (radii.empty()) return st;  // cells too large, or too many, for any tool tried
+  st.samples_per_cell = ToolStudy::kSub * tools.samplesFor(radii[0], ToolStudy::kSub);
+  st.pitch_mm = tools.cell() / st.samples_per_cell;
+  log << "[milling] ball-end tools from " << radii[0] << " mm, the front sampled every "
+      << st.pitch_mm << " mm at the smallest\n";
+  const TriMesh written = tools.run();
   st.stl = "object_milled.stl";
-  MeshCheck check;
-  writeStl(r.out_dir + "/" + st.stl, outlinedSolid(kept, fine, nullptr, check), false);
+  writeStl(r.out_dir + "/" + st.stl, written, false);
   st.plot = "milling.svg";
   const std::string svg = plotSvg(st);
   writeFileAtomically(r.out_dir + "/" + st.plot, [&](std::ostream& o) { o << svg; });

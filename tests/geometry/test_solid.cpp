@@ -503,24 +503,28 @@ TEST(Validate, FastPolygonMeshTestAgreesWithCgal) {
 
 // The self-intersection test tile by tile finds the same pairs as CGAL's one call on the whole
 // mesh: random solids with random vertices moved (up to a cell, so that faces cross), checked
-// with tiles of 40 to 400 faces (so a face reaches several tiles), and with a cap of 5.
+// with tiles of 40 to 400 faces (so a face reaches several tiles), and with a cap of 5. Half
+// the solids are flat terraces (facets at three heights, untilted) whose vertices move only
+// sideways: neighbours stay exactly coplanar, so a moved vertex folds coplanar triangles over
+// each other, the pairs the tiles' own clearing of neighbours must leave to CGAL.
 TEST(Validate, TiledSelfIntersectionsAgreeWithOneCall) {
-  int intersecting = 0, capped = 0;
-  for (int trial = 0; trial < 60; ++trial) {
+  int intersecting = 0, capped = 0, flat_intersecting = 0;
+  for (int trial = 0; trial < 120; ++trial) {
     Rng r(uint64_t(trial), 93);
+    const bool flat = trial % 2 == 1;
     const int nx = 2 + int(r.below(12)), ny = 2 + int(r.below(12));
     FacetField f = field(nx, ny, 2.0 * nx, 2.0 * ny);
     for (size_t c = 0; c < f.cells(); ++c) {
-      f.z0[c] = 2 + r.uniform();
-      f.a[c] = 0.3 * (2 * r.uniform() - 1);
-      f.b[c] = 0.3 * (2 * r.uniform() - 1);
+      f.z0[c] = flat ? 2 + 0.5 * r.below(3) : 2 + r.uniform();
+      f.a[c] = flat ? 0 : 0.3 * (2 * r.uniform() - 1);
+      f.b[c] = flat ? 0 : 0.3 * (2 * r.uniform() - 1);
     }
     TriMesh m = buildSolid(f);
     const int moved = int(r.below(4));
     for (int k = 0; k < moved; ++k) {
       Vec3& v = m.vertices[r.below(uint32_t(m.vertices.size()))];
       v = {v.x + 2 * (2 * r.uniform() - 1), v.y + 2 * (2 * r.uniform() - 1),
-           v.z + 2 * (2 * r.uniform() - 1)};
+           flat ? v.z : v.z + 2 * (2 * r.uniform() - 1)};
     }
     CheckOptions whole, tiled, whole5, tiled5;
     whole.tile_faces = whole5.tile_faces = 0;
@@ -536,11 +540,41 @@ TEST(Validate, TiledSelfIntersectionsAgreeWithOneCall) {
     EXPECT_EQ(a5.self_intersection_capped, b5.self_intersection_capped) << what;
     EXPECT_EQ(a5.self_intersections, b5.self_intersections) << what;
     intersecting += a.self_intersections > 0;
+    flat_intersecting += flat && a.self_intersections > 0;
     capped += a5.self_intersection_capped;
   }
-  // The moved vertices do make solids that cross themselves, some many times.
-  EXPECT_GT(intersecting, 15);
-  EXPECT_GT(capped, 5);
+  // The moved vertices do make solids that cross themselves, some many times, flat ones too.
+  EXPECT_GT(intersecting, 30);
+  EXPECT_GT(flat_intersecting, 10);
+  EXPECT_GT(capped, 10);
+}
+
+// A triangle folded over its coplanar neighbour: a vertex of a flat sheet's front moved
+// sideways past the edge it shares with the next triangle. Both triangles lie in one plane and
+// overlap; the tiles' clearing of edge neighbours must not clear them.
+TEST(Validate, CoplanarFoldIsASelfIntersection) {
+  FacetField f = field(3, 3, 6, 6);
+  for (size_t c = 0; c < f.cells(); ++c) f.z0[c] = 2, f.a[c] = f.b[c] = 0;
+  const TriMesh flat = buildSolid(f);
+  ASSERT_TRUE(checkMesh(flat).validSolid());
+  int folds = 0, tried = 0;
+  for (uint32_t v = 0; v < flat.vertices.size(); ++v) {
+    const Vec3 p = flat.vertices[v];
+    if (std::abs(p.z - 2) > 1e-12 || std::abs(p.x) > 1.01 || std::abs(p.y) > 1.01) continue;
+    for (const Vec3 d : {Vec3{2.5, 0.3, 0}, Vec3{-0.3, -2.5, 0}}) {
+      TriMesh m = flat;
+      m.vertices[v] = p + d;  // still in the plane z = 2, past the cells around it
+      CheckOptions whole, tiled;
+      whole.tile_faces = 0;
+      tiled.tile_faces = 8;
+      const MeshCheck a = checkMesh(m, whole), b = checkMesh(m, tiled);
+      EXPECT_EQ(a.self_intersections, b.self_intersections) << "vertex " << v;
+      folds += b.self_intersections > 0;
+      ++tried;
+    }
+  }
+  EXPECT_GT(tried, 4);
+  EXPECT_EQ(folds, tried);
 }
 
 }  // namespace
