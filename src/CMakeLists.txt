@@ -17,7 +17,7 @@ endfunction()
 
 caustica_library(core
   SOURCES core/mesh.cpp core/atomic_file.cpp core/interrupt.cpp
-  DEPENDS Threads::Threads)
+  DEPENDS Threads::Threads PRIVATE TBB::tbb)
 caustica_library(scene
   SOURCES scene/scene.cpp scene/illumination.cpp
   DEPENDS caustica_core PRIVATE nlohmann_json::nlohmann_json)

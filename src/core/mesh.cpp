@@ -1,8 +1,13 @@
 #include "core/mesh.h"
 
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
 #include <algorithm>
+#include <array>
 #include <cmath>
-#include <unordered_map>
+#include <cstring>
+#include <vector>
 
 namespace caustica {
 
@@ -39,36 +44,57 @@ void flipOrientation(TriMesh& mesh) {
   for (auto& t : mesh.triangles) std::swap(t[1], t[2]);
 }
 
-namespace {
-struct Vec3BitsHash {
-  size_t operator()(const Vec3& v) const {
-    std::hash<double> h;
-    size_t s = h(v.x);
-    s ^= h(v.y) + 0x9e3779b97f4a7c15ull + (s << 6) + (s >> 2);
-    s ^= h(v.z) + 0x9e3779b97f4a7c15ull + (s << 6) + (s >> 2);
-    return s;
-  }
-};
-}  // namespace
-
 void weldExact(TriMesh& mesh) {
-  std::unordered_map<Vec3, uint32_t, Vec3BitsHash> index;
-  index.reserve(mesh.vertices.size());
-  std::vector<Vec3> welded;
-  std::vector<uint32_t> remap(mesh.vertices.size(), UINT32_MAX);
-  for (auto& t : mesh.triangles) {
-    for (uint32_t& vi : t) {
-      if (remap[vi] == UINT32_MAX) {
-        // -0.0 and 0.0 are one point.
-        Vec3 p = mesh.vertices[vi];
-        p = {p.x + 0.0, p.y + 0.0, p.z + 0.0};
-        auto [it, inserted] = index.emplace(p, static_cast<uint32_t>(welded.size()));
-        if (inserted) welded.push_back(p);
-        remap[vi] = it->second;
+  // The vertices in the order the triangles first use them; a point's welded index is its
+  // rank in that order among distinct points.
+  std::vector<uint32_t> order, rank(mesh.vertices.size(), UINT32_MAX);
+  order.reserve(mesh.vertices.size());
+  for (const auto& t : mesh.triangles)
+    for (uint32_t v : t)
+      if (rank[v] == UINT32_MAX) {
+        rank[v] = uint32_t(order.size());
+        order.push_back(v);
       }
-      vi = remap[vi];
+  // Equal points sorted together by their bits (-0.0 and 0.0 are one point; a point with a NaN
+  // equals no other), the first used first.
+  struct Key {
+    std::array<uint64_t, 3> bits;
+    uint32_t k;
+    bool nan;
+    bool operator<(const Key& o) const { return bits != o.bits ? bits < o.bits : k < o.k; }
+  };
+  std::vector<Key> keys(order.size());
+  std::vector<Vec3> points(order.size());
+  tbb::parallel_for(size_t(0), order.size(), [&](size_t k) {
+    const Vec3& v = mesh.vertices[order[k]];
+    const Vec3 p{v.x + 0.0, v.y + 0.0, v.z + 0.0};
+    points[k] = p;
+    Key& key = keys[k];
+    std::memcpy(&key.bits[0], &p.x, 8);
+    std::memcpy(&key.bits[1], &p.y, 8);
+    std::memcpy(&key.bits[2], &p.z, 8);
+    key.k = uint32_t(k);
+    key.nan = std::isnan(p.x) || std::isnan(p.y) || std::isnan(p.z);
+  });
+  tbb::parallel_sort(keys.begin(), keys.end());
+  std::vector<uint32_t> first(order.size());  // per rank: the first-used rank of its point
+  for (size_t i = 0, j; i < keys.size(); i = j) {
+    for (j = i + 1; j < keys.size() && !keys[i].nan && keys[j].bits == keys[i].bits; ++j)
+      first[keys[j].k] = keys[i].k;
+    first[keys[i].k] = keys[i].k;
+  }
+  std::vector<Vec3> welded;
+  std::vector<uint32_t> index(order.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    if (first[k] == k) {
+      index[k] = uint32_t(welded.size());
+      welded.push_back(points[k]);
+    } else {
+      index[k] = index[first[k]];  // an earlier rank: already numbered
     }
   }
+  for (auto& t : mesh.triangles)
+    for (uint32_t& v : t) v = index[rank[v]];
   mesh.vertices = std::move(welded);
 }
 

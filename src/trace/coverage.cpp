@@ -59,15 +59,25 @@ void pixelCoverage(const Vec2& a, const Vec2& b, const Vec2& c, int res_x, int r
         std::isfinite(c.x) && std::isfinite(c.y)))
     return;
   const double y_lo = std::min({a.y, b.y, c.y}), y_hi = std::max({a.y, b.y, c.y});
+  const double x_lo = std::min({a.x, b.x, c.x}), x_hi = std::max({a.x, b.x, c.x});
+  // A triangle inside one pixel (a small facet's beam, a milled sub-facet's): all of it there.
+  if (std::floor(x_lo) == std::floor(x_hi) && std::floor(y_lo) == std::floor(y_hi)) {
+    const double col = std::floor(x_lo), row = std::floor(y_lo);
+    const double s = triangleArea(a, b, c);
+    if (col >= 0 && col < res_x && row >= 0 && row < res_y && s > 0) add(int(col), int(row), s);
+    return;
+  }
   const int r0 = std::max(0, int(std::floor(y_lo))),
             r1 = std::min(res_y - 1, int(std::floor(y_hi)));
+  const bool one_row = std::floor(y_lo) == std::floor(y_hi);
   Poly tri;
   tri.v[0] = a;
   tri.v[1] = b;
   tri.v[2] = c;
   tri.n = 3;
   for (int r = r0; r <= r1; ++r) {
-    Poly strip = clip(clip(tri, 1, r, true), 1, r + 1, false);
+    // Within one row, the row's bounds cut nothing.
+    Poly strip = one_row ? tri : clip(clip(tri, 1, r, true), 1, r + 1, false);
     if (strip.n < 3) continue;
     double x_lo = strip.v[0].x, x_hi = strip.v[0].x;
     for (int i = 1; i < strip.n; ++i) {

@@ -1,10 +1,14 @@
 // Mesh files: STL round trips and the errors for broken files.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <fstream>
+#include <limits>
+#include <map>
 
 #include "core/error.h"
+#include "core/rng.h"
 #include "meshio/mesh_io.h"
 #include "test_util.h"
 
@@ -167,6 +171,72 @@ TEST(MeshIo, FailedWriteLeavesNoFileAndKeepsTheOldOne) {
   size_t files = 0;
   for (auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
   EXPECT_EQ(files, 1u);  // no temporary left behind
+}
+
+// weldExact against the plainest welding: one pass over the triangles, a point's index the
+// number of distinct points met before it (a map by value). Random soups drawn from a few
+// points, with -0.0 beside 0.0, NaN coordinates (each NaN vertex its own point), and vertices
+// no triangle uses.
+TEST(MeshIo, WeldExactMatchesAPlainWelding) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (int trial = 0; trial < 100; ++trial) {
+    Rng r(uint64_t(trial), 31);
+    std::vector<Vec3> pool;
+    const int distinct = 1 + int(r.below(40));
+    for (int i = 0; i < distinct; ++i)
+      pool.push_back({double(r.below(4)) - 1.5, double(r.below(3)), r.uniform()});
+    pool.push_back({0.0, 1.0, 2.0});
+    pool.push_back({-0.0, 1.0, 2.0});
+    pool.push_back({nan, 1.0, 2.0});
+    TriMesh m;
+    const int nv = 1 + int(r.below(300));
+    for (int i = 0; i < nv; ++i) m.vertices.push_back(pool[r.below(uint32_t(pool.size()))]);
+    const int nt = int(r.below(200));
+    for (int t = 0; t < nt; ++t)
+      m.triangles.push_back({uint32_t(r.below(uint32_t(nv))), uint32_t(r.below(uint32_t(nv))),
+                             uint32_t(r.below(uint32_t(nv)))});
+    // The reference.
+    std::map<std::array<double, 3>, uint32_t> seen;
+    std::vector<Vec3> points;
+    std::vector<std::array<uint32_t, 3>> tris;
+    for (const auto& t : m.triangles) {
+      std::array<uint32_t, 3> out;
+      for (int c = 0; c < 3; ++c) {
+        const Vec3& v = m.vertices[t[c]];
+        const std::array<double, 3> key = {v.x + 0.0, v.y + 0.0, v.z + 0.0};
+        const bool has_nan = std::isnan(key[0]) || std::isnan(key[1]) || std::isnan(key[2]);
+        auto it = has_nan ? seen.end() : seen.find(key);
+        if (it == seen.end()) {
+          const uint32_t id = uint32_t(points.size());
+          if (!has_nan) seen[key] = id;
+          points.push_back({key[0], key[1], key[2]});
+          out[c] = id;
+        } else {
+          out[c] = it->second;
+        }
+      }
+      tris.push_back(out);
+    }
+    // A NaN vertex used twice is one vertex of the input, so the same one; the reference gives
+    // it a new index at every use: compare the NaN-free trials exactly, the others by shape.
+    TriMesh w = m;
+    weldExact(w);
+    ASSERT_EQ(w.triangles.size(), tris.size()) << trial;
+    for (size_t t = 0; t < tris.size(); ++t)
+      for (int c = 0; c < 3; ++c) {
+        const Vec3 &p = w.vertices[w.triangles[t][c]], &q = points[tris[t][c]];
+        EXPECT_TRUE((p.x == q.x || (std::isnan(p.x) && std::isnan(q.x))) && p.y == q.y &&
+                    p.z == q.z)
+            << trial;
+        EXPECT_FALSE(std::signbit(p.x) && p.x == 0) << "-0.0 kept, trial " << trial;
+      }
+    bool any_nan = false;
+    for (const Vec3& p : points) any_nan = any_nan || std::isnan(p.x);
+    if (!any_nan) {
+      EXPECT_EQ(w.vertices.size(), points.size()) << trial;
+      for (size_t t = 0; t < tris.size(); ++t) EXPECT_EQ(w.triangles[t], tris[t]) << trial;
+    }
+  }
 }
 
 }  // namespace

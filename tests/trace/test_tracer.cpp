@@ -658,9 +658,17 @@ TEST(Tracer, ExactDirectLightPutsThePrismSpotWhereSnellsLawDoes) {
 
 TEST(Coverage, PixelAreasSumToTheTriangleAndMatchSampling) {
   Rng rng(7);
-  for (int trial = 0; trial < 200; ++trial) {
+  for (int trial = 0; trial < 400; ++trial) {
     const int res = 12;
-    auto point = [&] { return Vec2{-3 + 18 * rng.uniform(), -3 + 18 * rng.uniform()}; };
+    // Half the triangles span the grid; half are a pixel or less (a small facet's beam), in
+    // one pixel, one row, one column or across a corner, some off the grid's edge.
+    const bool small = trial % 2 == 1;
+    const Vec2 o{-1 + 14 * rng.uniform(), -1 + 14 * rng.uniform()};
+    const double size = small ? 0.05 + 1.2 * rng.uniform() : 18;
+    auto point = [&] {
+      return small ? Vec2{o.x + size * rng.uniform(), o.y + size * rng.uniform()}
+                   : Vec2{-3 + 18 * rng.uniform(), -3 + 18 * rng.uniform()};
+    };
     const Vec2 a = point(), b = point(), c = point();
     std::vector<double> cover(res * res, 0.0);
     double total = 0;
@@ -690,6 +698,11 @@ TEST(Coverage, PixelAreasSumToTheTriangleAndMatchSampling) {
       }
     EXPECT_NEAR(total, sampled_total, 0.02 * std::max(1.0, sampled_total)) << trial;
     EXPECT_LE(total, triangleArea(a, b, c) * (1 + 1e-12) + 1e-12);
+    const bool inside = std::min({a.x, b.x, c.x, a.y, b.y, c.y}) >= 0 &&
+                        std::max({a.x, b.x, c.x, a.y, b.y, c.y}) < res;
+    if (inside) {
+      EXPECT_NEAR(total, triangleArea(a, b, c), 1e-12) << trial;
+    }
   }
   // Wholly inside: the pieces add up to the triangle exactly.
   double total = 0;
