@@ -426,7 +426,8 @@ void traceFacetsAndCloseSolid(DesignRecord& r, const DesignOptions& opts, std::o
 }
 
 /// The closed solid traced lit from outside; its stage's seconds include the solid's build.
-void traceClosed(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
+/// Returns the trace's seconds (the BVH's build included).
+double traceClosed(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   r.solid_tracer = std::make_shared<const Tracer>(r.solid);
   // The facets' trace has the same direct light and about the same noise: its converged ray
@@ -436,10 +437,11 @@ void traceClosed(DesignRecord& r, const DesignOptions& opts, std::ostream& log) 
     if (f.name == "facets") rays = f.rays_per_cell;
   StageResult s = convergedStage("closed", *r.solid_tracer, r.scene, r.targets,
                                  {false, progressLog(opts, log), rays}, r.warnings, log);
-  r.profile.push_back({"closed trace (BVH, rays, metrics)", since(t0)});
+  const double seconds = since(t0);
   const SolidStats& st = r.solid_stats;
-  s.seconds = since(t0) + st.build_seconds + st.recut_seconds + st.check_seconds;
+  s.seconds = seconds + st.build_seconds + st.recut_seconds + st.check_seconds;
   r.stages.push_back(std::move(s));
+  return seconds;
 }
 
 /// object.step from the solid's planar regions, when asked for or small enough.
@@ -459,16 +461,11 @@ StepRecord stepFile(const DesignRecord& r, const DesignOptions& opts, const std:
   return rec;
 }
 
-/// Every export of the solid but STEP and the front's heightmap (at once), then the STL read
-/// back: its stage is the closed stage's trace when the file holds exactly the triangles
-/// traced.
-void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
+/// Every export of the solid but STEP, and the front's heightmap, at once: their seconds.
+double writeExports(DesignRecord& r, const DesignOptions& opts) {
   const auto t0 = Clock::now();
-  const std::string stl_path = r.out_dir + "/object.stl";
-  log << "[export] STL, OBJ, PLY, 3MF, STEP, heightmap; re-tracing " << stl_path << "\n";
   ExportOptions eo;
   eo.ascii_stl = opts.ascii_stl;
-  const auto t_exports = Clock::now();
   invokeAll({[&] { r.exports = exportMesh(r.out_dir, "object", r.solid, eo); },
              [&] {
                const ObjectSpec& o = r.scene.object;
@@ -479,8 +476,15 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
                  };
                r.heightmap = writeHeightmap(r.out_dir + "/heightmap", r.facets, 4, inside);
              }});
-  r.profile.push_back({"exports (STL, OBJ, PLY, 3MF, heightmap at once)", since(t_exports)});
-  const auto t_back = Clock::now();
+  return since(t0);
+}
+
+/// The STL read back: its stage is the closed stage's trace when the file holds exactly the
+/// triangles traced. Its seconds count the exports' (`export_seconds`).
+void verifyStl(DesignRecord& r, const DesignOptions& opts, std::ostream& log,
+               double export_seconds) {
+  const auto t0 = Clock::now();
+  const std::string stl_path = r.out_dir + "/object.stl";
   StageResult s;
   if (binaryStlHolds(stl_path, r.solid)) {
     s = r.stages.back();  // the solid is already in float32: the closed trace is the STL's
@@ -490,9 +494,8 @@ void exportAndVerify(DesignRecord& r, const DesignOptions& opts, std::ostream& l
     s = traceStage("stl", readMesh(stl_path), r.scene, r.targets,
                    {false, progressLog(opts, log), r.stages.back().rays_per_cell});
   }
-  s.seconds = since(t0);
+  s.seconds = export_seconds + since(t0);
   r.stages.push_back(std::move(s));
-  r.profile.push_back({"STL read back and compared", since(t_back)});
 }
 
 /// Which ball-end tool can cut the part (pipeline/milling_study.h), when asked for or small
@@ -514,15 +517,17 @@ void studyMilling(DesignRecord& r, const DesignOptions& opts, std::ostream& log)
   if (!r.milling) log << "[milling] no study: " << r.milling_skipped << "\n";
 }
 
-/// The exports and the milling study, with the STEP file written beside them: OCCT's check of
-/// the B-rep runs mostly on one core, the milling study's solids are built on one. The profile
-/// counts the time the STEP file added, so that its steps still sum to the whole. Errors come
-/// in the order the steps had one after the other: the other exports', the STEP file's, the
-/// milling study's (which does not run when the other exports fail).
-void exportsAndMilling(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
+/// The closed trace with the exports and the STEP file written beside it, then the STL read
+/// back and the milling study (which measures against the STL's stage), the STEP file still
+/// beside them: the trace runs on every core, the exports' writers on one each, OCCT's check of
+/// the B-rep mostly on one, the milling study's solids are built on one. The profile counts
+/// what the exports and the STEP file added, so that its steps still sum to the whole. Errors
+/// come in the order the steps had one after the other: the closed trace's, the exports', the
+/// STEP file's, the milling study's (which runs only when the trace and the exports succeed).
+void traceExportAndStudy(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
-  double others = 0;
-  std::exception_ptr failed[3];  // exports, STEP, milling
+  double trace_seconds = 0, export_seconds = 0, both = 0, verify = 0, milling = 0, others = 0;
+  std::exception_ptr failed[4];  // closed trace, exports, STEP, milling
   auto guarded = [](std::exception_ptr& e, const std::function<void()>& f) {
     try {
       f();
@@ -530,19 +535,42 @@ void exportsAndMilling(DesignRecord& r, const DesignOptions& opts, std::ostream&
       e = std::current_exception();
     }
   };
-  invokeAll({[&] { guarded(failed[1], [&] { r.step = stepFile(r, opts, ExportOptions{}.name); }); },
+  std::ostringstream later;  // the exports' and the milling study's lines, after the trace's
+  invokeAll({[&] { guarded(failed[2], [&] { r.step = stepFile(r, opts, ExportOptions{}.name); }); },
              [&] {
                const auto t = Clock::now();
-               guarded(failed[0], [&] { exportAndVerify(r, opts, log); });
-               if (!failed[0])
-                 guarded(failed[2],
-                         [&] { timed(r, "milling study", [&] { studyMilling(r, opts, log); }); });
+               invokeAll(
+                   {[&] { guarded(failed[0], [&] { trace_seconds = traceClosed(r, opts, log); }); },
+                    [&] { guarded(failed[1], [&] { export_seconds = writeExports(r, opts); }); }});
+               both = since(t);
+               later << "[export] STL, OBJ, PLY, 3MF, STEP, heightmap; re-tracing " << r.out_dir
+                     << "/object.stl\n";
+               if (!failed[0] && !failed[1]) {
+                 const auto tv = Clock::now();
+                 guarded(failed[1], [&] { verifyStl(r, opts, later, export_seconds); });
+                 verify = since(tv);
+               }
+               if (!failed[0] && !failed[1]) {
+                 const auto tm = Clock::now();
+                 guarded(failed[3], [&] { studyMilling(r, opts, later); });
+                 milling = since(tm);
+               }
                others = since(t);
              }});
+  log << later.str();
   for (const std::exception_ptr& e : failed)
     if (e) std::rethrow_exception(e);
-  r.profile.push_back({"STEP file (beside the exports and the milling study: the time it added)",
-                       std::max(0.0, since(t0) - others)});
+  r.profile.push_back({"closed trace (BVH, rays, metrics)", trace_seconds});
+  r.profile.push_back(
+      {"exports (STL, OBJ, PLY, 3MF, heightmap at once; beside the closed trace: "
+       "the time they added)",
+       std::max(0.0, both - trace_seconds)});
+  r.profile.push_back({"STL read back and compared", verify});
+  r.profile.push_back({"milling study", milling});
+  r.profile.push_back(
+      {"STEP file (beside the trace, the exports and the milling study: the time "
+       "it added)",
+       std::max(0.0, since(t0) - others)});
 }
 
 /// The smoothed stage under the fidelity constraint (on request).
@@ -653,8 +681,7 @@ DesignRecord runDesign(const DesignOptions& opts, std::ostream& log) {
   });
   timed(r, "facet heights and model image", [&] { buildFacets(r, solve_start, log); });
   traceFacetsAndCloseSolid(r, opts, log);
-  traceClosed(r, opts, log);
-  exportsAndMilling(r, opts, log);
+  traceExportAndStudy(r, opts, log);
   timed(r, "smoothing", [&] { smooth(r, opts, log); });
   timed(r, "height modes compared", [&] { compareHeights(r, opts, log); });
   writeOutputs(r, opts, start, log);
