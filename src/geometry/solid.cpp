@@ -13,6 +13,7 @@
 #include "geometry/solid.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <map>
@@ -31,16 +32,32 @@ struct LoopEntry {
   Kind kind;
 };
 
+/// A cell's height along one side: knots at t ascending, the first at 0 and the last at the
+/// side's length (its two corners), and at most two notch points between.
 struct Profile {
-  std::vector<double> t, z;  // knots, t ascending, first 0 and last = side length
-  std::vector<Kind> kind;
+  std::array<double, 4> t, z;
+  std::array<Kind, 4> kind;
+  int n = 0;
+  void push(double tt, double zz, Kind k) {
+    t[n] = tt;
+    z[n] = zz;
+    kind[n] = k;
+    ++n;
+  }
+  double front() const { return z[0]; }
+  double back() const { return z[n - 1]; }
   double at(double tt) const {
-    if (tt <= t.front()) return z.front();
-    if (tt >= t.back()) return z.back();
-    size_t k = std::upper_bound(t.begin(), t.end(), tt) - t.begin();
+    if (tt <= t[0]) return z[0];
+    if (tt >= t[n - 1]) return z[n - 1];
+    size_t k = std::upper_bound(t.begin(), t.begin() + n, tt) - t.begin();
     const double s = (tt - t[k - 1]) / (t[k] - t[k - 1]);
     return z[k - 1] + s * (z[k] - z[k - 1]);
   }
+};
+
+/// A run of entries in a flat pool.
+struct Span {
+  uint32_t begin = 0, size = 0;
 };
 
 class SolidBuilder {
@@ -62,7 +79,9 @@ class SolidBuilder {
     cornerHeights();
     resolveSaddles();
     buildColumns();
-    side_seq_.assign(f_.cells() * 4, {});
+    side_.assign(f_.cells() * 4, {});
+    side_pool_.clear();
+    side_pool_.reserve(f_.cells() * 4 * 3);
     for (int gj = 0; gj <= f_.ny; ++gj)
       for (int gi = 0; gi < f_.nx; ++gi) horizontalEdge(gi, gj);
     for (int gi = 0; gi <= f_.nx; ++gi)
@@ -167,38 +186,57 @@ class SolidBuilder {
     return uint32_t(mesh_.vertices.size() - 1);
   }
 
+  /// Each grid point's column, in grid order: its distinct heights ascending, each with its
+  /// vertex (`column_` holds every column's run in `column_pool_`).
   void buildColumns() {
-    columns_.assign(size_t(f_.nx + 1) * (f_.ny + 1), {});
+    const size_t points = size_t(f_.nx + 1) * (f_.ny + 1);
+    column_.assign(points, {});
+    column_pool_.clear();
+    column_pool_.reserve(points * 2);
+    double hs[5];
     forEachGridPoint([&](int gi, int gj, std::vector<std::pair<size_t, int>>& inc) {
-      std::vector<double> hs;
-      for (auto& [c, k] : inc) hs.push_back(corner(c, k));
-      if (inc.size() < 4) hs.push_back(0.0);  // the border: the back face's edge
-      std::sort(hs.begin(), hs.end());
-      hs.erase(std::unique(hs.begin(), hs.end()), hs.end());
-      auto& col = columns_[gridIndex(gi, gj)];
-      for (double z : hs) col.push_back({z, addVertex({f_.xEdge(gi), f_.yEdge(gj), z})});
+      int n = 0;
+      for (auto& [c, k] : inc) hs[n++] = corner(c, k);
+      if (inc.size() < 4) hs[n++] = 0.0;  // the border: the back face's edge
+      std::sort(hs, hs + n);
+      n = int(std::unique(hs, hs + n) - hs);
+      Span& col = column_[gridIndex(gi, gj)];
+      col.begin = uint32_t(column_pool_.size());
+      col.size = uint32_t(n);
+      for (int k = 0; k < n; ++k)
+        column_pool_.push_back({hs[k], addVertex({f_.xEdge(gi), f_.yEdge(gj), hs[k]})});
     });
   }
 
+  const std::pair<double, uint32_t>* columnBegin(int gi, int gj) const {
+    return column_pool_.data() + column_[gridIndex(gi, gj)].begin;
+  }
+  const std::pair<double, uint32_t>* columnEnd(int gi, int gj) const {
+    const Span& col = column_[gridIndex(gi, gj)];
+    return column_pool_.data() + col.begin + col.size;
+  }
+
   uint32_t columnVertex(int gi, int gj, double z) const {
-    for (auto& [h, v] : columns_[gridIndex(gi, gj)])
-      if (h == z) return v;
+    for (auto it = columnBegin(gi, gj); it != columnEnd(gi, gj); ++it)
+      if (it->first == z) return it->second;
     CAUSTICA_CHECK(false, "column height not found");
     return 0;
   }
 
-  /// Column vertices strictly between heights za and zb at a grid point, ordered from za to zb.
-  std::vector<uint32_t> columnBetween(int gi, int gj, double za, double zb) const {
-    std::vector<uint32_t> out;
-    const auto& col = columns_[gridIndex(gi, gj)];
+  /// Appends to `loop` the column vertices strictly between heights za and zb at a grid point,
+  /// ordered from za to zb.
+  void appendColumnBetween(int gi, int gj, double za, double zb,
+                           std::vector<LoopEntry>& loop) const {
+    const auto *first = columnBegin(gi, gj), *last = columnEnd(gi, gj);
     if (za < zb) {
-      for (auto& [h, v] : col)
-        if (h > za && h < zb) out.push_back(v);
+      for (auto it = first; it != last; ++it)
+        if (it->first > za && it->first < zb) loop.push_back({it->second, Kind::Inserted});
     } else {
-      for (auto it = col.rbegin(); it != col.rend(); ++it)
-        if (it->first < za && it->first > zb) out.push_back(it->second);
+      for (auto it = last; it != first;) {
+        --it;
+        if (it->first < za && it->first > zb) loop.push_back({it->second, Kind::Inserted});
+      }
     }
-    return out;
   }
 
   /// The profile of cell c along its side s (0 = south, 1 = east, 2 = north, 3 = west), t from
@@ -212,40 +250,32 @@ class SolidBuilder {
     const double x0 = f_.xEdge(i + kCornerDi[k0[s]]), y0 = f_.yEdge(j + kCornerDj[k0[s]]);
     auto point = [&](double t) { return along_x ? std::pair{x0 + t, y0} : std::pair{x0, y0 + t}; };
     Profile p;
-    p.t.push_back(0);
-    p.z.push_back(corner_[4 * c + k0[s]]);
-    p.kind.push_back(notched_[4 * c + k0[s]] ? Kind::NotchCorner : Kind::Corner);
+    p.push(0, corner_[4 * c + k0[s]], notched_[4 * c + k0[s]] ? Kind::NotchCorner : Kind::Corner);
     if (notched_[4 * c + k0[s]]) {
       auto [x, y] = point(delta_);
-      p.t.push_back(delta_);
-      p.z.push_back(f_.zAt(c, x, y));
-      p.kind.push_back(Kind::NotchPoint);
+      p.push(delta_, f_.zAt(c, x, y), Kind::NotchPoint);
     }
     if (notched_[4 * c + k1[s]]) {
       auto [x, y] = point(L - delta_);
-      p.t.push_back(L - delta_);
-      p.z.push_back(f_.zAt(c, x, y));
-      p.kind.push_back(Kind::NotchPoint);
+      p.push(L - delta_, f_.zAt(c, x, y), Kind::NotchPoint);
     }
-    p.t.push_back(L);
-    p.z.push_back(corner_[4 * c + k1[s]]);
-    p.kind.push_back(notched_[4 * c + k1[s]] ? Kind::NotchCorner : Kind::Corner);
+    p.push(L, corner_[4 * c + k1[s]], notched_[4 * c + k1[s]] ? Kind::NotchCorner : Kind::Corner);
     return p;
   }
 
   static Profile flatProfile(double L) {
     Profile p;
-    p.t = {0, L};
-    p.z = {0, 0};
-    p.kind = {Kind::Corner, Kind::Corner};
+    p.push(0, 0, Kind::Corner);
+    p.push(L, 0, Kind::Corner);
     return p;
   }
 
   /// Emits a planar convex polygon (vertex loop, corners flagged) as triangles facing `out`.
   /// Loops whose sides carry extra collinear points are fanned from their centroid.
-  void emitPolygon(std::vector<LoopEntry> loop, const Vec3& out, Face face) {
+  void emitPolygon(const std::vector<LoopEntry>& loop, const Vec3& out, Face face) {
     // Drop repeated vertices (zero-height wall ends collapse that way).
-    std::vector<LoopEntry> clean;
+    std::vector<LoopEntry>& clean = clean_;
+    clean.clear();
     for (const LoopEntry& e : loop)
       if (clean.empty() || clean.back().v != e.v) clean.push_back(e);
     while (clean.size() > 1 && clean.front().v == clean.back().v) clean.pop_back();
@@ -296,12 +326,16 @@ class SolidBuilder {
     const Vec3 origin{f_.xEdge(gi0), f_.yEdge(gj0), 0};
 
     // Breakpoints of both profiles; breakpoints closer than 3 tol are one.
-    std::vector<double> ts = A.t;
-    ts.insert(ts.end(), B.t.begin(), B.t.end());
-    std::sort(ts.begin(), ts.end());
-    std::vector<double> merged;
-    for (double t : ts)
-      if (merged.empty() || t - merged.back() > 3 * tol_) merged.push_back(t);
+    double ts[8];
+    std::copy(A.t.begin(), A.t.begin() + A.n, ts);
+    std::copy(B.t.begin(), B.t.begin() + B.n, ts + A.n);
+    const int nts = A.n + B.n;
+    for (int k = 1; k < nts; ++k)  // insertion sort: eight at most
+      for (int m = k; m > 0 && ts[m] < ts[m - 1]; --m) std::swap(ts[m], ts[m - 1]);
+    std::vector<double>& merged = merged_;
+    merged.clear();
+    for (int k = 0; k < nts; ++k)
+      if (merged.empty() || ts[k] - merged.back() > 3 * tol_) merged.push_back(ts[k]);
     merged.back() = L;
     merged.front() = 0;
     // Crossings: the sign of A - B flips strictly between two breakpoints.
@@ -309,8 +343,10 @@ class SolidBuilder {
       const double d = A.at(t) - B.at(t);
       return std::abs(d) <= tol_z_ ? 0.0 : d;
     };
-    std::vector<double> all;
-    std::vector<bool> crossing;
+    std::vector<double>& all = all_;
+    std::vector<char>& crossing = crossing_;
+    all.clear();
+    crossing.clear();
     for (size_t k = 0; k < merged.size(); ++k) {
       all.push_back(merged[k]);
       crossing.push_back(false);
@@ -325,18 +361,19 @@ class SolidBuilder {
       }
     }
     auto kindAt = [](const Profile& p, double t) {
-      for (size_t k = 0; k < p.t.size(); ++k)
+      for (int k = 0; k < p.n; ++k)
         if (p.t[k] == t) return p.kind[k];
       return Kind::Inserted;
     };
-    std::vector<SidePoint> pts;
+    std::vector<SidePoint>& pts = pts_;
+    pts.clear();
     for (size_t k = 0; k < all.size(); ++k) {
       const double t = all[k];
       SidePoint sp{t, 0, 0, kindAt(A, t), kindAt(B, t)};
       if (k == 0 || k + 1 == all.size()) {
         const int gi = k == 0 ? gi0 : gi1, gj = k == 0 ? gj0 : gj1;
-        const double za = k == 0 ? A.z.front() : A.z.back();
-        const double zb = k == 0 ? B.z.front() : B.z.back();
+        const double za = k == 0 ? A.front() : A.back();
+        const double zb = k == 0 ? B.front() : B.back();
         sp.va = columnVertex(gi, gj, za);
         sp.vb = columnVertex(gi, gj, zb);
         if (ca >= 0 && cb >= 0) {
@@ -353,11 +390,14 @@ class SolidBuilder {
       }
       pts.push_back(sp);
     }
-    // Hand each cell its side's vertex sequence, in t order.
-    if (ca >= 0)
-      for (auto& sp : pts) side_seq_[4 * ca + sa].push_back({sp.va, sp.ka});
-    if (cb >= 0)
-      for (auto& sp : pts) side_seq_[4 * cb + sb].push_back({sp.vb, sp.kb});
+    // Hand each cell its side's vertex sequence, in t order (each side lies on one edge).
+    auto handTo = [&](long c, int side, bool a) {
+      side_[4 * size_t(c) + side] = {uint32_t(side_pool_.size()), uint32_t(pts.size())};
+      for (auto& sp : pts)
+        side_pool_.push_back(a ? LoopEntry{sp.va, sp.ka} : LoopEntry{sp.vb, sp.kb});
+    };
+    if (ca >= 0) handTo(ca, sa, true);
+    if (cb >= 0) handTo(cb, sb, false);
     if (ca < 0 || cb < 0) {
       auto& bottom_seq = border_[borderKey(gi0, gj0, gi1, gj1)];
       for (auto& sp : pts) bottom_seq.push_back(ca < 0 ? sp.va : sp.vb);
@@ -371,13 +411,12 @@ class SolidBuilder {
       if (p0.va == p0.vb && p1.va == p1.vb) continue;
       // Material lies on the higher side: the wall faces the lower side.
       const Vec3 out = sgn > 0 ? a_to_b : -a_to_b;
-      std::vector<LoopEntry> loop{{p0.va, Kind::Corner}, {p1.va, Kind::Corner}};
-      if (k + 1 == pts.size() - 1)
-        for (uint32_t v : columnBetween(gi1, gj1, zA1, zB1)) loop.push_back({v, Kind::Inserted});
+      std::vector<LoopEntry>& loop = loop_;
+      loop.assign({{p0.va, Kind::Corner}, {p1.va, Kind::Corner}});
+      if (k + 1 == pts.size() - 1) appendColumnBetween(gi1, gj1, zA1, zB1, loop);
       loop.push_back({p1.vb, Kind::Corner});
       loop.push_back({p0.vb, Kind::Corner});
-      if (k == 0)
-        for (uint32_t v : columnBetween(gi0, gj0, zB0, zA0)) loop.push_back({v, Kind::Inserted});
+      if (k == 0) appendColumnBetween(gi0, gj0, zB0, zA0, loop);
       const size_t before = mesh_.triangles.size();
       emitPolygon(loop, out, ca >= 0 && cb >= 0 ? Face::Wall : Face::Side);
       for (size_t t = before; t < mesh_.triangles.size(); ++t) {
@@ -409,36 +448,42 @@ class SolidBuilder {
 
   void cellTop(size_t c) {
     // Counter-clockwise from above: south (t up), east (t up), north (t down), west (t down).
-    std::vector<LoopEntry> loop;
-    auto append = [&](std::vector<LoopEntry> seq, bool reverse) {
-      if (reverse) std::reverse(seq.begin(), seq.end());
-      for (const LoopEntry& e : seq)
+    std::vector<LoopEntry>& loop = loop_;
+    loop.clear();
+    auto append = [&](const Span& side, bool reverse) {
+      const LoopEntry* seq = side_pool_.data() + side.begin;
+      for (uint32_t k = 0; k < side.size; ++k) {
+        const LoopEntry& e = seq[reverse ? side.size - 1 - k : k];
         if (loop.empty() || loop.back().v != e.v) loop.push_back(e);
+      }
     };
-    append(side_seq_[4 * c + 0], false);
-    append(side_seq_[4 * c + 1], false);
-    append(side_seq_[4 * c + 2], true);
-    append(side_seq_[4 * c + 3], true);
+    append(side_[4 * c + 0], false);
+    append(side_[4 * c + 1], false);
+    append(side_[4 * c + 2], true);
+    append(side_[4 * c + 3], true);
     if (loop.size() > 1 && loop.front().v == loop.back().v) loop.pop_back();
     const Vec3 up{0, 0, 1};
     const size_t n = loop.size();
-    std::vector<bool> in_facet(n, true);
+    std::vector<char>& in_facet = in_facet_;
+    in_facet.assign(n, 1);
     for (size_t k = 0; k < n; ++k) {
       if (loop[k].kind != Kind::NotchCorner) continue;
       size_t a = k, b = k;
       while (loop[a].kind != Kind::NotchPoint) a = (a + n - 1) % n;
       while (loop[b].kind != Kind::NotchPoint) b = (b + 1) % n;
-      std::vector<LoopEntry> floor;
+      std::vector<LoopEntry>& floor = floor_;
+      floor.clear();
       for (size_t m = a;; m = (m + 1) % n) {
         LoopEntry e = loop[m];
         if (e.kind == Kind::NotchPoint || e.kind == Kind::NotchCorner) e.kind = Kind::Corner;
         floor.push_back(e);
-        if (m != a && m != b) in_facet[m] = false;
+        if (m != a && m != b) in_facet[m] = 0;
         if (m == b) break;
       }
       emitPolygon(floor, up, Face::Front);
     }
-    std::vector<LoopEntry> facet;
+    std::vector<LoopEntry>& facet = facet_;
+    facet.clear();
     for (size_t k = 0; k < n; ++k)
       if (in_facet[k]) {
         LoopEntry e = loop[k];
@@ -476,8 +521,15 @@ class SolidBuilder {
   double tol_ = 0, tol_z_ = 0, delta_ = 0;
   std::vector<double> corner_;
   std::vector<bool> notched_;
-  std::vector<std::vector<std::pair<double, uint32_t>>> columns_;
-  std::vector<std::vector<LoopEntry>> side_seq_;
+  std::vector<Span> column_;  // per grid point
+  std::vector<std::pair<double, uint32_t>> column_pool_;
+  std::vector<Span> side_;  // per cell side (4 c + s): its vertex sequence in t order
+  std::vector<LoopEntry> side_pool_;
+  // Scratch of edge(), cellTop() and emitPolygon(), kept between calls.
+  std::vector<double> merged_, all_;
+  std::vector<char> crossing_, in_facet_;
+  std::vector<SidePoint> pts_;
+  std::vector<LoopEntry> loop_, floor_, facet_, clean_;
   std::map<uint64_t, std::vector<uint32_t>> border_;
   TriMesh mesh_;
   SolidStats stats_;

@@ -128,7 +128,7 @@ void BM_BuildSolid(benchmark::State& state) {
   for (auto _ : state) triangles = buildSolid(f, {}, nullptr).triangles.size();
   state.counters["triangles"] = double(triangles);
 }
-BENCHMARK(BM_BuildSolid)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_BuildSolid)->Arg(128)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // CGAL's whole check; the second argument 0: its self-intersection test as one call on the
 // whole mesh, 1: tile by tile (CheckOptions::tile_faces, the default).
