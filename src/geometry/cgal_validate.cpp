@@ -12,6 +12,7 @@
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/boost/graph/helpers.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
@@ -321,21 +322,24 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
       ++r.degenerate_faces;
 
   for (const Vec3& v : mesh.vertices) r.bounds.extend(v);
-  // Edges used by more than two triangles: sort the undirected edges, count the runs.
-  std::vector<std::pair<size_t, size_t>> edges;
-  edges.reserve(3 * polygons.size());
-  for (const auto& t : polygons)
-    for (int e = 0; e < 3; ++e) edges.push_back(std::minmax(t[e], t[(e + 1) % 3]));
-  tbb::parallel_sort(edges.begin(), edges.end());
-  for (size_t i = 0; i < edges.size();) {
-    size_t j = i + 1;
-    while (j < edges.size() && edges[j] == edges[i]) ++j;
-    r.non_manifold_edges += j - i > 2;
-    i = j;
+  // Edges used by more than two triangles: none where every directed edge is used once (three
+  // uses of an edge take one of its two directions twice); otherwise sort the undirected
+  // edges and count the runs.
+  const bool certain = certainlyPolygonMesh(polygons, points.size());
+  if (!certain) {
+    std::vector<std::pair<size_t, size_t>> edges;
+    edges.reserve(3 * polygons.size());
+    for (const auto& t : polygons)
+      for (int e = 0; e < 3; ++e) edges.push_back(std::minmax(t[e], t[(e + 1) % 3]));
+    tbb::parallel_sort(edges.begin(), edges.end());
+    for (size_t i = 0; i < edges.size();) {
+      size_t j = i + 1;
+      while (j < edges.size() && edges[j] == edges[i]) ++j;
+      r.non_manifold_edges += j - i > 2;
+      i = j;
+    }
   }
-
-  r.polygon_mesh = certainlyPolygonMesh(polygons, points.size()) ||
-                   PMP::is_polygon_soup_a_polygon_mesh(polygons);
+  r.polygon_mesh = certain || PMP::is_polygon_soup_a_polygon_mesh(polygons);
   if (!r.polygon_mesh) {
     // Let CGAL make it a polygon mesh (it duplicates what is non-manifold), then measure that.
     std::vector<std::array<size_t, 3>> kept;
@@ -358,29 +362,34 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
   r.manifold =
       r.non_manifold_vertices == 0 && r.non_manifold_edges == 0 && !r.analysed_after_orienting;
 
+  // The measures on one core, the self-intersections (tile by tile) beside them; both only
+  // read the mesh (the components' map is added before).
   auto fcc = sm.add_property_map<SurfaceMesh::Face_index, std::size_t>("f:cc", 0).first;
-  r.components = PMP::connected_components(sm, fcc);
-  r.area_mm2 = PMP::area(sm);
-  if (r.closed) {
-    r.volume_mm3 = PMP::volume(sm);
-    r.outward = PMP::is_outward_oriented(sm);
-  }
-  if (r.degenerate_faces == 0) {
-    // CGAL's self-intersection test needs non-degenerate faces.
+  auto measure = [&] {
+    r.components = PMP::connected_components(sm, fcc);
+    r.area_mm2 = PMP::area(sm);
+    if (r.closed) {
+      r.volume_mm3 = PMP::volume(sm);
+      r.outward = PMP::is_outward_oriented(sm);
+    }
+  };
+  auto intersections = [&] {
+    if (r.degenerate_faces != 0) return;  // CGAL's self-intersection test needs proper faces
     if (opts.tile_faces > 0) {
       r.self_intersections = tiledSelfIntersections(
           sm, opts.tile_faces, opts.max_self_intersections, &r.self_intersection_capped);
-    } else {
-      size_t count = 0;
-      try {
-        PMP::self_intersections<CGAL::Parallel_if_available_tag>(
-            sm, CappedCounter{&count, opts.max_self_intersections});
-      } catch (const CappedCounter::Stop&) {
-        r.self_intersection_capped = true;
-      }
-      r.self_intersections = count;
+      return;
     }
-  }
+    size_t count = 0;
+    try {
+      PMP::self_intersections<CGAL::Parallel_if_available_tag>(
+          sm, CappedCounter{&count, opts.max_self_intersections});
+    } catch (const CappedCounter::Stop&) {
+      r.self_intersection_capped = true;
+    }
+    r.self_intersections = count;
+  };
+  tbb::parallel_invoke(measure, intersections);
   return r;
 }
 
