@@ -254,10 +254,12 @@ class PathTracer {
     const double margin = std::max(1e-3, 1e-4 * std::max(1.0, bounds.magnitude()));
     mirror_ = opts.surface == Surface::Mirror;
     const Light& light = opts.light;
-    exact_ = opts.direct == DirectLight::Exact && !mirror_ &&
-             light.kind == Light::Kind::Directional && !light.extended() &&
-             light.direction.x == 0 && light.direction.y == 0 && light.direction.z > 0;
-    if (exact_ && !opts.start_inside) {
+    // Exact where every beam is parallel: a vertical directional light without a source size,
+    // up through a refracting object, down onto a mirror.
+    exact_ = opts.direct == DirectLight::Exact && light.kind == Light::Kind::Directional &&
+             !light.extended() && light.direction.x == 0 && light.direction.y == 0 &&
+             (mirror_ ? light.direction.z < 0 : light.direction.z > 0);
+    if (exact_ && !opts.start_inside && !mirror_) {
       // The flat back face (outward normal -z) at normal incidence, as split() meets it.
       const Vec3 up{0, 0, 1}, nf{0, 0, -1};
       const auto t = refract(up, nf, 1.0, opts.ior);
@@ -435,8 +437,11 @@ class PathTracer {
     const Vec3 p = m_.verts[tri[0]] * (1 - u - v) + m_.verts[tri[1]] * u + m_.verts[tri[2]] * v;
     const Vec3& n = m_.normals[prim];
     const Vec3 nf = dot(b.d, n) < 0 ? n : -n;  // faces the incoming side
+    // The direct path: the light coming down, reflected once by the front.
+    const Direct next =
+        b.direct == Direct::Launched && m_.kind[prim] == Face::Front ? Direct::Leaving : Direct::No;
     acc.stack.push_back(
-        {p + nf * m_.err[prim], normalize(reflect(b.d, nf)), b.q, b.depth + 1, false, prim});
+        {p + nf * m_.err[prim], normalize(reflect(b.d, nf)), b.q, b.depth + 1, false, prim, next});
   }
 
   /// True when a ray from o along d certainly meets nothing: its origin (as Embree receives it,
@@ -535,8 +540,8 @@ class PathTracer {
 
   /// The exact direct light (DirectLight::Exact) of every front triangle, added to `total`:
   /// the triangle's share of the aperture's flux, through the back face's and its own Fresnel
-  /// transmission, spread uniformly over the triangle its vertices land on. Integer quanta per
-  /// pixel, so the sum is the same in any order.
+  /// transmission (a mirror's: all of it, reflected), spread uniformly over the triangle its
+  /// vertices land on. Integer quanta per pixel, so the sum is the same in any order.
   void addExactDirect(Accum& total) const {
     tbb::enumerable_thread_specific<Accum> accums([this] { return emptyAccum(); });
     tbb::parallel_for(tbb::blocked_range<size_t>(0, m_.tris.size(), 4096),
@@ -554,15 +559,25 @@ class PathTracer {
     const double area_xy = 0.5 * std::abs((b.x - a.x) * (c.y - a.y) - (c.x - a.x) * (b.y - a.y));
     const Vec3 centre = (a + b + c) / 3.0;
     if (!(area_xy > 0) || (opts_.aperture && !opts_.aperture(centre.x, centre.y))) return;
-    // As split() meets it: the vertical ray in the glass leaves through the triangle.
-    const Vec3 up{0, 0, 1};
-    const Vec3 nf = -m_.normals[t];
-    if (!(dot(up, nf) < 0)) return;
-    const auto e = refract(up, nf, opts_.ior, 1.0);
-    if (!e) return;  // total internal reflection: no direct light
-    const Vec3 d = normalize(*e);
+    Vec3 d;
+    double trans = 1.0;
+    if (mirror_) {
+      // As mirrorBounce() meets it: the light coming down is reflected, all of it.
+      const Vec3 down{0, 0, -1};
+      const Vec3& n = m_.normals[t];
+      if (!(dot(down, n) < 0)) return;
+      d = normalize(reflect(down, n));
+    } else {
+      // As split() meets it: the vertical ray in the glass leaves through the triangle.
+      const Vec3 up{0, 0, 1};
+      const Vec3 nf = -m_.normals[t];
+      if (!(dot(up, nf) < 0)) return;
+      const auto e = refract(up, nf, opts_.ior, 1.0);
+      if (!e) return;  // total internal reflection: no direct light
+      d = normalize(*e);
+      trans = 1.0 - fresnelReflectance(-dot(up, nf), -dot(*e, nf), opts_.ior, 1.0);
+    }
     if (!(d.z > 0)) return;
-    const double trans = 1.0 - fresnelReflectance(-dot(up, nf), -dot(*e, nf), opts_.ior, 1.0);
     const double cell_area = opts_.width / opts_.nx * (opts_.height / opts_.ny);
     const double flux = area_xy / cell_area * opts_.rays_per_cell * double(q0_) * t_back_ * trans;
     for (size_t k = 0; k < nrec_; ++k) {

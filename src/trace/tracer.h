@@ -24,9 +24,10 @@ enum class DirectLight {
   /// spread over the pixels by exact area coverage; the rays then carry only the rest (Fresnel
   /// reflections, and beams that a wall or another facet intercepts, whose would-be landing
   /// they subtract), so the image is unbiased and its noise is the rest's alone. Used where it
-  /// is exact: a directional light along +z with no source size, a refracting mesh, and a front
-  /// whose triangles do not overlap seen from below (a heightfield: the caller vouches for it);
-  /// anywhere else the tracer traces the direct light too.
+  /// is exact: a directional light with no source size, along +z through a refracting mesh or
+  /// along -z onto a mirror (its beams: the light reflected once by a front triangle), and a
+  /// front whose triangles do not overlap seen along z (a heightfield: the caller vouches for
+  /// it); anywhere else the tracer traces the direct light too.
   Exact,
 };
 

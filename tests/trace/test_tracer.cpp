@@ -559,19 +559,25 @@ double shapeDistance(const Image& a, const Image& b) {
 
 // The exact direct light is the expectation of the traced one. Steep random facets on tall
 // random steps throw beams into their neighbours' walls (closed solids, 14-16% of the flux
-// meets a wall) and facets (open sheets), so the correction for intercepted beams is exercised
-// (without it the flux is 5% too high); at the same rays, the two renders agree within their
-// noise, with the same flux.
+// meets a wall) and facets (open sheets, mirrors), so the correction for intercepted beams is
+// exercised (without it the flux is 5% too high); at the same rays, the two renders agree
+// within their noise, with the same flux. A mirror's beams are the light coming down,
+// reflected once by a front triangle.
 TEST(Tracer, ExactDirectLightIsTheTracedLight) {
   for (uint64_t seed = 1; seed <= 3; ++seed) {
     FacetField f = randomFacets(seed, 16, 20, 0.5);
     Rng rng(seed);
     for (double& z : f.z0) z += 2.0 * rng.uniform();  // tall steps, to intercept many beams
-    for (bool inside : {false, true}) {
+    for (int kind = 0; kind < 3; ++kind) {
+      const bool inside = kind == 1, mirror = kind == 2;
       Tracer tracer(inside ? facetSheet(f) : buildSolid(f));
       TraceOptions o = options(20, 20, 16, 256);
       o.start_inside = inside;
       o.seed = seed;
+      if (mirror) {
+        o.surface = Surface::Mirror;
+        o.light.direction = {0, 0, -1};
+      }
       const std::vector<Receiver> rs{square("near", 25, 40, 32), square("far", 120, 90, 24)};
       o.direct = DirectLight::Traced;
       const TraceResult traced = tracer.trace(rs, o);
@@ -581,14 +587,17 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
       ASSERT_TRUE(exact.direct_exact);
       EXPECT_GT(exact.direct_flux, 0.5);
       if (!inside) {
-        EXPECT_GT(traced.budget.wall_hits, 0.1) << "the walls must intercept beams";
+        EXPECT_GT(traced.budget.wall_hits, mirror ? 0.02 : 0.1) << "the walls must intercept beams";
       }
       for (size_t k = 0; k < rs.size(); ++k) {
         const Image& a = traced.renders[k];
         const Image& b = exact.renders[k];
         const double na = noiseFloor(a, traced.half[k], a), nb = noiseFloor(b, exact.half[k], b);
-        const std::string where =
-            "seed " + std::to_string(seed) + (inside ? " sheet " : " solid ") + rs[k].name;
+        const std::string where = "seed " + std::to_string(seed) +
+                                  (mirror   ? " mirror "
+                                   : inside ? " sheet "
+                                            : " solid ") +
+                                  rs[k].name;
         EXPECT_LT(shapeDistance(b, a), 3.0 * std::hypot(na, nb)) << where;
         EXPECT_NEAR(b.sum(), a.sum(), 0.003 * a.sum()) << where;
         // The take-back can outweigh the exact light in a pixel (noise): never below zero.
@@ -633,6 +642,13 @@ TEST(Tracer, ExactDirectLightOnlyWhereItIsExact) {
   TraceOptions lamp = o;
   lamp.light.kind = Light::Kind::Point;
   EXPECT_FALSE(tracer.trace(rs, lamp).direct_exact);
+  // A mirror lit from above is exact; lit along +z it is not.
+  TraceOptions mirror = o;
+  mirror.surface = Surface::Mirror;
+  mirror.light.direction = {0, 0, -1};
+  EXPECT_TRUE(tracer.trace(rs, mirror).direct_exact);
+  mirror.light.direction = {0, 0, 1};
+  EXPECT_FALSE(tracer.trace(rs, mirror).direct_exact);
 }
 
 // The prism's spot, exactly: all of its direct light lands where Snell's law puts it, and the
