@@ -6,6 +6,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -254,11 +255,20 @@ class PathTracer {
     const double margin = std::max(1e-3, 1e-4 * std::max(1.0, bounds.magnitude()));
     mirror_ = opts.surface == Surface::Mirror;
     const Light& light = opts.light;
-    // Exact where every beam is parallel: a vertical directional light without a source size,
-    // up through a refracting object, down onto a mirror.
-    exact_ = opts.direct == DirectLight::Exact && light.kind == Light::Kind::Directional &&
-             !light.extended() && light.direction.x == 0 && light.direction.y == 0 &&
-             (mirror_ ? light.direction.z < 0 : light.direction.z > 0);
+    // Exact where every beam is parallel: a directional light without a source size, up
+    // through a refracting object along z, down onto a mirror (at a slant too, over the
+    // rectangle: the rays then take back what taller facets shade).
+    const bool parallel = light.kind == Light::Kind::Directional && !light.extended();
+    const bool along_z = light.direction.x == 0 && light.direction.y == 0;
+    exact_ = opts.direct == DirectLight::Exact && parallel &&
+             (mirror_ ? light.direction.z < 0 && (along_z || !opts.aperture)
+                      : along_z && light.direction.z > 0);
+    slanted_ = exact_ && mirror_ && !along_z;
+    light_ = light.direction;
+    front_low_ = std::numeric_limits<double>::infinity();
+    for (size_t t = 0; t < m_.tris.size(); ++t)
+      if (m_.kind[t] == Face::Front)
+        for (uint32_t v : m_.tris[t]) front_low_ = std::min(front_low_, double(m_.verts[v].z));
     if (exact_ && !opts.start_inside && !mirror_) {
       // The flat back face (outward normal -z) at normal incidence, as split() meets it.
       const Vec3 up{0, 0, 1}, nf{0, 0, -1};
@@ -428,13 +438,15 @@ class PathTracer {
   }
 
   /// A mirror's front and walls reflect all of the light; its back and sides absorb it.
-  void mirrorBounce(Accum& acc, const Branch& b, uint32_t prim, double u, double v) const {
+  void mirrorBounce(Accum& acc, RTCIntersectContext& ctx, const Branch& b, uint32_t prim, double u,
+                    double v) const {
+    const auto& tri = m_.tris[prim];
+    const Vec3 p = m_.verts[tri[0]] * (1 - u - v) + m_.verts[tri[1]] * u + m_.verts[tri[2]] * v;
+    if (slanted_ && b.direct == Direct::Launched) shadowTakeBack(acc, ctx, b.q, p, prim);
     if (!m_.mirror[prim]) {
       acc.absorbed += b.q;
       return;
     }
-    const auto& tri = m_.tris[prim];
-    const Vec3 p = m_.verts[tri[0]] * (1 - u - v) + m_.verts[tri[1]] * u + m_.verts[tri[2]] * v;
     const Vec3& n = m_.normals[prim];
     const Vec3 nf = dot(b.d, n) < 0 ? n : -n;  // faces the incoming side
     // The direct path: the light coming down, reflected once by the front.
@@ -442,6 +454,35 @@ class PathTracer {
         b.direct == Direct::Launched && m_.kind[prim] == Face::Front ? Direct::Leaving : Direct::No;
     acc.stack.push_back(
         {p + nf * m_.err[prim], normalize(reflect(b.d, nf)), b.q, b.depth + 1, false, prim, next});
+  }
+
+  /// A slanted light's ray met `prim` at p first; every front triangle further along its line
+  /// (entered from above: the line lies in that triangle's projection along the light, which
+  /// its exact beam counted) is shaded by what the ray met, so the landing its beam gave the
+  /// ray is taken back. The line is followed through the solid until it is below the lowest
+  /// front vertex.
+  void shadowTakeBack(Accum& acc, RTCIntersectContext& ctx, Quanta q, Vec3 p, uint32_t prim) const {
+    RTCRayHit rh;
+    for (int crossed = 0; crossed < 64; ++crossed) {
+      const double reach = (p.z - front_low_) / -light_.z;
+      if (!(reach > 0)) return;
+      const Vec3& n = m_.normals[prim];
+      const Vec3 nf = dot(light_, n) < 0 ? n : -n;  // faces the light
+      const Vec3 o = p - nf * m_.err[prim];         // just beyond the face met
+      setRay(rh, o, light_);
+      rh.ray.tfar = float(reach + 2 * m_.err[prim]);
+      rtcIntersect1(m_.scene, &ctx, &rh);
+      ++acc.segments;
+      if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return;
+      prim = rh.hit.primID;
+      const auto& tri = m_.tris[prim];
+      const double u = rh.hit.u, v = rh.hit.v;
+      p = m_.verts[tri[0]] * (1 - u - v) + m_.verts[tri[1]] * u + m_.verts[tri[2]] * v;
+      const Vec3& m = m_.normals[prim];
+      if (m_.kind[prim] != Face::Front || !(dot(light_, m) < 0)) continue;
+      const Vec3 d = normalize(reflect(light_, m));
+      if (d.z > 0) deposit(acc, p, d, -q, true, false);
+    }
   }
 
   /// True when a ray from o along d certainly meets nothing: its origin (as Embree receives it,
@@ -482,7 +523,7 @@ class PathTracer {
         continue;
       }
       if (mirror_)
-        mirrorBounce(acc, b, prim, u, v);
+        mirrorBounce(acc, ctx, b, prim, u, v);
       else if (opts_.black_sides && m_.kind[prim] == Face::Side)
         acc.absorbed += b.q;
       else
@@ -563,10 +604,13 @@ class PathTracer {
     double trans = 1.0;
     if (mirror_) {
       // As mirrorBounce() meets it: the light coming down is reflected, all of it.
-      const Vec3 down{0, 0, -1};
       const Vec3& n = m_.normals[t];
-      if (!(dot(down, n) < 0)) return;
-      d = normalize(reflect(down, n));
+      if (!(dot(light_, n) < 0)) return;
+      d = normalize(reflect(light_, n));
+      if (slanted_) {
+        if (d.z > 0) slantedBeam(acc, t, n, d);
+        return;
+      }
     } else {
       // As split() meets it: the vertical ray in the glass leaves through the triangle.
       const Vec3 up{0, 0, 1};
@@ -584,6 +628,91 @@ class PathTracer {
       spread(receivers_[k], a, b, c, d, flux, acc.render[k], &acc.half[k], &acc.exact_landed);
       if (opts_.context) spread(wide_[k], a, b, c, d, flux, acc.context[k], nullptr, nullptr);
     }
+  }
+
+  /// A mirror's beam off front triangle t under a slanted light: the aperture's rays that meet
+  /// t's plane inside t are t projected along the light onto the aperture plane, clipped to
+  /// the aperture's rectangle; that polygon, carried back onto t along the light, leaves along
+  /// d. (The rays take back what taller facets shade: shadowTakeBack.)
+  void slantedBeam(Accum& acc, uint32_t t, const Vec3& n, const Vec3& d) const {
+    const auto& tri = m_.tris[t];
+    std::array<Vec2, 8> poly, next;
+    int np = 3;
+    for (int i = 0; i < 3; ++i) {
+      const Vec3& v = m_.verts[tri[i]];
+      const double s = (z_aperture_ - v.z) / light_.z;
+      poly[i] = {v.x + s * light_.x, v.y + s * light_.y};
+    }
+    // Sutherland-Hodgman against the rectangle's four sides.
+    const double hx = 0.5 * opts_.width, hy = 0.5 * opts_.height;
+    for (int side = 0; side < 4 && np >= 3; ++side) {
+      const int axis = side / 2;
+      const double sign = side % 2 == 0 ? 1.0 : -1.0, bound = axis == 0 ? hx : hy;
+      auto inside = [&](const Vec2& q) { return sign * (axis == 0 ? q.x : q.y) <= bound; };
+      int nn = 0;
+      for (int i = 0; i < np; ++i) {
+        const Vec2 &a = poly[i], &b = poly[(i + 1) % np];
+        const bool ai = inside(a), bi = inside(b);
+        if (ai != bi) {
+          const double ca = axis == 0 ? a.x : a.y, cb = axis == 0 ? b.x : b.y;
+          const double f = (sign * bound - ca) / (cb - ca);
+          next[nn++] = {a.x + f * (b.x - a.x), a.y + f * (b.y - a.y)};
+        }
+        if (bi) next[nn++] = b;
+      }
+      poly = next;
+      np = nn;
+    }
+    if (np < 3) return;
+    double twice = 0;
+    for (int i = 0; i < np; ++i)
+      twice += poly[i].x * poly[(i + 1) % np].y - poly[(i + 1) % np].x * poly[i].y;
+    const double area = 0.5 * std::abs(twice);
+    if (!(area > 0)) return;
+    const double cell_area = opts_.width / opts_.nx * (opts_.height / opts_.ny);
+    const double flux = area / cell_area * opts_.rays_per_cell * double(q0_);
+    // Back onto the triangle's plane along the light.
+    const Vec3& a = m_.verts[tri[0]];
+    std::array<Vec3, 8> pts;
+    for (int i = 0; i < np; ++i) {
+      const Vec3 P{poly[i].x, poly[i].y, z_aperture_};
+      pts[i] = P + light_ * (dot(n, a - P) / dot(n, light_));
+    }
+    for (size_t k = 0; k < nrec_; ++k) {
+      spreadPolygon(receivers_[k], pts.data(), np, d, flux, acc.render[k], &acc.half[k],
+                    &acc.exact_landed);
+      if (opts_.context)
+        spreadPolygon(wide_[k], pts.data(), np, d, flux, acc.context[k], nullptr, nullptr);
+    }
+  }
+
+  /// `flux` leaving the convex polygon pts[0..n) along `d`, uniformly, over the pixels of
+  /// receiver `r` it covers (fanned from its first corner).
+  static void spreadPolygon(const Receiver& r, const Vec3* pts, int n, const Vec3& d, double flux,
+                            std::vector<Quanta>& img, std::vector<Quanta>* half, Quanta* landed) {
+    std::array<Vec2, 8> px;
+    for (int i = 0; i < n; ++i) {
+      const double s = (r.z - pts[i].z) / d.z;
+      r.toPixel(pts[i].x + s * d.x, pts[i].y + s * d.y, px[i].x, px[i].y);
+    }
+    auto put = [&](int col, int row, Quanta q) {
+      img[size_t(row) * r.res_x + col] += q;
+      if (half) (*half)[size_t(row) * r.res_x + col] += q / 2;
+      if (landed) *landed += q;
+    };
+    double total = 0;
+    for (int i = 1; i + 1 < n; ++i) total += triangleArea(px[0], px[i], px[i + 1]);
+    if (!(total > 1e-12)) {  // a beam focused to a line or a point
+      double col = 0, row = 0;
+      for (int i = 0; i < n; ++i) col += px[i].x / n, row += px[i].y / n;
+      if (col >= 0 && col < r.res_x && row >= 0 && row < r.res_y)
+        put(int(col), int(row), static_cast<Quanta>(std::llround(flux)));
+      return;
+    }
+    for (int i = 1; i + 1 < n; ++i)
+      pixelCoverage(px[0], px[i], px[i + 1], r.res_x, r.res_y, [&](int col, int row, double c) {
+        put(col, row, static_cast<Quanta>(std::llround(flux * c / total)));
+      });
   }
 
   /// `flux` leaving triangle (a, b, c) along `d`, over the pixels of receiver `r` it covers.
@@ -672,8 +801,11 @@ class PathTracer {
   Quanta qrr_ = 0;  ///< branches under this play roulette (TraceOptions::roulette; 0: none)
   double z_start_ = 0, z_aperture_ = 0;
   bool mirror_ = false;
-  bool exact_ = false;   ///< the direct light is computed exactly (DirectLight::Exact applies)
-  double t_back_ = 1.0;  ///< the back face's Fresnel transmission at normal incidence
+  bool slanted_ = false;  ///< a mirror's exact light under a slanted light (shadows taken back)
+  Vec3 light_;            ///< the light's direction
+  double front_low_ = 0;  ///< the lowest front vertex: below it a ray meets no front
+  bool exact_ = false;    ///< the direct light is computed exactly (DirectLight::Exact applies)
+  double t_back_ = 1.0;   ///< the back face's Fresnel transmission at normal incidence
   float lo_[3] = {}, hi_[3] = {};  ///< the mesh's bounding box, float32
 };
 

@@ -568,15 +568,16 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
     FacetField f = randomFacets(seed, 16, 20, 0.5);
     Rng rng(seed);
     for (double& z : f.z0) z += 2.0 * rng.uniform();  // tall steps, to intercept many beams
-    for (int kind = 0; kind < 3; ++kind) {
-      const bool inside = kind == 1, mirror = kind == 2;
+    for (int kind = 0; kind < 4; ++kind) {
+      const bool inside = kind == 1, mirror = kind >= 2, slanted = kind == 3;
       Tracer tracer(inside ? facetSheet(f) : buildSolid(f));
       TraceOptions o = options(20, 20, 16, 256);
       o.start_inside = inside;
       o.seed = seed;
       if (mirror) {
         o.surface = Surface::Mirror;
-        o.light.direction = {0, 0, -1};
+        // At a slant, the taller facets shade their neighbours: the rays take that back.
+        o.light.direction = slanted ? normalize(Vec3{0.3, -0.15, -1}) : Vec3{0, 0, -1};
       }
       const std::vector<Receiver> rs{square("near", 25, 40, 32), square("far", 120, 90, 24)};
       o.direct = DirectLight::Traced;
@@ -593,11 +594,11 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
         const Image& a = traced.renders[k];
         const Image& b = exact.renders[k];
         const double na = noiseFloor(a, traced.half[k], a), nb = noiseFloor(b, exact.half[k], b);
-        const std::string where = "seed " + std::to_string(seed) +
-                                  (mirror   ? " mirror "
-                                   : inside ? " sheet "
-                                            : " solid ") +
-                                  rs[k].name;
+        const char* what = slanted  ? " slanted mirror "
+                           : mirror ? " mirror "
+                           : inside ? " sheet "
+                                    : " solid ";
+        const std::string where = "seed " + std::to_string(seed) + what + rs[k].name;
         EXPECT_LT(shapeDistance(b, a), 3.0 * std::hypot(na, nb)) << where;
         EXPECT_NEAR(b.sum(), a.sum(), 0.003 * a.sum()) << where;
         // The take-back can outweigh the exact light in a pixel (noise): never below zero.
