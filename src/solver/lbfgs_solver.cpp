@@ -524,74 +524,139 @@ void forChunks(size_t n, const Fn& fn) {
                     [&](size_t c) { fn(c * kVectorChunk, std::min(n, (c + 1) * kVectorChunk)); });
 }
 
-/// dot() of two long vectors: each fixed chunk summed on its own task, the chunks added in
-/// order, so the sum is the same on any thread count.
-double chunkedDot(const std::vector<double>& a, const std::vector<double>& b) {
-  const size_t n = a.size(), chunks = (n + kVectorChunk - 1) / kVectorChunk;
-  std::vector<double> part(std::max<size_t>(chunks, 1), 0.0);
-  forChunks(n, [&](size_t first, size_t last) {
-    part[first / kVectorChunk] = dot(a.data() + first, b.data() + first, last - first);
-  });
+/// Sums per fixed chunk (each on its own task) added in chunk order, so the same on any thread
+/// count.
+template <class ChunkSum>
+double orderedSum(size_t n, const ChunkSum& chunk_sum) {
+  std::vector<double> part(std::max<size_t>((n + kVectorChunk - 1) / kVectorChunk, 1), 0.0);
+  forChunks(
+      n, [&](size_t first, size_t last) { part[first / kVectorChunk] = chunk_sum(first, last); });
   double sum = 0;
   for (double v : part) sum += v;
   return sum;
 }
 
+/// x[i] = next(i) for every i, and then sum a[i] x[i], in one pass over the vectors: the same
+/// partial sums as dot() per chunk, added in order (orderedSum), so the same bits as an update
+/// followed by a chunked dot product.
+template <class Next>
+double updateThenDot(std::vector<double>& x, const std::vector<double>& a, const Next& next) {
+  return orderedSum(x.size(), [&](size_t first, size_t last) {
+    double p[4] = {0, 0, 0, 0};
+    size_t i = first;
+    for (; i + 4 <= last; i += 4)
+      for (int j = 0; j < 4; ++j) {
+        x[i + j] = next(i + j);
+        p[j] += a[i + j] * x[i + j];
+      }
+    for (; i < last; ++i) {
+      x[i] = next(i);
+      p[0] += a[i] * x[i];
+    }
+    return (p[0] + p[1]) + (p[2] + p[3]);
+  });
+}
+
+/// L-BFGS's correction pairs: the last `history` steps s and gradient changes y, with 1 / (s.y),
+/// and the newest pair's s.y and y.y (the scale of the first Hessian guess).
+struct Corrections {
+  std::deque<std::vector<double>> S, Y;
+  std::deque<double> rho;
+  double sy = 0, yy = 0;
+  std::vector<double> spare_s, spare_y;  // buffers for the next pair (no allocation per step)
+
+  void clear() {
+    S.clear();
+    Y.clear();
+    rho.clear();
+  }
+
+  /// d = -H g by the two-loop recursion, in 2 m + 1 fused passes over the vectors (m pairs);
+  /// returns the slope g.d. The same bits as the textbook loops, one update and one dot
+  /// product per pass.
+  double direction(const std::vector<double>& g, std::vector<double>& d) const {
+    const size_t m = S.size();
+    if (m == 0) {
+      double gmax = 0;
+      for (double v : g) gmax = std::max(gmax, std::abs(v));
+      const double gamma = gmax > 0 ? 0.5 / gmax : 1.0;  // first step moves a variable by 0.5
+      return updateThenDot(d, g, [&](size_t i) { return -g[i] * gamma; });
+    }
+    const double gamma = sy / yy;
+    std::vector<double> alpha(m);
+    double dot_next = updateThenDot(d, S[m - 1], [&](size_t i) { return -g[i]; });
+    for (size_t k = m; k-- > 0;) {  // first loop: d -= alpha_k y_k, newest pair first
+      alpha[k] = rho[k] * dot_next;
+      const double ak = alpha[k];
+      const std::vector<double>& yk = Y[k];
+      if (k > 0)
+        dot_next = updateThenDot(d, S[k - 1], [&](size_t i) { return d[i] - ak * yk[i]; });
+      else  // then d *= gamma, and the second loop's first dot
+        dot_next = updateThenDot(d, Y[0], [&](size_t i) { return (d[i] - ak * yk[i]) * gamma; });
+    }
+    for (size_t k = 0; k < m; ++k) {  // second loop: d += (alpha_k - beta_k) s_k, oldest first
+      const double ak = alpha[k] - rho[k] * dot_next;
+      const std::vector<double>& sk = S[k];
+      dot_next =
+          updateThenDot(d, k + 1 < m ? Y[k + 1] : g, [&](size_t i) { return d[i] + sk[i] * ak; });
+    }
+    return dot_next;  // g.d
+  }
+
+  /// Adds the pair (x_new - x, g_new - g) when s.y > 0, dropping the oldest past `history`.
+  void add(const std::vector<double>& x, const std::vector<double>& x_new,
+           const std::vector<double>& g, const std::vector<double>& g_new, int history) {
+    const size_t n = x.size();
+    std::vector<double>& s = spare_s;
+    std::vector<double>& y = spare_y;
+    s.resize(n);
+    y.resize(n);
+    std::vector<double> yy_part(std::max<size_t>((n + kVectorChunk - 1) / kVectorChunk, 1), 0.0);
+    const double s_dot_y = orderedSum(n, [&](size_t first, size_t last) {
+      for (size_t i = first; i < last; ++i) {
+        s[i] = x_new[i] - x[i];
+        y[i] = g_new[i] - g[i];
+      }
+      yy_part[first / kVectorChunk] = dot(y.data() + first, y.data() + first, last - first);
+      return dot(s.data() + first, y.data() + first, last - first);
+    });
+    if (!(s_dot_y > 1e-300)) return;
+    sy = s_dot_y;
+    yy = 0;
+    for (double v : yy_part) yy += v;
+    S.push_back(std::move(s));
+    Y.push_back(std::move(y));
+    rho.push_back(1.0 / s_dot_y);
+    spare_s.clear();
+    spare_y.clear();
+    if (int(S.size()) > history) {
+      spare_s = std::move(S.front());
+      spare_y = std::move(Y.front());
+      S.pop_front();
+      Y.pop_front();
+      rho.pop_front();
+    }
+  }
+};
+
 /// Limited-memory BFGS with a backtracking (Armijo) line search; returns the final loss. The
 /// two-loop recursion's dot products and updates run on fixed chunks in parallel (on one
-/// thread they were a third of the single star's solve time at 256²).
+/// thread they were a third of the single star's solve time at 256²), each update fused with
+/// the dot product that follows it.
 double minimise(Problem& p, std::vector<double>& x, int iterations, int history, int& evaluations) {
   const size_t n = x.size();
   std::vector<double> g, g_new, d(n), x_new(n);
   double f = p.evaluate(x, g);
   ++evaluations;
-  std::deque<std::vector<double>> S, Y;
-  std::deque<double> rho;
-  auto dotp = [](const std::vector<double>& a, const std::vector<double>& b) {
-    return chunkedDot(a, b);
-  };
+  Corrections h;
   for (int it = 0; it < iterations; ++it) {
-    // Two-loop recursion: d = -H g.
-    forChunks(n, [&](size_t first, size_t last) {
-      for (size_t i = first; i < last; ++i) d[i] = -g[i];
-    });
-    std::vector<double> alpha(S.size());
-    for (size_t m = S.size(); m-- > 0;) {
-      alpha[m] = rho[m] * dotp(S[m], d);
-      const double am = alpha[m];
-      const std::vector<double>& ym = Y[m];
-      forChunks(n, [&](size_t first, size_t last) {
-        for (size_t i = first; i < last; ++i) d[i] -= am * ym[i];
-      });
-    }
-    double gamma = 1.0;
-    if (!S.empty())
-      gamma = dotp(S.back(), Y.back()) / dotp(Y.back(), Y.back());
-    else {
-      double gmax = 0;
-      for (double v : g) gmax = std::max(gmax, std::abs(v));
-      gamma = gmax > 0 ? 0.5 / gmax : 1.0;  // first step moves a variable by at most 0.5
-    }
-    forChunks(n, [&](size_t first, size_t last) {
-      for (size_t i = first; i < last; ++i) d[i] *= gamma;
-    });
-    for (size_t m = 0; m < S.size(); ++m) {
-      const double am = alpha[m] - rho[m] * dotp(Y[m], d);
-      const std::vector<double>& sm = S[m];
-      forChunks(n, [&](size_t first, size_t last) {
-        for (size_t i = first; i < last; ++i) d[i] += sm[i] * am;
-      });
-    }
-    double slope = dotp(g, d);
+    double slope = h.direction(g, d);
     if (!(slope < 0)) {  // not a descent direction: restart from steepest descent
-      S.clear();
-      Y.clear();
-      rho.clear();
+      h.clear();
       double gmax = 0;
       for (double v : g) gmax = std::max(gmax, std::abs(v));
       if (gmax == 0) break;
-      for (size_t i = 0; i < n; ++i) d[i] = -g[i] * 0.5 / gmax;
-      slope = dotp(g, d);
+      slope = updateThenDot(d, g, [&](size_t i) { return -g[i] * 0.5 / gmax; });
     }
     double step = 1.0, f_new = f;
     bool accepted = false;
@@ -608,24 +673,7 @@ double minimise(Problem& p, std::vector<double>& x, int iterations, int history,
       step *= 0.5;
     }
     if (!accepted) break;
-    std::vector<double> s(n), y(n);
-    forChunks(n, [&](size_t first, size_t last) {
-      for (size_t i = first; i < last; ++i) {
-        s[i] = x_new[i] - x[i];
-        y[i] = g_new[i] - g[i];
-      }
-    });
-    const double sy = dotp(s, y);
-    if (sy > 1e-300) {
-      S.push_back(std::move(s));
-      Y.push_back(std::move(y));
-      rho.push_back(1.0 / sy);
-      if (int(S.size()) > history) {
-        S.pop_front();
-        Y.pop_front();
-        rho.pop_front();
-      }
-    }
+    h.add(x, x_new, g, g_new, history);
     const double rel = (f - f_new) / std::max(std::abs(f), 1e-300);
     x.swap(x_new);
     g.swap(g_new);
