@@ -186,9 +186,12 @@ StageResult traceStage(const std::string& name, const TriMesh& mesh, const Scene
 
 namespace {
 
-/// The factor (a power of 4) by which the rays of `s` must grow for every pattern's noise floor
-/// to reach `ratio` of its rel_l2 (noise falls as 1 / sqrt(rays)); 1 when it is there already.
-int raysFactor(const StageResult& s, double ratio) {
+/// The rays per cell with which every pattern's noise floor in `s` (traced with `rays` per
+/// cell) falls to `ratio` of its rel_l2 (noise falls as 1 / sqrt(rays)); `rays` where every
+/// pattern is there already. A square, so that a cell's
+/// samples stay a jittered grid; the next square rather than the next power of 4 (16 -> 49
+/// instead of 64 for the single star at 256^2) saves a quarter of the rays.
+int64_t raysNeeded(const StageResult& s, int rays, double ratio) {
   double worst = 1;
   for (const PatternMetrics& m : s.patterns) {
     if (!std::isfinite(m.noise) || m.noise <= ratio * m.rel_l2) continue;
@@ -197,9 +200,9 @@ int raysFactor(const StageResult& s, double ratio) {
         std::sqrt(std::max(m.rel_l2 * m.rel_l2 - m.noise * m.noise, 0.25 * m.rel_l2 * m.rel_l2));
     worst = std::max(worst, std::pow(m.noise / (ratio * signal), 2));
   }
-  int f = 1;
-  while (f < worst && f < (1 << 20)) f *= 4;
-  return f;
+  if (worst == 1) return rays;
+  const auto side = int64_t(std::ceil(std::sqrt(std::min(double(rays) * worst, 0x1.0p40))));
+  return std::max<int64_t>(side * side, int64_t(rays) + 1);
 }
 
 }  // namespace
@@ -219,8 +222,8 @@ StageResult convergedStage(const std::string& name, const Tracer& tracer, const 
   StageResult s = traceWith(tracer, name, scene, targets, t);
   double seconds = s.seconds;
   while (spec.noise_ratio > 0) {
-    const int f = raysFactor(s, spec.noise_ratio);
-    if (f == 1) break;
+    const int64_t next = raysNeeded(s, t.rays_per_cell, spec.noise_ratio);
+    if (next == t.rays_per_cell) break;
     if (t.rays_per_cell >= spec.max_rays_per_cell) {
       std::string w =
           name + " stage: at trace.max_rays_per_cell (" + std::to_string(spec.max_rays_per_cell) +
@@ -237,7 +240,7 @@ StageResult convergedStage(const std::string& name, const Tracer& tracer, const 
       warnings.push_back(w);
       break;
     }
-    t.rays_per_cell = int(std::min<int64_t>(int64_t(t.rays_per_cell) * f, spec.max_rays_per_cell));
+    t.rays_per_cell = int(std::min<int64_t>(next, spec.max_rays_per_cell));
     log << "        " << name << ": noise floor above " << spec.noise_ratio
         << " of rel_l2; re-tracing with " << t.rays_per_cell << " rays per cell\n";
     s = traceWith(tracer, name, scene, targets, t);
