@@ -91,6 +91,7 @@ StageResult evaluateTrace(const std::string& name, TraceResult tr,
   s.segments = tr.segments;
   s.self_hits = tr.self_hits;
   s.direct_exact = tr.direct_exact;
+  s.direct_control = tr.direct_control;
   s.direct_flux = tr.direct_flux / double(std::max<size_t>(1, targets.size()));
   for (size_t k = 0; k < targets.size(); ++k) {
     const double in = entered.empty() ? tr.budget.entered : entered[k];
@@ -166,6 +167,7 @@ StageResult traceWith(const Tracer& tracer, const std::string& name, const Scene
     all.segments += tr.segments;
     all.self_hits += tr.self_hits;
     all.direct_exact = (budgets.size() == 1 || all.direct_exact) && tr.direct_exact;
+    all.direct_control = all.direct_control || tr.direct_control;
     all.direct_flux += tr.direct_flux;
     all.seconds += tr.seconds;
   }

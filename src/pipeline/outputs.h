@@ -27,7 +27,9 @@ struct StageResult {
   uint64_t paths = 0, segments = 0, self_hits = 0;
   int rays_per_cell = 0;      ///< the trace's rays per aperture cell
   bool direct_exact = false;  ///< the direct light was computed exactly (DirectLight::Exact)
-  double direct_flux = 0;     ///< that exact light on the receivers (mean per pattern)
+  /// The direct light's control variate (a lamp's beams as linear maps) was used.
+  bool direct_control = false;
+  double direct_flux = 0;  ///< that exact light on the receivers (mean per pattern)
   std::vector<Image> renders, context;
 };
 

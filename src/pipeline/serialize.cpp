@@ -212,7 +212,7 @@ json toJson(const StageResult& s, const std::vector<Target>& targets) {
     const FluxBudget& b = s.budget;
     j["trace_seconds"] = s.trace_seconds;
     j["rays_per_cell"] = s.rays_per_cell;
-    j["direct_light"] = s.direct_exact ? "exact" : "traced";
+    j["direct_light"] = s.direct_exact ? "exact" : s.direct_control ? "control variate" : "traced";
     if (s.direct_exact) j["direct_flux"] = s.direct_flux;
     j["paths"] = s.paths;
     j["segments"] = s.segments;

@@ -279,6 +279,11 @@ class PathTracer {
     // A mirror is lit from above: the aperture is the plane through the top of the mesh.
     z_aperture_ = mirror_ ? bounds.hi.z : 0.0;
     z_start_ = mirror_ ? bounds.hi.z + margin : bounds.lo.z - margin;
+    // Where the beams diverge (a lamp's), each front triangle's beam is almost a linear map of
+    // its aperture triangle: the control variate of buildControl().
+    control_ = opts.direct == DirectLight::Exact && !exact_ && !mirror_ && !opts.aperture &&
+               light.kind == Light::Kind::Point && !light.extended();
+    if (control_) buildControl();
   }
 
   TraceResult run() const {
@@ -299,8 +304,10 @@ class PathTracer {
     Accum total = emptyAccum();
     for (const Accum& a : accums) add(total, a);
     if (exact_) addExactDirect(total);
+    if (control_) addControl(total);
     TraceResult res = result(total);
     res.direct_exact = exact_;
+    res.direct_control = control_;
     return res;
   }
 
@@ -352,6 +359,7 @@ class PathTracer {
           acc.missed += q;
           continue;
         }
+        if (control_) controlTakeBack(acc, c, x, y);
         const bool in_glass = opts_.start_inside && !mirror_;
         const Vec3 d = in_glass ? directionInGlass(ray.direction, opts_.ior) : ray.direction;
         const double back = (z_start_ - z_aperture_) / d.z;
@@ -593,6 +601,185 @@ class PathTracer {
     for (const Accum& a : accums) add(total, a);
   }
 
+  /// The control variate for a diverging beam (a lamp's light, DirectLight::Exact asked for):
+  /// a front triangle's direct light lands almost where a linear map of its aperture triangle
+  /// sends it. The aperture triangle's corners are the back-face points whose rays reach the
+  /// triangle's corners, the map sends them to where those rays land, and the beam carries a
+  /// constant flux per ray, the one of the ray through the aperture triangle's centroid. Its
+  /// image is exact (addControl: a triangle of uniform irradiance per receiver); every traced
+  /// ray takes back the landing the map gives its aperture point (controlTakeBack). The
+  /// estimate is unbiased whatever the map; its noise is what the rays do differently (the map's
+  /// curvature across a pixel edge, Fresnel's variation, walls, reflections), a small part of
+  /// the noise of the rays alone.
+  struct ControlBeams {
+    std::vector<uint8_t> valid;             ///< per triangle
+    std::vector<std::array<Vec2, 3>> apex;  ///< per triangle: the aperture triangle
+    std::vector<Quanta> q;                  ///< per triangle: the flux of each of its rays
+    std::vector<Vec2> px;  ///< per triangle and receiver: the corners' landings, pixel space
+    std::vector<uint32_t> first, list;  ///< per aperture cell: the triangles it overlaps (CSR)
+  };
+
+  /// The point on the back face (z = 0) whose ray, refracted into the glass, passes through v.
+  Vec2 backPoint(const Vec3& v) const {
+    Vec2 b{v.x, v.y};
+    for (int it = 0; it < 64; ++it) {  // a contraction: the direction moves little with b
+      const Vec3 t =
+          directionInGlass(opts_.light.sampleAt(b.x, b.y, 0.5, 0.5).direction, opts_.ior);
+      const Vec2 next{v.x - v.z * t.x / t.z, v.y - v.z * t.y / t.z};
+      const bool done =
+          std::abs(next.x - b.x) + std::abs(next.y - b.y) < 1e-12 * (1 + std::abs(v.z));
+      b = next;
+      if (done) break;
+    }
+    return b;
+  }
+
+  /// The flux a ray through aperture point (x, y) carries out of front triangle t (outward
+  /// normal n), as split() divides it; 0 where it reflects totally.
+  double directFlux(double x, double y, const Vec3& n) const {
+    const Light::Ray ray = opts_.light.sampleAt(x, y, 0.5, 0.5);
+    double q = double(q0_) * ray.weight;
+    const Vec3 back{0, 0, -1};  // faces the incoming side
+    const auto t = refract(ray.direction, back, 1.0, opts_.ior);
+    if (!t) return 0.0;
+    if (!opts_.start_inside)
+      q *= 1.0 - fresnelReflectance(-dot(ray.direction, back), -dot(*t, back), 1.0, opts_.ior);
+    const Vec3 d = normalize(*t), nf = -n;
+    const auto e = refract(d, nf, opts_.ior, 1.0);
+    if (!e) return 0.0;
+    return q * (1.0 - fresnelReflectance(-dot(d, nf), -dot(*e, nf), opts_.ior, 1.0));
+  }
+
+  /// Front triangle t's control beam into ctrl_ (valid[t] stays 0 where it has none: total
+  /// internal reflection at a corner, a corner's aperture point off the aperture, a beam that
+  /// does not reach the receivers' side).
+  void controlBeam(uint32_t t) {
+    ControlBeams& cb = ctrl_;
+    if (m_.kind[t] != Face::Front) return;
+    const Vec3& n = m_.normals[t];
+    const Vec3 nf = -n;  // faces the inside, where the light comes from
+    std::array<Vec2, 3>& a = cb.apex[t];
+    for (int i = 0; i < 3; ++i) {
+      const Vec3& v = m_.verts[m_.tris[t][i]];
+      a[i] = backPoint(v);
+      // On the aperture (its edge included: the rays sample the closed rectangle).
+      const double slack = 1e-12 * (opts_.width + opts_.height);
+      if (!(std::abs(a[i].x) <= 0.5 * opts_.width + slack &&
+            std::abs(a[i].y) <= 0.5 * opts_.height + slack))
+        return;
+      const Vec3 d =
+          directionInGlass(opts_.light.sampleAt(a[i].x, a[i].y, 0.5, 0.5).direction, opts_.ior);
+      const auto e = refract(d, nf, opts_.ior, 1.0);
+      if (!e || !(e->z > 0)) return;
+      const Vec3 out = normalize(*e);
+      for (size_t k = 0; k < nrec_; ++k) {
+        const double s = (receivers_[k].z - v.z) / out.z;
+        Vec2& p = cb.px[(size_t(t) * nrec_ + k) * 3 + i];
+        receivers_[k].toPixel(v.x + s * out.x, v.y + s * out.y, p.x, p.y);
+      }
+    }
+    const double area = triangleArea(a[0], a[1], a[2]);
+    if (!(area > 1e-18)) return;
+    const Vec2 mid{(a[0].x + a[1].x + a[2].x) / 3, (a[0].y + a[1].y + a[2].y) / 3};
+    cb.q[t] = static_cast<Quanta>(std::llround(directFlux(mid.x, mid.y, n)));
+    cb.valid[t] = cb.q[t] > 0;
+  }
+
+  void buildControl() {
+    ControlBeams& cb = ctrl_;
+    const size_t nt = m_.tris.size();
+    cb.valid.assign(nt, 0);
+    cb.apex.resize(nt);
+    cb.q.assign(nt, 0);
+    cb.px.resize(nt * nrec_ * 3);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 1024),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                        for (size_t t = r.begin(); t < r.end(); ++t) controlBeam(uint32_t(t));
+                      });
+    // The aperture cells each aperture triangle's box overlaps, in triangle order.
+    const double cw = opts_.width / opts_.nx, ch = opts_.height / opts_.ny;
+    auto cells = [&](size_t t, int& i0, int& i1, int& j0, int& j1) {
+      const std::array<Vec2, 3>& a = cb.apex[t];
+      auto col = [&](double x) {
+        return std::clamp(int(std::floor((x + 0.5 * opts_.width) / cw)), 0, opts_.nx - 1);
+      };
+      auto row = [&](double y) {
+        return std::clamp(int(std::floor((y + 0.5 * opts_.height) / ch)), 0, opts_.ny - 1);
+      };
+      i0 = col(std::min({a[0].x, a[1].x, a[2].x}));
+      i1 = col(std::max({a[0].x, a[1].x, a[2].x}));
+      j0 = row(std::min({a[0].y, a[1].y, a[2].y}));
+      j1 = row(std::max({a[0].y, a[1].y, a[2].y}));
+    };
+    cb.first.assign(size_t(ncells_) + 1, 0);
+    int i0, i1, j0, j1;
+    for (size_t t = 0; t < nt; ++t) {
+      if (!cb.valid[t]) continue;
+      cells(t, i0, i1, j0, j1);
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) ++cb.first[size_t(j) * opts_.nx + i + 1];
+    }
+    for (size_t c = 0; c < size_t(ncells_); ++c) cb.first[c + 1] += cb.first[c];
+    cb.list.resize(cb.first.back());
+    std::vector<uint32_t> fill(cb.first.begin(), cb.first.end() - 1);
+    for (size_t t = 0; t < nt; ++t) {
+      if (!cb.valid[t]) continue;
+      cells(t, i0, i1, j0, j1);
+      for (int j = j0; j <= j1; ++j)
+        for (int i = i0; i <= i1; ++i) cb.list[fill[size_t(j) * opts_.nx + i]++] = uint32_t(t);
+    }
+  }
+
+  /// Every control beam's exact image (uniform over its corners' landings), added to `total`.
+  void addControl(Accum& total) const {
+    const ControlBeams& cb = ctrl_;
+    tbb::enumerable_thread_specific<Accum> accums([this] { return emptyAccum(); });
+    const double cell_area = opts_.width / opts_.nx * (opts_.height / opts_.ny);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, m_.tris.size(), 4096),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                        Accum& acc = accums.local();
+                        for (size_t t = r.begin(); t < r.end(); ++t) {
+                          if (!cb.valid[t]) continue;
+                          const std::array<Vec2, 3>& a = cb.apex[t];
+                          const double flux = triangleArea(a[0], a[1], a[2]) / cell_area *
+                                              opts_.rays_per_cell * double(cb.q[t]);
+                          for (size_t k = 0; k < nrec_; ++k) {
+                            const Vec2* p = &cb.px[(t * nrec_ + k) * 3];
+                            spreadPixels(receivers_[k], p[0], p[1], p[2], flux, acc.render[k],
+                                         &acc.half[k], &acc.landed[k]);
+                          }
+                        }
+                      });
+    for (const Accum& a : accums) add(total, a);
+  }
+
+  /// The control's share of a ray through aperture point (x, y) of cell `cell`, taken back:
+  /// from every control beam whose aperture triangle holds the point, where its map sends it.
+  void controlTakeBack(Accum& acc, int64_t cell, double x, double y) const {
+    const ControlBeams& cb = ctrl_;
+    for (uint32_t k = cb.first[size_t(cell)]; k < cb.first[size_t(cell) + 1]; ++k) {
+      const uint32_t t = cb.list[k];
+      const std::array<Vec2, 3>& a = cb.apex[t];
+      const double d =
+          (a[1].x - a[0].x) * (a[2].y - a[0].y) - (a[2].x - a[0].x) * (a[1].y - a[0].y);
+      const double l1 = ((x - a[0].x) * (a[2].y - a[0].y) - (a[2].x - a[0].x) * (y - a[0].y)) / d;
+      const double l2 = ((a[1].x - a[0].x) * (y - a[0].y) - (x - a[0].x) * (a[1].y - a[0].y)) / d;
+      const double l0 = 1.0 - l1 - l2;
+      if (!(l0 >= 0 && l1 >= 0 && l2 >= 0)) continue;
+      for (size_t r = 0; r < nrec_; ++r) {
+        const Vec2* p = &cb.px[(size_t(t) * nrec_ + r) * 3];
+        const double col = l0 * p[0].x + l1 * p[1].x + l2 * p[2].x;
+        const double row = l0 * p[0].y + l1 * p[1].y + l2 * p[2].y;
+        if (!(col >= 0 && col < receivers_[r].res_x && row >= 0 && row < receivers_[r].res_y))
+          continue;
+        const size_t i = size_t(row) * receivers_[r].res_x + size_t(col);
+        acc.render[r][i] -= cb.q[t];
+        if (acc.odd) acc.half[r][i] -= cb.q[t];
+        acc.landed[r] -= cb.q[t];
+      }
+    }
+  }
+
   void exactBeam(Accum& acc, uint32_t t) const {
     if (m_.kind[t] != Face::Front) return;
     const auto& tri = m_.tris[t];
@@ -725,7 +912,13 @@ class PathTracer {
       r.toPixel(p.x + s * d.x, p.y + s * d.y, px.x, px.y);
       return px;
     };
-    const Vec2 pa = land(a), pb = land(b), pc = land(c);
+    spreadPixels(r, land(a), land(b), land(c), flux, img, half, landed);
+  }
+
+  /// `flux` spread uniformly over the pixel-space triangle (pa, pb, pc) of receiver `r`.
+  static void spreadPixels(const Receiver& r, const Vec2& pa, const Vec2& pb, const Vec2& pc,
+                           double flux, std::vector<Quanta>& img, std::vector<Quanta>* half,
+                           Quanta* landed) {
     auto put = [&](int col, int row, Quanta q) {
       img[size_t(row) * r.res_x + col] += q;
       if (half) (*half)[size_t(row) * r.res_x + col] += q / 2;
@@ -805,7 +998,9 @@ class PathTracer {
   Vec3 light_;            ///< the light's direction
   double front_low_ = 0;  ///< the lowest front vertex: below it a ray meets no front
   bool exact_ = false;    ///< the direct light is computed exactly (DirectLight::Exact applies)
-  double t_back_ = 1.0;   ///< the back face's Fresnel transmission at normal incidence
+  bool control_ = false;  ///< the direct light's control variate applies (buildControl)
+  ControlBeams ctrl_;
+  double t_back_ = 1.0;            ///< the back face's Fresnel transmission at normal incidence
   float lo_[3] = {}, hi_[3] = {};  ///< the mesh's bounding box, float32
 };
 

@@ -101,6 +101,8 @@ struct TraceResult {
   uint64_t vertical_segments = 0;
   uint64_t self_hits = 0;     ///< continuing rays that met the triangle they left (must be 0)
   bool direct_exact = false;  ///< the direct light was computed exactly (DirectLight::Exact)
+  /// DirectLight::Exact asked for under a lamp: the direct light's control variate was used.
+  bool direct_control = false;
   double direct_flux = 0;     ///< that exact light landing on the receivers, summed (fraction)
   double seconds = 0;
 };

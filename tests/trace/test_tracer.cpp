@@ -568,12 +568,17 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
     FacetField f = randomFacets(seed, 16, 20, 0.5);
     Rng rng(seed);
     for (double& z : f.z0) z += 2.0 * rng.uniform();  // tall steps, to intercept many beams
-    for (int kind = 0; kind < 4; ++kind) {
-      const bool inside = kind == 1, mirror = kind >= 2, slanted = kind == 3;
+    for (int kind = 0; kind < 6; ++kind) {
+      const bool inside = kind == 1 || kind == 5, mirror = kind == 2 || kind == 3;
+      const bool slanted = kind == 3, lamp = kind >= 4;
       Tracer tracer(inside ? facetSheet(f) : buildSolid(f));
       TraceOptions o = options(20, 20, 16, 256);
       o.start_inside = inside;
       o.seed = seed;
+      if (lamp) {  // a lamp off the axis and near: the beams diverge by up to 14 degrees
+        o.light.kind = Light::Kind::Point;
+        o.light.position = {15, -8, -60};
+      }
       if (mirror) {
         o.surface = Surface::Mirror;
         // At a slant, the taller facets shade their neighbours: the rays take that back.
@@ -584,9 +589,12 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
       const TraceResult traced = tracer.trace(rs, o);
       o.direct = DirectLight::Exact;
       const TraceResult exact = tracer.trace(rs, o);
-      ASSERT_FALSE(traced.direct_exact);
-      ASSERT_TRUE(exact.direct_exact);
-      EXPECT_GT(exact.direct_flux, 0.5);
+      ASSERT_FALSE(traced.direct_exact || traced.direct_control);
+      ASSERT_EQ(exact.direct_exact, !lamp);
+      ASSERT_EQ(exact.direct_control, lamp);
+      if (!lamp) {
+        EXPECT_GT(exact.direct_flux, 0.5);
+      }
       if (!inside) {
         EXPECT_GT(traced.budget.wall_hits, mirror ? 0.02 : 0.1) << "the walls must intercept beams";
       }
@@ -596,6 +604,7 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
         const double na = noiseFloor(a, traced.half[k], a), nb = noiseFloor(b, exact.half[k], b);
         const char* what = slanted  ? " slanted mirror "
                            : mirror ? " mirror "
+                           : lamp   ? (inside ? " sheet under a lamp " : " solid under a lamp ")
                            : inside ? " sheet "
                                     : " solid ";
         const std::string where = "seed " + std::to_string(seed) + what + rs[k].name;
@@ -612,11 +621,16 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
 // Where walls intercept little, as on a designed object, the exact direct light leaves a
 // fraction of the noise at the same rays.
 TEST(Tracer, ExactDirectLightLeavesLittleNoise) {
-  for (uint64_t seed = 1; seed <= 3; ++seed) {
+  for (uint64_t seed = 1; seed <= 6; ++seed) {
     const FacetField f = randomFacets(seed, 16, 20, 0.3);
     Tracer tracer(buildSolid(f));
     TraceOptions o = options(20, 20, 16, 16);
     o.seed = seed;
+    const bool lamp = seed > 3;
+    if (lamp) {  // the control variate
+      o.light.kind = Light::Kind::Point;
+      o.light.position = {-5, 3, -300};
+    }
     const std::vector<Receiver> rs{square("r", 60, 40, 32)};
     o.direct = DirectLight::Traced;
     const TraceResult traced = tracer.trace(rs, o);
@@ -624,7 +638,10 @@ TEST(Tracer, ExactDirectLightLeavesLittleNoise) {
     const TraceResult exact = tracer.trace(rs, o);
     const double na = noiseFloor(traced.renders[0], traced.half[0], traced.renders[0]);
     const double nb = noiseFloor(exact.renders[0], exact.half[0], exact.renders[0]);
-    EXPECT_LT(nb, 0.25 * na) << "seed " << seed << ": " << nb << " against " << na;
+    // Under a lamp the rays that cross a wall inside the glass (a strip along each wall, as wide
+    // as its height times the ray's slope there) stay noisy: these random steps are much
+    // taller than a design's (the lamp example's STL at 16 rays: 0.0058 against 0.072).
+    EXPECT_LT(nb, (lamp ? 0.4 : 0.25) * na) << "seed " << seed << ": " << nb << " against " << na;
   }
 }
 
@@ -643,6 +660,12 @@ TEST(Tracer, ExactDirectLightOnlyWhereItIsExact) {
   TraceOptions lamp = o;
   lamp.light.kind = Light::Kind::Point;
   EXPECT_FALSE(tracer.trace(rs, lamp).direct_exact);
+  EXPECT_TRUE(tracer.trace(rs, lamp).direct_control);  // a point: its beams as linear maps
+  EXPECT_FALSE(tracer.trace(rs, sun).direct_control);
+  EXPECT_FALSE(tracer.trace(rs, tilted).direct_control);
+  TraceOptions led = lamp;
+  led.light.diameter = 5;  // a source with a size: traced
+  EXPECT_FALSE(tracer.trace(rs, led).direct_control);
   // A mirror lit from above is exact; lit along +z it is not.
   TraceOptions mirror = o;
   mirror.surface = Surface::Mirror;
