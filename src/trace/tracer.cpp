@@ -279,10 +279,10 @@ class PathTracer {
     // A mirror is lit from above: the aperture is the plane through the top of the mesh.
     z_aperture_ = mirror_ ? bounds.hi.z : 0.0;
     z_start_ = mirror_ ? bounds.hi.z + margin : bounds.lo.z - margin;
-    // Where the beams diverge (a lamp's), each front triangle's beam is almost a linear map of
-    // its aperture triangle: the control variate of buildControl().
-    control_ = opts.direct == DirectLight::Exact && !exact_ && !mirror_ && !opts.aperture &&
-               light.kind == Light::Kind::Point && !light.extended();
+    // Elsewhere (a lamp's diverging beams, a slanted beam, a source with a size) each front
+    // triangle's beam is almost a linear map of its aperture triangle: the control variate of
+    // buildControl().
+    control_ = opts.direct == DirectLight::Exact && !exact_ && !mirror_ && !opts.aperture;
     if (control_) buildControl();
   }
 
@@ -359,7 +359,7 @@ class PathTracer {
           acc.missed += q;
           continue;
         }
-        if (control_) controlTakeBack(acc, c, x, y);
+        if (control_) controlTakeBack(acc, c, x, y, extended ? stratumOf(source[si]) : 0);
         const bool in_glass = opts_.start_inside && !mirror_;
         const Vec3 d = in_glass ? directionInGlass(ray.direction, opts_.ior) : ray.direction;
         const double back = (z_start_ - z_aperture_) / d.z;
@@ -601,25 +601,47 @@ class PathTracer {
     for (const Accum& a : accums) add(total, a);
   }
 
-  /// The control variate for a diverging beam (a lamp's light, DirectLight::Exact asked for):
-  /// a front triangle's direct light lands almost where a linear map of its aperture triangle
-  /// sends it. The aperture triangle's corners are the back-face points whose rays reach the
-  /// triangle's corners, the map sends them to where those rays land, and the beam carries a
-  /// constant flux per ray, the one of the ray through the aperture triangle's centroid. Its
-  /// image is exact (addControl: a triangle of uniform irradiance per receiver); every traced
-  /// ray takes back the landing the map gives its aperture point (controlTakeBack). The
-  /// estimate is unbiased whatever the map; its noise is what the rays do differently (the map's
-  /// curvature across a pixel edge, Fresnel's variation, walls, reflections), a small part of
-  /// the noise of the rays alone.
+  /// The control variate for the direct light where it is not exact (a lamp's diverging beams,
+  /// a slanted beam, a source with a size; DirectLight::Exact asked for): a front triangle's
+  /// direct light lands almost where a linear map of its aperture triangle sends it. The
+  /// aperture triangle's corners are the back-face points whose central rays reach the
+  /// triangle's corners; for each of a few strata of the source (one for a point or a parallel
+  /// beam), the map sends them to where the rays from the stratum's centre through them land,
+  /// and the beam carries a constant flux per ray, that of the central ray through the aperture
+  /// triangle's centroid. Its images are exact (addControl: per stratum and receiver a triangle
+  /// of uniform irradiance); every traced ray takes back the landing the map of its source
+  /// sample's stratum gives its aperture point (controlTakeBack). The estimate is unbiased
+  /// whatever the maps; its noise is what the rays do differently from them: the source sample
+  /// within its stratum, the map's curvature across a pixel edge, Fresnel's and the source's
+  /// variation across a triangle, reflections, and the rays that cross a wall inside the glass.
   struct ControlBeams {
-    std::vector<uint8_t> valid;             ///< per triangle
-    std::vector<std::array<Vec2, 3>> apex;  ///< per triangle: the aperture triangle
-    std::vector<Quanta> q;                  ///< per triangle: the flux of each of its rays
-    std::vector<Vec2> px;  ///< per triangle and receiver: the corners' landings, pixel space
-    std::vector<uint32_t> first, list;  ///< per aperture cell: the triangles it overlaps (CSR)
+    int side = 1, strata = 1;               ///< the source's strata: side x side of (u, v)
+    std::vector<uint32_t> beam;             ///< per triangle: its beam, or kNoBeam
+    std::vector<std::array<Vec2, 3>> apex;  ///< per beam: the aperture triangle
+    std::vector<Quanta> q;                  ///< per beam: the flux of each of its rays
+    /// Per beam, stratum and receiver: the corners' landings, pixel space.
+    std::vector<Vec2> px;
+    std::vector<uint32_t> first, list;  ///< per aperture cell: the beams it overlaps (CSR)
   };
+  static constexpr uint32_t kNoBeam = ~uint32_t(0);
+  /// At most this many source strata, and their landings in at most this many bytes.
+  static constexpr int kMaxStrata = 256;
+  static constexpr double kMaxControlBytes = 256.0 * (1 << 20);
 
-  /// The point on the back face (z = 0) whose ray, refracted into the glass, passes through v.
+  /// The source sample (u, v) at stratum k's centre.
+  Vec2 stratumCentre(int k) const {
+    const int m = ctrl_.side;
+    return {(k % m + 0.5) / m, (k / m + 0.5) / m};
+  }
+
+  /// The stratum of source sample (u, v).
+  int stratumOf(const Vec2& uv) const {
+    const int m = ctrl_.side;
+    return std::min(int(uv.x * m), m - 1) + m * std::min(int(uv.y * m), m - 1);
+  }
+
+  /// The point on the back face (z = 0) whose central ray, refracted into the glass, passes
+  /// through v.
   Vec2 backPoint(const Vec3& v) const {
     Vec2 b{v.x, v.y};
     for (int it = 0; it < 64; ++it) {  // a contraction: the direction moves little with b
@@ -634,8 +656,8 @@ class PathTracer {
     return b;
   }
 
-  /// The flux a ray through aperture point (x, y) carries out of front triangle t (outward
-  /// normal n), as split() divides it; 0 where it reflects totally.
+  /// The flux a central ray through aperture point (x, y) carries out of front triangle t
+  /// (outward normal n), as split() divides it; 0 where it reflects totally.
   double directFlux(double x, double y, const Vec3& n) const {
     const Light::Ray ray = opts_.light.sampleAt(x, y, 0.5, 0.5);
     double q = double(q0_) * ray.weight;
@@ -650,56 +672,52 @@ class PathTracer {
     return q * (1.0 - fresnelReflectance(-dot(d, nf), -dot(*e, nf), opts_.ior, 1.0));
   }
 
-  /// Front triangle t's control beam into ctrl_ (valid[t] stays 0 where it has none: total
-  /// internal reflection at a corner, a corner's aperture point off the aperture, a beam that
-  /// does not reach the receivers' side).
-  void controlBeam(uint32_t t) {
-    ControlBeams& cb = ctrl_;
-    if (m_.kind[t] != Face::Front) return;
-    const Vec3& n = m_.normals[t];
-    const Vec3 nf = -n;  // faces the inside, where the light comes from
-    std::array<Vec2, 3>& a = cb.apex[t];
+  /// Front triangle t's aperture triangle; false where it is not on the aperture (its edge
+  /// included: the rays sample the closed rectangle) or has no area.
+  bool apexOf(uint32_t t, std::array<Vec2, 3>& a) const {
+    const double slack = 1e-12 * (opts_.width + opts_.height);
     for (int i = 0; i < 3; ++i) {
-      const Vec3& v = m_.verts[m_.tris[t][i]];
-      a[i] = backPoint(v);
-      // On the aperture (its edge included: the rays sample the closed rectangle).
-      const double slack = 1e-12 * (opts_.width + opts_.height);
+      a[i] = backPoint(m_.verts[m_.tris[t][i]]);
       if (!(std::abs(a[i].x) <= 0.5 * opts_.width + slack &&
             std::abs(a[i].y) <= 0.5 * opts_.height + slack))
-        return;
-      const Vec3 d =
-          directionInGlass(opts_.light.sampleAt(a[i].x, a[i].y, 0.5, 0.5).direction, opts_.ior);
-      const auto e = refract(d, nf, opts_.ior, 1.0);
-      if (!e || !(e->z > 0)) return;
-      const Vec3 out = normalize(*e);
-      for (size_t k = 0; k < nrec_; ++k) {
-        const double s = (receivers_[k].z - v.z) / out.z;
-        Vec2& p = cb.px[(size_t(t) * nrec_ + k) * 3 + i];
-        receivers_[k].toPixel(v.x + s * out.x, v.y + s * out.y, p.x, p.y);
-      }
+        return false;
     }
-    const double area = triangleArea(a[0], a[1], a[2]);
-    if (!(area > 1e-18)) return;
-    const Vec2 mid{(a[0].x + a[1].x + a[2].x) / 3, (a[0].y + a[1].y + a[2].y) / 3};
-    cb.q[t] = static_cast<Quanta>(std::llround(directFlux(mid.x, mid.y, n)));
-    cb.valid[t] = cb.q[t] > 0;
+    return triangleArea(a[0], a[1], a[2]) > 1e-18;
   }
 
-  void buildControl() {
+  /// Beam `b` (front triangle t, aperture triangle a): every stratum's corner landings on every
+  /// receiver, the rays from the stratum's centre through the corners refracted by the back
+  /// face and by t's plane; false where one reflects totally or turns away from the receivers.
+  bool landings(uint32_t t, const std::array<Vec2, 3>& a, size_t b) {
+    const Vec3& n = m_.normals[t];
+    const Vec3& v0 = m_.verts[m_.tris[t][0]];
+    for (int k = 0; k < ctrl_.strata; ++k) {
+      const Vec2 uv = stratumCentre(k);
+      for (int i = 0; i < 3; ++i) {
+        const Vec3 o{a[i].x, a[i].y, 0.0};
+        const Vec3 d =
+            directionInGlass(opts_.light.sampleAt(o.x, o.y, uv.x, uv.y).direction, opts_.ior);
+        if (!(dot(n, d) > 0)) return false;
+        const Vec3 p = o + d * (dot(n, v0 - o) / dot(n, d));  // on t's plane
+        const auto e = refract(d, -n, opts_.ior, 1.0);
+        if (!e || !(e->z > 0)) return false;
+        const Vec3 out = normalize(*e);
+        for (size_t r = 0; r < nrec_; ++r) {
+          const double s = (receivers_[r].z - p.z) / out.z;
+          Vec2& px = ctrl_.px[((b * ctrl_.strata + k) * nrec_ + r) * 3 + i];
+          receivers_[r].toPixel(p.x + s * out.x, p.y + s * out.y, px.x, px.y);
+        }
+      }
+    }
+    return true;
+  }
+
+  /// The aperture cells each beam's aperture triangle's box overlaps, in beam order (CSR).
+  void cellLists() {
     ControlBeams& cb = ctrl_;
-    const size_t nt = m_.tris.size();
-    cb.valid.assign(nt, 0);
-    cb.apex.resize(nt);
-    cb.q.assign(nt, 0);
-    cb.px.resize(nt * nrec_ * 3);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 1024),
-                      [&](const tbb::blocked_range<size_t>& r) {
-                        for (size_t t = r.begin(); t < r.end(); ++t) controlBeam(uint32_t(t));
-                      });
-    // The aperture cells each aperture triangle's box overlaps, in triangle order.
     const double cw = opts_.width / opts_.nx, ch = opts_.height / opts_.ny;
-    auto cells = [&](size_t t, int& i0, int& i1, int& j0, int& j1) {
-      const std::array<Vec2, 3>& a = cb.apex[t];
+    auto range = [&](size_t b, int& i0, int& i1, int& j0, int& j1) {
+      const std::array<Vec2, 3>& a = cb.apex[b];
       auto col = [&](double x) {
         return std::clamp(int(std::floor((x + 0.5 * opts_.width) / cw)), 0, opts_.nx - 1);
       };
@@ -713,53 +731,87 @@ class PathTracer {
     };
     cb.first.assign(size_t(ncells_) + 1, 0);
     int i0, i1, j0, j1;
-    for (size_t t = 0; t < nt; ++t) {
-      if (!cb.valid[t]) continue;
-      cells(t, i0, i1, j0, j1);
+    for (size_t b = 0; b < cb.apex.size(); ++b) {
+      if (cb.q[b] <= 0) continue;
+      range(b, i0, i1, j0, j1);
       for (int j = j0; j <= j1; ++j)
         for (int i = i0; i <= i1; ++i) ++cb.first[size_t(j) * opts_.nx + i + 1];
     }
     for (size_t c = 0; c < size_t(ncells_); ++c) cb.first[c + 1] += cb.first[c];
     cb.list.resize(cb.first.back());
     std::vector<uint32_t> fill(cb.first.begin(), cb.first.end() - 1);
-    for (size_t t = 0; t < nt; ++t) {
-      if (!cb.valid[t]) continue;
-      cells(t, i0, i1, j0, j1);
+    for (size_t b = 0; b < cb.apex.size(); ++b) {
+      if (cb.q[b] <= 0) continue;
+      range(b, i0, i1, j0, j1);
       for (int j = j0; j <= j1; ++j)
-        for (int i = i0; i <= i1; ++i) cb.list[fill[size_t(j) * opts_.nx + i]++] = uint32_t(t);
+        for (int i = i0; i <= i1; ++i) cb.list[fill[size_t(j) * opts_.nx + i]++] = uint32_t(b);
     }
   }
 
-  /// Every control beam's exact image (uniform over its corners' landings), added to `total`.
+  void buildControl() {
+    ControlBeams& cb = ctrl_;
+    const size_t nt = m_.tris.size();
+    cb.beam.assign(nt, kNoBeam);
+    uint32_t beams = 0;
+    for (size_t t = 0; t < nt; ++t)
+      if (m_.kind[t] == Face::Front) cb.beam[t] = beams++;
+    cb.side = 1;
+    if (opts_.light.extended()) {
+      const double room = kMaxControlBytes / (double(beams) * nrec_ * 3 * sizeof(Vec2));
+      const double most = std::min({double(opts_.rays_per_cell), double(kMaxStrata), room});
+      cb.side = std::max(1, int(std::floor(std::sqrt(most))));
+    }
+    cb.strata = cb.side * cb.side;
+    cb.apex.resize(beams);
+    cb.q.assign(beams, 0);
+    cb.px.resize(size_t(beams) * cb.strata * nrec_ * 3);
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, nt, 256), [&](const tbb::blocked_range<size_t>& r) {
+          for (size_t t = r.begin(); t < r.end(); ++t) {
+            const uint32_t b = cb.beam[t];
+            if (b == kNoBeam) continue;
+            std::array<Vec2, 3>& a = cb.apex[b];
+            if (!apexOf(uint32_t(t), a) || !landings(uint32_t(t), a, b)) continue;
+            const Vec2 mid{(a[0].x + a[1].x + a[2].x) / 3, (a[0].y + a[1].y + a[2].y) / 3};
+            cb.q[b] = static_cast<Quanta>(std::llround(directFlux(mid.x, mid.y, m_.normals[t])));
+          }
+        });
+    cellLists();
+  }
+
+  /// Every control beam's exact images (per stratum, uniform over its corners' landings, a
+  /// stratum's share of the flux), added to `total`.
   void addControl(Accum& total) const {
     const ControlBeams& cb = ctrl_;
     tbb::enumerable_thread_specific<Accum> accums([this] { return emptyAccum(); });
     const double cell_area = opts_.width / opts_.nx * (opts_.height / opts_.ny);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, m_.tris.size(), 4096),
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, cb.apex.size(), 1024),
                       [&](const tbb::blocked_range<size_t>& r) {
                         Accum& acc = accums.local();
-                        for (size_t t = r.begin(); t < r.end(); ++t) {
-                          if (!cb.valid[t]) continue;
-                          const std::array<Vec2, 3>& a = cb.apex[t];
+                        for (size_t b = r.begin(); b < r.end(); ++b) {
+                          if (cb.q[b] <= 0) continue;
+                          const std::array<Vec2, 3>& a = cb.apex[b];
                           const double flux = triangleArea(a[0], a[1], a[2]) / cell_area *
-                                              opts_.rays_per_cell * double(cb.q[t]);
-                          for (size_t k = 0; k < nrec_; ++k) {
-                            const Vec2* p = &cb.px[(t * nrec_ + k) * 3];
-                            spreadPixels(receivers_[k], p[0], p[1], p[2], flux, acc.render[k],
-                                         &acc.half[k], &acc.landed[k]);
-                          }
+                                              opts_.rays_per_cell * double(cb.q[b]) / cb.strata;
+                          for (int k = 0; k < cb.strata; ++k)
+                            for (size_t rc = 0; rc < nrec_; ++rc) {
+                              const Vec2* p = &cb.px[((b * cb.strata + k) * nrec_ + rc) * 3];
+                              spreadPixels(receivers_[rc], p[0], p[1], p[2], flux, acc.render[rc],
+                                           &acc.half[rc], &acc.landed[rc]);
+                            }
                         }
                       });
     for (const Accum& a : accums) add(total, a);
   }
 
-  /// The control's share of a ray through aperture point (x, y) of cell `cell`, taken back:
-  /// from every control beam whose aperture triangle holds the point, where its map sends it.
-  void controlTakeBack(Accum& acc, int64_t cell, double x, double y) const {
+  /// The control's share of a ray through aperture point (x, y) of cell `cell` from source
+  /// stratum k, taken back: from every control beam whose aperture triangle holds the point,
+  /// where the stratum's map sends it.
+  void controlTakeBack(Accum& acc, int64_t cell, double x, double y, int k) const {
     const ControlBeams& cb = ctrl_;
-    for (uint32_t k = cb.first[size_t(cell)]; k < cb.first[size_t(cell) + 1]; ++k) {
-      const uint32_t t = cb.list[k];
-      const std::array<Vec2, 3>& a = cb.apex[t];
+    for (uint32_t j = cb.first[size_t(cell)]; j < cb.first[size_t(cell) + 1]; ++j) {
+      const uint32_t b = cb.list[j];
+      const std::array<Vec2, 3>& a = cb.apex[b];
       const double d =
           (a[1].x - a[0].x) * (a[2].y - a[0].y) - (a[2].x - a[0].x) * (a[1].y - a[0].y);
       const double l1 = ((x - a[0].x) * (a[2].y - a[0].y) - (a[2].x - a[0].x) * (y - a[0].y)) / d;
@@ -767,15 +819,15 @@ class PathTracer {
       const double l0 = 1.0 - l1 - l2;
       if (!(l0 >= 0 && l1 >= 0 && l2 >= 0)) continue;
       for (size_t r = 0; r < nrec_; ++r) {
-        const Vec2* p = &cb.px[(size_t(t) * nrec_ + r) * 3];
+        const Vec2* p = &cb.px[((size_t(b) * cb.strata + k) * nrec_ + r) * 3];
         const double col = l0 * p[0].x + l1 * p[1].x + l2 * p[2].x;
         const double row = l0 * p[0].y + l1 * p[1].y + l2 * p[2].y;
         if (!(col >= 0 && col < receivers_[r].res_x && row >= 0 && row < receivers_[r].res_y))
           continue;
         const size_t i = size_t(row) * receivers_[r].res_x + size_t(col);
-        acc.render[r][i] -= cb.q[t];
-        if (acc.odd) acc.half[r][i] -= cb.q[t];
-        acc.landed[r] -= cb.q[t];
+        acc.render[r][i] -= cb.q[b];
+        if (acc.odd) acc.half[r][i] -= cb.q[b];
+        acc.landed[r] -= cb.q[b];
       }
     }
   }

@@ -568,17 +568,20 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
     FacetField f = randomFacets(seed, 16, 20, 0.5);
     Rng rng(seed);
     for (double& z : f.z0) z += 2.0 * rng.uniform();  // tall steps, to intercept many beams
-    for (int kind = 0; kind < 6; ++kind) {
+    for (int kind = 0; kind < 9; ++kind) {
       const bool inside = kind == 1 || kind == 5, mirror = kind == 2 || kind == 3;
-      const bool slanted = kind == 3, lamp = kind >= 4;
+      const bool slanted = kind == 3, lamp = kind >= 4;  // lamp: the control variate
       Tracer tracer(inside ? facetSheet(f) : buildSolid(f));
       TraceOptions o = options(20, 20, 16, 256);
       o.start_inside = inside;
       o.seed = seed;
-      if (lamp) {  // a lamp off the axis and near: the beams diverge by up to 14 degrees
-        o.light.kind = Light::Kind::Point;
+      if (kind == 4 || kind == 5 || kind == 7) {  // a lamp off the axis and near: rays up to 14°
+        o.light.kind = Light::Kind::Point;        // off the axis
         o.light.position = {15, -8, -60};
+        if (kind == 7) o.light.diameter = 12;  // an LED's die: a source with a size
       }
+      if (kind == 6) o.light.direction = normalize(Vec3{0.2, -0.1, 1});  // a slanted beam
+      if (kind == 8) o.light.angular_diameter_deg = 4;  // a sun eight times the real one's size
       if (mirror) {
         o.surface = Surface::Mirror;
         // At a slant, the taller facets shade their neighbours: the rays take that back.
@@ -602,11 +605,15 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
         const Image& a = traced.renders[k];
         const Image& b = exact.renders[k];
         const double na = noiseFloor(a, traced.half[k], a), nb = noiseFloor(b, exact.half[k], b);
-        const char* what = slanted  ? " slanted mirror "
-                           : mirror ? " mirror "
-                           : lamp   ? (inside ? " sheet under a lamp " : " solid under a lamp ")
-                           : inside ? " sheet "
-                                    : " solid ";
+        const char* what = slanted     ? " slanted mirror "
+                           : mirror    ? " mirror "
+                           : kind == 5 ? " sheet under a lamp "
+                           : kind == 6 ? " solid, slanted beam "
+                           : kind == 7 ? " solid under an LED "
+                           : kind == 8 ? " solid under a wide sun "
+                           : lamp      ? " solid under a lamp "
+                           : inside    ? " sheet "
+                                       : " solid ";
         const std::string where = "seed " + std::to_string(seed) + what + rs[k].name;
         EXPECT_LT(shapeDistance(b, a), 3.0 * std::hypot(na, nb)) << where;
         EXPECT_NEAR(b.sum(), a.sum(), 0.003 * a.sum()) << where;
@@ -660,12 +667,14 @@ TEST(Tracer, ExactDirectLightOnlyWhereItIsExact) {
   TraceOptions lamp = o;
   lamp.light.kind = Light::Kind::Point;
   EXPECT_FALSE(tracer.trace(rs, lamp).direct_exact);
-  EXPECT_TRUE(tracer.trace(rs, lamp).direct_control);  // a point: its beams as linear maps
-  EXPECT_FALSE(tracer.trace(rs, sun).direct_control);
-  EXPECT_FALSE(tracer.trace(rs, tilted).direct_control);
+  // Elsewhere the control variate: the beams as linear maps of their aperture triangles.
+  EXPECT_TRUE(tracer.trace(rs, lamp).direct_control);
+  EXPECT_TRUE(tracer.trace(rs, sun).direct_control);
+  EXPECT_TRUE(tracer.trace(rs, tilted).direct_control);
   TraceOptions led = lamp;
-  led.light.diameter = 5;  // a source with a size: traced
-  EXPECT_FALSE(tracer.trace(rs, led).direct_control);
+  led.light.diameter = 5;
+  EXPECT_TRUE(tracer.trace(rs, led).direct_control);
+  EXPECT_FALSE(tracer.trace(rs, o).direct_control);  // exact needs no control
   // A mirror lit from above is exact; lit along +z it is not.
   TraceOptions mirror = o;
   mirror.surface = Surface::Mirror;
