@@ -17,32 +17,50 @@ namespace {
 constexpr uint32_t kNone = ~uint32_t(0);
 
 /// For each triangle edge 3t+e (from vertex e to vertex e+1), the edge 3t'+e' that runs the
-/// other way; throws when an edge is not shared by exactly two triangles.
+/// other way; throws when an edge is not shared by exactly two triangles (the first such edge
+/// in the order of its lower and then its upper vertex).
 std::vector<uint32_t> oppositeEdges(const TriMesh& m) {
-  struct Key {
-    uint32_t lo, hi, edge;
+  const size_t ne = 3 * m.triangles.size(), nv = m.vertices.size();
+  auto ends = [&](uint32_t edge, uint32_t& lo, uint32_t& hi) {
+    const auto& tri = m.triangles[edge / 3];
+    const uint32_t a = tri[edge % 3], b = tri[(edge % 3 + 1) % 3];
+    lo = std::min(a, b);
+    hi = std::max(a, b);
   };
-  std::vector<Key> keys;
-  keys.reserve(3 * m.triangles.size());
-  for (uint32_t t = 0; t < m.triangles.size(); ++t)
-    for (uint32_t e = 0; e < 3; ++e) {
-      const uint32_t a = m.triangles[t][e], b = m.triangles[t][(e + 1) % 3];
-      keys.push_back({std::min(a, b), std::max(a, b), 3 * t + e});
+  // Every edge under its lower vertex (a counting sort, in edge order), then each vertex's few
+  // edges by their upper vertex.
+  std::vector<uint32_t> first(nv + 1, 0);
+  uint32_t lo, hi;
+  for (uint32_t e = 0; e < ne; ++e) {
+    ends(e, lo, hi);
+    CAUSTICA_CHECK(hi < nv, "a triangle names a missing vertex");
+    ++first[lo + 1];
+  }
+  for (size_t v = 0; v < nv; ++v) first[v + 1] += first[v];
+  // (upper vertex, edge) in one key per edge, so that a bucket's sort orders by both.
+  std::vector<uint64_t> key(ne);
+  {
+    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
+    for (uint32_t e = 0; e < ne; ++e) {
+      ends(e, lo, hi);
+      key[fill[lo]++] = uint64_t(hi) << 32 | e;
     }
-  // Every key is distinct (it holds its edge), so the parallel sort's order is unique.
-  tbb::parallel_sort(keys.begin(), keys.end(), [](const Key& p, const Key& q) {
-    return p.lo != q.lo ? p.lo < q.lo : p.hi != q.hi ? p.hi < q.hi : p.edge < q.edge;
-  });
-  std::vector<uint32_t> opp(keys.size(), kNone);
-  for (size_t k = 0; k < keys.size();) {
-    size_t end = k + 1;
-    while (end < keys.size() && keys[end].lo == keys[k].lo && keys[end].hi == keys[k].hi) ++end;
-    if (end - k != 2)
-      throw InternalError("planar regions need a closed 2-manifold mesh: an edge has " +
-                          std::to_string(end - k) + " triangles");
-    opp[keys[k].edge] = keys[k + 1].edge;
-    opp[keys[k + 1].edge] = keys[k].edge;
-    k = end;
+  }
+  std::vector<uint32_t> opp(ne, kNone);
+  for (size_t v = 0; v < nv; ++v) {
+    const auto b = key.begin() + first[v], end = key.begin() + first[v + 1];
+    std::sort(b, end);
+    for (auto k = b; k != end;) {
+      auto g = k + 1;
+      while (g != end && *g >> 32 == *k >> 32) ++g;
+      if (g - k != 2)
+        throw InternalError("planar regions need a closed 2-manifold mesh: an edge has " +
+                            std::to_string(g - k) + " triangles");
+      const auto e0 = uint32_t(*k), e1 = uint32_t(*(k + 1));
+      opp[e0] = e1;
+      opp[e1] = e0;
+      k = g;
+    }
   }
   return opp;
 }

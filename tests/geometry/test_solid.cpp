@@ -577,5 +577,37 @@ TEST(Validate, CoplanarFoldIsASelfIntersection) {
   EXPECT_EQ(folds, tried);
 }
 
+// The regions need every edge shared by exactly two triangles: an open or a fanned edge is
+// refused, named by how many triangles it has.
+TEST(PlanarRegions, RefuseAnEdgeNotSharedByTwoTriangles) {
+  TriMesh tet;
+  tet.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  tet.triangles = {{0, 2, 1}, {0, 1, 3}, {1, 2, 3}, {0, 3, 2}};
+  const std::vector<PlanarRegion> regions = planarRegions(tet);
+  ASSERT_EQ(regions.size(), 4u);  // no two faces coplanar
+  for (const PlanarRegion& r : regions) {
+    ASSERT_EQ(r.loops.size(), 1u);
+    EXPECT_EQ(r.loops[0].size(), 3u);
+  }
+  TriMesh open = tet;
+  open.triangles.pop_back();
+  try {
+    planarRegions(open);
+    ADD_FAILURE() << "an open mesh was accepted";
+  } catch (const InternalError& e) {
+    EXPECT_NE(std::string(e.what()).find("an edge has 1 triangles"), std::string::npos) << e.what();
+  }
+  TriMesh fan = tet;
+  fan.vertices.push_back({1, 1, -1});
+  fan.triangles.push_back({0, 1, 4});  // a third triangle on edge 0-1
+  fan.triangles.push_back({1, 0, 4});
+  try {
+    planarRegions(fan);
+    ADD_FAILURE() << "an edge with three triangles was accepted";
+  } catch (const InternalError& e) {
+    EXPECT_NE(std::string(e.what()).find("an edge has"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace caustica
