@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "bench.h"
+#include "core/allocator.h"
 #include "core/error.h"
 #include "core/interrupt.h"
 #include "examples/examples.h"
@@ -193,6 +194,7 @@ int run(int argc, char** argv) {
 
 int main(int argc, char** argv) {
   caustica::installInterruptHandlers();
+  caustica::keepFreedMemory();
   try {
     return run(argc, argv);
   } catch (const caustica::InputError& e) {

@@ -16,7 +16,7 @@ function(caustica_library name)
 endfunction()
 
 caustica_library(core
-  SOURCES core/mesh.cpp core/atomic_file.cpp core/interrupt.cpp
+  SOURCES core/mesh.cpp core/atomic_file.cpp core/interrupt.cpp core/allocator.cpp
   DEPENDS Threads::Threads PRIVATE TBB::tbb)
 caustica_library(scene
   SOURCES scene/scene.cpp scene/illumination.cpp
