@@ -12,7 +12,7 @@ target_compile_definitions(caustica_test_util PUBLIC CAUSTICA_BINARY="$<TARGET_F
 add_dependencies(caustica_test_util caustica)
 
 set(CAUSTICA_TESTS
-  scene/test_scene image/test_images metrics/test_metrics meshio/test_meshio trace/test_tracer
+  core/test_allocator scene/test_scene image/test_images metrics/test_metrics meshio/test_meshio trace/test_tracer
   solver/test_solver solver/test_lbfgs solver/test_optimize solver/test_pattern_pairs geometry/test_solid
   geometry/test_heights geometry/test_milling export/test_export report/test_report smooth/test_smooth
   cli/test_cli cli/test_corpus cli/test_stability cli/test_bench cli/test_qr cli/test_lights
