@@ -61,11 +61,6 @@ VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
       pl.edge[2] = edgeLine(verts, tris[t][0], tris[t][1]);
     }
   });
-  // Lowest first (then by index): a ray going up stops at the first triangle lower than its
-  // best hit so far.
-  tbb::parallel_sort(plans_.begin(), plans_.end(), [](const Plan& a, const Plan& b) {
-    return std::pair(a.zmin, a.prim) < std::pair(b.zmin, b.prim);
-  });
   double x1 = verts[tris[kept[0]][0]].x, y1 = verts[tris[kept[0]][0]].y;
   x0_ = x1;
   y0_ = y1;
@@ -83,6 +78,17 @@ VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
   ny_ = std::clamp(int(std::ceil(cells / nx_)), 1, 4096);
   inv_cell_x_ = nx_ / w;
   inv_cell_y_ = ny_ / h;
+  // The plans in the order of the grid cell their first corner lies in (then by index), so that
+  // a cell's triangles, and its neighbours', lie together in memory: the lookups of a trace go
+  // cell by cell over the plan, and sorted by height they met a cache miss per triangle.
+  auto cellOf = [&](const Plan& pl) {
+    const Vec3& a = verts[tris[pl.prim][0]];
+    const int i = std::clamp(int((a.x - x0_) * inv_cell_x_), 0, nx_ - 1);
+    const int j = std::clamp(int((a.y - y0_) * inv_cell_y_), 0, ny_ - 1);
+    return std::pair(size_t(j) * nx_ + i, pl.prim);
+  };
+  tbb::parallel_sort(plans_.begin(), plans_.end(),
+                     [&](const Plan& a, const Plan& b) { return cellOf(a) < cellOf(b); });
   // Every triangle in the cells its plan overlaps: per grid row, the columns that the
   // triangle clipped to the row's band spans (a long thin triangle across the plan, as a flat
   // back face's fan has, then sits in the few cells it crosses, not in its whole box).
@@ -118,8 +124,7 @@ VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
       for (int i = i0; i <= i1; ++i) add(uint32_t(size_t(j) * nx_ + i));
     }
   };
-  // Each triangle's cells into its own slots of one array, then a counting sort by cell that
-  // keeps the triangles' order (lowest first) within every cell.
+  // Each triangle's cells into its own slots of one array, then a counting sort by cell.
   std::vector<uint32_t> start(plans_.size() + 1, 0);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, plans_.size(), 4096), [&](const auto& r) {
     for (size_t k = r.begin(); k < r.end(); ++k) {
@@ -143,6 +148,16 @@ VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
   std::vector<uint32_t> fill(first_.begin(), first_.end() - 1);
   for (uint32_t k = 0; k < plans_.size(); ++k)
     for (uint32_t e = start[k]; e < start[k + 1]; ++e) list_[fill[cell_of[e]]++] = k;
+  // Every cell's triangles lowest first (then by index): a ray going up stops at the first
+  // triangle lower than its best hit so far.
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, size_t(nx_) * ny_, 1024), [&](const auto& r) {
+    for (size_t cell = r.begin(); cell < r.end(); ++cell)
+      std::sort(list_.begin() + first_[cell], list_.begin() + first_[cell + 1],
+                [&](uint32_t a, uint32_t b) {
+                  return std::pair(plans_[a].zmin, plans_[a].prim) <
+                         std::pair(plans_[b].zmin, plans_[b].prim);
+                });
+  });
 }
 
 bool VerticalHits::nearest(double x, double y, double z, bool up, Hit& hit) const {
