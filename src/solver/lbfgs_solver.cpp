@@ -198,6 +198,28 @@ bool exitWithJacobian(const CellFrames& f, size_t l, size_t c, double tx, double
   return true;
 }
 
+/// The solver's long vectors in fixed chunks, each on its own task: fn(first, last) per chunk.
+constexpr size_t kVectorChunk = 16384;
+template <class Fn>
+void forChunks(size_t n, const Fn& fn) {
+  const size_t chunks = (n + kVectorChunk - 1) / kVectorChunk;
+  if (chunks <= 1) return fn(size_t(0), n);
+  tbb::parallel_for(size_t(0), chunks,
+                    [&](size_t c) { fn(c * kVectorChunk, std::min(n, (c + 1) * kVectorChunk)); });
+}
+
+/// Sums per fixed chunk (each on its own task) added in chunk order, so the same on any thread
+/// count.
+template <class ChunkSum>
+double orderedSum(size_t n, const ChunkSum& chunk_sum) {
+  std::vector<double> part(std::max<size_t>((n + kVectorChunk - 1) / kVectorChunk, 1), 0.0);
+  forChunks(
+      n, [&](size_t first, size_t last) { part[first / kVectorChunk] = chunk_sum(first, last); });
+  double sum = 0;
+  for (double v : part) sum += v;
+  return sum;
+}
+
 class Problem {
  public:
   /// `bounds`: when not empty, three per pattern (the largest shift in x and y and change of
@@ -310,13 +332,17 @@ class Problem {
       convolve(e, L.w, L.h, L.blur);  // the source's size blurs every cell's box
       std::vector<double>& r = residual_[k];
       r.resize(e.size());
-      double sum = 0;
-      for (size_t i = 0; i < e.size(); ++i) {
-        const double d = e[i] - L.target[i];
-        const double m = L.pixel_weight.empty() ? 1.0 : L.pixel_weight[i];
-        sum += m * d * d;
-        r[i] = 2.0 * L.weight * L.inv_norm * m * d;
-      }
+      const double scale = 2.0 * L.weight * L.inv_norm;
+      const double sum = orderedSum(e.size(), [&](size_t first, size_t last) {
+        double part = 0;
+        for (size_t i = first; i < last; ++i) {
+          const double d = e[i] - L.target[i];
+          const double m = L.pixel_weight.empty() ? 1.0 : L.pixel_weight[i];
+          part += m * d * d;
+          r[i] = scale * m * d;
+        }
+        return part;
+      });
       loss[k] = L.weight * L.inv_norm * sum + coarseLoss(k, e, r) + receiverLoss(L, e, r);
       convolve(r, L.w, L.h, L.blur);  // back through the (symmetric) blur
     });
@@ -344,12 +370,15 @@ class Problem {
       const std::vector<double>& img = m.img[l];
       std::vector<double>& res = m.res[l];
       res.resize(img.size());
-      double sum = 0;
-      for (size_t i = 0; i < img.size(); ++i) {
-        const double d = img[i] - C.target[i];
-        sum += d * d;
-        res[i] = 2.0 * C.inv_norm * d;
-      }
+      const double sum = orderedSum(img.size(), [&](size_t first, size_t last) {
+        double part = 0;
+        for (size_t i = first; i < last; ++i) {
+          const double d = img[i] - C.target[i];
+          part += d * d;
+          res[i] = 2.0 * C.inv_norm * d;
+        }
+        return part;
+      });
       loss += C.inv_norm * sum;
     }
     // Up: every residual grown into the next finer one's, the finest copy's into r.
@@ -512,28 +541,6 @@ double dot(const double* a, const double* b, size_t n) {
   }
   for (; i < n; ++i) s0 += a[i] * b[i];
   return (s0 + s1) + (s2 + s3);
-}
-
-/// The solver's long vectors in fixed chunks, each on its own task: fn(first, last) per chunk.
-constexpr size_t kVectorChunk = 16384;
-template <class Fn>
-void forChunks(size_t n, const Fn& fn) {
-  const size_t chunks = (n + kVectorChunk - 1) / kVectorChunk;
-  if (chunks <= 1) return fn(size_t(0), n);
-  tbb::parallel_for(size_t(0), chunks,
-                    [&](size_t c) { fn(c * kVectorChunk, std::min(n, (c + 1) * kVectorChunk)); });
-}
-
-/// Sums per fixed chunk (each on its own task) added in chunk order, so the same on any thread
-/// count.
-template <class ChunkSum>
-double orderedSum(size_t n, const ChunkSum& chunk_sum) {
-  std::vector<double> part(std::max<size_t>((n + kVectorChunk - 1) / kVectorChunk, 1), 0.0);
-  forChunks(
-      n, [&](size_t first, size_t last) { part[first / kVectorChunk] = chunk_sum(first, last); });
-  double sum = 0;
-  for (double v : part) sum += v;
-  return sum;
 }
 
 /// x[i] = next(i) for every i, and then sum a[i] x[i], in one pass over the vectors: the same
