@@ -88,6 +88,7 @@ struct Tracer::Impl : TracerMesh {
   /// for it (verticalHits).
   std::unique_ptr<VerticalHits> vertical;
   std::once_flag vertical_once;
+  std::once_flag commit_once;  ///< Embree's build of the scene, by its first use (committed)
 
   ~Impl() {
     if (scene) rtcReleaseScene(scene);
@@ -150,8 +151,20 @@ Tracer::Tracer(const TriMesh& mesh) : impl_(std::make_unique<Impl>()) {
   rtcCommitGeometry(geom);
   rtcAttachGeometry(m.scene, geom);
   rtcReleaseGeometry(geom);
-  rtcSetSceneBuildQuality(m.scene, RTC_BUILD_QUALITY_HIGH);
-  rtcCommitScene(m.scene);
+}
+
+void Tracer::commit(double rays) const {
+  // Embree's high-quality build (spatial splits) costs about twice its medium one and 2-3
+  // times its low one (morton codes), and pays back only over many rays a triangle: the single
+  // star's 256² solid (561k triangles, 3.2M paths) traced 0.4 s faster with it than with the
+  // medium build, and the default design's milling study (1-3M triangles, 65k paths) 0.5 s
+  // slower than with the low one. The first use decides: high where the rays are at least as
+  // many as the triangles.
+  std::call_once(impl_->commit_once, [&] {
+    const bool many = rays >= double(impl_->tris.size());
+    rtcSetSceneBuildQuality(impl_->scene, many ? RTC_BUILD_QUALITY_HIGH : RTC_BUILD_QUALITY_LOW);
+    rtcCommitScene(impl_->scene);
+  });
 }
 
 Tracer::~Tracer() = default;
@@ -198,6 +211,7 @@ double Tracer::intersect(const Vec3& o, const Vec3& d, uint32_t* prim) const {
   rtcInitIntersectContext(&ctx);
   RTCRayHit rh;
   setRay(rh, o, d);
+  commit(0);
   rtcIntersect1(impl_->scene, &ctx, &rh);
   if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return -1.0;
   if (prim) *prim = rh.hit.primID;
@@ -211,6 +225,7 @@ void Tracer::hitsAlong(const Vec3& o, const Vec3& d, std::vector<double>& ts,
   rtcInitIntersectContext(&ctx);
   RTCRayHit rh;
   double t0 = 0;
+  commit(0);
   while (ts.size() < max_hits) {
     setRay(rh, o, d);
     rh.ray.tnear = float(t0);
@@ -1065,6 +1080,7 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
   // half as many as the triangles (a milled solid's millions of triangles traced with a few
   // rays per design cell, for one, do without it).
   const double paths = double(opts.nx) * opts.ny * opts.rays_per_cell;
+  commit(2 * paths);  // a path is two or three segments
   const VerticalHits* vertical = nullptr;
   if (2 * paths >= double(impl_->tris.size())) {
     std::call_once(impl_->vertical_once, [&] {
@@ -1080,6 +1096,7 @@ TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOpt
 uint64_t rawEmbreeUpRays(const Tracer& tracer, double width, double height, int n_side) {
   std::atomic<uint64_t> hits{0};
   const double z0 = tracer.bounds().lo.z - 1.0;
+  tracer.commit(double(n_side) * n_side);
   RTCScene scene = tracer.impl_->scene;
   tbb::parallel_for(tbb::blocked_range<int>(0, n_side), [&](const tbb::blocked_range<int>& r) {
     RTCIntersectContext ctx;

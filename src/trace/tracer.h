@@ -103,7 +103,7 @@ struct TraceResult {
   bool direct_exact = false;  ///< the direct light was computed exactly (DirectLight::Exact)
   /// DirectLight::Exact asked for under a lamp: the direct light's control variate was used.
   bool direct_control = false;
-  double direct_flux = 0;     ///< that exact light landing on the receivers, summed (fraction)
+  double direct_flux = 0;  ///< that exact light landing on the receivers, summed (fraction)
   double seconds = 0;
 };
 
@@ -132,6 +132,9 @@ class Tracer {
 
  private:
   friend uint64_t rawEmbreeUpRays(const Tracer&, double, double, int);
+  /// Builds Embree's scene (once, thread-safe) on the first call: `rays`, about the rays that
+  /// use will trace, picks the build's quality. Every use of the scene calls it first.
+  void commit(double rays) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
   Box3 bounds_;
