@@ -452,7 +452,7 @@ StepRecord stepFile(const DesignRecord& r, const DesignOptions& opts, const std:
     rec.skipped = "--step off";
   } else if (opts.step == "auto" && cells > kStepAutoCells) {
     rec.skipped = std::to_string(r.facets.nx) + " x " + std::to_string(r.facets.ny) +
-                  " cells is above the automatic limit of 128 x 128 (about 0.4 ms per face); "
+                  " cells is above the automatic limit of 128 x 128 (about 0.5 ms per face); "
                   "--step on writes it";
   } else {
     rec.summary = writeStep(r.out_dir + "/object.step", r.solid, planarRegions(r.solid), name);
