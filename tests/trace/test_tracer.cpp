@@ -545,6 +545,30 @@ TEST(Tracer, OneAndTwoThreadsGiveIdenticalImages) {
     }
 }
 
+// Embree's scene is built by the tracer's first use, at low quality where that use traces
+// fewer rays than the mesh has triangles and high elsewhere: each build gives the same images
+// on one thread as on two (the test above builds once, on one thread).
+TEST(Tracer, EitherBuildOfTheSceneGivesTheSameImagesOnAnyThreadCount) {
+  const TriMesh sheet = facetSheet(randomFacets(7, 64, 20, 0.5));
+  ASSERT_GT(sheet.triangles.size(), 2 * 32 * 32 * 1);   // 1 ray a cell: a low build
+  ASSERT_LT(sheet.triangles.size(), 2 * 32 * 32 * 64);  // 64: a high one
+  for (const int spp : {1, 64}) {
+    TraceOptions o = options(20, 20, 32, spp);
+    o.start_inside = true;
+    o.direct = DirectLight::Traced;
+    auto run = [&](int threads) {
+      tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+      const Tracer tracer(sheet);
+      return tracer.trace({square("a", 80, 40, 64)}, o);
+    };
+    const TraceResult a = run(1), b = run(2);
+    EXPECT_EQ(a.renders[0].pixels, b.renders[0].pixels) << spp;
+    EXPECT_EQ(a.budget.forward, b.budget.forward) << spp;
+    EXPECT_EQ(a.segments, b.segments) << spp;
+    EXPECT_GT(a.budget.forward, 0.5) << spp;
+  }
+}
+
 /// ||a / sum(a) - b / sum(b)|| / ||b / sum(b)||: how far two renders differ in shape.
 double shapeDistance(const Image& a, const Image& b) {
   const double sa = a.sum(), sb = b.sum();
