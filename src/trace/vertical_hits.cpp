@@ -89,6 +89,11 @@ VerticalHits::VerticalHits(const std::vector<Vec3>& verts,
   };
   tbb::parallel_sort(plans_.begin(), plans_.end(),
                      [&](const Plan& a, const Plan& b) { return cellOf(a) < cellOf(b); });
+  fillCells(verts, tris);
+}
+
+void VerticalHits::fillCells(const std::vector<Vec3>& verts,
+                             const std::vector<std::array<uint32_t, 3>>& tris) {
   // Every triangle in the cells its plan overlaps: per grid row, the columns that the
   // triangle clipped to the row's band spans (a long thin triangle across the plan, as a flat
   // back face's fan has, then sits in the few cells it crosses, not in its whole box).

@@ -42,6 +42,10 @@ class VerticalHits {
     double zmin;
     uint32_t prim;
   };
+  /// Every plan into the grid cells its triangle overlaps (first_, list_), each cell's
+  /// triangles lowest first (then by index).
+  void fillCells(const std::vector<Vec3>& verts, const std::vector<std::array<uint32_t, 3>>& tris);
+
   std::vector<Plan> plans_;
   double x0_ = 0, y0_ = 0, inv_cell_x_ = 0, inv_cell_y_ = 0;
   int nx_ = 0, ny_ = 0;
