@@ -374,7 +374,7 @@ class PathTracer {
           acc.missed += q;
           continue;
         }
-        if (control_) controlTakeBack(acc, c, x, y, extended ? stratumOf(source[si]) : 0);
+        if (control_) controlTakeBack(acc, x, y, extended ? stratumOf(source[si]) : 0);
         const bool in_glass = opts_.start_inside && !mirror_;
         const Vec3 d = in_glass ? directionInGlass(ray.direction, opts_.ior) : ray.direction;
         const double back = (z_start_ - z_aperture_) / d.z;
@@ -636,7 +636,11 @@ class PathTracer {
     std::vector<Quanta> q;                  ///< per beam: the flux of each of its rays
     /// Per beam, stratum and receiver: the corners' landings, pixel space.
     std::vector<Vec2> px;
-    std::vector<uint32_t> first, list;  ///< per aperture cell: the beams it overlaps (CSR)
+    /// The list grid: `sub` x `sub` squares to an aperture cell, about one beam to a square
+    /// (a milled solid has hundreds of front triangles to a cell, where each ray tested them
+    /// all); per square, the beams whose aperture triangle's box overlaps it (CSR).
+    int sub = 1, lx = 0, ly = 0;
+    std::vector<uint32_t> first, list;
   };
   static constexpr uint32_t kNoBeam = ~uint32_t(0);
   /// At most this many source strata, and their landings in at most this many bytes.
@@ -730,37 +734,46 @@ class PathTracer {
   /// The aperture cells each beam's aperture triangle's box overlaps, in beam order (CSR).
   void cellLists() {
     ControlBeams& cb = ctrl_;
-    const double cw = opts_.width / opts_.nx, ch = opts_.height / opts_.ny;
+    size_t lit = 0;
+    for (const Quanta q : cb.q) lit += q > 0;
+    cb.sub = std::clamp(int(std::lround(std::sqrt(double(lit) / double(ncells_)))), 1, 64);
+    cb.lx = opts_.nx * cb.sub;
+    cb.ly = opts_.ny * cb.sub;
     auto range = [&](size_t b, int& i0, int& i1, int& j0, int& j1) {
       const std::array<Vec2, 3>& a = cb.apex[b];
-      auto col = [&](double x) {
-        return std::clamp(int(std::floor((x + 0.5 * opts_.width) / cw)), 0, opts_.nx - 1);
-      };
-      auto row = [&](double y) {
-        return std::clamp(int(std::floor((y + 0.5 * opts_.height) / ch)), 0, opts_.ny - 1);
-      };
-      i0 = col(std::min({a[0].x, a[1].x, a[2].x}));
-      i1 = col(std::max({a[0].x, a[1].x, a[2].x}));
-      j0 = row(std::min({a[0].y, a[1].y, a[2].y}));
-      j1 = row(std::max({a[0].y, a[1].y, a[2].y}));
+      i0 = listColumn(std::min({a[0].x, a[1].x, a[2].x}));
+      i1 = listColumn(std::max({a[0].x, a[1].x, a[2].x}));
+      j0 = listRow(std::min({a[0].y, a[1].y, a[2].y}));
+      j1 = listRow(std::max({a[0].y, a[1].y, a[2].y}));
     };
-    cb.first.assign(size_t(ncells_) + 1, 0);
+    cb.first.assign(size_t(cb.lx) * cb.ly + 1, 0);
     int i0, i1, j0, j1;
     for (size_t b = 0; b < cb.apex.size(); ++b) {
       if (cb.q[b] <= 0) continue;
       range(b, i0, i1, j0, j1);
       for (int j = j0; j <= j1; ++j)
-        for (int i = i0; i <= i1; ++i) ++cb.first[size_t(j) * opts_.nx + i + 1];
+        for (int i = i0; i <= i1; ++i) ++cb.first[size_t(j) * cb.lx + i + 1];
     }
-    for (size_t c = 0; c < size_t(ncells_); ++c) cb.first[c + 1] += cb.first[c];
+    for (size_t c = 0; c + 1 < cb.first.size(); ++c) cb.first[c + 1] += cb.first[c];
     cb.list.resize(cb.first.back());
     std::vector<uint32_t> fill(cb.first.begin(), cb.first.end() - 1);
     for (size_t b = 0; b < cb.apex.size(); ++b) {
       if (cb.q[b] <= 0) continue;
       range(b, i0, i1, j0, j1);
       for (int j = j0; j <= j1; ++j)
-        for (int i = i0; i <= i1; ++i) cb.list[fill[size_t(j) * opts_.nx + i]++] = uint32_t(b);
+        for (int i = i0; i <= i1; ++i) cb.list[fill[size_t(j) * cb.lx + i]++] = uint32_t(b);
     }
+  }
+
+  /// The list grid's column and row of aperture point (x, y) (monotone: a point inside a box
+  /// falls in a square of the box's range).
+  int listColumn(double x) const {
+    const double w = opts_.width / ctrl_.lx;
+    return std::clamp(int(std::floor((x + 0.5 * opts_.width) / w)), 0, ctrl_.lx - 1);
+  }
+  int listRow(double y) const {
+    const double h = opts_.height / ctrl_.ly;
+    return std::clamp(int(std::floor((y + 0.5 * opts_.height) / h)), 0, ctrl_.ly - 1);
   }
 
   void buildControl() {
@@ -822,9 +835,10 @@ class PathTracer {
   /// The control's share of a ray through aperture point (x, y) of cell `cell` from source
   /// stratum k, taken back: from every control beam whose aperture triangle holds the point,
   /// where the stratum's map sends it.
-  void controlTakeBack(Accum& acc, int64_t cell, double x, double y, int k) const {
+  void controlTakeBack(Accum& acc, double x, double y, int k) const {
     const ControlBeams& cb = ctrl_;
-    for (uint32_t j = cb.first[size_t(cell)]; j < cb.first[size_t(cell) + 1]; ++j) {
+    const size_t square = size_t(listRow(y)) * cb.lx + listColumn(x);
+    for (uint32_t j = cb.first[square]; j < cb.first[square + 1]; ++j) {
       const uint32_t b = cb.list[j];
       const std::array<Vec2, 3>& a = cb.apex[b];
       const double d =
