@@ -691,12 +691,13 @@ class PathTracer {
     return q * (1.0 - fresnelReflectance(-dot(d, nf), -dot(*e, nf), opts_.ior, 1.0));
   }
 
-  /// Front triangle t's aperture triangle; false where it is not on the aperture (its edge
-  /// included: the rays sample the closed rectangle) or has no area.
-  bool apexOf(uint32_t t, std::array<Vec2, 3>& a) const {
+  /// Front triangle t's aperture triangle, from its vertices' back points (`back`, per mesh
+  /// vertex); false where it is not on the aperture (its edge included: the rays sample the
+  /// closed rectangle) or has no area.
+  bool apexOf(uint32_t t, const std::vector<Vec2>& back, std::array<Vec2, 3>& a) const {
     const double slack = 1e-12 * (opts_.width + opts_.height);
     for (int i = 0; i < 3; ++i) {
-      a[i] = backPoint(m_.verts[m_.tris[t][i]]);
+      a[i] = back[m_.tris[t][i]];
       if (!(std::abs(a[i].x) <= 0.5 * opts_.width + slack &&
             std::abs(a[i].y) <= 0.5 * opts_.height + slack))
         return false;
@@ -793,13 +794,24 @@ class PathTracer {
     cb.apex.resize(beams);
     cb.q.assign(beams, 0);
     cb.px.resize(size_t(beams) * cb.strata * nrec_ * 3);
+    // Every front vertex's back point once (a vertex is the corner of about six triangles).
+    std::vector<uint8_t> front(m_.verts.size(), 0);
+    for (size_t t = 0; t < nt; ++t)
+      if (cb.beam[t] != kNoBeam)
+        for (uint32_t v : m_.tris[t]) front[v] = 1;
+    std::vector<Vec2> back(m_.verts.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, back.size(), 1024),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                        for (size_t v = r.begin(); v < r.end(); ++v)
+                          if (front[v]) back[v] = backPoint(m_.verts[v]);
+                      });
     tbb::parallel_for(
         tbb::blocked_range<size_t>(0, nt, 256), [&](const tbb::blocked_range<size_t>& r) {
           for (size_t t = r.begin(); t < r.end(); ++t) {
             const uint32_t b = cb.beam[t];
             if (b == kNoBeam) continue;
             std::array<Vec2, 3>& a = cb.apex[b];
-            if (!apexOf(uint32_t(t), a) || !landings(uint32_t(t), a, b)) continue;
+            if (!apexOf(uint32_t(t), back, a) || !landings(uint32_t(t), a, b)) continue;
             const Vec2 mid{(a[0].x + a[1].x + a[2].x) / 3, (a[0].y + a[1].y + a[2].y) / 3};
             cb.q[b] = static_cast<Quanta>(std::llround(directFlux(mid.x, mid.y, m_.normals[t])));
           }
