@@ -70,12 +70,21 @@ DirectLight directLightFor(const TriMesh& mesh) {
   const Box3& b = tracer.bounds();
   constexpr int kProbes = 256;
   std::vector<double> hits;
+  // Probes off any regular grid (golden-ratio offsets): at (i + 0.5) / 256 of the bounds, a
+  // 512-cell grid's edges lay under every probe, which ran down the walls' planes and met a
+  // wall between the two facets. A probe that still finds more than two crossings is asked
+  // again a seventh of a probe spacing away: only both together say "no heightfield".
+  auto crossings = [&](double fx, double fy) {
+    const Vec3 o{b.lo.x + fx * (b.hi.x - b.lo.x), b.lo.y + fy * (b.hi.y - b.lo.y), b.lo.z - 1.0};
+    tracer.hitsAlong(o, {0, 0, 1}, hits, 3);
+    return hits.size();
+  };
+  constexpr double kOffset = 0.6180339887498949, kAside = 1.0 / 7.0;
   for (int j = 0; j < kProbes; ++j)
     for (int i = 0; i < kProbes; ++i) {
-      const Vec3 o{b.lo.x + (i + 0.5) / kProbes * (b.hi.x - b.lo.x),
-                   b.lo.y + (j + 0.5) / kProbes * (b.hi.y - b.lo.y), b.lo.z - 1.0};
-      tracer.hitsAlong(o, {0, 0, 1}, hits, 3);
-      if (hits.size() > 2) return DirectLight::Traced;
+      const double fx = (i + kOffset) / kProbes, fy = (j + (1 - kOffset)) / kProbes;
+      if (crossings(fx, fy) > 2 && crossings(fx + kAside / kProbes, fy + kAside / kProbes) > 2)
+        return DirectLight::Traced;
     }
   return DirectLight::Exact;
 }

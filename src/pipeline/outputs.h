@@ -49,8 +49,9 @@ struct StageTrace {
   DirectLight direct = DirectLight::Exact;
 };
 
-/// DirectLight::Exact for a mesh whose every vertical probe (a 256 x 256 grid over its
-/// bounds) crosses its surface at most twice, a heightfield slab or sheet; Traced otherwise.
+/// DirectLight::Exact for a mesh whose every vertical probe (256 x 256 over its bounds, off any
+/// regular grid) crosses its surface at most twice, a heightfield slab or sheet; Traced
+/// otherwise.
 DirectLight directLightFor(const TriMesh& mesh);
 
 /// The solid builder's options for these receivers: heights merged only where the facet's

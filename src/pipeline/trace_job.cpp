@@ -41,7 +41,6 @@ TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
   j["triangles"] = mesh.triangles.size();
   j["flipped"] = res.flipped;
   j["warnings"] = warnings;
-  j["warnings"] = warnings;
   j["stages"] = nlohmann::json::array({toJson(res.stage, targets)});
   writeJson(opts.out_dir + "/metrics.json", j);
   log << formatStageTable({res.stage}, targets);

@@ -11,6 +11,7 @@
 #include "geometry/solid.h"
 #include "metrics/metrics.h"
 #include "optics/optics.h"
+#include "pipeline/outputs.h"
 #include "solver/pillbox.h"
 #include "test_util.h"
 #include "trace/coverage.h"
@@ -674,6 +675,35 @@ TEST(Tracer, ExactDirectLightLeavesLittleNoise) {
     // taller than a design's (the lamp example's STL at 16 rays: 0.0058 against 0.072).
     EXPECT_LT(nb, (lamp ? 0.4 : 0.25) * na) << "seed " << seed << ": " << nb << " against " << na;
   }
+}
+
+// A mesh from elsewhere (`caustica trace`, `caustica report`) gets the exact direct light when
+// vertical probes find a heightfield. A 512-cell grid puts cell edges exactly where a regular
+// 256-probe grid looks: a probe running down a wall's plane met the wall and both facets and
+// read the solid as no heightfield (the 512^2 design's STL traced 1024 rays a cell for 116 s).
+TEST(Tracer, ProbesFindAHeightfieldOnAnyGrid) {
+  for (int n : {64, 256, 512, 1024}) {
+    FacetField f;
+    f.nx = n;
+    f.ny = 2;
+    f.width = 40;
+    f.height = 2;
+    Rng rng{uint64_t(n)};
+    for (int c = 0; c < 2 * n; ++c) {
+      f.z0.push_back(5 + 0.2 * rng.uniform());
+      f.a.push_back(0.3 * (2 * rng.uniform() - 1));
+      f.b.push_back(0.3 * (2 * rng.uniform() - 1));
+    }
+    EXPECT_EQ(directLightFor(buildSolid(f)), DirectLight::Exact) << n << " cells";
+  }
+  // Two slabs one above the other: every probe crosses four surfaces.
+  TriMesh two = makeBox(20, 20, 5);
+  TriMesh upper = makeBox(20, 20, 5);
+  const uint32_t base = uint32_t(two.vertices.size());
+  for (Vec3 v : upper.vertices) two.vertices.push_back(v + Vec3{0, 0, 10});
+  for (auto t : upper.triangles) two.triangles.push_back({t[0] + base, t[1] + base, t[2] + base});
+  two.faces.clear();
+  EXPECT_EQ(directLightFor(two), DirectLight::Traced);
 }
 
 TEST(Tracer, ExactDirectLightOnlyWhereItIsExact) {
