@@ -62,10 +62,9 @@ TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStat
 /// that its beam moves by at most `pixels` (0.075) of the finest pattern pixel on the farthest
 /// receiver, and never more than the default fraction. `pixel_mm` and `distance_mm`: the
 /// finest pattern pixel and the farthest receiver's distance from the front; `deflection`: the
-/// beam's turn per facet tilt (rad / rad), ior - 1 for refraction, 2 for a mirror. 0.075 keeps
-/// every converged rel_l2 measured within its noise floor (docs/fabrication.md, "Planar
-/// regions"); the first choice, 0.05 px against a deflection of 1 (twice the true one for
-/// refraction), left the smallest angle three times smaller.
+/// beam's turn per facet tilt (rad / rad), ior - 1 for refraction, 2 for a mirror. The design
+/// asks for less where its model is exact enough to show it (mergePixelsFor,
+/// pipeline/outputs.h; docs/fabrication.md, "Planar regions").
 double mergeFractionFor(double pixel_mm, double distance_mm, double deflection,
                         double pixels = 0.075);
 

@@ -395,7 +395,13 @@ void traceFacetSheet(DesignRecord& r, const DesignOptions& opts, std::ostream& l
 /// The closed solid over `facets`, rounded to float32 (what the STL stores) and checked by CGAL.
 TriMesh closedSolid(const FacetField& facets, const DesignRecord& r, SolidStats& stats,
                     MeshCheck& check) {
-  return outlinedSolid(facets, r.scene.object, &stats, check, solidOptionsFor(r.scene, r.targets));
+  double model_error = std::numeric_limits<double>::quiet_NaN();
+  for (const StageResult& s : r.stages)
+    if (s.name == "model")
+      for (const PatternMetrics& m : s.patterns)
+        if (!(model_error <= m.rel_l2)) model_error = m.rel_l2;
+  return outlinedSolid(facets, r.scene.object, &stats, check,
+                       solidOptionsFor(r.scene, r.targets, model_error));
 }
 
 /// The closed solid, checked by CGAL before anything is written.

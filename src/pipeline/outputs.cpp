@@ -51,7 +51,13 @@ TraceOptions traceOptionsFor(const Scene& scene, bool start_inside, std::ostream
   return t;
 }
 
-SolidOptions solidOptionsFor(const Scene& scene, const std::vector<Target>& targets) {
+double mergePixelsFor(double model_rel_l2) {
+  constexpr double kCap = 0.075, kPerError = 2.5;
+  return model_rel_l2 > 0 ? std::min(kCap, kPerError * model_rel_l2) : kCap;
+}
+
+SolidOptions solidOptionsFor(const Scene& scene, const std::vector<Target>& targets,
+                             double model_rel_l2) {
   double pixel = std::numeric_limits<double>::infinity(), distance = 0;
   for (const Target& t : targets) {
     const Receiver& r = t.receiver;
@@ -61,7 +67,8 @@ SolidOptions solidOptionsFor(const Scene& scene, const std::vector<Target>& targ
   SolidOptions o;
   if (distance > 0 && std::isfinite(pixel))
     o.merge_fraction = mergeFractionFor(
-        pixel, distance, scene.object.surface == Surface::Mirror ? 2.0 : scene.object.ior - 1.0);
+        pixel, distance, scene.object.surface == Surface::Mirror ? 2.0 : scene.object.ior - 1.0,
+        mergePixelsFor(model_rel_l2));
   return o;
 }
 

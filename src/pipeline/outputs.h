@@ -2,6 +2,7 @@
 // budget and images (render, error, context). Serialised by pipeline/serialize.h.
 #pragma once
 
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -55,9 +56,18 @@ struct StageTrace {
 DirectLight directLightFor(const TriMesh& mesh);
 
 /// The solid builder's options for these receivers: heights merged only where the facet's
-/// tilt moves its beam by at most 0.05 of the finest pixel on the farthest receiver
-/// (mergeFractionFor), so that a finer grid keeps its facets' aim.
-SolidOptions solidOptionsFor(const Scene& scene, const std::vector<Target>& targets);
+/// tilt moves its beam by at most mergePixelsFor(model_rel_l2) of the finest pixel on the
+/// farthest receiver (mergeFractionFor), so that a finer grid, and a more exact design, keep
+/// their facets' aim. `model_rel_l2`: the design's smallest model rel_l2 over its patterns
+/// (NaN: not known, the largest shift).
+SolidOptions solidOptionsFor(const Scene& scene, const std::vector<Target>& targets,
+                             double model_rel_l2 = std::numeric_limits<double>::quiet_NaN());
+
+/// How far, in pixels, a merge may move a beam for a design whose model reads `model_rel_l2`:
+/// 2.5 times it, at most 0.075. Merges add an error of about 0.05 per pixel of shift (the single
+/// star at 256²: 0.0034 at 0.075 px, 0.0014 at 0.04 px, in quadrature with its 0.0095), so a
+/// design accurate to 1% needs its beams within 2% of a pixel and one at 4% needs only the cap.
+double mergePixelsFor(double model_rel_l2);
 
 /// Metrics of a traced stage against the targets; `entered` per pattern, the flux that entered
 /// the mesh from its light (empty: tr.budget.entered for every pattern).

@@ -44,15 +44,17 @@ TEST(Lights, LampExampleReachesItsGoal) {
   const double noise = m["stages"][3]["patterns"][0]["noise_floor"].get<double>();
   // The direct light's control variate converges the trace (121 rays a cell: noise 0.0020
   // against an error of 0.0112); the noise is taken out of the traced error (rel_l2^2 ~
-  // signal^2 + noise^2) before it is compared with the model: 0.0110 against 0.0098, 13%
-  // apart, outside the fidelity issue's 10%. (With the rays alone the design stopped at 4096
+  // signal^2 + noise^2) before it is compared with the model: 0.0106 against 0.0098, 8.6%
+  // apart, within the fidelity issue's 10% since the solid's height merges follow the model's
+  // error (mergePixelsFor; 0.0110, 13% apart, with every beam allowed 0.075 px). (With the rays
+  // alone the design stopped at 4096
   // rays, where the split halves read a noise floor of 0.0040, three times the noise two seeds
   // show under a point light's stratified rays; taken out, it put the two within 10%.)
   EXPECT_LE(noise, 0.2 * stlRelL2(m, 0));
   EXPECT_LT(stlRelL2(m, 0), 0.15);
   const double model = m["stages"][0]["patterns"][0]["rel_l2"].get<double>();
   const double signal = std::sqrt(std::pow(stlRelL2(m, 0), 2) - noise * noise);
-  EXPECT_LT(std::abs(signal - model), 0.15 * model);
+  EXPECT_LT(std::abs(signal - model), 0.10 * model);
   EXPECT_GT(m["stages"][3]["flux"]["absorbed"].get<double>(), 0.0);
   EXPECT_EQ(readJson(dir.file("out/report.json"))["sides"], "black");
   EXPECT_EQ(m["source_blur"][0]["blur_mm"].get<double>(), 0.0);  // a point: no blur
