@@ -38,6 +38,16 @@ inline double leavingFraction(Surface s, const Vec3& d_in, const Vec3& n, double
   return 1.0 - fresnelReflectance(d_in, -n, ior, 1.0);
 }
 
+/// The light a planar facet of slopes (a, b) (z = a x + b y + const) catches from a parallel
+/// beam along `d_in`, relative to a level facet over the same cell: the facet's plan maps onto
+/// the plane the beam crosses by x - (a x + b y) d_x / d_z (and y likewise), whose Jacobian is
+/// 1 - (a d_x + b d_y) / d_z. A facet tilted towards aslant light catches more of it, one
+/// tilted away less (a heightfield's facets and walls together catch it all); light along z
+/// meets every facet alike.
+inline double catchment(const Vec3& d_in, double a, double b) {
+  return std::abs(1.0 - (a * d_in.x + b * d_in.y) / d_in.z);
+}
+
 /// What a flat facet (normal +z) sends out: the light itself when refracting (the slab only
 /// shifts it), its mirror image when reflecting. `d` is the light in air before the object.
 inline Vec3 flatFacetOut(Surface s, const Vec3& d) {

@@ -45,6 +45,10 @@ struct Illumination {
   double leavingShare(size_t c, const Vec3& n) const {
     return leavingFraction(surface, cells[c].d_in, n, ior);
   }
+  /// The light a facet of slopes (a, b) (z = a x + b y + const) catches over cell c, relative
+  /// to a level facet's: where the light meets the front aslant, a facet tilted towards it
+  /// catches more (catchment(), optics/optics.h). 1 for light along z.
+  double catchAt(size_t c, double a, double b) const { return catchment(cells[c].d_in, a, b); }
 };
 
 /// The light `l` at every cell of `o`'s grid, its centre on the reference plane z = thickness.

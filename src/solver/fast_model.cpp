@@ -52,7 +52,8 @@ std::vector<Image> fastModel(const FacetField& f, const std::vector<const Illumi
       int fx, fy;
       overlaps(c0, c1, r.res_x, fx, wx);
       overlaps(r0, r1, r.res_y, fy, wy);
-      const double flux = il.leavingShare(c, nrm) * il.cells[c].share;
+      const double flux =
+          il.leavingShare(c, nrm) * il.cells[c].share * il.catchAt(c, f.a[c], f.b[c]);
       for (size_t b = 0; b < wy.size(); ++b)
         for (size_t a = 0; a < wx.size(); ++a)
           acc[size_t(fy + b) * r.res_x + fx + a] += flux * wx[a] * wy[b];

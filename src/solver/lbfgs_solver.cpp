@@ -281,6 +281,31 @@ class Problem {
   }
 
  private:
+  /// The light cell c's facet catches of light `light` (Illumination::catchAt), the facet being
+  /// the one that turns the design light into t = (tx, ty); 1 where that light meets the front
+  /// along z (so nothing to compute for it), and under a lamp. A lamp's light also reaches a
+  /// cell more or less with the height the facet ends at, which the solver does not know (the
+  /// fast model, after the heights, has both): with the tilt's part alone the lamp example read
+  /// 0.0140 traced instead of 0.0108. With `dx`, `dy`: its derivatives in t as well (central
+  /// differences; the catchment is smooth in t).
+  double catchFor(size_t light, size_t c, double tx, double ty, double* dx = nullptr,
+                  double* dy = nullptr) const {
+    const Illumination& il = f_.lights[light];
+    const Vec3& d = il.cells[c].d_in;
+    if ((d.x == 0 && d.y == 0) || std::isfinite(il.source_distance)) return 1.0;
+    const Illumination& design = f_.lights[f_.design];
+    auto at = [&](double x, double y) {
+      const Vec3 n = design.normalFor(c, normalize(Vec3{x, y, 1.0}));
+      return catchment(d, -n.x / n.z, -n.y / n.z);
+    };
+    if (dx) {
+      constexpr double h = 1e-6;
+      *dx = (at(tx + h, ty) - at(tx - h, ty)) / (2 * h);
+      *dy = (at(tx, ty + h) - at(tx, ty - h)) / (2 * h);
+    }
+    return at(tx, ty);
+  }
+
   /// Cells [first, last)'s boxes added to pattern k's image e.
   void splat(size_t k, const std::vector<double>& t, size_t first, size_t last,
              std::vector<double>& e) const {
@@ -294,7 +319,7 @@ class Problem {
       boxOf(k, c, u, v, lx, ly);
       overlap(lx, L.len_x, L.inv_len_x, L.w, ox);
       overlap(ly, L.len_y, L.inv_len_y, L.h, oy);
-      const double share = lit[c].share;
+      const double share = lit[c].share * catchFor(L.light, c, t[2 * c], t[2 * c + 1]);
       for (int b = 0; b < oy.count; ++b)
         for (int a = 0; a < ox.count; ++a)
           e[size_t(oy.first + b) * L.w + ox.first + a] += share * ox.w[a] * oy.w[b];
@@ -426,22 +451,29 @@ class Problem {
         if (dmove) std::fill(dmove + 3 * k, dmove + 3 * k + 3, 0.0);
         continue;
       }
-      const double share = f_.lights[L.light].cells[c].share;
+      const double lit_share = f_.lights[L.light].cells[c].share;
+      double dcx = 0, dcy = 0;  // d catchment / d t
+      const double catch_c = catchFor(L.light, c, t[2 * c], t[2 * c + 1], &dcx, &dcy);
+      const double share = lit_share * catch_c;
       double lx, ly;
       boxOf(k, c, u, v, lx, ly);
       overlap(lx, L.len_x, L.inv_len_x, L.w, ox);
       overlap(ly, L.len_y, L.inv_len_y, L.h, oy);
-      double dlx = 0, dly = 0;
+      double dlx = 0, dly = 0, dsh = 0;
       for (int b = 0; b < oy.count; ++b)
         for (int a = 0; a < ox.count; ++a) {
           const double rv = r[size_t(oy.first + b) * L.w + ox.first + a];
           dlx += rv * ox.dw[a] * oy.w[b];
           dly += rv * ox.w[a] * oy.dw[b];
+          dsh += rv * ox.w[a] * oy.w[b];
         }
+      // The light the facet catches moves with its tilt (aslant light only).
+      gx += dsh * lit_share * dcx;
+      gy += dsh * lit_share * dcy;
       // d loss / d (box corner), the data term and, off the canvas where the images see
       // nothing, a quadratic pull back to its edge.
       double glx = share * dlx, gly = share * dly;
-      const double mu = L.weight * L.inv_norm * share * share;
+      const double mu = L.weight * L.inv_norm * lit_share * lit_share;
       const double cxp = lx + 0.5 * L.len_x, cyp = ly + 0.5 * L.len_y;
       const double ex = cxp < 0 ? cxp : (cxp > L.w ? cxp - L.w : 0.0);
       const double ey = cyp < 0 ? cyp : (cyp > L.h ? cyp - L.h : 0.0);

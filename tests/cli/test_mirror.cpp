@@ -3,6 +3,7 @@
 // same for any thread count, and the report names the face to polish.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -36,6 +37,13 @@ TEST(Mirror, ExampleReachesItsGoalAndNamesTheMirrorFace) {
   ASSERT_FALSE(m.empty());
   EXPECT_EQ(m["scene"]["object"]["mode"], "mirror");
   EXPECT_LT(stlRelL2(m, 0), 0.15);
+  // Its light meets the facets aslant (0.3 off the axis), so a facet tilted towards it catches
+  // more: with that in the solver (Illumination::catchAt) the star reads 0.0099, 0.0131
+  // without; the model, which has it too, reads 0.0085 (0.0104 without, 25% from the trace).
+  EXPECT_LT(stlRelL2(m, 0), 0.012);
+  const double model = m["stages"][0]["patterns"][0]["rel_l2"].get<double>();
+  const double noise = m["stages"][3]["patterns"][0]["noise_floor"].get<double>();
+  EXPECT_LT(std::sqrt(std::pow(stlRelL2(m, 0), 2) - noise * noise), 1.2 * model);
   // 4096 rays a cell, the most the design raises to, leave a noise floor of 0.0036 against
   // an error of 0.0139 (0.0216 before solver.coarse_weight 16): 0.3 of it, not 0.2.
   EXPECT_LE(m["stages"][3]["patterns"][0]["noise_floor"].get<double>(), 0.3 * stlRelL2(m, 0));

@@ -12,6 +12,8 @@
 #include "metrics/metrics.h"
 #include "optics/optics.h"
 #include "pipeline/outputs.h"
+#include "scene/illumination.h"
+#include "solver/fast_model.h"
 #include "solver/pillbox.h"
 #include "test_util.h"
 #include "trace/coverage.h"
@@ -674,6 +676,57 @@ TEST(Tracer, ExactDirectLightLeavesLittleNoise) {
     // as its height times the ray's slope there) stay noisy: these random steps are much
     // taller than a design's (the lamp example's STL at 16 rays: 0.0058 against 0.072).
     EXPECT_LT(nb, (lamp ? 0.4 : 0.25) * na) << "seed " << seed << ": " << nb << " against " << na;
+  }
+}
+
+// Aslant light: a facet tilted towards it catches more of it, one tilted away less, by the
+// catchment 1 - (a d_x + b d_y) / d_z (optics/interaction.h). Equal facets tilted away from the
+// light make a sawtooth whose every step is a gap the light passes through, so the sheet
+// catches the catchment of what a level sheet at the same height catches (the light launched
+// near one side misses both alike): the fast model against Embree's trace, for two lights.
+// Without the catchment the model reads 7% and 9% too much. (A mirror's sawtooth is no such
+// known answer: where its steps let the light in, the light it reflects leaves towards the
+// next step, and part of it meets that step.)
+TEST(Tracer, TiltedFacetsCatchAslantLightAsTheFastModelSays) {
+  constexpr int n = 64;
+  constexpr double size = 20;
+  auto sheet = [&](double a, double b) {
+    FacetField f;
+    f.nx = f.ny = n;
+    f.width = f.height = size;
+    f.z0.assign(size_t(n) * n, 5.0);
+    f.a.assign(size_t(n) * n, a);
+    f.b.assign(size_t(n) * n, b);
+    return f;
+  };
+  for (const Vec3 dir : {Vec3{0.3, 0.1, 1}, Vec3{-0.15, 0.35, 1}}) {
+    ObjectSpec obj;
+    obj.width = obj.height = size;
+    obj.nx = obj.ny = n;
+    obj.thickness = 5;
+    Light light;
+    light.direction = normalize(dir);
+    const Illumination il = illuminate(obj, light);
+    // Slopes along the light's run over the plane: every step between facets faces away from it.
+    const Vec3& d = il.cells[0].d_in;
+    const double a = 0.25 * std::copysign(1.0, d.x), b = 0.25 * std::copysign(1.0, d.y);
+    const double expected = catchment(d, a, b);
+    ASSERT_LT(expected, 0.96);
+    const Receiver r = square("r", 40, 400, 16);
+    TraceOptions o = options(size, size, n, 64);
+    o.light = light;
+    o.start_inside = true;
+    double model[2], traced[2];
+    for (int tilted : {0, 1}) {
+      const FacetField f = tilted ? sheet(a, b) : sheet(0, 0);
+      model[tilted] = fastModel(f, il, obj.ior, {r})[0].sum();
+      traced[tilted] = Tracer(facetSheet(f)).trace({r}, o).budget.landed[0];
+    }
+    // What leaves a facet of what it catches: Fresnel's share out of the glass.
+    const double leaving =
+        il.leavingShare(0, normalize(Vec3{-a, -b, 1})) / il.leavingShare(0, Vec3{0, 0, 1});
+    EXPECT_NEAR(model[1] / model[0], expected * leaving, 1e-6) << dir.x;
+    EXPECT_NEAR(traced[1] / traced[0], expected * leaving, 0.004) << dir.x;
   }
 }
 
