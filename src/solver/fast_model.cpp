@@ -33,9 +33,20 @@ std::vector<Image> fastModel(const FacetField& f, const std::vector<const Illumi
   std::vector<Image> out(receivers.size());
   // One receiver per task, cells in order: the same sums whatever the thread count.
   tbb::parallel_for(size_t(0), receivers.size(), [&](size_t k) {
-    const Receiver& r = receivers[k];
     const Illumination& il = *lights[k];
     CAUSTICA_CHECK(il.cells.size() == n, "the light's cells are the facets' cells");
+    // An extended source blurs every beam by its image: on pixels 4 times finer, then binned
+    // back, so that the blur meets the beams where they lie inside each pixel (blurred on the
+    // receiver's own pixels, the light of each pixel spread over it first, the sun example's
+    // model read 0.0300 against 0.0271 traced).
+    const double blur_mm = il.blurAt(receivers[k].z - z_mean);
+    const int fine =
+        pillbox(blur_mm / std::sqrt(receivers[k].pixelWidth() * receivers[k].pixelHeight())).empty()
+            ? 1
+            : 4;
+    Receiver r = receivers[k];
+    r.res_x *= fine;
+    r.res_y *= fine;
     std::vector<double> acc(size_t(r.res_x) * r.res_y, 0.0);
     std::vector<double> wx, wy;
     for (size_t c = 0; c < n; ++c) {
@@ -59,9 +70,14 @@ std::vector<Image> fastModel(const FacetField& f, const std::vector<const Illumi
           acc[size_t(fy + b) * r.res_x + fx + a] += flux * wx[a] * wy[b];
     }
     const double pixel = std::sqrt(r.pixelWidth() * r.pixelHeight());
-    convolve(acc, r.res_x, r.res_y, pillbox(il.blurAt(r.z - z_mean) / pixel));
-    Image img(r.res_x, r.res_y);
-    for (size_t p = 0; p < acc.size(); ++p) img.pixels[p] = float(acc[p]);
+    convolve(acc, r.res_x, r.res_y, pillbox(blur_mm / pixel));
+    const Receiver& own = receivers[k];
+    std::vector<double> binned(size_t(own.res_x) * own.res_y, 0.0);
+    for (int y = 0; y < r.res_y; ++y)
+      for (int x = 0; x < r.res_x; ++x)
+        binned[size_t(y / fine) * own.res_x + x / fine] += acc[size_t(y) * r.res_x + x];
+    Image img(own.res_x, own.res_y);
+    for (size_t p = 0; p < binned.size(); ++p) img.pixels[p] = float(binned[p]);
     out[k] = std::move(img);
   });
   return out;

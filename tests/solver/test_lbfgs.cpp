@@ -152,7 +152,9 @@ TEST(Lbfgs, ModelOfAPointLightMatchesItsTrace) {
     std::printf(
         "point light, diameter %.0f mm: model vs Embree rel_l2 %.4f, model vs target %.4f\n",
         diameter, e, modelRelL2(model, targets)[0]);
-    EXPECT_LT(e, 0.1) << "diameter " << diameter;
+    // The LED's disc blurs every beam: the model blurs on pixels 4 times finer than the
+    // receiver's (0.027 from the trace; 0.074 when it blurred on the receiver's own pixels).
+    EXPECT_LT(e, diameter > 0 ? 0.04 : 0.02) << "diameter " << diameter;
     EXPECT_LT(modelRelL2(model, targets)[0], 0.12) << "diameter " << diameter;
   }
 }
