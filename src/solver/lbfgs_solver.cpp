@@ -240,6 +240,11 @@ class Problem {
       centre_y_[c] = -0.5 * o_.height + (j + 0.5) * o_.cellHeight();
     }
     move_.assign(3 * images.size(), 0.0);
+    for (const Illumination& il : f_.lights) {
+      bool any = false;
+      for (const CellLight& cl : il.cells) any = any || cl.d_in.x != 0 || cl.d_in.y != 0;
+      aslant_.push_back(any && !std::isfinite(il.source_distance));
+    }
   }
 
   double evaluate(const std::vector<double>& s, std::vector<double>& grad) {
@@ -290,9 +295,9 @@ class Problem {
   /// differences; the catchment is smooth in t).
   double catchFor(size_t light, size_t c, double tx, double ty, double* dx = nullptr,
                   double* dy = nullptr) const {
-    const Illumination& il = f_.lights[light];
-    const Vec3& d = il.cells[c].d_in;
-    if ((d.x == 0 && d.y == 0) || std::isfinite(il.source_distance)) return 1.0;
+    if (!aslant_[light]) return 1.0;
+    const Vec3& d = f_.lights[light].cells[c].d_in;
+    if (d.x == 0 && d.y == 0) return 1.0;
     const Illumination& design = f_.lights[f_.design];
     auto at = [&](double x, double y) {
       const Vec3 n = design.normalFor(c, normalize(Vec3{x, y, 1.0}));
@@ -459,17 +464,21 @@ class Problem {
       boxOf(k, c, u, v, lx, ly);
       overlap(lx, L.len_x, L.inv_len_x, L.w, ox);
       overlap(ly, L.len_y, L.inv_len_y, L.h, oy);
-      double dlx = 0, dly = 0, dsh = 0;
+      double dlx = 0, dly = 0;
       for (int b = 0; b < oy.count; ++b)
         for (int a = 0; a < ox.count; ++a) {
           const double rv = r[size_t(oy.first + b) * L.w + ox.first + a];
           dlx += rv * ox.dw[a] * oy.w[b];
           dly += rv * ox.w[a] * oy.dw[b];
-          dsh += rv * ox.w[a] * oy.w[b];
         }
-      // The light the facet catches moves with its tilt (aslant light only).
-      gx += dsh * lit_share * dcx;
-      gy += dsh * lit_share * dcy;
+      if (dcx != 0 || dcy != 0) {  // the light the facet catches moves with its tilt
+        double dsh = 0;
+        for (int b = 0; b < oy.count; ++b)
+          for (int a = 0; a < ox.count; ++a)
+            dsh += r[size_t(oy.first + b) * L.w + ox.first + a] * ox.w[a] * oy.w[b];
+        gx += dsh * lit_share * dcx;
+        gy += dsh * lit_share * dcy;
+      }
       // d loss / d (box corner), the data term and, off the canvas where the images see
       // nothing, a quadratic pull back to its edge.
       double glx = share * dlx, gly = share * dly;
@@ -548,6 +557,7 @@ class Problem {
   std::vector<double> bounds_, move_;
   size_t n_ = 0;
   std::vector<std::vector<double>> residual_;
+  std::vector<char> aslant_;  ///< per light: parallel, and aslant at some cell (catchFor)
   // Scratch kept between evaluations: directions, off-canvas penalties, receiver gradients,
   // and per pattern the slices' images.
   std::vector<double> t_, off_, dmove_;
