@@ -72,8 +72,15 @@ SolidOptions solidOptionsFor(const Scene& scene, const std::vector<Target>& targ
   return o;
 }
 
-DirectLight directLightFor(const TriMesh& mesh) {
-  const Tracer tracer(mesh);
+DirectLight directLightFor(const TriMesh& mesh) { return directLightFor(Tracer(mesh)); }
+
+std::unique_ptr<Tracer> tracerForScene(const TriMesh& mesh, const Scene& scene) {
+  auto tracer = std::make_unique<Tracer>(mesh);
+  tracer->prepare(traceOptionsFor(scene, /*start_inside=*/false));
+  return tracer;
+}
+
+DirectLight directLightFor(const Tracer& tracer) {
   const Box3& b = tracer.bounds();
   constexpr int kProbes = 256;
   std::vector<double> hits;

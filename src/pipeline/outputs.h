@@ -3,6 +3,7 @@
 #pragma once
 
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -54,6 +55,13 @@ struct StageTrace {
 /// regular grid) crosses its surface at most twice, a heightfield slab or sheet; Traced
 /// otherwise.
 DirectLight directLightFor(const TriMesh& mesh);
+/// directLightFor with Embree's BVH of the mesh already built (`tracer`).
+DirectLight directLightFor(const Tracer& tracer);
+
+/// A tracer of a mesh from elsewhere, its BVH built for the rays of the scene's first trace:
+/// directLightFor's probes, which come first, then use the BVH the trace will (`caustica trace`
+/// and `caustica report` build one where they built two, and three with the preview).
+std::unique_ptr<Tracer> tracerForScene(const TriMesh& mesh, const Scene& scene);
 
 /// The solid builder's options for these receivers: heights merged only where the facet's
 /// tilt moves its beam by at most mergePixelsFor(model_rel_l2) of the finest pixel on the

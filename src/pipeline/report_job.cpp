@@ -24,15 +24,18 @@ MeshReport runReportJob(const ReportJobOptions& opts, std::ostream& log) {
       "caustica report: " + opts.mesh, analyseMesh(mesh, ro), nullptr, {}, nullptr, nullptr};
   std::vector<Target> targets;
   StageResult traced;
+  std::unique_ptr<Tracer> tracer;
   in.solid = &mesh;
   if (scene) {
     in.scene = &*scene;
     targets = loadTargets(*scene);
     if (signedVolume(mesh) < 0) flipOrientation(mesh);
     std::vector<std::string> warnings;
+    tracer = tracerForScene(mesh, *scene);
+    in.solid_tracer = tracer.get();  // the preview's too
     StageTrace how;
-    how.direct = directLightFor(mesh);
-    traced = convergedStage("trace", mesh, *scene, targets, how, warnings, log);
+    how.direct = directLightFor(*tracer);
+    traced = convergedStage("trace", *tracer, *scene, targets, how, warnings, log);
     writeTargetImages(opts.out_dir + "/targets", targets);
     writeStageImages(opts.out_dir + "/trace", traced, targets);
     in.targets = &targets;

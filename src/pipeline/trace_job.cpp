@@ -9,10 +9,10 @@ namespace caustica {
 
 namespace {
 
-DirectLight directLight(const std::string& how, const TriMesh& mesh) {
+DirectLight directLight(const std::string& how, const Tracer& tracer) {
   if (how == "exact") return DirectLight::Exact;
   if (how == "traced") return DirectLight::Traced;
-  return directLightFor(mesh);
+  return directLightFor(tracer);
 }
 
 }  // namespace
@@ -30,9 +30,10 @@ TraceJobResult runTraceJob(const TraceJobOptions& opts, std::ostream& log) {
   }
   ensureDirectory(opts.out_dir);
   std::vector<std::string> warnings;
+  const std::unique_ptr<Tracer> tracer = tracerForScene(mesh, scene);
   res.stage = convergedStage(
-      "trace", mesh, scene, targets,
-      {false, opts.progress ? &log : nullptr, 0, directLight(opts.direct, mesh)}, warnings, log);
+      "trace", *tracer, scene, targets,
+      {false, opts.progress ? &log : nullptr, 0, directLight(opts.direct, *tracer)}, warnings, log);
   writeTargetImages(opts.out_dir, targets);
   writeStageImages(opts.out_dir, res.stage, targets);
   nlohmann::json j;

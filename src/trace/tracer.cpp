@@ -1099,14 +1099,24 @@ class PathTracer {
 
 }  // namespace
 
+namespace {
+
+double pathsOf(const TraceOptions& opts) { return double(opts.nx) * opts.ny * opts.rays_per_cell; }
+
+}  // namespace
+
+void Tracer::prepare(const TraceOptions& opts) const {
+  commit(2 * pathsOf(opts));  // a path is two or three segments
+}
+
 TraceResult Tracer::trace(const std::vector<Receiver>& receivers, const TraceOptions& opts) const {
   const auto t0 = std::chrono::steady_clock::now();
   // The plan grid costs about what Embree spends on as many vertical rays as it holds
   // triangles, and a path starts with up to two of them: built where the paths are at least
   // half as many as the triangles (a milled solid's millions of triangles traced with a few
   // rays per design cell, for one, do without it).
-  const double paths = double(opts.nx) * opts.ny * opts.rays_per_cell;
-  commit(2 * paths);  // a path is two or three segments
+  const double paths = pathsOf(opts);
+  prepare(opts);
   const VerticalHits* vertical = nullptr;
   if (2 * paths >= double(impl_->tris.size())) {
     std::call_once(impl_->vertical_once, [&] {

@@ -130,6 +130,11 @@ class Tracer {
 
   const Box3& bounds() const { return bounds_; }
 
+  /// Builds Embree's scene as trace(receivers, opts) would on its first use (the build's
+  /// quality follows the rays), for a caller that probes the mesh first (intersect, hitsAlong
+  /// would build it for few rays); no effect once it is built.
+  void prepare(const TraceOptions& opts) const;
+
  private:
   friend uint64_t rawEmbreeUpRays(const Tracer&, double, double, int);
   /// Builds Embree's scene (once, thread-safe) on the first call: `rays`, about the rays that
