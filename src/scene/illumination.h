@@ -47,7 +47,7 @@ struct Illumination {
   }
   /// The light a facet of slopes (a, b) (z = a x + b y + const) catches over cell c, relative
   /// to a level facet's: where the light meets the front aslant, a facet tilted towards it
-  /// catches more (catchment(), optics/optics.h). 1 for light along z.
+  /// catches more (catchment(), optics/interaction.h). 1 for light along z.
   double catchAt(size_t c, double a, double b) const { return catchment(cells[c].d_in, a, b); }
 };
 
