@@ -31,7 +31,7 @@ caustica_library(meshio
   SOURCES meshio/mesh_io.cpp
   DEPENDS caustica_core)
 caustica_library(trace
-  SOURCES trace/tracer.cpp trace/coverage.cpp trace/vertical_hits.cpp
+  SOURCES trace/tracer.cpp trace/coverage.cpp trace/vertical_hits.cpp trace/beam_shadows.cpp
   DEPENDS caustica_image TBB::tbb PRIVATE embree)
 # CGAL (and its -frounding-math) stays in its own small library, away from the hot code.
 caustica_library(geometry_check

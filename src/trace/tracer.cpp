@@ -17,6 +17,7 @@
 #include "core/error.h"
 #include "core/rng.h"
 #include "optics/optics.h"
+#include "trace/beam_shadows.h"
 #include "trace/coverage.h"
 #include "trace/vertical_hits.h"
 
@@ -301,7 +302,10 @@ class PathTracer {
     if (control_) buildControl();
   }
 
-  TraceResult run() const {
+  TraceResult run() {
+    // The exact direct light first: the rays ask which of its beams' shadows it took out.
+    Accum total = emptyAccum();
+    if (exact_) addExactDirect(total);
     tbb::enumerable_thread_specific<Accum> accums([this] { return emptyAccum(); });
     const int64_t grain = std::max<int64_t>(16, ncells_ / 512);
     std::atomic<int64_t> cells_done{0};
@@ -316,9 +320,7 @@ class PathTracer {
                         }
                       });
     // Integer sums: the same totals in any order.
-    Accum total = emptyAccum();
     for (const Accum& a : accums) add(total, a);
-    if (exact_) addExactDirect(total);
     if (control_) addControl(total);
     TraceResult res = result(total);
     res.direct_exact = exact_;
@@ -508,6 +510,15 @@ class PathTracer {
     }
   }
 
+  /// Whether the exact direct light already left out direct beam b (its origin in a shadow
+  /// its front triangle's exactBeam took out): it meets one of the triangle's occluders.
+  bool shadowTaken(const Branch& b) const {
+    if (!shadows_) return false;
+    for (uint32_t o : occluders_[b.from_prim])
+      if (shadows_->meets(o, b.o, b.d)) return true;
+    return false;
+  }
+
   /// True when a ray from o along d certainly meets nothing: its origin (as Embree receives it,
   /// in float32) lies beyond a face of the mesh's bounding box and it runs away from that face.
   /// Light leaving the back face downwards is such a ray: about a quarter of a solid's segments.
@@ -540,7 +551,9 @@ class PathTracer {
       if (prim == b.from_prim) ++acc.self_hits;  // a planar triangle cannot be met twice
       if (m_.wall[prim]) acc.wall_hits += b.q;
       // A direct beam intercepted on its way: take back the landing the exact image gave it.
-      if (b.direct == Direct::Leaving && b.d.z > 0) deposit(acc, b.o, b.d, -b.q, true, false);
+      if (b.direct == Direct::Leaving && b.d.z > 0 && !shadowTaken(b)) {
+        deposit(acc, b.o, b.d, -b.q, true, false);
+      }
       if (b.depth >= opts_.max_depth) {
         acc.trapped += b.q;
         continue;
@@ -606,12 +619,36 @@ class PathTracer {
   /// the triangle's share of the aperture's flux, through the back face's and its own Fresnel
   /// transmission (a mirror's: all of it, reflected), spread uniformly over the triangle its
   /// vertices land on. Integer quanta per pixel, so the sum is the same in any order.
-  void addExactDirect(Accum& total) const {
+  void addExactDirect(Accum& total) {
+    if (!slanted_) {
+      // What walls and taller facets intercept, within a few cells: farther interceptions are
+      // the rays' to take back.
+      const double cell = std::max(opts_.width / opts_.nx, opts_.height / opts_.ny);
+      shadows_ = std::make_unique<BeamShadows>(m_.verts, m_.tris, m_.kind, 4 * cell);
+      occluders_.assign(m_.tris.size(), {});
+    }
     tbb::enumerable_thread_specific<Accum> accums([this] { return emptyAccum(); });
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, m_.tris.size(), 4096),
+    tbb::enumerable_thread_specific<BeamShadows::Scratch> scratches(
+        [this] { return shadows_ ? shadows_->scratch() : BeamShadows::Scratch{}; });
+    // Front triangles in plan order, row by row of the aperture's cells: neighbours in turn
+    // look at the same walls.
+    std::vector<std::pair<uint64_t, uint32_t>> order;
+    const double cw = opts_.width / opts_.nx, ch = opts_.height / opts_.ny;
+    for (size_t t = 0; t < m_.tris.size(); ++t) {
+      if (m_.kind[t] != Face::Front) continue;
+      const auto& tri = m_.tris[t];
+      const Vec3 c = (m_.verts[tri[0]] + m_.verts[tri[1]] + m_.verts[tri[2]]) / 3.0;
+      const auto col = uint64_t(std::clamp((c.x + 0.5 * opts_.width) / cw, 0.0, 1e9));
+      const auto row = uint64_t(std::clamp((c.y + 0.5 * opts_.height) / ch, 0.0, 1e9));
+      order.push_back({row << 32 | col, uint32_t(t)});
+    }
+    std::sort(order.begin(), order.end());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, order.size(), 1024),
                       [&](const tbb::blocked_range<size_t>& r) {
                         Accum& acc = accums.local();
-                        for (size_t t = r.begin(); t < r.end(); ++t) exactBeam(acc, uint32_t(t));
+                        BeamShadows::Scratch& scratch = scratches.local();
+                        for (size_t i = r.begin(); i < r.end(); ++i)
+                          exactBeam(acc, scratch, order[i].second);
                       });
     for (const Accum& a : accums) add(total, a);
   }
@@ -873,7 +910,7 @@ class PathTracer {
     }
   }
 
-  void exactBeam(Accum& acc, uint32_t t) const {
+  void exactBeam(Accum& acc, BeamShadows::Scratch& scratch, uint32_t t) {
     if (m_.kind[t] != Face::Front) return;
     const auto& tri = m_.tris[t];
     const Vec3 &a = m_.verts[tri[0]], &b = m_.verts[tri[1]], &c = m_.verts[tri[2]];
@@ -907,6 +944,35 @@ class PathTracer {
     for (size_t k = 0; k < nrec_; ++k) {
       spread(receivers_[k], a, b, c, d, flux, acc.render[k], &acc.half[k], &acc.exact_landed);
       if (opts_.context) spread(wide_[k], a, b, c, d, flux, acc.context[k], nullptr, nullptr);
+    }
+    // Less what the walls and taller facets intercept (the rays carry it on from there).
+    if (shadows_ && shadows_->shadows(t, d, scratch, occluders_[t]))
+      spreadPieces(acc, t, scratch.shadowed, d, -flux / area_xy);
+  }
+
+  /// Pieces of front triangle t's beam (plan polygons on its plane) leaving along d, `density`
+  /// the flux per mm² of plan.
+  void spreadPieces(Accum& acc, uint32_t t, const std::vector<BeamShadows::Piece>& pieces,
+                    const Vec3& d, double density) const {
+    const Vec3& a = m_.verts[m_.tris[t][0]];
+    const Vec3& n = m_.normals[t];
+    auto lift = [&](const BeamShadows::Point& p) {
+      return Vec3{p.x, p.y, a.z - (n.x * (p.x - a.x) + n.y * (p.y - a.y)) / n.z};
+    };
+    for (const BeamShadows::Piece& piece : pieces) {
+      const Vec3 p0 = lift(piece.p[0]);
+      for (int i = 1; i + 1 < piece.n; ++i) {
+        const BeamShadows::Point &u = piece.p[i], &v = piece.p[i + 1];
+        const double area = 0.5 * std::abs((u.x - piece.p[0].x) * (v.y - piece.p[0].y) -
+                                           (v.x - piece.p[0].x) * (u.y - piece.p[0].y));
+        const Vec3 p1 = lift(u), p2 = lift(v);
+        for (size_t k = 0; k < nrec_; ++k) {
+          spread(receivers_[k], p0, p1, p2, d, density * area, acc.render[k], &acc.half[k],
+                 &acc.exact_landed);
+          if (opts_.context)
+            spread(wide_[k], p0, p1, p2, d, density * area, acc.context[k], nullptr, nullptr);
+        }
+      }
     }
   }
 
@@ -1091,6 +1157,10 @@ class PathTracer {
   Vec3 light_;            ///< the light's direction
   double front_low_ = 0;  ///< the lowest front vertex: below it a ray meets no front
   bool exact_ = false;    ///< the direct light is computed exactly (DirectLight::Exact applies)
+  /// The exact direct light's shadows (a parallel beam along z; null elsewhere), and per
+  /// triangle the triangles whose shadows its beam left out.
+  std::unique_ptr<BeamShadows> shadows_;
+  std::vector<std::vector<uint32_t>> occluders_;
   bool control_ = false;  ///< the direct light's control variate applies (buildControl)
   ControlBeams ctrl_;
   double t_back_ = 1.0;            ///< the back face's Fresnel transmission at normal incidence

@@ -16,6 +16,7 @@
 #include "solver/fast_model.h"
 #include "solver/pillbox.h"
 #include "test_util.h"
+#include "trace/beam_shadows.h"
 #include "trace/coverage.h"
 #include "trace/tracer.h"
 #include "trace/vertical_hits.h"
@@ -871,5 +872,94 @@ TEST(Tracer, ReceiverInsideTheMeshIsABadInput) {
   EXPECT_THROW(tracer.trace({square("low", 4, 20, 8)}, options(20, 20, 4, 1)), InputError);
 }
 
+bool insidePiece(const BeamShadows::Piece& p, double x, double y) {
+  for (int i = 0; i < p.n; ++i) {
+    const auto &a = p.p[i], &b = p.p[(i + 1) % p.n];
+    if ((b.x - a.x) * (y - a.y) - (b.y - a.y) * (x - a.x) < 0) return false;
+  }
+  return true;
+}
+
+// Known answer: a square facet at z = 0 (two triangles) with a wall of height h along its
+// +x edge, lit by a beam leaving at angle θ from z towards the wall: the wall shades the strip
+// of the facet within h tan θ of it, whatever the wall's triangulation, and nothing when the
+// beam leaves away from the wall or straight up.
+TEST(BeamShadows, AWallShadesAStripAsWideAsItsHeightTimesTheBeamsSlope) {
+  const double h = 0.375;  // a float32 value, as traced coordinates are
+  const std::vector<Vec3> verts{{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {1, 0, h}, {1, 1, h}};
+  const std::vector<std::array<uint32_t, 3>> tris{{0, 1, 2}, {0, 2, 3}, {1, 4, 5}, {1, 5, 2}};
+  const std::vector<Face> kind{Face::Front, Face::Front, Face::Wall, Face::Wall};
+  const BeamShadows shadows(verts, tris, kind, 10.0);
+  BeamShadows::Scratch s = shadows.scratch();
+  std::vector<uint32_t> occluders;
+  for (const double deg : {5.0, 20.0, 40.0, -20.0, 0.0}) {
+    const double th = deg * M_PI / 180;
+    const Vec3 d{std::sin(th), 0, std::cos(th)};
+    double area = 0;
+    for (uint32_t t = 0; t < 2; ++t) {
+      ASSERT_TRUE(shadows.shadows(t, d, s, occluders));
+      for (const BeamShadows::Piece& p : s.shadowed) {
+        double twice = 0;
+        for (int i = 0; i < p.n; ++i)
+          twice += p.p[i].x * p.p[(i + 1) % p.n].y - p.p[(i + 1) % p.n].x * p.p[i].y;
+        EXPECT_GT(twice, 0) << "pieces are counter-clockwise";
+        area += 0.5 * twice;
+        for (int i = 0; i < p.n; ++i) EXPECT_GE(p.p[i].x, 1 - h * std::tan(th) - 1e-12) << deg;
+      }
+      for (uint32_t o : occluders) EXPECT_EQ(kind[o], Face::Wall);
+    }
+    EXPECT_NEAR(area, deg > 0 ? h * std::tan(th) : 0.0, 1e-12) << deg << "°";
+  }
+}
+
+// Property: on random solids with tall random steps, and on open sheets, a point of a front
+// triangle lies in its beam's shadow exactly where the ray from it along the beam meets a wall
+// (a sheet's: a taller facet) as Embree finds it first. On a shadow's edge float32 may decide
+// either way: at most one point in 5000 may differ (none does in these 54 000).
+TEST(BeamShadows, ShadowsAreWhereEmbreeFindsTheRaysMeetAWall) {
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    FacetField f = randomFacets(seed, 12, 12, 0.6);
+    Rng rng(seed + 50);
+    for (double& z : f.z0) z += 1.5 * rng.uniform();
+    const bool sheet = seed % 2 == 0;
+    TriMesh mesh = sheet ? facetSheet(f) : buildSolid(f);
+    if (mesh.faces.empty()) mesh.faces = faceKinds(mesh);
+    std::vector<Vec3> verts;  // as traced: float32 values
+    for (const Vec3& v : mesh.vertices) verts.push_back({float(v.x), float(v.y), float(v.z)});
+    const BeamShadows shadows(verts, mesh.triangles, mesh.faces, 1e9);
+    const Tracer tracer(mesh);
+    BeamShadows::Scratch s = shadows.scratch();
+    std::vector<uint32_t> occluders;
+    int checked = 0, shaded = 0, wrong = 0;
+    for (int k = 0; k < 20000; ++k) {
+      const auto t = uint32_t(rng.below(mesh.triangles.size()));
+      if (mesh.faces[t] != Face::Front) continue;
+      const auto& tri = mesh.triangles[t];
+      const Vec3 &a = verts[tri[0]], &b = verts[tri[1]], &c = verts[tri[2]];
+      const Vec3 n = normalize(cross(b - a, c - a));
+      const auto e = refract({0, 0, 1}, -n, 1.49, 1.0);
+      if (!e || !(e->z > 0)) continue;
+      const Vec3 d = normalize(*e);
+      ASSERT_TRUE(shadows.shadows(t, d, s, occluders));
+      double u = rng.uniform(), v = rng.uniform();
+      if (u + v > 1) u = 1 - u, v = 1 - v;
+      const Vec3 p = a + (b - a) * u + (c - a) * v;
+      bool in = false;
+      for (const BeamShadows::Piece& piece : s.shadowed) in = in || insidePiece(piece, p.x, p.y);
+      uint32_t prim = UINT32_MAX;
+      const double hit = tracer.intersect(p + n * 1e-5, d, &prim);
+      const Face wanted = sheet ? Face::Front : Face::Wall;
+      const bool meets = hit > 0 && (mesh.faces[prim] == wanted || mesh.faces[prim] == Face::Side);
+      // Through a wall's top, a solid's ray may meet a facet first: no shadow of the walls'.
+      if (!sheet && hit > 0 && mesh.faces[prim] == Face::Front) continue;
+      ++checked;
+      shaded += in;
+      if (in != meets) ++wrong;
+    }
+    EXPECT_GT(checked, 4000) << seed;
+    EXPECT_GT(shaded, checked / 50) << seed << ": the steps must shade the beams";
+    EXPECT_LE(wrong, checked / 5000) << seed << (sheet ? " sheet" : " solid");
+  }
+}
 }  // namespace
 }  // namespace caustica
