@@ -116,9 +116,7 @@ BeamShadows::BeamShadows(const std::vector<Vec3>& verts,
   inv_cell_ = std::min(nx_ / w, ny_ / h);
   x0_ = lo_x, y0_ = lo_y;
   auto entry = [&](size_t t) {
-    Entry e{uint32_t(t), zmax[t], INFINITY, INFINITY, -INFINITY, -INFINITY, {}};
-    for (int c = 0; c < 3; ++c)
-      for (int k = 0; k < 3; ++k) e.v[3 * c + k] = float(verts[tris[t][c]][k]);
+    Entry e{uint32_t(t), zmax[t], INFINITY, INFINITY, -INFINITY, -INFINITY};
     for (uint32_t v : tris[t]) {
       e.x0 = std::min(e.x0, float(verts[v].x)), e.x1 = std::max(e.x1, float(verts[v].x));
       e.y0 = std::min(e.y0, float(verts[v].y)), e.y1 = std::max(e.y1, float(verts[v].y));
@@ -156,12 +154,12 @@ BeamShadows::Scratch BeamShadows::scratch() const {
   return s;
 }
 
-bool BeamShadows::shadowOf(const Entry& o, const Vec3& a, const Vec3& n, const Vec3& d,
-                           Piece& shadow) {
+bool BeamShadows::shadowOf(uint32_t o, const Vec3& a, const Vec3& n, const Vec3& d,
+                           Piece& shadow) const {
   std::array<Vec3, 4> poly;
   int np = 0;
-  const std::array<Vec3, 3> v{Vec3{o.v[0], o.v[1], o.v[2]}, Vec3{o.v[3], o.v[4], o.v[5]},
-                              Vec3{o.v[6], o.v[7], o.v[8]}};
+  const auto& tri = tris_[o];
+  const std::array<Vec3, 3> v{verts_[tri[0]], verts_[tri[1]], verts_[tri[2]]};
   // Nothing that rises less than float32's rounding of the coordinates above t's plane (t's
   // coplanar neighbours) is taken for an occluder; the rays take back what such a sliver
   // intercepts.
@@ -312,7 +310,7 @@ bool BeamShadows::shadows(uint32_t t, const Vec3& d, Scratch& s,
         if (!(e.zmax > lo.z + gap)) continue;
         if (e.prim == t || s.stamp[e.prim] == s.query) continue;
         s.stamp[e.prim] = s.query;
-        if (!shadowOf(e, a, n, d, shadow) || Bounds(shadow).apart(tb) ||
+        if (!shadowOf(e.prim, a, n, d, shadow) || Bounds(shadow).apart(tb) ||
             outsideAnEdge(whole, shadow))
           continue;
         const int cut_it = cut(s, shadow, tiny);

@@ -76,7 +76,6 @@ class BeamShadows {
     uint32_t prim;
     float zmax;            ///< its highest vertex
     float x0, y0, x1, y1;  ///< its plan's bounds
-    float v[9];            ///< its corners (the traced coordinates are float32 values)
   };
   std::vector<Entry> list_;
   /// Where a beam from a triangle of plan bounds lo..hi (lo.z: its lowest corner) along d may
@@ -92,7 +91,7 @@ class BeamShadows {
   static int cut(Scratch& s, const Piece& shadow, double tiny);
   /// The shadow of triangle o along d on the plane through a of normal n, into `shadow`
   /// (counter-clockwise); false where it has no area.
-  static bool shadowOf(const Entry& o, const Vec3& a, const Vec3& n, const Vec3& d, Piece& shadow);
+  bool shadowOf(uint32_t o, const Vec3& a, const Vec3& n, const Vec3& d, Piece& shadow) const;
   std::vector<float> cell_top_;  ///< per grid cell: the highest vertex of its triangles
 };
 

@@ -654,7 +654,9 @@ TEST(Tracer, ExactDirectLightIsTheTracedLight) {
 }
 
 // Where walls intercept little, as on a designed object, the exact direct light leaves a
-// fraction of the noise at the same rays.
+// fraction of the noise at the same rays: under parallel light 0.033-0.046 of it, with the
+// walls' shadows on the beams exact (BeamShadows; 0.063-0.083 where the rays took back what
+// the walls intercept).
 TEST(Tracer, ExactDirectLightLeavesLittleNoise) {
   for (uint64_t seed = 1; seed <= 6; ++seed) {
     const FacetField f = randomFacets(seed, 16, 20, 0.3);
@@ -676,7 +678,7 @@ TEST(Tracer, ExactDirectLightLeavesLittleNoise) {
     // Under a lamp the rays that cross a wall inside the glass (a strip along each wall, as wide
     // as its height times the ray's slope there) stay noisy: these random steps are much
     // taller than a design's (the lamp example's STL at 16 rays: 0.0058 against 0.072).
-    EXPECT_LT(nb, (lamp ? 0.4 : 0.25) * na) << "seed " << seed << ": " << nb << " against " << na;
+    EXPECT_LT(nb, (lamp ? 0.4 : 0.06) * na) << "seed " << seed << ": " << nb << " against " << na;
   }
 }
 
