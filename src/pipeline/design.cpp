@@ -382,12 +382,28 @@ std::ostream* progressLog(const DesignOptions& opts, std::ostream& log) {
   return opts.progress ? &log : nullptr;
 }
 
-/// The facets alone, lit from inside the glass: what the solver intended.
+/// The smallest rel_l2 of the model stage's patterns; NaN before it.
+double modelError(const DesignRecord& r) {
+  double error = std::numeric_limits<double>::quiet_NaN();
+  for (const StageResult& s : r.stages)
+    if (s.name == "model")
+      for (const PatternMetrics& m : s.patterns)
+        if (!(error <= m.rel_l2)) error = m.rel_l2;
+  return error;
+}
+
+/// The facets alone, lit from inside the glass: what the solver intended. The walls' exact
+/// shadows only where the design's accuracy needs them (shadowsNeeded; they cost the four
+/// patterns at 512² 2 s of trace and take their noise floor from 0.0036 to 0.0020 where the
+/// rule asks for 0.016).
 void traceFacetSheet(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   const auto t0 = Clock::now();
   log << "[facets] tracing the open facet sheet\n";
-  StageResult s = convergedStage("facets", facetSheet(r.facets), r.scene, r.targets,
-                                 {true, progressLog(opts, log)}, r.warnings, log);
+  StageTrace how{true, progressLog(opts, log)};
+  how.shadows =
+      shadowsNeeded(modelError(r), r.scene.trace.noise_ratio, r.scene.trace.rays_per_cell);
+  StageResult s =
+      convergedStage("facets", facetSheet(r.facets), r.scene, r.targets, how, r.warnings, log);
   s.seconds = since(t0);
   r.stages.push_back(std::move(s));
 }
@@ -395,13 +411,8 @@ void traceFacetSheet(DesignRecord& r, const DesignOptions& opts, std::ostream& l
 /// The closed solid over `facets`, rounded to float32 (what the STL stores) and checked by CGAL.
 TriMesh closedSolid(const FacetField& facets, const DesignRecord& r, SolidStats& stats,
                     MeshCheck& check) {
-  double model_error = std::numeric_limits<double>::quiet_NaN();
-  for (const StageResult& s : r.stages)
-    if (s.name == "model")
-      for (const PatternMetrics& m : s.patterns)
-        if (!(model_error <= m.rel_l2)) model_error = m.rel_l2;
   return outlinedSolid(facets, r.scene.object, &stats, check,
-                       solidOptionsFor(r.scene, r.targets, model_error));
+                       solidOptionsFor(r.scene, r.targets, modelError(r)));
 }
 
 /// The closed solid, checked by CGAL before anything is written.
@@ -437,12 +448,16 @@ double traceClosed(DesignRecord& r, const DesignOptions& opts, std::ostream& log
   const auto t0 = Clock::now();
   r.solid_tracer = std::make_shared<const Tracer>(r.solid);
   // The facets' trace has the same direct light and about the same noise: its converged ray
-  // count is where this one starts (instead of tracing at trace.rays_per_cell and again).
-  int rays = 0;
+  // count, and whether it needed the walls' exact shadows, are where this one starts (instead
+  // of tracing at trace.rays_per_cell and again).
+  StageTrace how{false, progressLog(opts, log)};
   for (const StageResult& f : r.stages)
-    if (f.name == "facets") rays = f.rays_per_cell;
-  StageResult s = convergedStage("closed", *r.solid_tracer, r.scene, r.targets,
-                                 {false, progressLog(opts, log), rays}, r.warnings, log);
+    if (f.name == "facets") {
+      how.rays_per_cell = f.rays_per_cell;
+      how.shadows = f.exact_shadows;
+    }
+  StageResult s =
+      convergedStage("closed", *r.solid_tracer, r.scene, r.targets, how, r.warnings, log);
   const double seconds = since(t0);
   const SolidStats& st = r.solid_stats;
   s.seconds = seconds + st.build_seconds + st.recut_seconds + st.check_seconds;

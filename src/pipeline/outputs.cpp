@@ -114,6 +114,7 @@ StageResult evaluateTrace(const std::string& name, TraceResult tr,
   s.segments = tr.segments;
   s.self_hits = tr.self_hits;
   s.direct_exact = tr.direct_exact;
+  s.exact_shadows = tr.exact_shadows;
   s.direct_control = tr.direct_control;
   s.direct_flux = tr.direct_flux / double(std::max<size_t>(1, targets.size()));
   for (size_t k = 0; k < targets.size(); ++k) {
@@ -154,6 +155,7 @@ StageResult traceWith(const Tracer& tracer, const std::string& name, const Scene
   TraceOptions opts = traceOptionsFor(scene, how.start_inside, how.progress);
   if (how.rays_per_cell > 0) opts.rays_per_cell = how.rays_per_cell;
   opts.direct = how.direct;
+  opts.exact_shadows = how.shadows;
   const std::vector<Receiver> receivers = receiversOf(targets);
   if (scene.lights.size() == 1) {
     StageResult s = evaluateTrace(name, tracer.trace(receivers, opts), targets);
@@ -190,6 +192,7 @@ StageResult traceWith(const Tracer& tracer, const std::string& name, const Scene
     all.segments += tr.segments;
     all.self_hits += tr.self_hits;
     all.direct_exact = (budgets.size() == 1 || all.direct_exact) && tr.direct_exact;
+    all.exact_shadows = (budgets.size() == 1 || all.exact_shadows) && tr.exact_shadows;
     all.direct_control = all.direct_control || tr.direct_control;
     all.direct_flux += tr.direct_flux;
     all.seconds += tr.seconds;
@@ -249,6 +252,14 @@ StageResult convergedStage(const std::string& name, const Tracer& tracer, const 
   while (spec.noise_ratio > 0) {
     const int64_t next = raysNeeded(s, t.rays_per_cell, spec.noise_ratio);
     if (next == t.rays_per_cell) break;
+    if (!t.shadows && s.direct_exact) {  // the exact shadows first, at the same rays
+      t.shadows = true;
+      log << "        " << name << ": noise floor above " << spec.noise_ratio
+          << " of rel_l2; re-tracing with the walls' shadows exact\n";
+      s = traceWith(tracer, name, scene, targets, t);
+      seconds += s.seconds;
+      continue;
+    }
     if (t.rays_per_cell >= spec.max_rays_per_cell) {
       std::string w =
           name + " stage: at trace.max_rays_per_cell (" + std::to_string(spec.max_rays_per_cell) +
@@ -274,6 +285,12 @@ StageResult convergedStage(const std::string& name, const Tracer& tracer, const 
   s.seconds = seconds;
   s.trace_seconds = seconds;
   return s;
+}
+
+bool shadowsNeeded(double model_rel_l2, double noise_ratio, int rays) {
+  constexpr double kTakeBackNoise = 0.004;  // at 16 rays per cell
+  if (!(model_rel_l2 > 0) || !(noise_ratio > 0) || rays <= 0) return true;
+  return noise_ratio * model_rel_l2 < 2 * kTakeBackNoise * std::sqrt(16.0 / rays);
 }
 
 StageResult evaluateModel(const std::string& name, std::vector<Image> renders,

@@ -27,8 +27,9 @@ struct StageResult {
   FluxBudget budget;  ///< with several lights, the mean over them (each switched on alone)
   std::vector<FluxBudget> light_budgets;  ///< several lights: each one's own (landed: its own)
   uint64_t paths = 0, segments = 0, self_hits = 0;
-  int rays_per_cell = 0;      ///< the trace's rays per aperture cell
-  bool direct_exact = false;  ///< the direct light was computed exactly (DirectLight::Exact)
+  int rays_per_cell = 0;       ///< the trace's rays per aperture cell
+  bool direct_exact = false;   ///< the direct light was computed exactly (DirectLight::Exact)
+  bool exact_shadows = false;  ///< and the walls' shadows on it (TraceOptions::exact_shadows)
   /// The direct light's control variate (a lamp's beams as linear maps) was used.
   bool direct_control = false;
   double direct_flux = 0;  ///< that exact light on the receivers (mean per pattern)
@@ -49,7 +50,18 @@ struct StageTrace {
   std::ostream* progress = nullptr;
   int rays_per_cell = 0;
   DirectLight direct = DirectLight::Exact;
+  /// TraceOptions::exact_shadows to start with; convergedStage turns them on before it adds
+  /// rays.
+  bool shadows = true;
 };
+
+/// Whether a design whose smallest model rel_l2 is `model_rel_l2` needs the walls' exact
+/// shadows (TraceOptions::exact_shadows) to meet trace.noise_ratio at `rays` per cell: the
+/// rays' take-backs alone left a noise floor of at most 0.004 at 16 rays per cell on every
+/// bundled example and bench grid from 64² to 512² (0.0030 on the single star at 256², 0.0036
+/// on four patterns at 512²); the shadows are left out where twice that is within the rule.
+/// True where the model's error is not known.
+bool shadowsNeeded(double model_rel_l2, double noise_ratio, int rays);
 
 /// DirectLight::Exact for a mesh whose every vertical probe (256 x 256 over its bounds, off any
 /// regular grid) crosses its surface at most twice, a heightfield slab or sheet; Traced

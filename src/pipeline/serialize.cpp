@@ -214,6 +214,7 @@ json toJson(const StageResult& s, const std::vector<Target>& targets) {
     j["rays_per_cell"] = s.rays_per_cell;
     j["direct_light"] = s.direct_exact ? "exact" : s.direct_control ? "control variate" : "traced";
     if (s.direct_exact) j["direct_flux"] = s.direct_flux;
+    if (s.direct_exact) j["exact_shadows"] = s.exact_shadows;
     j["paths"] = s.paths;
     j["segments"] = s.segments;
     j["flux"] = {{"incident", b.incident},

@@ -324,6 +324,7 @@ class PathTracer {
     if (control_) addControl(total);
     TraceResult res = result(total);
     res.direct_exact = exact_;
+    res.exact_shadows = shadows_ != nullptr;
     res.direct_control = control_;
     return res;
   }
@@ -620,7 +621,7 @@ class PathTracer {
   /// transmission (a mirror's: all of it, reflected), spread uniformly over the triangle its
   /// vertices land on. Integer quanta per pixel, so the sum is the same in any order.
   void addExactDirect(Accum& total) {
-    if (!slanted_) {
+    if (!slanted_ && opts_.exact_shadows) {
       // What walls and taller facets intercept, within a few cells: farther interceptions are
       // the rays' to take back.
       const double cell = std::max(opts_.width / opts_.nx, opts_.height / opts_.ny);
@@ -956,22 +957,43 @@ class PathTracer {
                     const Vec3& d, double density) const {
     const Vec3& a = m_.verts[m_.tris[t][0]];
     const Vec3& n = m_.normals[t];
-    auto lift = [&](const BeamShadows::Point& p) {
-      return Vec3{p.x, p.y, a.z - (n.x * (p.x - a.x) + n.y * (p.y - a.y)) / n.z};
-    };
+    std::array<Vec3, BeamShadows::Piece::kMax> pts;
+    std::array<Vec2, BeamShadows::Piece::kMax> px;
     for (const BeamShadows::Piece& piece : pieces) {
-      const Vec3 p0 = lift(piece.p[0]);
-      for (int i = 1; i + 1 < piece.n; ++i) {
-        const BeamShadows::Point &u = piece.p[i], &v = piece.p[i + 1];
-        const double area = 0.5 * std::abs((u.x - piece.p[0].x) * (v.y - piece.p[0].y) -
-                                           (v.x - piece.p[0].x) * (u.y - piece.p[0].y));
-        const Vec3 p1 = lift(u), p2 = lift(v);
-        for (size_t k = 0; k < nrec_; ++k) {
-          spread(receivers_[k], p0, p1, p2, d, density * area, acc.render[k], &acc.half[k],
-                 &acc.exact_landed);
-          if (opts_.context)
-            spread(wide_[k], p0, p1, p2, d, density * area, acc.context[k], nullptr, nullptr);
+      double twice = 0;
+      for (int i = 0; i < piece.n; ++i) {
+        const BeamShadows::Point &p = piece.p[i], &q = piece.p[(i + 1) % piece.n];
+        twice += p.x * q.y - q.x * p.y;
+        pts[i] = {p.x, p.y, a.z - (n.x * (p.x - a.x) + n.y * (p.y - a.y)) / n.z};
+      }
+      const double flux = density * 0.5 * std::abs(twice);
+      auto onto = [&](const Receiver& r, std::vector<Quanta>& img, std::vector<Quanta>* half,
+                      Quanta* landed) {
+        for (int i = 0; i < piece.n; ++i) {
+          const double s = (r.z - pts[i].z) / d.z;
+          r.toPixel(pts[i].x + s * d.x, pts[i].y + s * d.y, px[i].x, px[i].y);
         }
+        // Most pieces are slivers along a wall that land inside one pixel: all of it there.
+        const int col = int(std::floor(px[0].x)), row = int(std::floor(px[0].y));
+        bool one = col >= 0 && col < r.res_x && row >= 0 && row < r.res_y;
+        for (int i = 1; i < piece.n && one; ++i)
+          one = int(std::floor(px[i].x)) == col && int(std::floor(px[i].y)) == row;
+        if (one) {
+          const auto q = static_cast<Quanta>(std::llround(flux));
+          img[size_t(row) * r.res_x + col] += q;
+          if (half) (*half)[size_t(row) * r.res_x + col] += q / 2;
+          if (landed) *landed += q;
+          return;
+        }
+        for (int i = 1; i + 1 < piece.n; ++i) {  // a fan, each triangle its plan's share
+          const BeamShadows::Point &o = piece.p[0], &u = piece.p[i], &v = piece.p[i + 1];
+          const double area = 0.5 * std::abs((u.x - o.x) * (v.y - o.y) - (v.x - o.x) * (u.y - o.y));
+          spreadPixels(r, px[0], px[i], px[i + 1], density * area, img, half, landed);
+        }
+      };
+      for (size_t k = 0; k < nrec_; ++k) {
+        onto(receivers_[k], acc.render[k], &acc.half[k], &acc.exact_landed);
+        if (opts_.context) onto(wide_[k], acc.context[k], nullptr, nullptr);
       }
     }
   }

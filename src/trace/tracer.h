@@ -59,6 +59,11 @@ struct TraceOptions {
   bool start_inside = false;
   bool context = true;  ///< also gather a wider image (3x) around every rectangle
   DirectLight direct = DirectLight::Traced;
+  /// With DirectLight::Exact under a parallel light along z: the walls' shadows on the direct
+  /// beams are cut out of the exact image (BeamShadows), and the rays take back only what
+  /// lies beyond them. False: the rays take back all that the walls intercept (the same image
+  /// on average, noisier: what a coarse design's noise budget affords, for less time).
+  bool exact_shadows = true;
   /// Where light enters the aperture (the object's outline); empty: everywhere. A ray whose
   /// aperture point lies outside counts as missed.
   std::function<bool(double x, double y)> aperture;
@@ -99,8 +104,9 @@ struct TraceResult {
   /// Vertical branches (every path's start under a light along z), whose hits a plan grid of
   /// the triangles answers (VerticalHits) instead of Embree.
   uint64_t vertical_segments = 0;
-  uint64_t self_hits = 0;     ///< continuing rays that met the triangle they left (must be 0)
-  bool direct_exact = false;  ///< the direct light was computed exactly (DirectLight::Exact)
+  uint64_t self_hits = 0;      ///< continuing rays that met the triangle they left (must be 0)
+  bool direct_exact = false;   ///< the direct light was computed exactly (DirectLight::Exact)
+  bool exact_shadows = false;  ///< and the walls' shadows on it (TraceOptions::exact_shadows)
   /// DirectLight::Exact asked for under a lamp: the direct light's control variate was used.
   bool direct_control = false;
   double direct_flux = 0;  ///< that exact light landing on the receivers, summed (fraction)

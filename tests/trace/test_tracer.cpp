@@ -4,17 +4,22 @@
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <sstream>
 
 #include "core/error.h"
 #include "core/rng.h"
+#include "examples/examples.h"
 #include "geometry/facets.h"
 #include "geometry/solid.h"
+#include "image/targets.h"
 #include "metrics/metrics.h"
 #include "optics/optics.h"
 #include "pipeline/outputs.h"
 #include "scene/illumination.h"
+#include "scene/scene.h"
 #include "solver/fast_model.h"
 #include "solver/pillbox.h"
+#include "solver/registry.h"
 #include "test_util.h"
 #include "trace/beam_shadows.h"
 #include "trace/coverage.h"
@@ -962,6 +967,51 @@ TEST(BeamShadows, ShadowsAreWhereEmbreeFindsTheRaysMeetAWall) {
     EXPECT_GT(shaded, checked / 50) << seed << ": the steps must shade the beams";
     EXPECT_LE(wrong, checked / 5000) << seed << (sheet ? " sheet" : " solid");
   }
+}
+
+// A design's noise budget decides whether the walls' exact shadows pay: its smallest model
+// rel_l2 against twice the take-backs' noise at the rays traced.
+TEST(ConvergedStage, ShadowsAreNeededWhereTheModelIsAccurate) {
+  EXPECT_TRUE(shadowsNeeded(0.0088, 0.2, 16));  // the single star at 256²
+  EXPECT_FALSE(shadowsNeeded(0.078, 0.2, 16));  // four patterns at 512²
+  EXPECT_FALSE(shadowsNeeded(0.0088, 0.2, 1024));
+  EXPECT_TRUE(shadowsNeeded(0.078, 0.2, 1));
+  EXPECT_TRUE(shadowsNeeded(std::nan(""), 0.2, 16));  // not known
+}
+
+// A stage that misses the noise rule without the walls' exact shadows is traced again with
+// them, at the same rays, before it adds rays: tall random steps under a target that is the
+// solid's own converged image (so its rel_l2 is all noise and the rule cannot be met: the
+// stage stops at max_rays_per_cell with a warning), the shadows lower the noise floor.
+TEST(ConvergedStage, TurnsTheWallsShadowsOnBeforeAddingRays) {
+  testing::TempDir dir;
+  Scene scene = loadScene(writeExample("single", dir.path()), solverCatalog());
+  FacetField f = randomFacets(3, 24, scene.object.width, 0.4);
+  f.height = scene.object.height;
+  Rng rng(9);
+  for (double& z : f.z0) z += 1.0 * rng.uniform();
+  scene.object.nx = scene.object.ny = 24;
+  const TriMesh solid = buildSolid(f);
+  std::vector<Target> targets = loadTargets(scene);
+  const StageResult ref = traceStage("ref", solid, scene, targets, {false, nullptr, 1024});
+  targets[0].pmf = ref.renders[0];
+  const double sum = targets[0].pmf.sum();
+  for (float& v : targets[0].pmf.pixels) v = float(v / sum);
+  scene.trace.noise_ratio = 0.2;
+  scene.trace.max_rays_per_cell = 16;
+  StageTrace how{false, nullptr, 16};
+  how.shadows = false;
+  const StageResult off = traceStage("off", solid, scene, targets, how);
+  std::vector<std::string> warnings;
+  std::ostringstream log;
+  const StageResult s = convergedStage("closed", solid, scene, targets, how, warnings, log);
+  EXPECT_FALSE(off.exact_shadows);
+  EXPECT_TRUE(s.exact_shadows) << log.str();
+  EXPECT_EQ(s.rays_per_cell, 16);
+  EXPECT_NE(log.str().find("re-tracing with the walls' shadows exact"), std::string::npos)
+      << log.str();
+  ASSERT_EQ(warnings.size(), 1u) << log.str();
+  EXPECT_LT(s.patterns[0].noise, 0.8 * off.patterns[0].noise);
 }
 }  // namespace
 }  // namespace caustica
