@@ -272,10 +272,9 @@ BeamShadows::Reach BeamShadows::reachOf(const Vec3& lo, const Vec3& hi, const Ve
   return r;
 }
 
-bool BeamShadows::shadows(uint32_t t, const Vec3& d, Scratch& s,
-                          std::vector<uint32_t>& occluders) const {
+bool BeamShadows::shadows(uint32_t t, const Vec3& d, Scratch& s, std::vector<uint32_t>& occluders,
+                          bool more) const {
   occluders.clear();
-  s.shadowed.clear();
   const auto& tri = tris_[t];
   const Vec3 &a = verts_[tri[0]], &b = verts_[tri[1]], &c = verts_[tri[2]];
   Vec3 n = normalize(cross(b - a, c - a));
@@ -285,8 +284,11 @@ bool BeamShadows::shadows(uint32_t t, const Vec3& d, Scratch& s,
   whole.p[0] = {a.x, a.y}, whole.p[1] = {b.x, b.y}, whole.p[2] = {c.x, c.y};
   const double area = areaOf(whole);
   if (area < 0) std::swap(whole.p[1], whole.p[2]);
+  if (!more) {
+    s.pieces.assign(1, whole);
+    s.shadowed.clear();
+  }
   if (nx_ == 0 || !(dot(n, d) > 1e-9) || !(std::abs(area) > 0)) return true;
-  s.pieces.assign(1, whole);
   const double tiny = 1e-12 * std::abs(area);
   const Vec3 lo{std::min({a.x, b.x, c.x}), std::min({a.y, b.y, c.y}), std::min({a.z, b.z, c.z})};
   const Vec3 hi{std::max({a.x, b.x, c.x}), std::max({a.y, b.y, c.y}), 0};

@@ -55,8 +55,11 @@ class BeamShadows {
   /// triangle within the reach: disjoint convex pieces into `s.shadowed`, and the triangles
   /// that cast them into `occluders` (a ray from t that meets one of them starts in a piece).
   /// False where the pieces could not be kept exactly (too many): then both are empty and
-  /// the caller leaves the whole of t's beam to the rays.
-  bool shadows(uint32_t t, const Vec3& d, Scratch& s, std::vector<uint32_t>& occluders) const;
+  /// the caller leaves the whole of t's beam to the rays. `more`: cut from what an earlier
+  /// call for t left, and add to its pieces (the light a slanted mirror's facet receives
+  /// along one direction and reflects along another: both shadows, disjoint).
+  bool shadows(uint32_t t, const Vec3& d, Scratch& s, std::vector<uint32_t>& occluders,
+               bool more = false) const;
 
   /// Whether the ray from o along d meets triangle t at a positive distance (double
   /// precision; a ray on an edge may go either way).

@@ -507,17 +507,25 @@ class PathTracer {
       const Vec3& m = m_.normals[prim];
       if (m_.kind[prim] != Face::Front || !(dot(light_, m) < 0)) continue;
       const Vec3 d = normalize(reflect(light_, m));
+      // Unless its exact beam left p out already: in the shadow of what it receives or of what
+      // it reflects.
+      if (shadows_ && (meetsAny(incoming_[prim], p, -light_) || meetsAny(occluders_[prim], p, d)))
+        continue;
       if (d.z > 0) deposit(acc, p, d, -q, true, false);
     }
+  }
+
+  /// Whether the ray from o along d meets one of `occluders`.
+  bool meetsAny(const std::vector<uint32_t>& occluders, const Vec3& o, const Vec3& d) const {
+    for (uint32_t t : occluders)
+      if (shadows_->meets(t, o, d)) return true;
+    return false;
   }
 
   /// Whether the exact direct light already left out direct beam b (its origin in a shadow
   /// its front triangle's exactBeam took out): it meets one of the triangle's occluders.
   bool shadowTaken(const Branch& b) const {
-    if (!shadows_) return false;
-    for (uint32_t o : occluders_[b.from_prim])
-      if (shadows_->meets(o, b.o, b.d)) return true;
-    return false;
+    return shadows_ && meetsAny(occluders_[b.from_prim], b.o, b.d);
   }
 
   /// True when a ray from o along d certainly meets nothing: its origin (as Embree receives it,
@@ -621,12 +629,13 @@ class PathTracer {
   /// transmission (a mirror's: all of it, reflected), spread uniformly over the triangle its
   /// vertices land on. Integer quanta per pixel, so the sum is the same in any order.
   void addExactDirect(Accum& total) {
-    if (!slanted_ && opts_.exact_shadows) {
+    if (opts_.exact_shadows) {
       // What walls and taller facets intercept, within a few cells: farther interceptions are
       // the rays' to take back.
       const double cell = std::max(opts_.width / opts_.nx, opts_.height / opts_.ny);
       shadows_ = std::make_unique<BeamShadows>(m_.verts, m_.tris, m_.kind, 4 * cell);
       occluders_.assign(m_.tris.size(), {});
+      if (slanted_) incoming_.assign(m_.tris.size(), {});
     }
     tbb::enumerable_thread_specific<Accum> accums([this] { return emptyAccum(); });
     tbb::enumerable_thread_specific<BeamShadows::Scratch> scratches(
@@ -926,7 +935,7 @@ class PathTracer {
       if (!(dot(light_, n) < 0)) return;
       d = normalize(reflect(light_, n));
       if (slanted_) {
-        if (d.z > 0) slantedBeam(acc, t, n, d);
+        if (d.z > 0) slantedBeam(acc, scratch, t, n, d);
         return;
       }
     } else {
@@ -1001,8 +1010,10 @@ class PathTracer {
   /// A mirror's beam off front triangle t under a slanted light: the aperture's rays that meet
   /// t's plane inside t are t projected along the light onto the aperture plane, clipped to
   /// the aperture's rectangle; that polygon, carried back onto t along the light, leaves along
-  /// d. (The rays take back what taller facets shade: shadowTakeBack.)
-  void slantedBeam(Accum& acc, uint32_t t, const Vec3& n, const Vec3& d) const {
+  /// d. Less the walls' shadows on the light it receives and on the light it reflects, where
+  /// the rectangle did not clip it (the rays take back what those leave: shadowTakeBack).
+  void slantedBeam(Accum& acc, BeamShadows::Scratch& scratch, uint32_t t, const Vec3& n,
+                   const Vec3& d) {
     const auto& tri = m_.tris[t];
     std::array<Vec2, 8> poly, next;
     int np = 3;
@@ -1013,6 +1024,9 @@ class PathTracer {
     }
     // Sutherland-Hodgman against the rectangle's four sides.
     const double hx = 0.5 * opts_.width, hy = 0.5 * opts_.height;
+    bool whole = true;
+    for (int i = 0; i < 3; ++i)
+      whole = whole && std::abs(poly[i].x) <= hx && std::abs(poly[i].y) <= hy;
     for (int side = 0; side < 4 && np >= 3; ++side) {
       const int axis = side / 2;
       const double sign = side % 2 == 0 ? 1.0 : -1.0, bound = axis == 0 ? hx : hy;
@@ -1052,6 +1066,17 @@ class PathTracer {
       if (opts_.context)
         spreadPolygon(wide_[k], pts.data(), np, d, flux, acc.context[k], nullptr, nullptr);
     }
+    if (!shadows_ || !whole) return;
+    if (!shadows_->shadows(t, -light_, scratch, incoming_[t]) ||
+        !shadows_->shadows(t, d, scratch, occluders_[t], true)) {
+      incoming_[t].clear();
+      occluders_[t].clear();
+      return;
+    }
+    const Vec3 &va = m_.verts[tri[0]], &vb = m_.verts[tri[1]], &vc = m_.verts[tri[2]];
+    const double plan =
+        0.5 * std::abs((vb.x - va.x) * (vc.y - va.y) - (vc.x - va.x) * (vb.y - va.y));
+    if (plan > 0) spreadPieces(acc, t, scratch.shadowed, d, -flux / plan);
   }
 
   /// `flux` leaving the convex polygon pts[0..n) along `d`, uniformly, over the pixels of
@@ -1183,6 +1208,9 @@ class PathTracer {
   /// triangle the triangles whose shadows its beam left out.
   std::unique_ptr<BeamShadows> shadows_;
   std::vector<std::vector<uint32_t>> occluders_;
+  /// A slanted mirror's: per triangle, those whose shadows on the light it receives its beam
+  /// left out.
+  std::vector<std::vector<uint32_t>> incoming_;
   bool control_ = false;  ///< the direct light's control variate applies (buildControl)
   ControlBeams ctrl_;
   double t_back_ = 1.0;            ///< the back face's Fresnel transmission at normal incidence
