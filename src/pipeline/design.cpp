@@ -513,7 +513,7 @@ void verifyStl(DesignRecord& r, const DesignOptions& opts, std::ostream& log,
     s.trace_reused = true;
   } else {  // ASCII, or a file that differs: trace what the file holds
     s = traceStage("stl", readMesh(stl_path), r.scene, r.targets,
-                   {false, progressLog(opts, log), r.stages.back().rays_per_cell});
+                   tracedLike(r.stages.back(), progressLog(opts, log)));
   }
   s.seconds = export_seconds + since(t0);
   r.stages.push_back(std::move(s));
@@ -627,8 +627,8 @@ void compareHeights(DesignRecord& r, const DesignOptions& opts, std::ostream& lo
   MeshCheck other_check;
   const FacetField other_facets = facetsForMode(other, r);
   const TriMesh other_solid = closedSolid(other_facets, r, other_stats, other_check);
-  const StageResult other_stage = traceStage("closed", other_solid, r.scene, r.targets,
-                                             {false, nullptr, r.stages[2].rays_per_cell});
+  const StageResult other_stage =
+      traceStage("closed", other_solid, r.scene, r.targets, tracedLike(r.stages[2]));
   r.heights.compared = true;
   r.heights.modes = {modeSummary(obj.heights, r.solid_stats, r.stages[2], r.facets),
                      modeSummary(other, other_stats, other_stage, other_facets)};

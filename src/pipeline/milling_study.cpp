@@ -153,8 +153,7 @@ class ToolStudy {
     solid = buildSolid(milled);
     roundToFloat(solid);
     weldExact(solid);
-    const StageResult s =
-        traceStage("milled", solid, r_.scene, r_.targets, {false, nullptr, stl.rays_per_cell});
+    const StageResult s = traceStage("milled", solid, r_.scene, r_.targets, tracedLike(stl));
     MillingRow row;
     row.radius_mm = radius;
     row.sub_facets = sub;

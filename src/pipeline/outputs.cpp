@@ -287,6 +287,12 @@ StageResult convergedStage(const std::string& name, const Tracer& tracer, const 
   return s;
 }
 
+StageTrace tracedLike(const StageResult& s, std::ostream* progress) {
+  StageTrace how{false, progress, s.rays_per_cell};
+  how.shadows = s.exact_shadows;
+  return how;
+}
+
 bool shadowsNeeded(double model_rel_l2, double noise_ratio, int rays) {
   constexpr double kTakeBackNoise = 0.004;  // at 16 rays per cell
   if (!(model_rel_l2 > 0) || !(noise_ratio > 0) || rays <= 0) return true;

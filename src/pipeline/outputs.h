@@ -55,6 +55,10 @@ struct StageTrace {
   bool shadows = true;
 };
 
+/// How a solid compared with stage `s` is traced: a closed solid, with s's rays per cell and
+/// s's choice of the walls' exact shadows, so that the two differ by what the solids do.
+StageTrace tracedLike(const StageResult& s, std::ostream* progress = nullptr);
+
 /// Whether a design whose smallest model rel_l2 is `model_rel_l2` needs the walls' exact
 /// shadows (TraceOptions::exact_shadows) to meet trace.noise_ratio at `rays` per cell: the
 /// rays' take-backs alone left a noise floor of at most 0.004 at 16 rays per cell on every

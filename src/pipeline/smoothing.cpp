@@ -54,8 +54,7 @@ SmoothingRow tryAmount(double amount, const FacetField& facets, const Scene& sce
   solid = smoothSolid(facets, so);
   roundToFloat(solid);
   weldExact(solid);
-  const StageResult st =
-      traceStage("smoothed", solid, scene, targets, {false, nullptr, faceted_stage.rays_per_cell});
+  const StageResult st = traceStage("smoothed", solid, scene, targets, tracedLike(faceted_stage));
   SmoothingRow row;
   row.amount = amount;
   row.blend = blendWidth(amount);
@@ -103,7 +102,7 @@ SmoothingResult runSmoothing(const FacetField& facets, const Scene& scene,
     rep.mesh = check;
     rep.files = exportMesh(out_dir, "object_smooth", chosen, exports);
     out.stage = traceStage("smoothed", readMesh(out_dir + "/object_smooth.stl"), scene, targets,
-                           {false, nullptr, faceted.rays_per_cell});
+                           tracedLike(faceted));
     out.stage->seconds = since(t0);
     log << "        smoothing amount " << *rep.chosen_amount
         << " kept (object_smooth.stl, .obj, .ply, .3mf)\n";
