@@ -108,7 +108,7 @@ std::optional<std::vector<std::array<uint32_t, 3>>> triangulateRegion(const TriM
 }  // namespace
 
 TriMesh retriangulate(const TriMesh& mesh, const std::vector<PlanarRegion>& regions,
-                      RetriangulationStats* stats) {
+                      RetriangulationStats* stats, std::vector<PlanarRegion>* out_regions) {
   const std::vector<Face> kinds = faceKinds(mesh);
   // The back is one polygon with many points on each of its straight sides: its Delaunay
   // triangles would run across the whole object (the builder's fan from the centre keeps
@@ -125,8 +125,10 @@ TriMesh retriangulate(const TriMesh& mesh, const std::vector<PlanarRegion>& regi
   tris.reserve(mesh.triangles.size());
   faces.reserve(mesh.triangles.size());
   size_t kept = 0;
+  std::vector<size_t> first(regions.size() + 1, 0);  // region i's triangles: [first[i], first[i+1])
   for (size_t i = 0; i < regions.size(); ++i) {
     const PlanarRegion& r = regions[i];
+    first[i] = tris.size();
     if (!fresh[i]) {
       kept += r.face != Face::Back;
       for (uint32_t t : r.triangles) {
@@ -140,6 +142,7 @@ TriMesh retriangulate(const TriMesh& mesh, const std::vector<PlanarRegion>& regi
       faces.push_back(r.face);
     }
   }
+  first[regions.size()] = tris.size();
   // Keep the used vertices in their order, so that the output is as deterministic as the input.
   std::vector<uint32_t> remap(mesh.vertices.size(), ~uint32_t(0));
   for (const auto& t : tris)
@@ -153,6 +156,22 @@ TriMesh retriangulate(const TriMesh& mesh, const std::vector<PlanarRegion>& regi
     for (uint32_t& v : t) v = remap[v];
   out.triangles = std::move(tris);
   out.faces = std::move(faces);
+  if (out_regions) {
+    out_regions->assign(regions.size(), {});
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, regions.size(), 256), [&](const auto& range) {
+      for (size_t i = range.begin(); i != range.end(); ++i) {
+        PlanarRegion& o = (*out_regions)[i];
+        o.face = regions[i].face;
+        o.normal = regions[i].normal;
+        o.centroid = regions[i].centroid;
+        o.loops = regions[i].loops;
+        for (auto& loop : o.loops)
+          for (uint32_t& v : loop) v = remap[v];
+        o.triangles.resize(first[i + 1] - first[i]);
+        for (size_t k = 0; k < o.triangles.size(); ++k) o.triangles[k] = uint32_t(first[i] + k);
+      }
+    });
+  }
   if (stats) {
     stats->regions = regions.size();
     stats->regions_kept = kept;

@@ -24,7 +24,11 @@ struct RetriangulationStats {
 /// the back keeps the builder's fan from its centre). A region whose
 /// triangulation would not cover exactly its area (a loop that projects onto itself) keeps
 /// its triangles.
+/// `out_regions`, when given, receives the returned mesh's planar regions: `regions` in their
+/// order, each with its new triangles and its loops in the new vertex indices (what
+/// planarRegions would find again on the returned mesh, without the search).
 TriMesh retriangulate(const TriMesh& mesh, const std::vector<PlanarRegion>& regions,
-                      RetriangulationStats* stats = nullptr);
+                      RetriangulationStats* stats = nullptr,
+                      std::vector<PlanarRegion>* out_regions = nullptr);
 
 }  // namespace caustica

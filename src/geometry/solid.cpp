@@ -587,8 +587,9 @@ TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
   lap(stats ? &stats->build_seconds : nullptr);
   RetriangulationStats rs;
   TriMesh recut;
+  std::vector<PlanarRegion> regions;
   try {
-    recut = retriangulate(solid, planarRegions(solid), &rs);
+    recut = retriangulate(solid, planarRegions(solid), &rs, &regions);
     lap(stats ? &stats->recut_seconds : nullptr);
     check = timedCheck(recut);
     rs.used = check.validSolid();
@@ -599,10 +600,13 @@ TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
     if (stats) stats->check_seconds += check.seconds;
     check = timedCheck(solid);
     recut = check.validSolid() ? std::move(solid) : TriMesh{};
+    regions.clear();
+    if (stats && !recut.triangles.empty()) regions = planarRegions(recut);
   }
   if (stats) {
     stats->check_seconds += check.seconds;
     stats->triangulation = rs;
+    stats->regions = std::move(regions);
   }
   return recut;
 }

@@ -40,6 +40,9 @@ struct SolidStats {
   double merge_mm = 0;
   /// outlinedSolid: the builder's triangles (before) and the planar regions re-cut (after).
   RetriangulationStats triangulation;
+  /// outlinedSolid and finishedSolid: the planar regions of the solid returned (as
+  /// planarRegions finds them; the STEP file's faces and the report's layers use them).
+  std::vector<PlanarRegion> regions;
   /// outlinedSolid's seconds: building the walls (and the outline's cut), rounding and welding,
   /// and the re-cut of the planar regions (CGAL's check: MeshCheck::seconds, summed here over
   /// every check it ran).

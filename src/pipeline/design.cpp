@@ -476,7 +476,9 @@ StepRecord stepFile(const DesignRecord& r, const DesignOptions& opts, const std:
                   " cells is above the automatic limit of 128 x 128 (about 0.5 ms per face); "
                   "--step on writes it";
   } else {
-    rec.summary = writeStep(r.out_dir + "/object.step", r.solid, planarRegions(r.solid), name);
+    const std::vector<PlanarRegion>& known = r.solid_stats.regions;
+    rec.summary = writeStep(r.out_dir + "/object.step", r.solid,
+                            known.empty() ? planarRegions(r.solid) : known, name);
     rec.written = true;
   }
   return rec;
@@ -641,6 +643,7 @@ void report(const DesignRecord& r, const DesignOptions& opts) {
   ro.tool_radius_mm = opts.tool_radius_mm;
   ro.check = &r.check;  // the check closedSolid made of this solid
   ro.tracer = r.solid_tracer.get();
+  ro.regions = &r.solid_stats.regions;
   ro.min_thickness_mm = r.scene.object.min_thickness;
   ro.density_g_cm3 = r.scene.object.density;
   ReportInput in{"caustica design: " + r.scene_path,    analyseMesh(r.solid, ro),  &r.targets, {},

@@ -165,14 +165,18 @@ std::vector<std::string> fabricationNotes(const MeshCheck& c, const FabricationR
 }
 
 /// Tilted front regions rising less than one layer, and the layer that keeps them under 5%.
-void measureLayers(const TriMesh& mesh, double layer, FabricationReport& f) {
+void measureLayers(const TriMesh& mesh, const std::vector<PlanarRegion>* known, double layer,
+                   FabricationReport& f) {
   f.layer_height_mm = layer;
-  std::vector<PlanarRegion> regions;
-  try {
-    regions = planarRegions(mesh);
-  } catch (const InternalError&) {
-    return;  // not a closed 2-manifold: no regions to speak of
+  std::vector<PlanarRegion> found;
+  if (!known || known->empty()) {
+    try {
+      found = planarRegions(mesh);
+    } catch (const InternalError&) {
+      return;  // not a closed 2-manifold: no regions to speak of
+    }
   }
+  const std::vector<PlanarRegion>& regions = known && !known->empty() ? *known : found;
   std::vector<std::pair<double, double>> rise_area;  // per front region
   double total = 0;
   for (const PlanarRegion& r : regions) {
@@ -306,7 +310,7 @@ MeshReport analyseMesh(const TriMesh& mesh, const ReportOptions& opts) {
     if (f.probes_hit) f.milling = millingCheck(top, N, pitch, opts.tool_radius_mm);
   }
   f.heightfield = probed && f.probes_hit > 0 && f.probes_not_two_crossings == 0;
-  measureLayers(mesh, opts.layer_height_mm, f);
+  measureLayers(mesh, opts.regions, opts.layer_height_mm, f);
   f.notes = fabricationNotes(out.check, f);
   out.material = material(out.check, opts);
   out.verdict = decideVerdict(out.check, f, opts);

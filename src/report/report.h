@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/mesh.h"
+#include "geometry/planar_regions.h"
 #include "geometry/validate.h"
 
 namespace caustica {
@@ -25,6 +26,9 @@ struct ReportOptions {
   /// Embree's BVH of this very mesh when the caller has one (the design has); null: the report
   /// builds its own for its probes.
   const Tracer* tracer = nullptr;
+  /// The planar regions of this very mesh when the caller has them (the design's solid
+  /// carries its re-cut's); null or empty: the report finds them itself.
+  const std::vector<PlanarRegion>* regions = nullptr;
   double min_thickness_mm = 1.0;   ///< the thinnest the part may be (the scene's min_thickness)
   double layer_height_mm = 0.025;  ///< the printer's layer (a fine resin print)
   double density_g_cm3 = 1.18;     ///< PMMA (cast acrylic)

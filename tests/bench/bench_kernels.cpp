@@ -24,6 +24,7 @@
 #include "solver/lbfgs_solver.h"
 #include "solver/registry.h"
 #include "trace/tracer.h"
+#include "trace/vertical_hits.h"
 
 namespace caustica {
 namespace {
@@ -211,6 +212,48 @@ void BM_TracerBuild(benchmark::State& state) {
   state.counters["triangles"] = double(m.triangles.size());
 }
 BENCHMARK(BM_TracerBuild)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The plan grid a trace answers vertical rays with (trace/vertical_hits.h), built on the
+// written solid of a random field, its vertices rounded to float32 as the tracer holds them.
+void BM_VerticalHitsBuild(benchmark::State& state) {
+  const TriMesh m = writtenSolid(int(state.range(0)));
+  std::vector<Vec3> verts;
+  for (const Vec3& v : m.vertices) verts.push_back({float(v.x), float(v.y), float(v.z)});
+  for (auto _ : state) benchmark::DoNotOptimize(VerticalHits(verts, m.triangles).indexed());
+  state.counters["triangles"] = double(m.triangles.size());
+}
+BENCHMARK(BM_VerticalHitsBuild)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// One closed-stage trace of the written solid of a random field (arg cells a side) as a
+// design traces it: a parallel light along z, 16 rays per cell, the exact direct light with
+// the walls' shadows, one receiver a pixel per cell. The tracer (its BVH) is built outside the
+// timing; the plan grid and the shadows are built inside it, once per trace, as in a design.
+void BM_TraceSolid(benchmark::State& state) {
+  const int n = int(state.range(0));
+  const TriMesh m = writtenSolid(n);
+  Receiver r;
+  r.name = "r";
+  r.z = 206;
+  r.w = r.h = 40;
+  r.res_x = r.res_y = n;
+  TraceOptions o;
+  o.width = o.height = 40;
+  o.nx = o.ny = n;
+  o.direct = DirectLight::Exact;
+  o.roulette = 0.05;
+  for (auto _ : state) {
+    state.PauseTiming();
+    auto tracer = std::make_unique<Tracer>(m);
+    tracer->prepare(o);
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(tracer->trace({r}, o).paths);
+    state.PauseTiming();
+    tracer.reset();
+    state.ResumeTiming();
+  }
+  state.counters["triangles"] = double(m.triangles.size());
+}
+BENCHMARK(BM_TraceSolid)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The polygon-mesh precondition alone: checkMesh's sorted-array test (arg 1) against CGAL's
 // is_polygon_soup_a_polygon_mesh (arg 0), on the same solid.

@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <set>
 
 #include "core/error.h"
 #include "core/rng.h"
@@ -38,13 +40,77 @@ double plannedVolume(const FacetField& f) {
   return v;
 }
 
+/// A loop as a cyclic sequence: rotated to start at its smallest vertex.
+std::vector<uint32_t> canonicalLoop(std::vector<uint32_t> loop) {
+  std::rotate(loop.begin(), std::min_element(loop.begin(), loop.end()), loop.end());
+  return loop;
+}
+
+/// The regions the re-cut carries over partition the re-cut mesh into planar regions: every
+/// triangle in one region of its kind, every vertex on the region's plane, the loops exactly
+/// its boundary edges. Where planarRegions, searching the re-cut mesh afresh, finds a region of
+/// the same triangles, it has the same loops and normal. (It may split a region the re-cut
+/// kept whole: its seed is another triangle, whose plane differs by float32's rounding.)
+void expectCarriedRegions(const TriMesh& r, const std::vector<PlanarRegion>& carried,
+                          const std::string& what) {
+  std::vector<int> owner(r.triangles.size(), -1);
+  size_t twice = 0, wrong_kind = 0, off_plane = 0, bad_loops = 0;
+  double size = 0;
+  for (const Vec3& v : r.vertices) size = std::max({size, std::abs(v.x), std::abs(v.y)});
+  const double tolerance = 1e-5 + 1e-7 * size;  // float32's rounding of the coordinates
+  for (size_t i = 0; i < carried.size(); ++i) {
+    const PlanarRegion& c = carried[i];
+    std::multiset<std::pair<uint32_t, uint32_t>> edges, boundary;
+    for (uint32_t t : c.triangles) {
+      twice += owner[t] != -1;
+      owner[t] = int(i);
+      wrong_kind += r.faces[t] != c.face;
+      for (int e = 0; e < 3; ++e) {
+        const uint32_t v = r.triangles[t][e];
+        off_plane += std::abs(dot(r.vertices[v] - c.centroid, c.normal)) > tolerance;
+        edges.insert({v, r.triangles[t][(e + 1) % 3]});
+      }
+    }
+    for (const auto& [a, b] : edges)
+      if (edges.count({b, a}) == 0) boundary.insert({a, b});
+    std::multiset<std::pair<uint32_t, uint32_t>> looped;
+    for (const auto& loop : c.loops)
+      for (size_t k = 0; k < loop.size(); ++k)
+        looped.insert({loop[k], loop[(k + 1) % loop.size()]});
+    bad_loops += looped != boundary;
+  }
+  EXPECT_EQ(std::count(owner.begin(), owner.end(), -1), 0) << what;
+  EXPECT_EQ(twice, 0u) << what;
+  EXPECT_EQ(wrong_kind, 0u) << what;
+  EXPECT_EQ(off_plane, 0u) << what;
+  EXPECT_EQ(bad_loops, 0u) << what;
+  std::map<std::vector<uint32_t>, const PlanarRegion*> found;
+  const std::vector<PlanarRegion> fresh = planarRegions(r);
+  for (const PlanarRegion& g : fresh) found[g.triangles] = &g;
+  size_t differ = 0;
+  for (const PlanarRegion& c : carried) {
+    const auto it = found.find(c.triangles);
+    if (it == found.end()) continue;
+    const PlanarRegion& g = *it->second;
+    std::set<std::vector<uint32_t>> a, b;
+    for (const auto& loop : c.loops) a.insert(canonicalLoop(loop));
+    for (const auto& loop : g.loops) b.insert(canonicalLoop(loop));
+    differ += c.face != g.face || a != b ||
+              canonicalLoop(c.loops[0]) != canonicalLoop(g.loops[0]) ||
+              length(c.normal - g.normal) > 1e-9;
+  }
+  EXPECT_EQ(differ, 0u) << what;
+}
+
 /// The planar regions re-cut by constrained Delaunay: still one valid solid of the same volume
 /// over a subset of the same vertices, tags kept, no more triangles, no region left as built.
 /// (The same to float32's precision: a facet's float32 corners lie off its plane by ~1e-7 of
 /// the object's size, so its other diagonal, or a fan centre gone, moves the volume that much.)
 void expectSameSolidRecut(const TriMesh& m, const MeshCheck& c, const std::string& what) {
   RetriangulationStats rs;
-  const TriMesh r = retriangulate(m, planarRegions(m), &rs);
+  std::vector<PlanarRegion> carried;
+  const TriMesh r = retriangulate(m, planarRegions(m), &rs, &carried);
+  expectCarriedRegions(r, carried, what);
   const MeshCheck rc = checkMesh(r);
   EXPECT_TRUE(rc.validSolid()) << what << " (re-cut): " << rc.problem();
   EXPECT_NEAR(rc.volume_mm3, c.volume_mm3, 1e-7 * c.volume_mm3) << what;
