@@ -11,12 +11,14 @@
 #include <CGAL/Polygon_mesh_processing/shape_predicates.h>
 #include <CGAL/Surface_mesh.h>
 #include <CGAL/boost/graph/helpers.h>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <iterator>
 #include <map>
@@ -101,6 +103,116 @@ bool certainlyPolygonMesh(const std::vector<std::array<size_t, 3>>& polygons, si
       ++reached;
     if (reached != k) return false;
   }
+  return true;
+}
+
+/// The closed polygon mesh of `polygons` built straight into `sm`, when the soup certainly is
+/// one: every vertex used, three distinct vertices per triangle, every directed edge used once
+/// and its reverse once (so no border), and every vertex's triangles one fan (one cycle of
+/// corners about it). Returns false, with `sm` untouched, where any of that fails: then CGAL's
+/// own test and builder decide (the soup may still be an open polygon mesh, or none). The
+/// connectivity is what polygon_soup_to_polygon_mesh builds (faces in polygon order, each
+/// face's halfedges in its corners' order and its own halfedge the one into its first corner,
+/// every halfedge's opposite its reverse edge), set
+/// through Surface_mesh's low-level interface in a few linear passes instead of a search per
+/// face: on the single star's 566k-triangle solid at 256², 0.40 s for CGAL's test and builder.
+bool buildClosedMesh(const std::vector<Point>& points,
+                     const std::vector<std::array<size_t, 3>>& polygons, SurfaceMesh& sm) {
+  const size_t nv = points.size(), nt = polygons.size(), ne = 3 * nt;
+  if (nt == 0 || nv >= (size_t(1) << 31) || ne >= (size_t(1) << 31)) return false;
+  // Directed edge 3t+e runs from corner e of triangle t to corner e+1. Grouped by their lower
+  // vertex (a counting sort in edge order), each group sorted by (upper vertex, edge).
+  std::vector<uint32_t> first(nv + 1, 0);
+  for (const auto& t : polygons) {
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) return false;
+    for (int e = 0; e < 3; ++e) {
+      if (t[e] >= nv) return false;
+      ++first[std::min(t[e], t[(e + 1) % 3]) + 1];
+    }
+  }
+  for (size_t v = 0; v < nv; ++v) first[v + 1] += first[v];
+  std::vector<uint64_t> key(ne);
+  {
+    std::vector<uint32_t> fill(first.begin(), first.end() - 1);
+    for (size_t t = 0; t < nt; ++t)
+      for (int e = 0; e < 3; ++e) {
+        const size_t a = polygons[t][e], b = polygons[t][(e + 1) % 3];
+        key[fill[std::min(a, b)]++] = uint64_t(std::max(a, b)) << 32 | (3 * t + e);
+      }
+  }
+  // Every undirected edge exactly twice, once each way: opp pairs them.
+  std::vector<uint32_t> opp(ne);
+  std::atomic<bool> ok{true};
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const auto& range) {
+    for (size_t v = range.begin(); v != range.end() && ok; ++v) {
+      const auto b = key.begin() + first[v], end = key.begin() + first[v + 1];
+      std::sort(b, end);
+      for (auto k = b; k != end; k += 2) {
+        if (k + 1 == end || (*k >> 32) != (*(k + 1) >> 32) ||
+            (k + 2 != end && (*(k + 2) >> 32) == (*k >> 32))) {
+          ok = false;  // a border edge, or one of three or more triangles
+          break;
+        }
+        const auto e0 = uint32_t(*k), e1 = uint32_t(*(k + 1));
+        // Reverse directions: e0's start is e1's end.
+        if (polygons[e0 / 3][e0 % 3] != polygons[e1 / 3][(e1 % 3 + 1) % 3]) {
+          ok = false;
+          break;
+        }
+        opp[e0] = e1;
+        opp[e1] = e0;
+      }
+    }
+  });
+  if (!ok) return false;
+  // One fan per vertex: about a vertex, the edge out of it in triangle t is followed by the
+  // reverse of the edge into it in t. Every cycle of that turn is one fan, so a polygon mesh
+  // has exactly one cycle per vertex.
+  // (An unused vertex has none: CGAL's builder would keep it, isolated.) Each vertex's first
+  // edge out of it names the halfedge into it that the mesh keeps for it (CGAL's convention).
+  std::vector<char> seen(ne, 0);
+  std::vector<uint32_t> out_of(nv, UINT32_MAX);
+  for (size_t e = 0; e < ne; ++e) {
+    if (seen[e]) continue;
+    const size_t v = polygons[e / 3][e % 3];
+    if (out_of[v] != UINT32_MAX) return false;
+    out_of[v] = uint32_t(e);
+    for (size_t g = e; !seen[g]; g = opp[3 * (g / 3) + (g % 3 + 2) % 3]) seen[g] = 1;
+  }
+  if (std::find(out_of.begin(), out_of.end(), UINT32_MAX) != out_of.end()) return false;
+  // Edge k for the k-th directed edge met before its reverse: its halfedge 2k is that edge,
+  // 2k + 1 the reverse.
+  std::vector<uint32_t> half(ne);
+  uint32_t edges = 0;
+  for (size_t e = 0; e < ne; ++e)
+    if (opp[e] > e) {
+      half[e] = 2 * edges;
+      half[opp[e]] = 2 * edges + 1;
+      ++edges;
+    }
+  using size_type = SurfaceMesh::size_type;
+  sm.resize(size_type(nv), size_type(edges), size_type(nt));
+  auto H = [&](size_t e) { return SurfaceMesh::Halfedge_index(size_type(half[e])); };
+  auto V = [](size_t v) { return SurfaceMesh::Vertex_index(size_type(v)); };
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 4096), [&](const auto& range) {
+    for (size_t v = range.begin(); v != range.end(); ++v) {
+      sm.point(V(v)) = points[v];
+      sm.set_halfedge(V(v), H(opp[out_of[v]]));
+    }
+  });
+  // Every face's halfedges in its corners' order: each writes its own slots.
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 4096), [&](const auto& range) {
+    for (size_t t = range.begin(); t != range.end(); ++t) {
+      const SurfaceMesh::Face_index f{size_type(t)};
+      for (int e = 0; e < 3; ++e) {
+        const SurfaceMesh::Halfedge_index h = H(3 * t + e);
+        sm.set_target(h, V(polygons[t][(e + 1) % 3]));
+        sm.set_face(h, f);
+        sm.set_next(h, H(3 * t + (e + 1) % 3));
+      }
+      sm.set_halfedge(f, H(3 * t + 2));  // into corner 0, as Euler::add_face sets it
+    }
+  });
   return true;
 }
 
@@ -283,6 +395,43 @@ bool soupIsPolygonMesh(const TriMesh& mesh, bool fast) {
               : PMP::is_polygon_soup_a_polygon_mesh(polygons);
 }
 
+DirectBuild directBuildAgainstCgal(const TriMesh& mesh) {
+  std::vector<Point> points;
+  for (const Vec3& v : mesh.vertices) points.emplace_back(v.x, v.y, v.z);
+  const auto polygons = polygonsOf(mesh);
+  SurfaceMesh direct, cgal;
+  if (!buildClosedMesh(points, polygons, direct)) return DirectBuild::Declined;
+  if (!PMP::is_polygon_soup_a_polygon_mesh(polygons)) return DirectBuild::Differs;
+  PMP::polygon_soup_to_polygon_mesh(points, polygons, cgal);
+  if (!direct.is_valid(false) || !cgal.is_valid(false) ||
+      direct.number_of_vertices() != cgal.number_of_vertices() ||
+      direct.number_of_faces() != cgal.number_of_faces() ||
+      direct.number_of_edges() != cgal.number_of_edges())
+    return DirectBuild::Differs;
+  // Faces in polygon order in both; a face's cycle compared from its smallest vertex.
+  auto cycle = [](const SurfaceMesh& sm, SurfaceMesh::Face_index f) {
+    std::vector<SurfaceMesh::size_type> c;
+    for (auto v : CGAL::vertices_around_face(sm.halfedge(f), sm)) c.push_back(v.idx());
+    std::rotate(c.begin(), std::min_element(c.begin(), c.end()), c.end());
+    return c;
+  };
+  for (auto f : direct.faces())
+    if (cycle(direct, f) != cycle(cgal, f) ||
+        direct.target(direct.halfedge(f)) != cgal.target(cgal.halfedge(f)))
+      return DirectBuild::Differs;
+  // Every vertex's fan: the faces about it, in order, from its smallest face.
+  auto fan = [](const SurfaceMesh& sm, SurfaceMesh::Vertex_index v) {
+    std::vector<SurfaceMesh::size_type> c;
+    for (auto f : CGAL::faces_around_target(sm.halfedge(v), sm)) c.push_back(f.idx());
+    std::rotate(c.begin(), std::min_element(c.begin(), c.end()), c.end());
+    return c;
+  };
+  for (auto v : direct.vertices())
+    if (direct.point(v) != cgal.point(v) || fan(direct, v) != fan(cgal, v))
+      return DirectBuild::Differs;
+  return DirectBuild::Agrees;
+}
+
 std::string MeshCheck::problem() const {
   std::ostringstream os;
   if (!polygon_mesh)
@@ -322,10 +471,13 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
       ++r.degenerate_faces;
 
   for (const Vec3& v : mesh.vertices) r.bounds.extend(v);
+  // A closed polygon mesh is built at once; anything else goes the general way.
+  SurfaceMesh sm;
+  const bool built = opts.direct_build && buildClosedMesh(points, polygons, sm);
   // Edges used by more than two triangles: none where every directed edge is used once (three
   // uses of an edge take one of its two directions twice); otherwise sort the undirected
   // edges and count the runs.
-  const bool certain = certainlyPolygonMesh(polygons, points.size());
+  const bool certain = built || certainlyPolygonMesh(polygons, points.size());
   if (!certain) {
     std::vector<std::pair<size_t, size_t>> edges;
     edges.reserve(3 * polygons.size());
@@ -351,8 +503,7 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts) {
     r.analysed_after_orienting = true;
   }
 
-  SurfaceMesh sm;
-  PMP::polygon_soup_to_polygon_mesh(points, polygons, sm);
+  if (!built) PMP::polygon_soup_to_polygon_mesh(points, polygons, sm);
   for (auto h : sm.halfedges())
     if (sm.is_border(h)) ++r.border_edges;
   r.closed = r.border_edges == 0;

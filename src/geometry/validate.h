@@ -45,6 +45,10 @@ struct CheckOptions {
   /// as one call of CGAL's test on the whole mesh, in half the time or less (16000 was the
   /// fastest on the 256² single-pattern solid). 0: that one call, CGAL's parallel variant.
   size_t tile_faces = 16000;
+  /// A closed polygon mesh's halfedges set straight from its triangles (one sort of its edges,
+  /// a walk about every vertex); false: CGAL's is_polygon_soup_a_polygon_mesh and
+  /// polygon_soup_to_polygon_mesh, as for every other soup. The same mesh either way (tested).
+  bool direct_build = true;
 };
 
 /// Checks `mesh` with CGAL (exact predicates, Epick kernel).
@@ -55,5 +59,13 @@ MeshCheck checkMesh(const TriMesh& mesh, const CheckOptions& opts = {});
 /// CGAL would say yes but never the other way round (then checkMesh asks CGAL); otherwise
 /// CGAL's is_polygon_soup_a_polygon_mesh. For tests and benchmarks.
 bool soupIsPolygonMesh(const TriMesh& mesh, bool fast);
+
+/// For tests: what the direct build of a closed polygon mesh (CheckOptions::direct_build) makes
+/// of `mesh`, against CGAL's polygon_soup_to_polygon_mesh. Declined: the direct build refused
+/// the soup (CGAL's functions judge it then); Agrees: both meshes pass Surface_mesh::is_valid
+/// and have the same vertices, the same faces (each one's vertex cycle) and the same halfedge
+/// around every vertex's fan; Differs: anything else (or CGAL refused what it accepted).
+enum class DirectBuild { Declined, Agrees, Differs };
+DirectBuild directBuildAgainstCgal(const TriMesh& mesh);
 
 }  // namespace caustica

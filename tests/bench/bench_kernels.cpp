@@ -132,13 +132,15 @@ void BM_BuildSolid(benchmark::State& state) {
 BENCHMARK(BM_BuildSolid)->Arg(128)->Arg(512)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // CGAL's whole check; the second argument 0: its self-intersection test as one call on the
-// whole mesh, 1: tile by tile (CheckOptions::tile_faces, the default).
+// whole mesh, 1: tile by tile (CheckOptions::tile_faces, the default), 2: tile by tile with the
+// Surface_mesh built by CGAL's soup functions instead of directly (CheckOptions::direct_build).
 void BM_CgalCheck(benchmark::State& state) {
   TriMesh m = buildSolid(randomField(int(state.range(0))), {}, nullptr);
   roundToFloat(m);
   weldExact(m);
   CheckOptions opts;
   if (state.range(1) == 0) opts.tile_faces = 0;
+  if (state.range(1) == 2) opts.direct_build = false;
   for (auto _ : state) benchmark::DoNotOptimize(checkMesh(m, opts));
   state.counters["triangles"] = double(m.triangles.size());
 }
@@ -147,6 +149,7 @@ BENCHMARK(BM_CgalCheck)
     ->Args({128, 1})
     ->Args({256, 0})
     ->Args({256, 1})
+    ->Args({256, 2})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -40,6 +40,24 @@ double plannedVolume(const FacetField& f) {
   return v;
 }
 
+/// Every field of two checks of one mesh is the same (seconds apart).
+void expectSameCheck(const MeshCheck& a, const MeshCheck& b, const std::string& what) {
+  EXPECT_EQ(a.polygon_mesh, b.polygon_mesh) << what;
+  EXPECT_EQ(a.non_manifold_edges, b.non_manifold_edges) << what;
+  EXPECT_EQ(a.analysed_after_orienting, b.analysed_after_orienting) << what;
+  EXPECT_EQ(a.closed, b.closed) << what;
+  EXPECT_EQ(a.border_edges, b.border_edges) << what;
+  EXPECT_EQ(a.non_manifold_vertices, b.non_manifold_vertices) << what;
+  EXPECT_EQ(a.manifold, b.manifold) << what;
+  EXPECT_EQ(a.outward, b.outward) << what;
+  EXPECT_EQ(a.self_intersections, b.self_intersections) << what;
+  EXPECT_EQ(a.degenerate_faces, b.degenerate_faces) << what;
+  EXPECT_EQ(a.components, b.components) << what;
+  EXPECT_EQ(a.volume_mm3, b.volume_mm3) << what;
+  EXPECT_EQ(a.area_mm2, b.area_mm2) << what;
+  EXPECT_EQ(a.validSolid(), b.validSolid()) << what;
+}
+
 /// A loop as a cyclic sequence: rotated to start at its smallest vertex.
 std::vector<uint32_t> canonicalLoop(std::vector<uint32_t> loop) {
   std::rotate(loop.begin(), std::min_element(loop.begin(), loop.end()), loop.end());
@@ -113,6 +131,12 @@ void expectSameSolidRecut(const TriMesh& m, const MeshCheck& c, const std::strin
   expectCarriedRegions(r, carried, what);
   const MeshCheck rc = checkMesh(r);
   EXPECT_TRUE(rc.validSolid()) << what << " (re-cut): " << rc.problem();
+  if (r.triangles.size() < 50000) {  // the Surface_mesh built directly is CGAL's own
+    EXPECT_EQ(directBuildAgainstCgal(r), DirectBuild::Agrees) << what;
+    CheckOptions general;
+    general.direct_build = false;
+    expectSameCheck(rc, checkMesh(r, general), what + " (re-cut, CGAL's build)");
+  }
   EXPECT_NEAR(rc.volume_mm3, c.volume_mm3, 1e-7 * c.volume_mm3) << what;
   EXPECT_NEAR(rc.area_mm2, c.area_mm2, 1e-7 * c.area_mm2) << what;
   EXPECT_EQ(rs.regions_kept, 0u) << what;
@@ -512,7 +536,7 @@ TEST(Validate, DetectsBrokenMeshes) {
 // every valid solid; over random corruptions of random solids (a triangle removed, repeated,
 // flipped, two vertices merged, a vertex of another part shared).
 TEST(Validate, FastPolygonMeshTestAgreesWithCgal) {
-  int fast_yes = 0, cgal_yes = 0, cases = 0;
+  int fast_yes = 0, cgal_yes = 0, cases = 0, direct_built = 0;
   for (int trial = 0; trial < 300; ++trial) {
     Rng r(uint64_t(trial), 91);
     auto rng = [&] { return r.below(1u << 30); };
@@ -554,6 +578,21 @@ TEST(Validate, FastPolygonMeshTestAgreesWithCgal) {
     }
     const bool fast = soupIsPolygonMesh(m, true), cgal = soupIsPolygonMesh(m, false);
     EXPECT_TRUE(!fast || cgal) << "trial " << trial << " kind " << kind;
+    // The direct build takes exactly the closed polygon meshes, and makes CGAL's mesh of them;
+    // the whole check says the same either way.
+    const DirectBuild direct = directBuildAgainstCgal(m);
+    EXPECT_NE(direct, DirectBuild::Differs) << "trial " << trial << " kind " << kind;
+    std::vector<char> used(m.vertices.size(), 0);
+    for (const auto& t : m.triangles)
+      for (uint32_t v : t) used[v] = 1;
+    const bool all_used = std::find(used.begin(), used.end(), 0) == used.end();
+    EXPECT_EQ(direct == DirectBuild::Agrees, cgal && all_used && checkMesh(m).closed)
+        << "trial " << trial << " kind " << kind;
+    direct_built += direct == DirectBuild::Agrees;
+    CheckOptions general;
+    general.direct_build = false;
+    expectSameCheck(checkMesh(m), checkMesh(m, general),
+                    "trial " + std::to_string(trial) + " kind " + std::to_string(kind));
     if (kind == 5) {
       EXPECT_TRUE(fast && cgal);
     }
@@ -565,6 +604,7 @@ TEST(Validate, FastPolygonMeshTestAgreesWithCgal) {
   EXPECT_GT(cgal_yes, 50);
   EXPECT_LT(cgal_yes, cases - 50);
   EXPECT_EQ(fast_yes, cgal_yes);
+  EXPECT_GT(direct_built, 50);
 }
 
 // The self-intersection test tile by tile finds the same pairs as CGAL's one call on the whole
