@@ -18,6 +18,37 @@ using testing::TempDir;
 
 nlohmann::json readJson(const std::string& path) { return testing::readJsonFile(path); }
 
+// `caustica` starts caustica-main beside it with glibc's huge-page tunable added to the
+// caller's tunables (kept), the arguments and the exit status passed through; without the
+// program beside it, a clear error and 127. A script stands in for caustica-main and says
+// what it received.
+TEST(Cli, LauncherStartsTheProgramWithHugePagesAndPassesEverythingThrough) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / "caustica-launcher-test";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  fs::copy_file(causticaBinary(), dir / "caustica");
+  const std::string launcher = (dir / "caustica").string();
+  std::string out;
+  EXPECT_EQ(runCommand(launcher + " design x.json", &out), 127);
+  EXPECT_NE(out.find("cannot start"), std::string::npos) << out;
+  EXPECT_NE(out.find("caustica-main"), std::string::npos) << out;
+  {
+    std::ofstream script(dir / "caustica-main");
+    script << "#!/bin/sh\necho \"tunables=$GLIBC_TUNABLES\"\necho \"args=$*\"\nexit 3\n";
+  }
+  fs::permissions(dir / "caustica-main", fs::perms::owner_all);
+  EXPECT_EQ(runCommand("env -u GLIBC_TUNABLES " + launcher + " design 'a b' --rays 4", &out), 3);
+  EXPECT_NE(out.find("tunables=glibc.malloc.hugetlb=1\n"), std::string::npos) << out;
+  EXPECT_NE(out.find("args=design a b --rays 4\n"), std::string::npos) << out;
+  EXPECT_EQ(runCommand("GLIBC_TUNABLES=glibc.malloc.check=0 " + launcher, &out), 3);
+  EXPECT_NE(out.find("tunables=glibc.malloc.check=0:glibc.malloc.hugetlb=1\n"), std::string::npos)
+      << out;
+  EXPECT_EQ(runCommand("GLIBC_TUNABLES=glibc.malloc.hugetlb=0 " + launcher, &out), 3);
+  EXPECT_NE(out.find("tunables=glibc.malloc.hugetlb=0\n"), std::string::npos) << out;
+  fs::remove_all(dir);
+}
+
 TEST(Cli, DesignWritesAValidStlWhoseTraceMatchesTheTarget) {
   TempDir dir;
   std::string out;
