@@ -7,7 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numeric>
+#include <cstring>
 
 #include "core/error.h"
 
@@ -127,12 +127,20 @@ std::vector<PlanarRegion> planarRegions(const TriMesh& m, const RegionOptions& o
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(nt), 4096), [&](const auto& ts) {
     for (uint32_t t = ts.begin(); t != ts.end(); ++t) area[t] = length(areaVector(m, t));
   });
-  // Seeds in decreasing area: a large triangle's normal is the accurate one.
-  std::vector<uint32_t> order(nt);
-  std::iota(order.begin(), order.end(), 0u);
-  tbb::parallel_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-    return area[a] != area[b] ? area[a] > area[b] : a < b;  // a stable sort's order
+  // Seeds in decreasing area (then by index: a stable sort's order): a large triangle's
+  // normal is the accurate one. Sorted as keys, the area's bits reversed (a non-negative
+  // double's bits order as its value does), which needs no look-up per comparison.
+  std::vector<std::pair<uint64_t, uint32_t>> key(nt);
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, uint32_t(nt), 4096), [&](const auto& ts) {
+    for (uint32_t t = ts.begin(); t != ts.end(); ++t) {
+      uint64_t bits;
+      std::memcpy(&bits, &area[t], sizeof bits);
+      key[t] = {~bits, t};
+    }
   });
+  tbb::parallel_sort(key.begin(), key.end());
+  std::vector<uint32_t> order(nt);
+  for (size_t k = 0; k < nt; ++k) order[k] = key[k].second;
   std::vector<uint32_t> region(nt, kNone);
   std::vector<PlanarRegion> out;
   std::vector<uint32_t> stack;

@@ -64,10 +64,36 @@ double triangleArea(const TriMesh& m, const std::array<uint32_t, 3>& t) {
          length(cross(m.vertices[t[1]] - m.vertices[t[0]], m.vertices[t[2]] - m.vertices[t[0]]));
 }
 
+/// A quadrilateral region's Delaunay triangulation without building one: of the two
+/// diagonals, one that lies inside the quadrilateral (both its triangles turn the loop's way,
+/// by CGAL's exact orientation), and of two such the one whose triangles' circumcircles hold
+/// no other corner (CGAL's exact in-circle test). Nothing for a degenerate one (three corners
+/// in a line in the projection): the general way decides it.
+std::optional<std::vector<std::array<uint32_t, 3>>> quadrilateral(const TriMesh& m,
+                                                                  const PlanarRegion& r) {
+  const std::vector<uint32_t>& q = r.loops[0];
+  Point2 p[4];
+  for (int k = 0; k < 4; ++k) p[k] = project(m.vertices[q[k]], r.normal);
+  auto ccw = [&](int a, int b, int c) {
+    return CGAL::orientation(p[a], p[b], p[c]) == CGAL::LEFT_TURN;
+  };
+  const bool ac = ccw(0, 1, 2) && ccw(0, 2, 3), bd = ccw(0, 1, 3) && ccw(1, 2, 3);
+  if (!ac && !bd) return std::nullopt;
+  const bool use_ac = ac && (!bd || CGAL::side_of_oriented_circle(p[0], p[1], p[2], p[3]) !=
+                                        CGAL::ON_POSITIVE_SIDE);
+  if (use_ac) return std::vector<std::array<uint32_t, 3>>{{q[0], q[1], q[2]}, {q[0], q[2], q[3]}};
+  return std::vector<std::array<uint32_t, 3>>{{q[0], q[1], q[3]}, {q[1], q[2], q[3]}};
+}
+
 /// The region's new triangles, or nothing when CGAL's triangulation does not reproduce the
-/// region (a vertex merged by the projection, or an area that differs).
+/// region (a vertex merged by the projection, or an area that differs). A triangle is its own
+/// triangulation; a quadrilateral is cut by its Delaunay diagonal directly (quadrilateral).
 std::optional<std::vector<std::array<uint32_t, 3>>> triangulateRegion(const TriMesh& m,
                                                                       const PlanarRegion& r) {
+  if (r.loops.size() == 1 && r.loops[0].size() == 3 && r.triangles.size() == 1)
+    return std::vector<std::array<uint32_t, 3>>{m.triangles[r.triangles[0]]};
+  if (r.loops.size() == 1 && r.loops[0].size() == 4)
+    if (auto q = quadrilateral(m, r)) return q;
   Cdt cdt;
   std::vector<std::vector<Cdt::Vertex_handle>> handles;
   std::vector<uint32_t> ids;
