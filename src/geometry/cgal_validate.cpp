@@ -408,24 +408,24 @@ DirectBuild directBuildAgainstCgal(const TriMesh& mesh) {
       direct.number_of_faces() != cgal.number_of_faces() ||
       direct.number_of_edges() != cgal.number_of_edges())
     return DirectBuild::Differs;
-  // Faces in polygon order in both; a face's cycle compared from its smallest vertex.
-  auto cycle = [](const SurfaceMesh& sm, SurfaceMesh::Face_index f) {
+  // A cycle of indices (a face's vertices, a vertex's faces) from its smallest one.
+  auto fromSmallest = [](const auto& range) {
     std::vector<SurfaceMesh::size_type> c;
-    for (auto v : CGAL::vertices_around_face(sm.halfedge(f), sm)) c.push_back(v.idx());
+    for (auto x : range) c.push_back(x.idx());
     std::rotate(c.begin(), std::min_element(c.begin(), c.end()), c.end());
     return c;
   };
+  auto cycle = [&](const SurfaceMesh& sm, SurfaceMesh::Face_index f) {
+    return fromSmallest(CGAL::vertices_around_face(sm.halfedge(f), sm));
+  };
+  auto fan = [&](const SurfaceMesh& sm, SurfaceMesh::Vertex_index v) {
+    return fromSmallest(CGAL::faces_around_target(sm.halfedge(v), sm));
+  };
+  // Faces in polygon order in both, with the same first halfedge; every vertex's fan.
   for (auto f : direct.faces())
     if (cycle(direct, f) != cycle(cgal, f) ||
         direct.target(direct.halfedge(f)) != cgal.target(cgal.halfedge(f)))
       return DirectBuild::Differs;
-  // Every vertex's fan: the faces about it, in order, from its smallest face.
-  auto fan = [](const SurfaceMesh& sm, SurfaceMesh::Vertex_index v) {
-    std::vector<SurfaceMesh::size_type> c;
-    for (auto f : CGAL::faces_around_target(sm.halfedge(v), sm)) c.push_back(f.idx());
-    std::rotate(c.begin(), std::min_element(c.begin(), c.end()), c.end());
-    return c;
-  };
   for (auto v : direct.vertices())
     if (direct.point(v) != cgal.point(v) || fan(direct, v) != fan(cgal, v))
       return DirectBuild::Differs;
