@@ -244,6 +244,23 @@ struct Throughput {
   double vertical_per_path = 0;  ///< of those, answered by the plan grid (VerticalHits)
 };
 
+constexpr int kStartRuns = 5;
+
+/// The fastest of kStartRuns runs of `caustica --help`: what every process pays before the
+/// design's own clock starts, and, with its exit, the difference between a run's process
+/// time and its design time.
+double measureStart(const std::string& dir) {
+  double best = INFINITY;
+  for (int i = 0; i < kStartRuns; ++i) {
+    struct rusage ru {};
+    const auto t0 = std::chrono::steady_clock::now();
+    const int status = runCaustica({"--help"}, dir + "/start_log.txt", ru);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (WIFEXITED(status) && WEXITSTATUS(status) == 0) best = std::min(best, s);
+  }
+  return std::isfinite(best) ? best : NAN;
+}
+
 /// The tracer on the fixture's faceted sheet beside raw rtcIntersect1 on the same mesh.
 Throughput measureTracer() {
   const TracerFixture fx;
@@ -470,6 +487,7 @@ struct Summary {
   std::vector<ChartSeries> scaling, error_vs_time;
   std::vector<std::string> pareto;
   Throughput tracer;
+  double start_s = NAN;  ///< the program's start alone (measureStart)
 };
 
 /// Time against cells on the default scene, per solver, with the fitted exponents.
@@ -550,6 +568,7 @@ json benchJson(const BenchOptions& opts, const std::string& machine, double seco
                   {"segments_per_path", tp.segments_per_path},
                   {"vertical_segments_per_path", tp.vertical_per_path}};
   bj["pareto_front"] = sum.pareto;
+  if (std::isfinite(sum.start_s)) bj["program_start_s"] = sum.start_s;
   return bj;
 }
 
@@ -583,17 +602,20 @@ void writePlots(const std::string& dir, const std::string& suite, const Summary&
 
 void docRuns(std::ostream& md, const std::vector<RunResult>& results) {
   md << "## Runs\n\n`solve s` is the model stage: the solve (with the optimisation steps, where "
-        "run) and the facet heights.\n\n| scene | solver | cells | rays/cell | design s | "
+        "run) and the facet heights; `design s` is the design's own clock (metrics.json's "
+        "`seconds_total`), `process s` the whole `caustica design` process (the program's "
+        "start and exit too).\n\n| scene | solver | cells | rays/cell | design s | process s | "
         "solve s | rel_l2 | noise floor | ssim | leak | efficiency | stl rays/cell | peak MB |\n"
-     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
   for (const RunResult& r : results) {
     md << "| " << r.run.scene << " | " << r.run.config() << " | " << r.run.cells << "² | "
        << r.run.rays_per_cell << " | ";
     if (!r.ok) {
-      md << "failed: " << r.error << " | | | | | | | | |\n";
+      md << "failed: " << r.error << " | | | | | | | | | |\n";
       continue;
     }
-    md << fmt(r.total_s) << " | " << fmt(r.solve_s) << " | " << fmt(r.rel_l2) << " | "
+    md << fmt(r.total_s) << " | " << fmt(r.wall_s) << " | " << fmt(r.solve_s) << " | "
+       << fmt(r.rel_l2) << " | "
        << fmt(r.noise, 2) << " | " << fmt(r.ssim) << " | " << fmt(100 * r.leak, 3) << "% | "
        << fmt(r.efficiency) << " | " << r.rays_per_cell << " | " << fmt(r.peak_mb, 4) << " |\n";
   }
@@ -642,7 +664,7 @@ void docSweep(std::ostream& md, const std::vector<RunResult>& results) {
 }
 
 /// Where the time of the largest runs goes: metrics.json's profile, step by step.
-void docProfile(std::ostream& md, const std::vector<RunResult>& results) {
+void docProfile(std::ostream& md, const std::vector<RunResult>& results, double start_s) {
   std::vector<const RunResult*> big;
   for (const RunResult& r : results)
     if (r.ok && r.run.cells >= 256 && r.metrics.contains("profile")) big.push_back(&r);
@@ -682,7 +704,14 @@ void docProfile(std::ostream& md, const std::vector<RunResult>& results) {
   }
   md << "\n| **design** |";
   for (const RunResult* r : big) md << " " << fmt(r->total_s) << " s |";
-  md << "\n";
+  md << "\n| the program's start and exit (outside the design's clock) |";
+  for (const RunResult* r : big)
+    md << " " << fmt(std::max(0.0, r->wall_s - r->total_s)) << " s |";
+  md << "\n| **process** |";
+  for (const RunResult* r : big) md << " " << fmt(r->wall_s) << " s |";
+  md << "\n\nThe program's start alone (`caustica --help`, the fastest of " << kStartRuns
+     << " runs): " << fmt(start_s) << " s, nearly all of it the dynamic loader binding the "
+        "shared libraries that Debian's OpenImageIO links (docs/architecture.md).\n";
 }
 
 void docMeasures(std::ostream& md, const Summary& sum) {
@@ -739,7 +768,7 @@ void writeDoc(const BenchOptions& opts, const std::string& machine, double secon
      << fmt(seconds, 4) << " s.\n\n";
   docRuns(md, results);
   docSweep(md, results);
-  docProfile(md, results);
+  docProfile(md, results, sum.start_s);
   docMeasures(md, sum);
   const std::string text = md.str();
   writeFileAtomically(opts.doc, [&](std::ostream& o) { o << text; });
@@ -760,6 +789,7 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   Summary sum;
   sum.tracer = measureTracer();
+  sum.start_s = measureStart(dir);
   fitScaling(results, sum);
   errorAgainstTime(results, sum);
   writeCsv(dir + "/bench.csv", results);

@@ -42,6 +42,8 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
     EXPECT_TRUE(std::isfinite(rel) && rel >= 0 && rel < 2) << r.dump();
     EXPECT_TRUE(std::isfinite(ssim) && ssim <= 1) << r.dump();
     EXPECT_GT(t, 0);
+    // The process holds the design's own clock: its start and exit come on top.
+    EXPECT_GT(r["wall_s"].get<double>(), t) << r.dump();
     EXPECT_GT(r["peak_mb"].get<double>(), 1);
     // At the common 64 px the render and the image are compared at one resolution: a real
     // error, larger than zero and below a black render's 1.
@@ -59,6 +61,11 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
   }
   for (const BenchRun& r : suite) EXPECT_TRUE(ids.count(r.id())) << r.id();
   EXPECT_FALSE(j["pareto_front"].empty());
+  // The program's start alone: measured, and shorter than any whole design process.
+  ASSERT_TRUE(j.contains("program_start_s")) << j.dump();
+  const double start = j["program_start_s"];
+  EXPECT_GT(start, 0);
+  for (const auto& r : j["runs"]) EXPECT_LT(start, r["wall_s"].get<double>()) << r.dump();
   // The tracer fixture's paths cross the facet sheet once and reach a receiver or miss it: every
   // path is traced as one to max_depth segments (a count, not a timing).
   const double per_path = j["tracer"]["segments_per_path"];
