@@ -160,10 +160,17 @@ void Tracer::commit(double rays) const {
   // star's 256² solid (561k triangles, 3.2M paths) traced 0.4 s faster with it than with the
   // medium build, and the default design's milling study (1-3M triangles, 65k paths) 0.5 s
   // slower than with the low one. The first use decides: high where the rays are at least as
-  // many as the triangles.
+  // many as the triangles. The scene's one geometry gets the same quality: Embree builds a
+  // single geometry's tree at the geometry's own quality (medium unless set), so a low scene
+  // alone still took the medium build: the default design's milled solid of 1.06M triangles
+  // 0.40 s, 0.09 s with both low; the refined one of 3.1M, 1.16 -> 0.94 s.
   std::call_once(impl_->commit_once, [&] {
     const bool many = rays >= double(impl_->tris.size());
-    rtcSetSceneBuildQuality(impl_->scene, many ? RTC_BUILD_QUALITY_HIGH : RTC_BUILD_QUALITY_LOW);
+    const RTCBuildQuality quality = many ? RTC_BUILD_QUALITY_HIGH : RTC_BUILD_QUALITY_LOW;
+    RTCGeometry geom = rtcGetGeometry(impl_->scene, 0);
+    rtcSetGeometryBuildQuality(geom, quality);
+    rtcCommitGeometry(geom);
+    rtcSetSceneBuildQuality(impl_->scene, quality);
     rtcCommitScene(impl_->scene);
   });
 }

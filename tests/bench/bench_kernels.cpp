@@ -216,6 +216,32 @@ void BM_TracerBuild(benchmark::State& state) {
 }
 BENCHMARK(BM_TracerBuild)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// Embree's build of the tracer's scene, done by its first trace (Tracer::prepare), on the
+// written solid of a random field (arg 0 cells a side) for arg 1 rays a cell: 1 asks for the
+// low build (fewer rays than triangles, as a milled solid's trace), 16 the high one.
+void BM_TracerCommit(benchmark::State& state) {
+  const int n = int(state.range(0));
+  const TriMesh m = writtenSolid(n);
+  TraceOptions o;
+  o.width = o.height = 40;
+  o.nx = o.ny = n;
+  o.rays_per_cell = int(state.range(1));
+  for (auto _ : state) {
+    state.PauseTiming();
+    auto tracer = std::make_unique<Tracer>(m);
+    state.ResumeTiming();
+    tracer->prepare(o);
+    state.PauseTiming();
+    tracer.reset();
+    state.ResumeTiming();
+  }
+  state.counters["triangles"] = double(m.triangles.size());
+}
+BENCHMARK(BM_TracerCommit)
+    ->ArgsProduct({{256}, {1, 16}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
 // The plan grid a trace answers vertical rays with (trace/vertical_hits.h), built on the
 // written solid of a random field, its vertices rounded to float32 as the tracer holds them.
 void BM_VerticalHitsBuild(benchmark::State& state) {
