@@ -28,6 +28,8 @@ using OMesh = OpenMesh::TriMesh_ArrayKernelT<>;
 
 OMesh toOpenMesh(const TriMesh& m) {
   OMesh om;
+  // A closed triangle mesh has 3/2 edges a face: reserved, the arrays are not regrown.
+  om.reserve(m.vertices.size(), 3 * m.triangles.size() / 2 + 1, m.triangles.size());
   std::vector<OMesh::VertexHandle> vh;
   vh.reserve(m.vertices.size());
   for (const Vec3& v : m.vertices)
