@@ -27,6 +27,7 @@ endforeach()
 target_link_libraries(test_bench PRIVATE caustica_bench)
 target_link_libraries(test_qr PRIVATE PkgConfig::ZBAR)
 target_link_libraries(test_heights PRIVATE Eigen3::Eigen)  # the sparse reference solve
+target_link_libraries(test_export PRIVATE OpenMeshCore)  # OpenMesh's own mesh, for comparison
 target_compile_definitions(test_report_browser PRIVATE
                            CAUSTICA_ARTIFACT_DIR="${CMAKE_BINARY_DIR}/artifacts")
 

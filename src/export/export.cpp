@@ -4,7 +4,6 @@
 #include <tbb/parallel_for.h>
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
-#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <algorithm>
 #include <charconv>
 #include <cmath>
@@ -24,26 +23,89 @@ namespace caustica {
 namespace {
 
 using namespace NMR;  // lib3mf 1.x's C-style API lives in namespace NMR
-using OMesh = OpenMesh::TriMesh_ArrayKernelT<>;
+/// The mesh as OpenMesh's writers read one (OpenMesh::IO::BaseExporter), straight from its
+/// arrays: building OpenMesh's own halfedge mesh first (a search of every vertex's outgoing
+/// halfedges for each new face) took most of a PLY's time. Positions and faces only; OpenMesh
+/// asks for nothing else where the options name nothing else.
+class TriMeshExporter final : public OpenMesh::IO::BaseExporter {
+ public:
+  explicit TriMeshExporter(const TriMesh& m) : m_(m) {}
 
-OMesh toOpenMesh(const TriMesh& m) {
-  OMesh om;
-  // A closed triangle mesh has 3/2 edges a face: reserved, the arrays are not regrown.
-  om.reserve(m.vertices.size(), 3 * m.triangles.size() / 2 + 1, m.triangles.size());
-  std::vector<OMesh::VertexHandle> vh;
-  vh.reserve(m.vertices.size());
-  for (const Vec3& v : m.vertices)
-    vh.push_back(om.add_vertex(OMesh::Point(float(v.x), float(v.y), float(v.z))));
-  for (const auto& t : m.triangles) {
-    if (!om.add_face(vh[t[0]], vh[t[1]], vh[t[2]]).is_valid())
-      throw InternalError("OpenMesh rejected a triangle (the mesh is not 2-manifold)");
+  OpenMesh::Vec3f point(OpenMesh::VertexHandle v) const override {
+    const Vec3& p = m_.vertices[size_t(v.idx())];
+    return {float(p.x), float(p.y), float(p.z)};
   }
-  return om;
-}
+  OpenMesh::Vec3d pointd(OpenMesh::VertexHandle v) const override {
+    const OpenMesh::Vec3f p = point(v);
+    return {p[0], p[1], p[2]};
+  }
+  bool is_point_double() const override { return false; }
+  unsigned int get_vhandles(OpenMesh::FaceHandle f,
+                            std::vector<OpenMesh::VertexHandle>& vs) const override {
+    const auto& t = m_.triangles[size_t(f.idx())];
+    vs.assign({OpenMesh::VertexHandle(int(t[0])), OpenMesh::VertexHandle(int(t[1])),
+               OpenMesh::VertexHandle(int(t[2]))});
+    return 3;
+  }
+  size_t n_vertices() const override { return m_.vertices.size(); }
+  size_t n_faces() const override { return m_.triangles.size(); }
+  size_t n_edges() const override { return 3 * m_.triangles.size() / 2; }
+  bool is_triangle_mesh() const override { return true; }
+  /// No custom properties: the writers look for them in a kernel.
+  const OpenMesh::BaseKernel* kernel() override { return &no_properties_; }
 
-/// Writes with OpenMesh into a temporary file, lets `edit` change the bytes (to state units),
-/// then writes the result atomically.
-void writeWithOpenMesh(const std::string& path, const TriMesh& mesh, OpenMesh::IO::Options opt,
+  // What a mesh without normals, colours, texture coordinates or status holds.
+  OpenMesh::Vec3f normal(OpenMesh::VertexHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec3d normald(OpenMesh::VertexHandle) const override { return {0, 0, 0}; }
+  bool is_normal_double() const override { return false; }
+  OpenMesh::Vec3uc color(OpenMesh::VertexHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec4uc colorA(OpenMesh::VertexHandle) const override { return {0, 0, 0, 0}; }
+  OpenMesh::Vec3ui colori(OpenMesh::VertexHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec4ui colorAi(OpenMesh::VertexHandle) const override { return {0, 0, 0, 0}; }
+  OpenMesh::Vec3f colorf(OpenMesh::VertexHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec4f colorAf(OpenMesh::VertexHandle) const override { return {0, 0, 0, 0}; }
+  OpenMesh::Vec2f texcoord(OpenMesh::VertexHandle) const override { return {0, 0}; }
+  OpenMesh::Vec2f texcoord(OpenMesh::HalfedgeHandle) const override { return {0, 0}; }
+  OpenMesh::Attributes::StatusInfo status(OpenMesh::VertexHandle) const override { return {}; }
+  OpenMesh::HalfedgeHandle getHeh(OpenMesh::FaceHandle, OpenMesh::VertexHandle) const override {
+    return OpenMesh::HalfedgeHandle();
+  }
+  unsigned int get_face_texcoords(std::vector<OpenMesh::Vec2f>& t) const override {
+    t.clear();
+    return 0;
+  }
+  OpenMesh::Vec3f normal(OpenMesh::FaceHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec3d normald(OpenMesh::FaceHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec3uc color(OpenMesh::FaceHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec4uc colorA(OpenMesh::FaceHandle) const override { return {0, 0, 0, 0}; }
+  OpenMesh::Vec3ui colori(OpenMesh::FaceHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec4ui colorAi(OpenMesh::FaceHandle) const override { return {0, 0, 0, 0}; }
+  OpenMesh::Vec3f colorf(OpenMesh::FaceHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec4f colorAf(OpenMesh::FaceHandle) const override { return {0, 0, 0, 0}; }
+  OpenMesh::Attributes::StatusInfo status(OpenMesh::FaceHandle) const override { return {}; }
+  OpenMesh::Vec3uc color(OpenMesh::EdgeHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec4uc colorA(OpenMesh::EdgeHandle) const override { return {0, 0, 0, 0}; }
+  OpenMesh::Vec3ui colori(OpenMesh::EdgeHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec4ui colorAi(OpenMesh::EdgeHandle) const override { return {0, 0, 0, 0}; }
+  OpenMesh::Vec3f colorf(OpenMesh::EdgeHandle) const override { return {0, 0, 0}; }
+  OpenMesh::Vec4f colorAf(OpenMesh::EdgeHandle) const override { return {0, 0, 0, 0}; }
+  OpenMesh::Attributes::StatusInfo status(OpenMesh::EdgeHandle) const override { return {}; }
+  int get_halfedge_id(OpenMesh::VertexHandle) override { return -1; }
+  int get_halfedge_id(OpenMesh::FaceHandle) override { return -1; }
+  int get_next_halfedge_id(OpenMesh::HalfedgeHandle) override { return -1; }
+  int get_to_vertex_id(OpenMesh::HalfedgeHandle) override { return -1; }
+  int get_face_id(OpenMesh::HalfedgeHandle) override { return -1; }
+  OpenMesh::Attributes::StatusInfo status(OpenMesh::HalfedgeHandle) const override { return {}; }
+
+ private:
+  const TriMesh& m_;
+  OpenMesh::BaseKernel no_properties_;
+};
+
+/// Writes `mesh` with OpenMesh's writer for `ext`, lets `edit` change the bytes (to state
+/// units), then writes the result atomically.
+void writeWithOpenMesh(const std::string& path, const std::string& ext, const TriMesh& mesh,
+                       OpenMesh::IO::Options opt,
                        const std::function<std::string(std::string)>& edit) {
   static const bool quiet = [] {
     omerr().disable();
@@ -51,15 +113,11 @@ void writeWithOpenMesh(const std::string& path, const TriMesh& mesh, OpenMesh::I
     return true;
   }();
   (void)quiet;
-  const OMesh om = toOpenMesh(mesh);
-  std::string bytes;
-  {
-    TemporaryFile tmp(path);
-    if (!OpenMesh::IO::write_mesh(om, tmp.path(), opt, 9))
-      throw IoError(path + ": OpenMesh could not write the file");
-    bytes = readFileBytes(tmp.path());
-  }
-  const std::string out = edit(std::move(bytes));
+  TriMeshExporter exporter(mesh);
+  std::ostringstream bytes;
+  if (!OpenMesh::IO::IOManager().write(bytes, ext, exporter, opt, 9))
+    throw IoError(path + ": OpenMesh could not write the file");
+  const std::string out = edit(std::move(bytes).str());
   writeFileAtomically(path,
                       [&](std::ostream& o) { o.write(out.data(), std::streamsize(out.size())); });
 }
@@ -131,7 +189,7 @@ void writeObj(const std::string& path, const TriMesh& mesh) {
 
 void writePly(const std::string& path, const TriMesh& mesh) {
   OpenMesh::IO::Options opt = OpenMesh::IO::Options::Binary | OpenMesh::IO::Options::LSB;
-  writeWithOpenMesh(path, mesh, opt, [&](std::string s) {
+  writeWithOpenMesh(path, "ply", mesh, opt, [&](std::string s) {
     const size_t fmt = s.find('\n', s.find("format"));
     if (fmt == std::string::npos) throw IoError(path + ": OpenMesh wrote no PLY header");
     s.insert(fmt + 1, "comment caustica caustic object, units: mm\n");

@@ -2,9 +2,12 @@
 // and the heightmap's scale reproduces the surface.
 #include <gtest/gtest.h>
 
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/Mesh/TriMesh_ArrayKernelT.hh>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "core/error.h"
 #include "core/rng.h"
@@ -79,6 +82,31 @@ TEST(Export, EveryFormatReReadsToTheSameMesh) {
   EXPECT_NE(slurp(dir.file("m.ply")).find("comment caustica caustic object, units: mm"),
             std::string::npos);
   EXPECT_NE(slurp(dir.file("b.stl")).find("units: mm"), std::string::npos);
+}
+
+// writePly hands OpenMesh's PLY writer the mesh's own arrays: the file is, byte for byte but
+// for the units comment, what the writer makes of OpenMesh's own halfedge mesh built from the
+// same triangles (the way writePly went before).
+TEST(Export, PlyIsWhatOpenMeshWritesOfItsOwnMesh) {
+  TempDir dir;
+  const TriMesh m = sampleSolid();
+  writePly(dir.file("m.ply"), m);
+  std::string ours = slurp(dir.file("m.ply"));
+  const std::string comment = "comment caustica caustic object, units: mm\n";
+  const size_t at = ours.find(comment);
+  ASSERT_NE(at, std::string::npos);
+  ours.erase(at, comment.size());
+  using OMesh = OpenMesh::TriMesh_ArrayKernelT<>;
+  OMesh om;
+  std::vector<OMesh::VertexHandle> vh;
+  for (const Vec3& v : m.vertices)
+    vh.push_back(om.add_vertex(OMesh::Point(float(v.x), float(v.y), float(v.z))));
+  for (const auto& t : m.triangles)
+    ASSERT_TRUE(om.add_face(vh[t[0]], vh[t[1]], vh[t[2]]).is_valid());
+  std::ostringstream theirs;
+  ASSERT_TRUE(OpenMesh::IO::write_mesh(
+      om, theirs, "ply", OpenMesh::IO::Options::Binary | OpenMesh::IO::Options::LSB, 9));
+  EXPECT_EQ(ours, theirs.str());
 }
 
 TEST(Export, HeightmapScaleReproducesTheSurface) {
