@@ -61,7 +61,16 @@ void weldExact(TriMesh& mesh) {
     std::array<uint64_t, 3> bits;
     uint32_t k;
     bool nan;
-    bool operator<(const Key& o) const { return bits != o.bits ? bits < o.bits : k < o.k; }
+    bool samePoint(const Key& o) const {
+      return bits[0] == o.bits[0] && bits[1] == o.bits[1] && bits[2] == o.bits[2];
+    }
+    // Word by word: std::array's comparisons call memcmp, which was most of the sort's time.
+    bool operator<(const Key& o) const {
+      if (bits[0] != o.bits[0]) return bits[0] < o.bits[0];
+      if (bits[1] != o.bits[1]) return bits[1] < o.bits[1];
+      if (bits[2] != o.bits[2]) return bits[2] < o.bits[2];
+      return k < o.k;
+    }
   };
   std::vector<Key> keys(order.size());
   std::vector<Vec3> points(order.size());
@@ -79,7 +88,7 @@ void weldExact(TriMesh& mesh) {
   tbb::parallel_sort(keys.begin(), keys.end());
   std::vector<uint32_t> first(order.size());  // per rank: the first-used rank of its point
   for (size_t i = 0, j; i < keys.size(); i = j) {
-    for (j = i + 1; j < keys.size() && !keys[i].nan && keys[j].bits == keys[i].bits; ++j)
+    for (j = i + 1; j < keys.size() && !keys[i].nan && keys[j].samePoint(keys[i]); ++j)
       first[keys[j].k] = keys[i].k;
     first[keys[i].k] = keys[i].k;
   }

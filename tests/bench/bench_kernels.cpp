@@ -174,6 +174,27 @@ void BM_RegionsAndRecut(benchmark::State& state) {
 }
 BENCHMARK(BM_RegionsAndRecut)->Arg(64)->Arg(128)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The exact weld of a triangle soup (every triangle its own three vertices, as an STL is
+// read) of the written solid of a random field (arg cells a side).
+void BM_WeldSoup(benchmark::State& state) {
+  const TriMesh m = writtenSolid(int(state.range(0)));
+  TriMesh soup;
+  for (const auto& t : m.triangles) {
+    const uint32_t v = uint32_t(soup.vertices.size());
+    for (uint32_t c : t) soup.vertices.push_back(m.vertices[c]);
+    soup.triangles.push_back({v, v + 1, v + 2});
+  }
+  for (auto _ : state) {
+    state.PauseTiming();
+    TriMesh w = soup;
+    state.ResumeTiming();
+    weldExact(w);
+    benchmark::DoNotOptimize(w.vertices.size());
+  }
+  state.counters["triangles"] = double(m.triangles.size());
+}
+BENCHMARK(BM_WeldSoup)->Arg(256)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 // object.step: the B-rep built, checked by OCCT's analyser and written (faceted B-rep).
 void BM_WriteStep(benchmark::State& state) {
   const TriMesh m = writtenSolid(int(state.range(0)));
