@@ -371,9 +371,10 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
     runs.push_back({"default", "joint-pmf", false, 128, 16});
     runs.push_back({"default", "lbfgs", false, 128, 16});
     runs.push_back({"default", "lbfgs", false, 256, 16});
-    // The speed goals' runs: one pattern and four patterns at 256^2.
+    // The speed goals' runs: one pattern and four patterns at 256^2, four at 512^2.
     runs.push_back({"single", "lbfgs", false, 256, 16});
     runs.push_back({"four-bars", "lbfgs", false, 256, 16});
+    runs.push_back({"four-bars", "lbfgs", false, 512, 16});
     return runs;
   }
   if (suite == "full") {
