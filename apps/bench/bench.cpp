@@ -616,9 +616,9 @@ void docRuns(std::ostream& md, const std::vector<RunResult>& results) {
       continue;
     }
     md << fmt(r.total_s) << " | " << fmt(r.wall_s) << " | " << fmt(r.solve_s) << " | "
-       << fmt(r.rel_l2) << " | "
-       << fmt(r.noise, 2) << " | " << fmt(r.ssim) << " | " << fmt(100 * r.leak, 3) << "% | "
-       << fmt(r.efficiency) << " | " << r.rays_per_cell << " | " << fmt(r.peak_mb, 4) << " |\n";
+       << fmt(r.rel_l2) << " | " << fmt(r.noise, 2) << " | " << fmt(r.ssim) << " | "
+       << fmt(100 * r.leak, 3) << "% | " << fmt(r.efficiency) << " | " << r.rays_per_cell << " | "
+       << fmt(r.peak_mb, 4) << " |\n";
   }
   // lbfgs against joint-pmf + both steps, scene by scene at the same grid.
   md << "\n## lbfgs against joint-pmf with both optimisation steps\n\n`lbfgs+place` also moves "
@@ -706,12 +706,12 @@ void docProfile(std::ostream& md, const std::vector<RunResult>& results, double 
   md << "\n| **design** |";
   for (const RunResult* r : big) md << " " << fmt(r->total_s) << " s |";
   md << "\n| the program's start and exit (outside the design's clock) |";
-  for (const RunResult* r : big)
-    md << " " << fmt(std::max(0.0, r->wall_s - r->total_s)) << " s |";
+  for (const RunResult* r : big) md << " " << fmt(std::max(0.0, r->wall_s - r->total_s)) << " s |";
   md << "\n| **process** |";
   for (const RunResult* r : big) md << " " << fmt(r->wall_s) << " s |";
   md << "\n\nThe program's start alone (`caustica --help`, the fastest of " << kStartRuns
-     << " runs): " << fmt(start_s) << " s, nearly all of it the dynamic loader binding the "
+     << " runs): " << fmt(start_s)
+     << " s, nearly all of it the dynamic loader binding the "
         "shared libraries that Debian's OpenImageIO links (docs/architecture.md).\n";
 }
 
