@@ -1,10 +1,14 @@
 #include "export/step.h"
 
+#include <tbb/parallel_for.h>
+
 #include <BRepBuilderAPI_MakeEdge.hxx>
 #include <BRepCheck.hxx>
 #include <BRepCheck_Analyzer.hxx>
 #include <BRepCheck_ListOfStatus.hxx>
 #include <BRepCheck_Result.hxx>
+#include <BRepCheck_Shell.hxx>
+#include <BRepCheck_Solid.hxx>
 #include <BRepGProp.hxx>
 #include <BRepLib.hxx>
 #include <BRep_Builder.hxx>
@@ -31,6 +35,7 @@
 #include <TopoDS_Shell.hxx>
 #include <TopoDS_Solid.hxx>
 #include <TopoDS_Wire.hxx>
+#include <atomic>
 #include <cctype>
 #include <chrono>
 #include <filesystem>
@@ -145,7 +150,46 @@ class BrepBuilder {
   std::unordered_map<uint64_t, TopoDS_Shape> edges_;
 };
 
-StepSummary summarise(const TopoDS_Shape& shape) {
+/// Whether a check result's statuses (on its own shape) are all BRepCheck_NoError.
+bool noFault(const Handle(BRepCheck_Result) & r) {
+  for (BRepCheck_ListIteratorOfListOfStatus it(r->Status()); it.More(); it.Next())
+    if (it.Value() != BRepCheck_NoError) return false;
+  return true;
+}
+
+/// OCCT's checks of a solid of one shell as BRepCheck_Analyzer makes them of the whole solid
+/// (with its geometric controls), made face by face in parallel: each face with its wires,
+/// edges and vertices in its own context, by BRepCheck_Analyzer of the face; then the shell
+/// (connected, closed and oriented in the solid: BRepCheck_Shell, as the analyser asks it)
+/// and the solid (BRepCheck_Solid). The whole solid's analyser spends most of its time on the
+/// map of every sub-shape and its results, which its parallel mode does not share out: the
+/// default design's B-rep (14.9k faces) took 3.3 s so, and takes 0.7 s face by face on two
+/// cores (test: Step.FaceByFaceCheckAgreesWithTheAnalyser, valid and broken shells).
+bool checksPassFaceByFace(const TopoDS_Shape& solid) {
+  std::vector<TopoDS_Shape> faces, shells;
+  for (TopExp_Explorer e(solid, TopAbs_SHELL); e.More(); e.Next()) shells.push_back(e.Current());
+  if (solid.ShapeType() != TopAbs_SOLID || shells.size() != 1) return false;
+  for (TopExp_Explorer e(solid, TopAbs_FACE); e.More(); e.Next()) faces.push_back(e.Current());
+  std::atomic<bool> ok{true};
+  tbb::parallel_for(size_t(0), faces.size(), [&](size_t i) {
+    if (!ok) return;
+    try {
+      if (!BRepCheck_Analyzer(faces[i], Standard_True, Standard_False).IsValid()) ok = false;
+    } catch (const Standard_Failure&) {
+      ok = false;
+    }
+  });
+  if (!ok) return false;
+  Handle(BRepCheck_Shell) shell = new BRepCheck_Shell(TopoDS::Shell(shells[0]));
+  shell->InContext(solid);  // closed, then oriented
+  Handle(BRepCheck_Solid) whole = new BRepCheck_Solid(TopoDS::Solid(solid));
+  if (!noFault(shell) || !noFault(whole)) return false;
+  for (BRepCheck_ListIteratorOfListOfStatus it(shell->StatusOnShape(solid)); it.More(); it.Next())
+    if (it.Value() != BRepCheck_NoError) return false;
+  return true;
+}
+
+StepSummary summarise(const TopoDS_Shape& shape, bool face_by_face = false) {
   StepSummary s;
   for (TopExp_Explorer e(shape, TopAbs_SOLID); e.More(); e.Next()) ++s.solids;
   for (TopExp_Explorer e(shape, TopAbs_SHELL); e.More(); e.Next()) ++s.shells;
@@ -159,8 +203,10 @@ StepSummary summarise(const TopoDS_Shape& shape) {
   GProp_GProps props;
   BRepGProp::VolumeProperties(shape, props);
   s.volume_mm3 = props.Mass();
-  s.valid = BRepCheck_Analyzer(shape, /*GeomControls=*/Standard_True, /*parallel=*/Standard_True)
-                .IsValid();
+  s.valid = face_by_face ? checksPassFaceByFace(shape)
+                         : BRepCheck_Analyzer(shape, /*GeomControls=*/Standard_True,
+                                              /*parallel=*/Standard_True)
+                               .IsValid();
   return s;
 }
 
@@ -227,7 +273,7 @@ StepSummary writeStep(const std::string& path, const TriMesh& mesh,
   StepSummary s;
   try {
     const TopoDS_Solid solid = BrepBuilder(mesh).build(regions);
-    s = summarise(solid);
+    s = summarise(solid, /*face_by_face=*/true);
     if (!s.valid)
       throw InternalError(path + ": OCCT finds the solid's B-rep invalid (" + firstFault(solid) +
                           ")");
@@ -267,6 +313,37 @@ StepSummary readStep(const std::string& path) {
   s.bytes = size_t(std::filesystem::file_size(path));
   s.seconds = secondsSince(t0);
   return s;
+}
+
+BrepChecks compareBrepChecks(const TriMesh& mesh, const std::vector<PlanarRegion>& regions,
+                             BrepFault fault) {
+  std::lock_guard<std::mutex> lock(occtMutex());
+  TopoDS_Solid solid = BrepBuilder(mesh).build(regions);
+  BRep_Builder b;
+  if (fault == BrepFault::MissingFace || fault == BrepFault::ReversedFace) {
+    TopoDS_Shell shell;
+    b.MakeShell(shell);
+    bool first = true;
+    for (TopExp_Explorer e(solid, TopAbs_FACE); e.More(); e.Next(), first = false) {
+      if (!first)
+        b.Add(shell, e.Current());
+      else if (fault == BrepFault::ReversedFace)
+        b.Add(shell, e.Current().Reversed());
+    }
+    shell.Closed(fault == BrepFault::ReversedFace);
+    b.MakeSolid(solid);
+    b.Add(solid, shell);
+  } else if (fault == BrepFault::MovedVertex) {
+    TopExp_Explorer f(solid, TopAbs_FACE);
+    TopExp_Explorer v(f.Current(), TopAbs_VERTEX);
+    const TopoDS_Vertex& vertex = TopoDS::Vertex(v.Current());
+    const gp_Pnt p = BRep_Tool::Pnt(vertex);
+    b.UpdateVertex(vertex, gp_Pnt(p.X(), p.Y(), p.Z() + 0.1), BRep_Tool::Tolerance(vertex));
+  }
+  BrepChecks c;
+  c.face_by_face = checksPassFaceByFace(solid);
+  c.analyser = BRepCheck_Analyzer(solid, Standard_True, Standard_True).IsValid();
+  return c;
 }
 
 }  // namespace caustica

@@ -109,6 +109,36 @@ TEST(Export, PlyIsWhatOpenMeshWritesOfItsOwnMesh) {
   EXPECT_EQ(ours, theirs.str());
 }
 
+// writeStep's face-by-face check says what OCCT's analyser of the whole solid says: valid on
+// the B-reps of random solids, invalid on each of them with a face missing (not closed), a
+// face turned over (badly oriented) or a vertex moved off its edges (a geometric fault).
+TEST(Step, FaceByFaceCheckAgreesWithTheAnalyser) {
+  for (uint64_t seed = 1; seed <= 6; ++seed) {
+    FacetField f;
+    f.nx = 4 + int(seed % 3);
+    f.ny = 3 + int(seed % 2);
+    f.width = 12;
+    f.height = 9;
+    Rng rng(seed);
+    for (size_t c = 0; c < f.cells(); ++c) {
+      f.z0.push_back(3 + 2 * rng.uniform());
+      f.a.push_back(0.6 * rng.uniform() - 0.3);
+      f.b.push_back(0.6 * rng.uniform() - 0.3);
+    }
+    TriMesh m = buildSolid(f);
+    roundToFloat(m);
+    weldExact(m);
+    const std::vector<PlanarRegion> regions = planarRegions(m);
+    for (const BrepFault fault : {BrepFault::None, BrepFault::MissingFace, BrepFault::ReversedFace,
+                                  BrepFault::MovedVertex}) {
+      const BrepChecks c = compareBrepChecks(m, regions, fault);
+      const bool valid = fault == BrepFault::None;
+      EXPECT_EQ(c.analyser, valid) << "seed " << seed << " fault " << int(fault);
+      EXPECT_EQ(c.face_by_face, valid) << "seed " << seed << " fault " << int(fault);
+    }
+  }
+}
+
 TEST(Export, HeightmapScaleReproducesTheSurface) {
   TempDir dir;
   FacetField f;
