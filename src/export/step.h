@@ -2,8 +2,8 @@
 // planar faces, one per planar region of the mesh (a facet, a wall piece, a side, the back),
 // whose edges and vertices are shared between neighbouring faces, so that the shell is closed
 // by construction (no sewing by tolerance), checked by OCCT (BRepCheck_Analyzer face by face,
-// BRepCheck_Shell, BRepCheck_Solid) before it is written, and written as a faceted B-rep (FACETED_BREP of planar faces bounded by POLY_LOOPs).
-// Units mm. OCCT types stay in step.cpp.
+// BRepCheck_Shell, BRepCheck_Solid) before it is written, and written as a faceted B-rep
+// (FACETED_BREP of planar faces bounded by POLY_LOOPs). Units mm. OCCT types stay in step.cpp.
 #pragma once
 
 #include <string>
