@@ -56,7 +56,12 @@ std::vector<Image> fastModel(const FacetField& f, const std::vector<const Illumi
       if (!d || !(d->z > 0)) continue;
       const double dist = r.z - f.z0[c];
       const double px = f.xCenter(i) + dist * d->x / d->z, py = f.yCenter(j) + dist * d->y / d->z;
-      const double hx = 0.5 * f.dx() * il.spreadAt(dist), hy = 0.5 * f.dy() * il.spreadAt(dist);
+      // The facet's plan maps onto the receiver by x + (Z - z) u: a side along x gains
+      // -a u of the cell's width, one along y -b v of its height, beside a point light's
+      // spread (the shear, -b u and -a v, is left out).
+      const double spread = il.spreadAt(dist);
+      const double hx = 0.5 * f.dx() * (spread - f.a[c] * d->x / d->z);
+      const double hy = 0.5 * f.dy() * (spread - f.b[c] * d->y / d->z);
       double c0, r0, c1, r1;
       r.toPixel(px + hx, py + hy, c0, r0);  // columns run towards -x
       r.toPixel(px - hx, py - hy, c1, r1);

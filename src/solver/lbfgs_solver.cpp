@@ -33,6 +33,10 @@ struct LevelImage {
   double weight = 1, inv_norm = 1;
   double len_x = 1, len_y = 1;  // footprint size in pixels (at least one pixel)
   double inv_len_x = 1, inv_len_y = 1;
+  /// The footprint is at least a pixel wide without widening, so its tilt's scaling of its
+  /// sides (Problem::sideScales) shows; narrower ones are widened to a pixel and keep it.
+  bool tilt_scales = false;
+  double cell_x = 1, cell_y = 1;     // the cell's plan in pixels (len_x is its beam's, spread)
   size_t light = 0;                  // index into the scene's lights
   Pillbox blur;                      // the light source's image at this distance (may be empty)
   std::vector<double> target;        // unit sum
@@ -65,6 +69,8 @@ struct Overlap {
   int first = 0;
   int count = 0;
   double w[kMaxFootprint + 2], dw[kMaxFootprint + 2];
+  /// d w / d hi of the last pixel (hi = lo + len, lo fixed): 1 / len where hi lies inside it.
+  double grow = 0;
 };
 
 /// floor(x) for |x| < 2^31, without a call to libm (the hottest loop of the solver).
@@ -76,6 +82,7 @@ inline int floorInt(double x) {
 inline void overlap(double lo, double len, double inv, int n, Overlap& o) {
   o.first = 0;
   o.count = 0;
+  o.grow = 0.0;
   const double hi = lo + len;
   if (!(hi > 0 && lo < n)) return;  // off the image (or not a number)
   const int p0 = std::max(0, floorInt(lo));
@@ -94,6 +101,7 @@ inline void overlap(double lo, double len, double inv, int n, Overlap& o) {
     o.w[k] = (b - a) * inv;
     o.dw[k] = (hi < p + 1.0 ? inv : 0.0) - (lo > p ? inv : 0.0);
   }
+  o.grow = hi < p0 + o.count ? inv : 0.0;
 }
 
 void blurTarget(std::vector<double>& img, int w, int h, double bx, double by) {
@@ -240,6 +248,7 @@ class Problem {
       centre_y_[c] = -0.5 * o_.height + (j + 0.5) * o_.cellHeight();
     }
     move_.assign(3 * images.size(), 0.0);
+    for (const LevelImage& L : images) tilt_scales_ = tilt_scales_ || L.tilt_scales;
     for (const Illumination& il : f_.lights) {
       bool any = false;
       for (const CellLight& cl : il.cells) any = any || cl.d_in.x != 0 || cl.d_in.y != 0;
@@ -250,10 +259,15 @@ class Problem {
   double evaluate(const std::vector<double>& s, std::vector<double>& grad) {
     std::vector<double>& t = t_;
     t.resize(2 * n_);
+    slopes_.resize(tilt_scales_ ? 6 * n_ : 0);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 4096),
                       [&](const tbb::blocked_range<size_t>& br) {
-                        for (size_t c = br.begin(); c < br.end(); ++c)
+                        for (size_t c = br.begin(); c < br.end(); ++c) {
                           directionOf(s, c, f_, t[2 * c], t[2 * c + 1]);
+                          if (tilt_scales_)
+                            facetSlopes(c, t[2 * c], t[2 * c + 1], slopes_[6 * c],
+                                        slopes_[6 * c + 1], &slopes_[6 * c + 2]);
+                        }
                       });
     const bool placing = !bounds_.empty();
     const size_t nk = images_.size();
@@ -320,10 +334,13 @@ class Problem {
     for (size_t c = first; c < last; ++c) {
       double u = t[2 * c], v = t[2 * c + 1];
       if (L.light != f_.design && !exitFor(f_, L.light, c, t[2 * c], t[2 * c + 1], u, v)) continue;
-      double lx, ly;
-      boxOf(k, c, u, v, lx, ly);
-      overlap(lx, L.len_x, L.inv_len_x, L.w, ox);
-      overlap(ly, L.len_y, L.inv_len_y, L.h, oy);
+      double cx, cy, sx, sy;
+      boxCentre(k, c, u, v, cx, cy);
+      sideScales(k, c, u, v, nullptr, sx, sy, nullptr);
+      const double len_x = std::max(1.0, L.len_x + L.cell_x * (sx - 1.0));
+      const double len_y = std::max(1.0, L.len_y + L.cell_y * (sy - 1.0));
+      overlap(cx - 0.5 * len_x, len_x, 1.0 / len_x, L.w, ox);
+      overlap(cy - 0.5 * len_y, len_y, 1.0 / len_y, L.h, oy);
       const double share = lit[c].share * catchFor(L.light, c, t[2 * c], t[2 * c + 1]);
       for (int b = 0; b < oy.count; ++b)
         for (int a = 0; a < ox.count; ++a)
@@ -460,32 +477,50 @@ class Problem {
       double dcx = 0, dcy = 0;  // d catchment / d t
       const double catch_c = catchFor(L.light, c, t[2 * c], t[2 * c + 1], &dcx, &dcy);
       const double share = lit_share * catch_c;
-      double lx, ly;
-      boxOf(k, c, u, v, lx, ly);
-      overlap(lx, L.len_x, L.inv_len_x, L.w, ox);
-      overlap(ly, L.len_y, L.inv_len_y, L.h, oy);
-      double dlx = 0, dly = 0;
-      for (int b = 0; b < oy.count; ++b)
+      double cx, cy, sx, sy, ds[4];
+      boxCentre(k, c, u, v, cx, cy);
+      sideScales(k, c, u, v, J, sx, sy, ds);
+      const double len_x = std::max(1.0, L.len_x + L.cell_x * (sx - 1.0));
+      const double len_y = std::max(1.0, L.len_y + L.cell_y * (sy - 1.0));
+      overlap(cx - 0.5 * len_x, len_x, 1.0 / len_x, L.w, ox);
+      overlap(cy - 0.5 * len_y, len_y, 1.0 / len_y, L.h, oy);
+      // The residual under the box row by row: weighed by the box's weights (sum), by their
+      // derivatives along x (dlx) and y (dly), and its last column's (last_x, for the sides).
+      double dlx = 0, dly = 0, sum = 0, last_x = 0, last_row = 0;
+      for (int b = 0; b < (ox.count > 0 ? oy.count : 0); ++b) {
+        const double* row = &r[size_t(oy.first + b) * L.w + ox.first];
+        double rw = 0, rd = 0;
         for (int a = 0; a < ox.count; ++a) {
-          const double rv = r[size_t(oy.first + b) * L.w + ox.first + a];
-          dlx += rv * ox.dw[a] * oy.w[b];
-          dly += rv * ox.w[a] * oy.dw[b];
+          rw += row[a] * ox.w[a];
+          rd += row[a] * ox.dw[a];
         }
-      if (dcx != 0 || dcy != 0) {  // the light the facet catches moves with its tilt
-        double dsh = 0;
-        for (int b = 0; b < oy.count; ++b)
-          for (int a = 0; a < ox.count; ++a)
-            dsh += r[size_t(oy.first + b) * L.w + ox.first + a] * ox.w[a] * oy.w[b];
-        gx += dsh * lit_share * dcx;
-        gy += dsh * lit_share * dcy;
+        dlx += rd * oy.w[b];
+        dly += rw * oy.dw[b];
+        sum += rw * oy.w[b];
+        last_x += row[ox.count - 1] * oy.w[b];
+        last_row = rw;
       }
-      // d loss / d (box corner), the data term and, off the canvas where the images see
+      // The sides' lengths move with t through the facet's tilt (sideScales), the centre
+      // fixed: every weight shrinks by w / len, the ends move half the change each way, and
+      // the last pixel grows (Overlap::grow). A side widened to a pixel does not move.
+      if (L.tilt_scales) {
+        const double dsx = ox.grow * last_x - sum / len_x - 0.5 * dlx;
+        const double dsy = oy.grow * last_row - sum / len_y - 0.5 * dly;
+        const double gsx = len_x > 1.0 ? share * dsx * L.cell_x : 0.0;
+        const double gsy = len_y > 1.0 ? share * dsy * L.cell_y : 0.0;
+        gx += gsx * ds[0] + gsy * ds[2];
+        gy += gsx * ds[1] + gsy * ds[3];
+      }
+      if (dcx != 0 || dcy != 0) {  // the light the facet catches moves with its tilt
+        gx += sum * lit_share * dcx;
+        gy += sum * lit_share * dcy;
+      }
+      // d loss / d (box centre), the data term and, off the canvas where the images see
       // nothing, a quadratic pull back to its edge.
       double glx = share * dlx, gly = share * dly;
       const double mu = L.weight * L.inv_norm * lit_share * lit_share;
-      const double cxp = lx + 0.5 * L.len_x, cyp = ly + 0.5 * L.len_y;
-      const double ex = cxp < 0 ? cxp : (cxp > L.w ? cxp - L.w : 0.0);
-      const double ey = cyp < 0 ? cyp : (cyp > L.h ? cyp - L.h : 0.0);
+      const double ex = cx < 0 ? cx : (cx > L.w ? cx - L.w : 0.0);
+      const double ey = cy < 0 ? cy : (cy > L.h ? cy - L.h : 0.0);
       if (ex != 0 || ey != 0) {
         off += mu * (ex * ex + ey * ey);
         glx += 2 * mu * ex;
@@ -539,15 +574,59 @@ class Problem {
     return smooth_f;
   }
 
-  /// The low corner (in continuous pixel coordinates) of cell c's footprint box on pattern k's
-  /// image, its receiver moved by move_.
-  void boxOf(size_t k, size_t c, double tx, double ty, double& lx, double& ly) const {
+  /// The centre (in continuous pixel coordinates) of cell c's footprint box on pattern k's
+  /// image, its receiver moved by move_, for light leaving along (tx, ty).
+  void boxCentre(size_t k, size_t c, double tx, double ty, double& cx, double& cy) const {
     const LevelImage& L = images_[k];
     const double dist = L.dist + move_[3 * k + 2];
     const double px = centre_x_[c] + dist * tx;
     const double py = centre_y_[c] + dist * ty;
-    lx = (L.x_left + move_[3 * k] - px) / L.pw - 0.5 * L.len_x;
-    ly = (L.y_top + move_[3 * k + 1] - py) / L.ph - 0.5 * L.len_y;
+    cx = (L.x_left + move_[3 * k] - px) / L.pw;
+    cy = (L.y_top + move_[3 * k + 1] - py) / L.ph;
+  }
+
+  /// Slopes (a, b) of cell c's facet (z = a x + b y + const) when it turns the design light
+  /// into t = (tx, ty), and with `d` their derivatives (da/dtx, da/dty, db/dtx, db/dty). The
+  /// facet's normal lies along p L d_in + q (tx, ty, 1), L = |(tx, ty, 1)|: refraction's
+  /// ior d_in - d_out (p = ior, q = -1), a mirror's bisector d_out - d_in (p = -1, q = 1).
+  void facetSlopes(size_t c, double tx, double ty, double& a, double& b, double d[4]) const {
+    const Illumination& il = f_.lights[f_.design];
+    const Vec3& di = il.cells[c].d_in;
+    const bool mirror = il.surface == Surface::Mirror;
+    const double p = mirror ? -1.0 : il.ior, q = mirror ? 1.0 : -1.0;
+    const double len = std::sqrt(1.0 + tx * tx + ty * ty), pl = p * len;
+    const double nx = pl * di.x + q * tx, ny = pl * di.y + q * ty, nz = pl * di.z + q;
+    a = -nx / nz;
+    b = -ny / nz;
+    const double pdx = p * tx / len, pdy = p * ty / len;  // d(p L) / d(tx, ty)
+    const double inv2 = 1.0 / (nz * nz);
+    // d(-nx / nz) = -(dnx nz - nx dnz) / nz^2, and the same for ny.
+    d[0] = -((pdx * di.x + q) * nz - nx * pdx * di.z) * inv2;
+    d[1] = -((pdy * di.x) * nz - nx * pdy * di.z) * inv2;
+    d[2] = -((pdx * di.y) * nz - ny * pdx * di.z) * inv2;
+    d[3] = -((pdy * di.y + q) * nz - ny * pdy * di.z) * inv2;
+  }
+
+  /// How cell c's facet changes its box's sides on pattern k, its light leaving along (u, v)
+  /// (J: d(u, v) / d(tx, ty), row-major): the facet's plan maps onto a receiver by
+  /// x + (Z - z) u, so a side along x gains -a u of the cell's width and one along y -b v of
+  /// its height (beside a point light's spread; the shear, -b u and -a v, is left out).
+  /// sx = 1 - a u, sy = 1 - b v; with `ds`: d(sx, sy) / d(tx, ty), row-major.
+  void sideScales(size_t k, size_t c, double u, double v, const double J[4], double& sx, double& sy,
+                  double* ds) const {
+    sx = sy = 1.0;
+    if (!images_[k].tilt_scales) {
+      if (ds) std::fill(ds, ds + 4, 0.0);
+      return;
+    }
+    const double a = slopes_[6 * c], b = slopes_[6 * c + 1], *d = &slopes_[6 * c + 2];
+    sx = 1.0 - a * u;
+    sy = 1.0 - b * v;
+    if (!ds) return;
+    ds[0] = -(d[0] * u + a * J[0]);
+    ds[1] = -(d[1] * u + a * J[1]);
+    ds[2] = -(d[2] * v + b * J[2]);
+    ds[3] = -(d[3] * v + b * J[3]);
   }
 
   const ObjectSpec& o_;
@@ -558,6 +637,9 @@ class Problem {
   size_t n_ = 0;
   std::vector<std::vector<double>> residual_;
   std::vector<char> aslant_;  ///< per light: parallel, and aslant at some cell (catchFor)
+  bool tilt_scales_ = false;  ///< some pattern's boxes scale with their facets' tilt
+  /// Per cell, with tilt_scales_: its facet's slopes and their derivatives (facetSlopes).
+  std::vector<double> slopes_;
   // Scratch kept between evaluations: directions, off-canvas penalties, receiver gradients,
   // and per pattern the slices' images.
   std::vector<double> t_, off_, dmove_;
@@ -813,6 +895,9 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
                  ch = o.cellHeight() * il.spreadAt(L.dist);
     L.len_x = std::clamp(cw / L.pw, 1.0, double(kMaxFootprint));
     L.len_y = std::clamp(ch / L.ph, 1.0, double(kMaxFootprint));
+    L.tilt_scales = cw >= L.pw && ch >= L.ph;
+    L.cell_x = o.cellWidth() / L.pw;
+    L.cell_y = o.cellHeight() / L.ph;
     L.inv_len_x = 1.0 / L.len_x;
     L.inv_len_y = 1.0 / L.len_y;
     L.blur = pillbox(il.blurAt(L.dist) / std::sqrt(L.pw * L.ph));

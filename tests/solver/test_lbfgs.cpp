@@ -304,9 +304,12 @@ TEST(Lbfgs, SingleStarConvergesAtGridsThatAreNotPowersOfTwo) {
 
 // Grids above 128 cells a side start from the half grid's solution: every cell at its
 // parent's direction, so that the children land as the pieces of their parent's beam and the
-// finer grid starts from the half grid's image exactly. Interpolating the directions instead
-// (as before) blended the ring's cells with the star's and started the default scene at 256^2
-// from a scattered image (native SSIM 0.65 / 0.47 at the end, now 0.81 / 0.77).
+// finer grid starts from the half grid's image (exactly, but for the tilt's scaling of every
+// box about its own centre: where a parent's beam is narrowed by 1 - a u, its two children
+// leave a u / 2 of a cell between them; measured 0.13% and 0.16% on this scene).
+// Interpolating the directions instead (as before) blended the ring's cells with the star's
+// and started the default scene at 256^2 from a scattered image (native SSIM 0.65 / 0.47 at
+// the end, now 0.81 / 0.77).
 TEST(Lbfgs, FinerGridStartsFromTheHalfGridsImage) {
   TempDir dir;
   Scene fine = loadScene(writeExample("default", dir.file("scene")), solverCatalog());
@@ -320,7 +323,7 @@ TEST(Lbfgs, FinerGridStartsFromTheHalfGridsImage) {
   const std::vector<double> a = modelRelL2(half, targets, solveLbfgs(half, targets, {}));
   const std::vector<double> b = modelRelL2(fine, targets, solveLbfgs(fine, targets, start));
   ASSERT_EQ(a.size(), 2u);
-  for (size_t k = 0; k < a.size(); ++k) EXPECT_NEAR(b[k], a[k], 1e-4 * a[k]) << k;
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_NEAR(b[k], a[k], 4e-3 * a[k]) << k;
   // And refining from there lowers the error.
   const std::vector<double> c = modelRelL2(fine, targets, solveLbfgs(fine, targets, {}));
   for (size_t k = 0; k < a.size(); ++k) EXPECT_LT(c[k], a[k]) << k;

@@ -738,6 +738,52 @@ TEST(Tracer, TiltedFacetsCatchAslantLightAsTheFastModelSays) {
   }
 }
 
+// A facet's beam is its plan mapped onto the receiver by x + (Z - z) u: a facet of slope a
+// along x that sends the light out along u throws a beam 1 - a u as wide as itself, at any
+// distance (and likewise along y). Embree's exact first-order image and the fast model against
+// that width; the model read the plan's width, 4.6% wider here, before it scaled the sides.
+TEST(Tracer, ATiltedFacetsBeamIsNarrowedByItsTilt) {
+  constexpr double size = 20;
+  ObjectSpec obj;
+  obj.width = obj.height = size;
+  obj.nx = obj.ny = 1;
+  obj.thickness = 5;
+  const Illumination il = illuminate(obj, Light{});
+  for (const auto [a, b] : {std::pair{0.3, 0.0}, {0.0, -0.25}}) {
+    FacetField f;
+    f.nx = f.ny = 1;
+    f.width = f.height = size;
+    f.z0 = {5.0};
+    f.a = {a};
+    f.b = {b};
+    const Vec3 d = *il.leave(0, normalize(Vec3{-a, -b, 1}));
+    const double expected = a != 0 ? size * (1 - a * d.x / d.z) : size * (1 - b * d.y / d.z);
+    ASSERT_LT(expected, 0.97 * size);
+    for (const double z : {60.0, 200.0}) {
+      const Receiver r = square("r", z, 80, 800);  // 0.1 mm pixels
+      TraceOptions o = options(size, size, 1, 16);
+      o.start_inside = true;
+      o.direct = DirectLight::Exact;
+      const Image traced = Tracer(facetSheet(f)).trace({r}, o).renders[0];
+      const Image model = fastModel(f, il, obj.ior, {r})[0];
+      for (const Image* img : {&traced, &model}) {
+        // The beam's width along its tilt: its profile across that axis, whose plateau is
+        // the beam's extent along the other, integrated and divided by that plateau.
+        std::vector<double> profile(size_t(r.res_x), 0.0);
+        for (int y = 0; y < img->height; ++y)
+          for (int x = 0; x < img->width; ++x) profile[size_t(a != 0 ? x : y)] += img->at(x, y);
+        double sum = 0, top = 0;
+        for (double v : profile) {
+          sum += v;
+          top = std::max(top, v);
+        }
+        EXPECT_NEAR(sum / top * r.pixelWidth(), expected, 0.01)
+            << (img == &traced ? "traced" : "model") << ", a " << a << ", b " << b << ", z " << z;
+      }
+    }
+  }
+}
+
 // A mesh from elsewhere (`caustica trace`, `caustica report`) gets the exact direct light when
 // vertical probes find a heightfield. A 512-cell grid puts cell edges exactly where a regular
 // 256-probe grid looks: a probe running down a wall's plane met the wall and both facets and
