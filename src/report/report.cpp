@@ -263,7 +263,9 @@ Verdict decideVerdict(const MeshCheck& c, const FabricationReport& f, const Repo
                       shortNumber(100 * tool->tolerance, 2) + "%)"
                 : "the smallest tool tried, a " + mm(tool->smallest_tried_mm) +
                       " ball-end, costs +" + shortNumber(100 * tool->error_increase, 3) +
-                      "% error (allowed +" + shortNumber(100 * tool->tolerance, 2) + "%)"});
+                      "% error (allowed +" + shortNumber(100 * tool->tolerance, 2) +
+                      "%); solver.integrability lowers the walls whose feet a ball cannot "
+                      "reach (docs/solvers.md)"});
   } else if (f.milling) {
     const MillingCheck& m = *f.milling;
     v.mill.reasons.push_back(

@@ -234,8 +234,13 @@ class Problem {
   /// distance, mm), and the variables end with three per pattern moving its receiver within
   /// them (shift = bound * tanh(variable)).
   Problem(const Scene& scene, const std::vector<LevelImage>& images, const CellFrames& frames,
-          double smoothness, const std::vector<double>& bounds = {})
-      : o_(scene.object), images_(images), f_(frames), smooth_(smoothness), bounds_(bounds) {
+          double smoothness, const std::vector<double>& bounds = {}, double integrability = 0)
+      : o_(scene.object),
+        images_(images),
+        f_(frames),
+        smooth_(smoothness),
+        integrability_(integrability),
+        bounds_(bounds) {
     n_ = size_t(o_.nx) * o_.ny;
     residual_.resize(images.size());
     parts_.resize(images.size());
@@ -249,6 +254,7 @@ class Problem {
     }
     move_.assign(3 * images.size(), 0.0);
     for (const LevelImage& L : images) tilt_scales_ = tilt_scales_ || L.tilt_scales;
+    need_slopes_ = tilt_scales_ || integrability_ > 0;
     for (const Illumination& il : f_.lights) {
       bool any = false;
       for (const CellLight& cl : il.cells) any = any || cl.d_in.x != 0 || cl.d_in.y != 0;
@@ -259,12 +265,12 @@ class Problem {
   double evaluate(const std::vector<double>& s, std::vector<double>& grad) {
     std::vector<double>& t = t_;
     t.resize(2 * n_);
-    slopes_.resize(tilt_scales_ ? 6 * n_ : 0);
+    slopes_.resize(need_slopes_ ? 6 * n_ : 0);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 4096),
                       [&](const tbb::blocked_range<size_t>& br) {
                         for (size_t c = br.begin(); c < br.end(); ++c) {
                           directionOf(s, c, f_, t[2 * c], t[2 * c + 1]);
-                          if (tilt_scales_)
+                          if (need_slopes_)
                             facetSlopes(c, t[2 * c], t[2 * c + 1], slopes_[6 * c],
                                         slopes_[6 * c + 1], &slopes_[6 * c + 2]);
                         }
@@ -273,7 +279,7 @@ class Problem {
     const size_t nk = images_.size();
     if (placing)
       for (size_t i = 0; i < 3 * nk; ++i) move_[i] = bounds_[i] * std::tanh(s[2 * n_ + i]);
-    double f = dataLoss(t);
+    double f = dataLoss(t) + (integrability_ > 0 ? curlLoss() : 0.0);
     // Per cell and pattern: d loss / d (shift x, shift y, distance), summed in cell order below.
     std::vector<double>& dmove = dmove_;
     dmove.assign(placing ? 3 * nk * n_ : 0, 0.0);
@@ -538,6 +544,10 @@ class Problem {
         d[2] = -(glx * u / L.pw + gly * v / L.ph);
       }
     }
+    if (integrability_ > 0) {
+      gx += curl_grad_[2 * c];
+      gy += curl_grad_[2 * c + 1];
+    }
     if (smooth_ > 0) {
       const int i = int(c % o_.nx), j = int(c / o_.nx);
       auto pull = [&](size_t other) {
@@ -555,6 +565,41 @@ class Problem {
     const double k3 = f_.radius / (q2 * std::sqrt(q2));
     grad[2 * c] = k3 * ((q2 - sx * sx) * gx - sx * sy * gy);
     grad[2 * c + 1] = k3 * (-sx * sy * gx + (q2 - sy * sy) * gy);
+  }
+
+  /// The integrability term: integrability_ times the mean over the grid's 2 x 2 loops of cell
+  /// centres of the height the facets' slopes leave unclosed around the loop, squared, in cell
+  /// sizes. Going round through the edges' midpoints, the facets of slopes (a, b) climb
+  /// w (a + a') / 2 along x and h (b + b') / 2 along y; what does not come back to zero is
+  /// the curl of the slopes, which no choice of heights closes and which the solid's walls
+  /// therefore take up. Fills curl_grad_ (d term / d t, 2 per cell); needs slopes_.
+  double curlLoss() {
+    const int nx = o_.nx, ny = o_.ny;
+    curl_grad_.assign(2 * n_, 0.0);
+    if (nx < 2 || ny < 2) return 0.0;
+    const double w = o_.cellWidth(), h = o_.cellHeight(), inv = 1.0 / std::sqrt(w * h);
+    const double scale = integrability_ / (double(nx - 1) * (ny - 1));
+    std::vector<double>& ga = curl_scratch_;  // d term / d (a, b), 2 per cell
+    ga.assign(2 * n_, 0.0);
+    double sum = 0;
+    for (int j = 0; j + 1 < ny; ++j)
+      for (int i = 0; i + 1 < nx; ++i) {
+        const size_t c00 = size_t(j) * nx + i, c10 = c00 + 1, c01 = c00 + nx, c11 = c01 + 1;
+        auto a = [&](size_t c) { return slopes_[6 * c]; };
+        auto b = [&](size_t c) { return slopes_[6 * c + 1]; };
+        const double loop = inv * (0.5 * w * (a(c00) + a(c10) - a(c01) - a(c11)) +
+                                   0.5 * h * (b(c10) + b(c11) - b(c00) - b(c01)));
+        sum += loop * loop;
+        const double gw = 2 * scale * loop * inv * 0.5 * w, gh = 2 * scale * loop * inv * 0.5 * h;
+        ga[2 * c00] += gw, ga[2 * c10] += gw, ga[2 * c01] -= gw, ga[2 * c11] -= gw;
+        ga[2 * c10 + 1] += gh, ga[2 * c11 + 1] += gh, ga[2 * c00 + 1] -= gh, ga[2 * c01 + 1] -= gh;
+      }
+    for (size_t c = 0; c < n_; ++c) {  // through the slopes' derivatives in t
+      const double* d = &slopes_[6 * c + 2];
+      curl_grad_[2 * c] = ga[2 * c] * d[0] + ga[2 * c + 1] * d[2];
+      curl_grad_[2 * c + 1] = ga[2 * c] * d[1] + ga[2 * c + 1] * d[3];
+    }
+    return scale * sum;
   }
 
   /// sum over neighbouring cells of |t_c - t_c'|^2.
@@ -638,6 +683,9 @@ class Problem {
   std::vector<std::vector<double>> residual_;
   std::vector<char> aslant_;  ///< per light: parallel, and aslant at some cell (catchFor)
   bool tilt_scales_ = false;  ///< some pattern's boxes scale with their facets' tilt
+  double integrability_ = 0;  ///< weight of curlLoss
+  bool need_slopes_ = false;  ///< tilt_scales_ or integrability_
+  std::vector<double> curl_grad_, curl_scratch_;
   /// Per cell, with tilt_scales_: its facet's slopes and their derivatives (facetSlopes).
   std::vector<double> slopes_;
   // Scratch kept between evaluations: directions, off-canvas penalties, receiver gradients,
@@ -1048,10 +1096,11 @@ double descendPyramid(const Scene& scene, const std::vector<Target>& targets,
     const std::vector<LevelImage> images =
         levelImages(scene, targets, frames, opts, PyramidLevels::shrink(l));
     if (l == finest && guided && opts.guide_smoothness > 0) {
-      Problem pull(scene, images, frames, opts.smoothness + opts.guide_smoothness, bounds);
+      Problem pull(scene, images, frames, opts.smoothness + opts.guide_smoothness, bounds,
+                   opts.integrability);
       minimise(pull, s, iterations, opts.history, evaluations);
     }
-    Problem p(scene, images, frames, opts.smoothness, bounds);
+    Problem p(scene, images, frames, opts.smoothness, bounds, opts.integrability);
     f = minimise(p, s, iterations, opts.history, evaluations);
     if (report) report->loss_per_level.push_back(f);
   }
@@ -1234,7 +1283,8 @@ double lbfgsFinestLoss(const Scene& scene, const std::vector<Target>& receiver_t
   const std::vector<Target> targets = finerTargets(receiver_targets, opts.supersample);
   const CellFrames frames = cellFrames(scene);
   const std::vector<LevelImage> images = levelImages(scene, targets, frames, opts, 1.0);
-  Problem p(scene, images, frames, opts.smoothness, receiverBounds(scene, targets, opts));
+  Problem p(scene, images, frames, opts.smoothness, receiverBounds(scene, targets, opts),
+            opts.integrability);
   return p.evaluate(s, grad);
 }
 
@@ -1279,6 +1329,7 @@ class LbfgsSettings final : public SolverSettings {
     w.number("smoothness", options.smoothness);
     w.number("guide_smoothness", options.guide_smoothness);
     if (options.dark_weight > 0) w.number("dark_weight", options.dark_weight);
+    if (options.integrability > 0) w.number("integrability", options.integrability);
     if (options.start_jitter > 0) w.number("start_jitter", options.start_jitter);
     if (options.restarts >= 0) w.integer("restarts", options.restarts);
     w.integer("coarse_levels", options.coarse_levels);
@@ -1302,6 +1353,8 @@ std::shared_ptr<const SolverSettings> parseLbfgs(SettingsReader& r) {
   o.guide_smoothness =
       r.number("guide_smoothness", 0, 1e6, false, "a weight in [0, 1000000]", o.guide_smoothness);
   o.dark_weight = r.number("dark_weight", 0, 1e6, false, "a weight in [0, 1000000]", o.dark_weight);
+  o.integrability =
+      r.number("integrability", 0, 1e6, false, "a weight in [0, 1000000]", o.integrability);
   o.restarts = r.integer("restarts", 0, 16, "an integer in [0, 16]", o.restarts);
   o.start_jitter = r.number("start_jitter", 0, 1, false, "a number in [0, 1]", o.start_jitter);
   o.coarse_levels = r.integer("coarse_levels", 0, 8, "an integer in [0, 8]", o.coarse_levels);
@@ -1369,7 +1422,7 @@ SolverEntry lbfgsSolverEntry() {
       "solver.placement also moves the receivers";
   e.fields =
       "iterations, supersample, receiver_weight, smoothness, guide_smoothness, dark_weight, "
-      "start_jitter, restarts, "
+      "integrability, start_jitter, restarts, "
       "coarse_levels, coarse_weight, placement";
   e.parse = parseLbfgs;
   e.optimizes = false;

@@ -28,6 +28,11 @@ struct LbfgsOptions {
   /// kDarkFraction of its max: 0 weighs every pixel alike; larger keeps dark areas darker at
   /// some cost in rel_l2 (docs/solvers.md).
   double dark_weight = 0.0;
+  /// Weight of the mean squared curl of the facets' slopes over the grid's 2 x 2 loops of
+  /// cells (in cell sizes): the height that no choice of heights closes, which the walls take
+  /// up. 0 leaves the slopes free; larger makes the front closer to one continuous surface,
+  /// with lower walls, at some cost in rel_l2 (docs/solvers.md).
+  double integrability = 0.0;
   double margin = 0.5;  ///< dark margin around every image, a fraction of its size per side
   /// The solve sees every target on a grid this many times finer per axis than its receiver
   /// (solveLbfgs; the pyramid still stops at twice as many pixels per side as the cells). On

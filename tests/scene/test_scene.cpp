@@ -232,6 +232,8 @@ INSTANTIATE_TEST_SUITE_P(
                 "solver.coarse_levels: 9 is not allowed: an integer in [0, 8]"},
         BadCase{"lbfgs coarse weight", [](auto& j) { j["solver"]["coarse_weight"] = -1; },
                 "solver.coarse_weight: -1 is not allowed: a weight in [0, 1000000]"},
+        BadCase{"lbfgs integrability", [](auto& j) { j["solver"]["integrability"] = -3; },
+                "solver.integrability: -3 is not allowed: a weight in [0, 1000000]"},
         BadCase{"light type",
                 [](auto& j) {
                   j["light"] = {{"type", "spot"}};

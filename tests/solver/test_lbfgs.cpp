@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <tuple>
 
 #include "core/rng.h"
 #include "examples/examples.h"
@@ -60,13 +61,15 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
                                           {{"ring", 100, 20, 20, ring}, {"flat", 200, 24, 24, {}}});
   const Scene scene = loadScene(path, solverCatalog());
   const std::vector<Target> targets = loadTargets(scene);
-  // Plain, with the dark pixels weighed more (solver.dark_weight), and without the coarse
-  // copies of the images (solver.coarse_weight 0).
-  for (auto [dark_weight, coarse_weight] : {std::pair{0.0, 1.0}, {8.0, 1.0}, {0.0, 0.0}}) {
+  // Plain, with the dark pixels weighed more (solver.dark_weight), without the coarse copies
+  // of the images (solver.coarse_weight 0), and with the slopes' curl (solver.integrability).
+  for (auto [dark_weight, coarse_weight, integrability] :
+       {std::tuple{0.0, 1.0, 0.0}, {8.0, 1.0, 0.0}, {0.0, 0.0, 0.0}, {0.0, 1.0, 0.5}}) {
     LbfgsOptions opts;
     opts.smoothness = 1e-3;
     opts.dark_weight = dark_weight;
     opts.coarse_weight = coarse_weight;
+    opts.integrability = integrability;
     Rng rng(5);
     std::vector<double> s(2 * 144);
     for (double& v : s) v = 0.6 * (2 * rng.uniform() - 1);
@@ -80,8 +83,9 @@ TEST(Lbfgs, GradientMatchesFiniteDifferences) {
       ++checked;
       agreeing += std::abs(fd - g[i]) <= 1e-4 * std::max(1.0, std::abs(g[i])) + 1e-9;
     }
-    EXPECT_GE(agreeing, checked - 2) << agreeing << " of " << checked << ", dark " << dark_weight
-                                     << ", coarse " << coarse_weight;
+    EXPECT_GE(agreeing, checked - 2)
+        << agreeing << " of " << checked << ", dark " << dark_weight << ", coarse " << coarse_weight
+        << ", integrability " << integrability;
   }
 }
 
@@ -327,6 +331,44 @@ TEST(Lbfgs, FinerGridStartsFromTheHalfGridsImage) {
   // And refining from there lowers the error.
   const std::vector<double> c = modelRelL2(fine, targets, solveLbfgs(fine, targets, {}));
   for (size_t k = 0; k < a.size(); ++k) EXPECT_LT(c[k], a[k]) << k;
+}
+
+/// The mean over the grid's 2 x 2 loops of cells of the squared height (in cell sizes) that
+/// the facets' slopes leave unclosed around the loop (solver.integrability's measure).
+double meanSquaredCurl(const FacetField& f) {
+  const double w = f.dx(), h = f.dy();
+  double sum = 0;
+  for (int j = 0; j + 1 < f.ny; ++j)
+    for (int i = 0; i + 1 < f.nx; ++i) {
+      const size_t c00 = size_t(j) * f.nx + i, c10 = c00 + 1, c01 = c00 + f.nx, c11 = c01 + 1;
+      const double loop = 0.5 * w * (f.a[c00] + f.a[c10] - f.a[c01] - f.a[c11]) +
+                          0.5 * h * (f.b[c10] + f.b[c11] - f.b[c00] - f.b[c01]);
+      sum += loop * loop / (w * h);
+    }
+  return sum / (double(f.nx - 1) * (f.ny - 1));
+}
+
+// solver.integrability pulls the facets' slopes towards a field that heights can close: on the
+// default pair at 32 cells the slopes' mean squared curl falls 43 times at 1000 (the walls
+// with it), for 12% on the model's rel_l2.
+TEST(Lbfgs, IntegrabilityLowersTheCurlOfTheSlopes) {
+  TempDir dir;
+  Scene scene = loadScene(writeExample("default", dir.file("scene")), solverCatalog());
+  scene.object.nx = scene.object.ny = 32;
+  const std::vector<Target> targets = loadTargets(scene);
+  const Illumination light = illuminate(scene.object, scene.designLight());
+  double curl[2], error[2];
+  for (int k : {0, 1}) {
+    LbfgsOptions opts;
+    opts.integrability = k ? 1000 : 0;
+    const DirectionField field = solveLbfgs(scene, targets, opts);
+    const FacetField f = facetsFromDirections(scene.object, light, field.dirs, scene.referenceZ());
+    curl[k] = meanSquaredCurl(f);
+    const std::vector<double> e = modelRelL2(scene, targets, field);
+    error[k] = 0.5 * (e[0] + e[1]);
+  }
+  EXPECT_LT(curl[1], 0.25 * curl[0]) << curl[0] << " -> " << curl[1];
+  EXPECT_LT(error[1], 1.3 * error[0]) << error[0] << " -> " << error[1];
 }
 
 // An odd grid's half grid is solved over an object one cell wider, so that every half-grid
