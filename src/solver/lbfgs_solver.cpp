@@ -340,13 +340,7 @@ class Problem {
     for (size_t c = first; c < last; ++c) {
       double u = t[2 * c], v = t[2 * c + 1];
       if (L.light != f_.design && !exitFor(f_, L.light, c, t[2 * c], t[2 * c + 1], u, v)) continue;
-      double cx, cy, sx, sy;
-      boxCentre(k, c, u, v, cx, cy);
-      sideScales(k, c, u, v, nullptr, sx, sy, nullptr);
-      const double len_x = std::max(1.0, L.len_x + L.cell_x * (sx - 1.0));
-      const double len_y = std::max(1.0, L.len_y + L.cell_y * (sy - 1.0));
-      overlap(cx - 0.5 * len_x, len_x, 1.0 / len_x, L.w, ox);
-      overlap(cy - 0.5 * len_y, len_y, 1.0 / len_y, L.h, oy);
+      boxOn(k, c, u, v, nullptr, nullptr, ox, oy);
       const double share = lit[c].share * catchFor(L.light, c, t[2 * c], t[2 * c + 1]);
       for (int b = 0; b < oy.count; ++b)
         for (int a = 0; a < ox.count; ++a)
@@ -483,13 +477,9 @@ class Problem {
       double dcx = 0, dcy = 0;  // d catchment / d t
       const double catch_c = catchFor(L.light, c, t[2 * c], t[2 * c + 1], &dcx, &dcy);
       const double share = lit_share * catch_c;
-      double cx, cy, sx, sy, ds[4];
-      boxCentre(k, c, u, v, cx, cy);
-      sideScales(k, c, u, v, J, sx, sy, ds);
-      const double len_x = std::max(1.0, L.len_x + L.cell_x * (sx - 1.0));
-      const double len_y = std::max(1.0, L.len_y + L.cell_y * (sy - 1.0));
-      overlap(cx - 0.5 * len_x, len_x, 1.0 / len_x, L.w, ox);
-      overlap(cy - 0.5 * len_y, len_y, 1.0 / len_y, L.h, oy);
+      double ds[4];
+      const Box box = boxOn(k, c, u, v, J, ds, ox, oy);
+      const double cx = box.cx, cy = box.cy, len_x = box.len_x, len_y = box.len_y;
       // The residual under the box row by row: weighed by the box's weights (sum), by their
       // derivatives along x (dlx) and y (dly), and its last column's (last_x, for the sides).
       double dlx = 0, dly = 0, sum = 0, last_x = 0, last_row = 0;
@@ -630,6 +620,26 @@ class Problem {
     cy = (L.y_top + move_[3 * k + 1] - py) / L.ph;
   }
 
+  /// Cell c's box on pattern k, its light leaving along (u, v): its centre (continuous pixel
+  /// coordinates) and sides (pixels), its overlaps with the pixels into ox and oy, and with
+  /// `ds` the derivatives of its sides' scales (sideScales, J as there).
+  struct Box {
+    double cx, cy, len_x, len_y;
+  };
+  Box boxOn(size_t k, size_t c, double u, double v, const double* J, double* ds, Overlap& ox,
+            Overlap& oy) const {
+    const LevelImage& L = images_[k];
+    Box box;
+    double sx, sy;
+    boxCentre(k, c, u, v, box.cx, box.cy);
+    sideScales(k, c, u, v, J, sx, sy, ds);
+    box.len_x = std::max(1.0, L.len_x + L.cell_x * (sx - 1.0));
+    box.len_y = std::max(1.0, L.len_y + L.cell_y * (sy - 1.0));
+    overlap(box.cx - 0.5 * box.len_x, box.len_x, 1.0 / box.len_x, L.w, ox);
+    overlap(box.cy - 0.5 * box.len_y, box.len_y, 1.0 / box.len_y, L.h, oy);
+    return box;
+  }
+
   /// Slopes (a, b) of cell c's facet (z = a x + b y + const) when it turns the design light
   /// into t = (tx, ty), and with `d` their derivatives (da/dtx, da/dty, db/dtx, db/dty). The
   /// facet's normal lies along p L d_in + q (tx, ty, 1), L = |(tx, ty, 1)|: refraction's
@@ -657,7 +667,7 @@ class Problem {
   /// x + (Z - z) u, so a side along x gains -a u of the cell's width and one along y -b v of
   /// its height (beside a point light's spread; the shear, -b u and -a v, is left out).
   /// sx = 1 - a u, sy = 1 - b v; with `ds`: d(sx, sy) / d(tx, ty), row-major.
-  void sideScales(size_t k, size_t c, double u, double v, const double J[4], double& sx, double& sy,
+  void sideScales(size_t k, size_t c, double u, double v, const double* J, double& sx, double& sy,
                   double* ds) const {
     sx = sy = 1.0;
     if (!images_[k].tilt_scales) {
