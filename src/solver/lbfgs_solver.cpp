@@ -32,7 +32,6 @@ struct LevelImage {
   double dist = 0;               // reference plane to receiver, mm
   double weight = 1, inv_norm = 1;
   double len_x = 1, len_y = 1;  // footprint size in pixels (at least one pixel)
-  double inv_len_x = 1, inv_len_y = 1;
   /// The footprint is at least a pixel wide without widening, so its tilt's scaling of its
   /// sides (Problem::sideScales) shows; narrower ones are widened to a pixel and keep it.
   bool tilt_scales = false;
@@ -956,8 +955,6 @@ std::vector<LevelImage> levelImages(const Scene& scene, const std::vector<Target
     L.tilt_scales = cw >= L.pw && ch >= L.ph;
     L.cell_x = o.cellWidth() / L.pw;
     L.cell_y = o.cellHeight() / L.ph;
-    L.inv_len_x = 1.0 / L.len_x;
-    L.inv_len_y = 1.0 / L.len_y;
     L.blur = pillbox(il.blurAt(L.dist) / std::sqrt(L.pw * L.ph));
     std::vector<double> img = areaResample(t.pmf, w0, h0);
     double total = 0;
