@@ -11,6 +11,7 @@
 
 #include "core/error.h"
 #include "core/rng.h"
+#include "image/image.h"
 #include "metrics/metrics.h"
 #include "optics/optics.h"
 #include "scene/illumination.h"
@@ -363,8 +364,11 @@ class Problem {
       part[q].assign(size_t(L.w) * L.h, 0.0);
       splat(k, t, q * n_ / slices, (q + 1) * n_ / slices, part[q]);
     });
-    for (size_t q = 1; q < slices; ++q)
-      for (size_t i = 0; i < part[0].size(); ++i) part[0][i] += part[q][i];
+    if (slices > 1)  // every pixel's slices added in slice order, the pixels in parallel
+      forChunks(pixels, [&](size_t first, size_t last) {
+        for (size_t q = 1; q < slices; ++q)
+          for (size_t i = first; i < last; ++i) part[0][i] += part[q][i];
+      });
     return part[0];
   }
 
@@ -1058,9 +1062,11 @@ constexpr int kBaseCells = 128;
 constexpr int kTryHalfCells = 64;
 /// The jitter of LbfgsOptions::restarts when start_jitter is 0.
 constexpr double kRestartJitter = 0.01;
-/// LbfgsOptions::restarts = -1 on grids of at most kTryHalfCells per side: the single star at
-/// 64^2 reads 0.0206 instead of 0.0307 (docs/solvers.md) for 1.3 s more.
-constexpr int kAutoRestarts = 2;
+/// LbfgsOptions::restarts = -1 on grids of at most kTryHalfCells per side. Two took the single
+/// star at 64^2 from 0.0307 to 0.0206 (docs/solvers.md); four, scored on the receiver's grid,
+/// read 3% better than two on the mean over four starts (single star 0.0105 -> 0.0094, lamp
+/// -4%, sun -4%, mirror -3%, the others within 2%) for 0.7 s more of a 64^2 solve.
+constexpr int kAutoRestarts = 4;
 
 /// The image pyramid's levels for `scene`: `levels` in all, `finest` the first one used.
 struct PyramidLevels {
@@ -1131,9 +1137,12 @@ std::vector<Vec3> directionsOf(const std::vector<double>& s, const CellFrames& f
 
 /// The weighted mean rel_l2 against the targets of the fast model's images (solver/fast_model.h:
 /// every facet's beam landing where its central ray does, Fresnel-weighted, the reference
-/// plane's heights) of the directions `s` holds.
+/// plane's heights) of the directions `s` holds, both images area-averaged from the
+/// supersampled grid of `targets` down to the receiver's own (`supersample` times coarser):
+/// the grid the design is seen on. On the supersampled grid the score kept the single star's
+/// solves whose receiver-grid images were up to 50% worse (docs/solvers.md, "Restarts").
 double modelError(const Scene& scene, const std::vector<Target>& targets, const CellFrames& frames,
-                  const std::vector<double>& s) {
+                  const std::vector<double>& s, int supersample) {
   const ObjectSpec& o = scene.object;
   std::vector<Illumination> lights;
   for (const Light& l : scene.lights) lights.push_back(illuminate(o, l));
@@ -1146,7 +1155,10 @@ double modelError(const Scene& scene, const std::vector<Target>& targets, const 
   double error = 0, weights = 0;
   for (size_t k = 0; k < targets.size(); ++k) {
     const double w = scene.patterns[k].weight;
-    error += w * compareImages(renders[k], targets[k].pmf, 1.0).rel_l2;
+    const int rw = std::max(1, renders[k].width / supersample);
+    const int rh = std::max(1, renders[k].height / supersample);
+    error += w * compareImages(resample(renders[k], rw, rh), resample(targets[k].pmf, rw, rh), 1.0)
+                     .rel_l2;
     weights += w;
   }
   return weights > 0 ? error / weights : error;
@@ -1268,7 +1280,7 @@ double solveVariables(const Scene& scene, const std::vector<Target>& targets,
   if (solves.size() > 1) {
     std::vector<double> score;
     for (const Solve& v : solves)
-      score.push_back(opts.place_receivers ? v.loss : modelError(scene, targets, frames, v.s));
+      score.push_back(opts.place_receivers ? v.loss : modelError(scene, targets, frames, v.s, opts.supersample));
     best = size_t(std::min_element(score.begin(), score.end()) - score.begin());
     if (report) {
       report->start_scores = score;

@@ -62,7 +62,8 @@ struct LbfgsOptions {
   /// +-start_jitter, in every cell variable: how much the result depends on the path.
   double start_jitter = 0.0;
   /// Also solve from this many more jittered starts (+-start_jitter, 0.01 when that is 0) and
-  /// keep the solve with the best fast-model image; grids above 128 cells per side restart
+  /// keep the solve whose fast-model image, on the receiver's own grid, is the closest to the
+  /// targets; grids above 128 cells per side restart
   /// their base grid (docs/solvers.md). -1: kAutoRestarts where the grid asked for has at most
   /// 64 cells per side (a solve there takes under a second), none on larger grids.
   int restarts = -1;

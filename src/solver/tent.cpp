@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
 
 namespace caustica {
 namespace {
@@ -28,36 +29,67 @@ std::vector<Tap> linearTaps(int n) {
   return taps;
 }
 
+/// The transpose of a list of taps: per coarse sample, the fine samples it receives from and
+/// their weights (CSR), in the order a pass over the fine samples spreads them (j0 then j1).
+struct Gather {
+  std::vector<uint32_t> first;
+  std::vector<int> sample;
+  std::vector<double> weight;
+};
+
+Gather gatherOf(const std::vector<Tap>& taps) {
+  const int n = int(taps.size()), m = (n + 1) / 2;
+  Gather g;
+  g.first.assign(size_t(m) + 1, 0);
+  for (const Tap& t : taps) {
+    ++g.first[size_t(t.j0) + 1];
+    ++g.first[size_t(t.j1) + 1];
+  }
+  for (size_t j = 1; j < g.first.size(); ++j) g.first[j] += g.first[j - 1];
+  g.sample.resize(g.first.back());
+  g.weight.resize(g.first.back());
+  std::vector<uint32_t> at(g.first.begin(), g.first.end() - 1);
+  for (int i = 0; i < n; ++i) {
+    const Tap& t = taps[size_t(i)];
+    g.sample[at[size_t(t.j0)]] = i;
+    g.weight[at[size_t(t.j0)]++] = t.w0;
+    g.sample[at[size_t(t.j1)]] = i;
+    g.weight[at[size_t(t.j1)]++] = t.w1;
+  }
+  return g;
+}
+
 }  // namespace
 
 void shrinkByTwo(const std::vector<double>& img, int w, int h, std::vector<double>& out,
                  std::vector<double>& rows) {
   const int w2 = (w + 1) / 2, h2 = (h + 1) / 2;
-  const std::vector<Tap> tx = linearTaps(w), ty = linearTaps(h);
-  rows.assign(size_t(w2) * h, 0.0);
-  out.assign(size_t(w2) * h2, 0.0);
-  // Rows on their own tasks, then columns on theirs: every sum in the same order on any
-  // thread count.
+  const Gather gx = gatherOf(linearTaps(w)), gy = gatherOf(linearTaps(h));
+  rows.resize(size_t(w2) * h);
+  out.resize(size_t(w2) * h2);
+  // Rows on their own tasks, then the output's rows on theirs, each output value summed from
+  // zero over the samples its tent covers, in the order of those samples: the same sums on
+  // any thread count, and the same bits as spreading every sample onto its two taps in turn.
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](const tbb::blocked_range<int>& ys) {
     for (int y = ys.begin(); y < ys.end(); ++y) {
       const double* in = &img[size_t(y) * w];
       double* row = &rows[size_t(y) * w2];
-      for (int x = 0; x < w; ++x) {
-        const Tap& t = tx[size_t(x)];
-        row[t.j0] += t.w0 * in[x];
-        row[t.j1] += t.w1 * in[x];
+      for (int j = 0; j < w2; ++j) {
+        double v = 0.0;
+        for (uint32_t k = gx.first[size_t(j)]; k < gx.first[size_t(j) + 1]; ++k)
+          v += gx.weight[k] * in[gx.sample[k]];
+        row[j] = v;
       }
     }
   });
-  tbb::parallel_for(tbb::blocked_range<int>(0, w2, 64), [&](const tbb::blocked_range<int>& xs) {
-    for (int y = 0; y < h; ++y) {
-      const Tap& t = ty[size_t(y)];
-      const double* row = &rows[size_t(y) * w2];
-      double* o0 = &out[size_t(t.j0) * w2];
-      double* o1 = &out[size_t(t.j1) * w2];
-      for (int x = xs.begin(); x < xs.end(); ++x) {
-        o0[x] += t.w0 * row[x];
-        o1[x] += t.w1 * row[x];
+  tbb::parallel_for(tbb::blocked_range<int>(0, h2, 8), [&](const tbb::blocked_range<int>& js) {
+    for (int j = js.begin(); j < js.end(); ++j) {
+      double* o = &out[size_t(j) * w2];
+      std::fill(o, o + w2, 0.0);
+      for (uint32_t k = gy.first[size_t(j)]; k < gy.first[size_t(j) + 1]; ++k) {
+        const double wk = gy.weight[k];
+        const double* row = &rows[size_t(gy.sample[k]) * w2];
+        for (int x = 0; x < w2; ++x) o[x] += wk * row[x];
       }
     }
   });

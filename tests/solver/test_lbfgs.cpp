@@ -445,10 +445,21 @@ TEST(Lbfgs, JitteredStartsAreDeterministicAndRestartsKeepTheBest) {
   const DirectionField plain = solve(0, 0), jittered = solve(0.01, 0);
   EXPECT_EQ(jittered.dirs, solve(0.01, 0).dirs);
   EXPECT_NE(jittered.dirs, plain.dirs);
-  // The starts are scored on the grid the solve works on (LbfgsOptions::supersample).
-  const std::vector<Target> fine = finerTargets(targets, LbfgsOptions{}.supersample);
-  const double e_plain = modelRelL2(scene, fine, plain)[0];
-  const double e_best = modelRelL2(scene, fine, solve(0, 2))[0];
+  // The starts are scored on the receiver's own grid: the fast model's image on the grid the
+  // solve works on (LbfgsOptions::supersample times finer), area-averaged back to it, as the
+  // target is.
+  const int f = LbfgsOptions{}.supersample;
+  const std::vector<Target> fine = finerTargets(targets, f);
+  auto receiverGridError = [&](const DirectionField& field) {
+    const Illumination light = illuminate(scene.object, scene.designLight());
+    const FacetField facets =
+        facetsFromDirections(scene.object, light, field.dirs, scene.referenceZ());
+    const Image render = fastModel(facets, light, scene.object.ior, receiversOf(fine))[0];
+    const int w = render.width / f, h = render.height / f;
+    return compareImages(resample(render, w, h), resample(fine[0].pmf, w, h), 1.0).rel_l2;
+  };
+  const double e_plain = receiverGridError(plain);
+  const double e_best = receiverGridError(solve(0, 2));
   EXPECT_LE(e_best, e_plain + 1e-12) << e_plain;
   // The report names the scores compared and the one kept: the lowest, the kept solve's error.
   LbfgsOptions opts;
