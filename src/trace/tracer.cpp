@@ -302,6 +302,20 @@ class PathTracer {
     // A mirror is lit from above: the aperture is the plane through the top of the mesh.
     z_aperture_ = mirror_ ? bounds.hi.z : 0.0;
     z_start_ = mirror_ ? bounds.hi.z + margin : bounds.lo.z - margin;
+    launch_ = {-0.5 * opts.width, -0.5 * opts.height, 0.5 * opts.width, 0.5 * opts.height};
+    if (mirror_ && parallel && !along_z && light.direction.z < 0 && !opts.aperture) {
+      // A slanted beam is wider than the object: every point of the front is lit unless the
+      // object shades it. Over the rectangle alone, the rectangle taken on the aperture plane
+      // (the mesh's top) would leave a strip of the front's edge towards the light unlit, as
+      // wide as the light moves sideways on its way down to the front: a third of a cell at
+      // 256^2 under the mirror example's 17 degrees. So the rectangle reaches as far towards
+      // the light as the light moves down to the lowest front vertex; what it lets past the
+      // front meets the object's sides (absorbed) or nothing.
+      const double down = std::max(0.0, z_aperture_ - front_low_) / -light.direction.z;
+      const double px = down * light.direction.x, py = down * light.direction.y;
+      (px > 0 ? launch_.x0 : launch_.x1) -= px;
+      (py > 0 ? launch_.y0 : launch_.y1) -= py;
+    }
     // Elsewhere (a lamp's diverging beams, a slanted beam, a source with a size) each front
     // triangle's beam is almost a linear map of its aperture triangle: the control variate of
     // buildControl().
@@ -357,7 +371,7 @@ class PathTracer {
     rtcInitIntersectContext(&ctx);
     std::vector<Vec2> pts, source;
     const bool extended = opts_.light.extended();
-    const double cw = opts_.width / opts_.nx, ch = opts_.height / opts_.ny;
+    const double cw = launch_.cellWidth(opts_.nx), ch = launch_.cellHeight(opts_.ny);
     for (int64_t c = c0; c < c1; ++c) {
       const int ix = int(c % opts_.nx), iy = int(c / opts_.nx);
       Rng rng(opts_.seed, uint64_t(c));
@@ -373,8 +387,8 @@ class PathTracer {
         acc.roulette = Rng(opts_.seed ^ 0x5eed0f5011e77eull, uint64_t(c) * pts.size() + si);
         // Aperture point on z = 0 (a mirror's: on the plane over its top); cell (0, 0) at
         // (-width/2, -height/2).
-        const double x = -0.5 * opts_.width + (ix + s.x) * cw;
-        const double y = -0.5 * opts_.height + (iy + s.y) * ch;
+        const double x = launch_.x0 + (ix + s.x) * cw;
+        const double y = launch_.y0 + (iy + s.y) * ch;
         const Light::Ray ray = extended ? opts_.light.sampleAt(x, y, source[si].x, source[si].y)
                                         : opts_.light.sampleAt(x, y, 0.5, 0.5);
         const Quanta q =
@@ -477,7 +491,12 @@ class PathTracer {
     const Vec3 p = m_.verts[tri[0]] * (1 - u - v) + m_.verts[tri[1]] * u + m_.verts[tri[2]] * v;
     if (slanted_ && b.direct == Direct::Launched) shadowTakeBack(acc, ctx, b.q, p, prim);
     if (!m_.mirror[prim]) {
-      acc.absorbed += b.q;
+      // A side met before anything else: light that falls beside the object (a slanted
+      // beam's rays launched past the front's edge, launch_), not light the object took in.
+      if (b.depth == 0 && m_.kind[prim] == Face::Side)
+        acc.missed += b.q;
+      else
+        acc.absorbed += b.q;
       return;
     }
     const Vec3& n = m_.normals[prim];
@@ -1029,14 +1048,16 @@ class PathTracer {
       const double s = (z_aperture_ - v.z) / light_.z;
       poly[i] = {v.x + s * light_.x, v.y + s * light_.y};
     }
-    // Sutherland-Hodgman against the rectangle's four sides.
-    const double hx = 0.5 * opts_.width, hy = 0.5 * opts_.height;
     bool whole = true;
     for (int i = 0; i < 3; ++i)
-      whole = whole && std::abs(poly[i].x) <= hx && std::abs(poly[i].y) <= hy;
+      whole = whole && poly[i].x >= launch_.x0 && poly[i].x <= launch_.x1 &&
+              poly[i].y >= launch_.y0 && poly[i].y <= launch_.y1;
+    // Sutherland-Hodgman against the launch rectangle's four sides.
     for (int side = 0; side < 4 && np >= 3; ++side) {
       const int axis = side / 2;
-      const double sign = side % 2 == 0 ? 1.0 : -1.0, bound = axis == 0 ? hx : hy;
+      const double sign = side % 2 == 0 ? 1.0 : -1.0;
+      const double bound = sign * (axis == 0 ? (sign > 0 ? launch_.x1 : launch_.x0)
+                                             : (sign > 0 ? launch_.y1 : launch_.y0));
       auto inside = [&](const Vec2& q) { return sign * (axis == 0 ? q.x : q.y) <= bound; };
       int nn = 0;
       for (int i = 0; i < np; ++i) {
@@ -1058,7 +1079,7 @@ class PathTracer {
       twice += poly[i].x * poly[(i + 1) % np].y - poly[(i + 1) % np].x * poly[i].y;
     const double area = 0.5 * std::abs(twice);
     if (!(area > 0)) return;
-    const double cell_area = opts_.width / opts_.nx * (opts_.height / opts_.ny);
+    const double cell_area = launch_.cellWidth(opts_.nx) * launch_.cellHeight(opts_.ny);
     const double flux = area / cell_area * opts_.rays_per_cell * double(q0_);
     // Back onto the triangle's plane along the light.
     const Vec3& a = m_.verts[tri[0]];
@@ -1206,6 +1227,13 @@ class PathTracer {
   Quanta q0_ = 0, qmin_ = 0;
   Quanta qrr_ = 0;  ///< branches under this play roulette (TraceOptions::roulette; 0: none)
   double z_start_ = 0, z_aperture_ = 0;
+  /// The rectangle the rays start over on the aperture plane, cell by cell of the object's
+  /// grid (each launch cell its share of it): the object's, or wider under a slanted mirror.
+  struct Launch {
+    double x0, y0, x1, y1;
+    double cellWidth(int nx) const { return (x1 - x0) / nx; }
+    double cellHeight(int ny) const { return (y1 - y0) / ny; }
+  } launch_{};
   bool mirror_ = false;
   bool slanted_ = false;  ///< a mirror's exact light under a slanted light (shadows taken back)
   Vec3 light_;            ///< the light's direction

@@ -738,6 +738,47 @@ TEST(Tracer, TiltedFacetsCatchAslantLightAsTheFastModelSays) {
   }
 }
 
+// A slanted beam is wider than the object: every cell of a mirror's front catches its plan's
+// light unless the object shades it, the cells along the edge towards the light too. A level
+// mirror at 5 mm with one cell at 6 mm (the mesh's top) in the far corner, under light 17
+// degrees from the vertical: the rows the tall cell does not touch reflect the same light
+// from every cell, exactly or by the rays alone. Started over the object's rectangle on the
+// mesh's top, the light missed 0.3 mm of the 2 mm cells along the edge towards it: those
+// cells reflected 15% less.
+TEST(Tracer, SlantedLightLightsAMirrorsEdgeTowardsIt) {
+  constexpr int n = 10;
+  FacetField f;
+  f.nx = f.ny = n;
+  f.width = f.height = 20;
+  f.z0.assign(size_t(n) * n, 5.0);
+  f.a.assign(size_t(n) * n, 0.0);
+  f.b.assign(size_t(n) * n, 0.0);
+  f.z0.back() = 6.0;  // cell (9, 9): the +x, +y corner
+  const Tracer tracer(buildSolid(f));
+  // Level facets send (0.3, 0, 1): 50 mm above them every cell's beam is one pixel, 15 mm on.
+  Receiver r = square("r", 55, 20, n);
+  r.cx = 15;
+  for (const DirectLight direct : {DirectLight::Exact, DirectLight::Traced}) {
+    TraceOptions o = options(20, 20, n, direct == DirectLight::Exact ? 4 : 4096);
+    o.surface = Surface::Mirror;
+    o.direct = direct;
+    o.light.direction = normalize(Vec3{0.3, 0, -1});
+    const TraceResult tr = tracer.trace({r}, o);
+    const Image& img = tr.renders[0];
+    // Rows 2 to 9 hold the cells of rows 7 down to 0 (rows run towards -y), away from the
+    // tall cell; column 9 holds the column of cells at -x, the edge the light comes from.
+    double mean = 0;
+    for (int row = 2; row < n; ++row)
+      for (int col = 0; col < n; ++col) mean += img.at(col, row) / (8.0 * n);
+    const double tolerance = direct == DirectLight::Exact ? 1e-4 : 0.01;
+    for (int row = 2; row < n; ++row)
+      for (int col = 0; col < n; ++col)
+        EXPECT_NEAR(img.at(col, row) / mean, 1.0, tolerance)
+            << (direct == DirectLight::Exact ? "exact" : "traced") << " pixel " << col << ", "
+            << row;
+  }
+}
+
 // A facet's beam is its plan mapped onto the receiver by x + (Z - z) u: a facet of slope a
 // along x that sends the light out along u throws a beam 1 - a u as wide as itself, at any
 // distance (and likewise along y). Embree's exact first-order image and the fast model against
