@@ -239,8 +239,8 @@ class Problem {
         images_(images),
         f_(frames),
         smooth_(smoothness),
-        integrability_(integrability),
-        bounds_(bounds) {
+        bounds_(bounds),
+        integrability_(integrability) {
     n_ = size_t(o_.nx) * o_.ny;
     residual_.resize(images.size());
     parts_.resize(images.size());
@@ -1065,7 +1065,8 @@ constexpr double kRestartJitter = 0.01;
 /// LbfgsOptions::restarts = -1 on grids of at most kTryHalfCells per side. Two took the single
 /// star at 64^2 from 0.0307 to 0.0206 (docs/solvers.md); four, scored on the receiver's grid,
 /// read 3% better than two on the mean over four starts (single star 0.0105 -> 0.0094, lamp
-/// -4%, sun -4%, mirror -3%, the others within 2%) for 0.7 s more of a 64^2 solve.
+/// -4%, sun -4%, mirror -3%, the others within 2%); solved side by side, the five starts take
+/// the single star's 64^2 solve 1.16-1.26 s (three, one after another) -> 1.31-1.34 s.
 constexpr int kAutoRestarts = 4;
 
 /// The image pyramid's levels for `scene`: `levels` in all, `finest` the first one used.
@@ -1261,21 +1262,31 @@ double solveVariables(const Scene& scene, const std::vector<Target>& targets,
   }
   const int restarts =
       opts.restarts >= 0 ? opts.restarts : (side <= kTryHalfCells ? kAutoRestarts : 0);
-  std::vector<Solve> solves;
-  solves.push_back(solveFromStraight(scene, targets, opts, frames, pl, n_vars, opts.start_jitter, 0,
-                                     evaluations));
+  const bool from_half = side > kTryHalfCells && opts.start == Start::Best;
+  // The starts are independent, so they run side by side: on grids this small one solve keeps
+  // two cores only 1.1 times as busy as one (the single star at 64^2: 2.13 s on one thread,
+  // 1.95 s on two). Each solve is the same on any thread count, and so is the choice.
+  const size_t n_solves = size_t(restarts) + 1 + (from_half ? 1 : 0);
+  std::vector<Solve> solves(n_solves);
+  std::vector<int> solve_evaluations(n_solves, 0);
   const double restart_jitter = opts.start_jitter > 0 ? opts.start_jitter : kRestartJitter;
-  for (int r = 1; r <= restarts; ++r)
-    solves.push_back(solveFromStraight(scene, targets, opts, frames, pl, n_vars, restart_jitter,
-                                       uint64_t(r), evaluations));
-  if (side > kTryHalfCells && opts.start == Start::Best) {
-    Solve h;
-    h.s.assign(n_vars, 0.0);
-    LbfgsReport rep;
-    h.loss = refineFromHalfGrid(scene, targets, opts, frames, pl, h.s, &rep, evaluations);
-    h.levels = std::move(rep.loss_per_level);
-    solves.push_back(std::move(h));
-  }
+  tbb::parallel_for(size_t(0), n_solves, [&](size_t r) {
+    int& e = solve_evaluations[r];
+    if (r == 0) {
+      solves[r] =
+          solveFromStraight(scene, targets, opts, frames, pl, n_vars, opts.start_jitter, 0, e);
+    } else if (r <= size_t(restarts)) {
+      solves[r] =
+          solveFromStraight(scene, targets, opts, frames, pl, n_vars, restart_jitter, r, e);
+    } else {  // from the half grid
+      Solve& h = solves[r];
+      h.s.assign(n_vars, 0.0);
+      LbfgsReport rep;
+      h.loss = refineFromHalfGrid(scene, targets, opts, frames, pl, h.s, &rep, e);
+      h.levels = std::move(rep.loss_per_level);
+    }
+  });
+  for (int e : solve_evaluations) evaluations += e;
   size_t best = 0;
   if (solves.size() > 1) {
     std::vector<double> score;
