@@ -22,6 +22,14 @@ if(CAUSTICA_FUZZ)
   add_compile_options(-fsanitize=fuzzer-no-link)  # coverage feedback from the library too
 endif()
 
+# g++ 12.2's basic-block (SLP) vectoriser drops the float32 rounding of a struct's fields in a
+# loop: `for (Vec3& v : m) { v.x = float(v.x); v.y = float(v.y); v.z = float(v.z); }` at -O2
+# rounds z alone (Mesh.RoundToFloatRoundsEveryCoordinate). The mesh checked by CGAL must be
+# the one the STL holds, so that pass is off.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  add_compile_options(-fno-tree-slp-vectorize)
+endif()
+
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(CausticaDependencies)
 

@@ -108,8 +108,28 @@ void weldExact(TriMesh& mesh) {
 }
 
 void roundToFloat(TriMesh& mesh) {
-  for (Vec3& v : mesh.vertices)
-    v = {static_cast<float>(v.x), static_cast<float>(v.y), static_cast<float>(v.z)};
+  // (g++ 12.2's SLP vectoriser rounded z alone here: CMakeLists.txt turns it off.)
+  for (Vec3& v : mesh.vertices) {
+    v.x = static_cast<float>(v.x);
+    v.y = static_cast<float>(v.y);
+    v.z = static_cast<float>(v.z);
+  }
+}
+
+size_t dropCollapsedTriangles(TriMesh& mesh) {
+  const bool tagged = mesh.faces.size() == mesh.triangles.size();
+  size_t kept = 0;
+  for (size_t t = 0; t < mesh.triangles.size(); ++t) {
+    const auto& tri = mesh.triangles[t];
+    if (tri[0] == tri[1] || tri[1] == tri[2] || tri[2] == tri[0]) continue;
+    mesh.triangles[kept] = tri;
+    if (tagged) mesh.faces[kept] = mesh.faces[t];
+    ++kept;
+  }
+  const size_t dropped = mesh.triangles.size() - kept;
+  mesh.triangles.resize(kept);
+  if (tagged) mesh.faces.resize(kept);
+  return dropped;
 }
 
 std::vector<Face> faceKinds(const TriMesh& mesh) {

@@ -56,4 +56,10 @@ void weldExact(TriMesh& mesh);
 /// Rounds every coordinate to the nearest float32, the precision an STL file stores.
 void roundToFloat(TriMesh& mesh);
 
+/// Removes the triangles two of whose corners are one vertex (after weldExact: corners that
+/// rounding made one point), keeping the others' order and `faces` in step; returns how many.
+/// Such a triangle has no area, and its two edges between the same vertices, one each way,
+/// add nothing to a closed mesh but an edge shared by more than two triangles.
+size_t dropCollapsedTriangles(TriMesh& mesh);
+
 }  // namespace caustica

@@ -584,6 +584,10 @@ TriMesh finishSolid(TriMesh solid, SolidStats* stats, MeshCheck& check) {
   };
   roundToFloat(solid);
   weldExact(solid);
+  // Corefinement to an outline can leave needles shorter than float32 resolves: rounding
+  // makes two of their corners one (the disc example at 256^2: a few pairs of them, each
+  // pair's edge then shared by four triangles, on every one of five outline offsets tried).
+  dropCollapsedTriangles(solid);
   lap(stats ? &stats->build_seconds : nullptr);
   RetriangulationStats rs;
   TriMesh recut;

@@ -1158,8 +1158,9 @@ double modelError(const Scene& scene, const std::vector<Target>& targets, const 
     const double w = scene.patterns[k].weight;
     const int rw = std::max(1, renders[k].width / supersample);
     const int rh = std::max(1, renders[k].height / supersample);
-    error += w * compareImages(resample(renders[k], rw, rh), resample(targets[k].pmf, rw, rh), 1.0)
-                     .rel_l2;
+    error +=
+        w *
+        compareImages(resample(renders[k], rw, rh), resample(targets[k].pmf, rw, rh), 1.0).rel_l2;
     weights += w;
   }
   return weights > 0 ? error / weights : error;
@@ -1276,8 +1277,7 @@ double solveVariables(const Scene& scene, const std::vector<Target>& targets,
       solves[r] =
           solveFromStraight(scene, targets, opts, frames, pl, n_vars, opts.start_jitter, 0, e);
     } else if (r <= size_t(restarts)) {
-      solves[r] =
-          solveFromStraight(scene, targets, opts, frames, pl, n_vars, restart_jitter, r, e);
+      solves[r] = solveFromStraight(scene, targets, opts, frames, pl, n_vars, restart_jitter, r, e);
     } else {  // from the half grid
       Solve& h = solves[r];
       h.s.assign(n_vars, 0.0);
@@ -1291,7 +1291,9 @@ double solveVariables(const Scene& scene, const std::vector<Target>& targets,
   if (solves.size() > 1) {
     std::vector<double> score;
     for (const Solve& v : solves)
-      score.push_back(opts.place_receivers ? v.loss : modelError(scene, targets, frames, v.s, opts.supersample));
+      score.push_back(opts.place_receivers
+                          ? v.loss
+                          : modelError(scene, targets, frames, v.s, opts.supersample));
     best = size_t(std::min_element(score.begin(), score.end()) - score.begin());
     if (report) {
       report->start_scores = score;

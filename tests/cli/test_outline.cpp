@@ -60,6 +60,30 @@ TEST(Outline, DiscExampleStaysInItsCircleAndReachesItsGoal) {
     EXPECT_NE(report.find(clean), std::string::npos) << clean << " in\n" << report;
 }
 
+// The disc example at 256^2 cells: CGAL's cut to the circle left needles shorter than float32
+// resolves, and rounding them failed the solid's check on every outline offset tried (an
+// internal error, nothing written). Now one closed, valid solid in its circle.
+TEST(Outline, DiscExampleAt256CellsIsAValidSolid) {
+  TempDir dir;
+  ASSERT_EQ(runCommand(causticaBinary() + " example disc -o " + dir.file("s")), 0);
+  auto scene = testing::readJsonFile(dir.file("s/scene.json"));
+  scene["object"]["cells"] = {256, 256};
+  std::ofstream(dir.file("s/disc256.json")) << scene.dump(2);
+  std::string log;
+  ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/disc256.json") + " -o " +
+                           dir.file("out") + " --step off --milling off",
+                       &log),
+            0)
+      << log;
+  const TriMesh stl = readMesh(dir.file("out/object.stl"));
+  const MeshCheck c = checkMesh(stl);
+  EXPECT_TRUE(c.validSolid()) << c.problem();
+  EXPECT_EQ(c.components, 1u);
+  double worst = 0;
+  for (const Vec3& v : stl.vertices) worst = std::max(worst, std::hypot(v.x, v.y) - 20.0);
+  EXPECT_LT(worst, 0.01);
+}
+
 // A mask outline with a hole (an annulus drawn at 64 x 64 over the 40 mm object): the solid
 // is one closed piece with a hole through it, every vertex inside the traced contour or on it,
 // and the star is still thrown.

@@ -715,5 +715,52 @@ TEST(PlanarRegions, RefuseAnEdgeNotSharedByTwoTriangles) {
   }
 }
 
+// Every coordinate of every vertex, whatever their number (a vectorised loop's remainder too).
+TEST(Mesh, RoundToFloatRoundsEveryCoordinate) {
+  for (int n = 1; n <= 9; ++n) {
+    TriMesh m;
+    for (int k = 0; k < n; ++k) m.vertices.push_back({1.0 - 1e-9, 2.0 + 1e-9, -(1.0 - 1e-9)});
+    roundToFloat(m);
+    for (const Vec3& v : m.vertices) {
+      EXPECT_EQ(v.x, 1.0) << n;
+      EXPECT_EQ(v.y, 2.0) << n;
+      EXPECT_EQ(v.z, -1.0) << n;
+    }
+  }
+}
+
+// A cut can leave a needle shorter than float32 resolves (corefinement to the disc's outline at
+// 256^2 did): a unit cube with one edge split a nanometre from its end, which float32 cannot tell
+// apart from the end. Rounding makes the
+// needles' two near corners one vertex, and each needle's edges back and forth between the
+// same two vertices leave that edge shared by three triangles; with the collapsed triangles
+// dropped the cube is whole again.
+TEST(Solid, NeedlesThatRoundingCollapsesAreDropped) {
+  TriMesh cube;
+  for (int k = 0; k < 8; ++k)
+    cube.vertices.push_back({double(k & 1), double(k >> 1 & 1), double(k >> 2)});
+  // Outward, counter-clockwise seen from outside.
+  cube.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                    {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  ASSERT_TRUE(checkMesh(cube).validSolid()) << checkMesh(cube).problem();
+  // Edge 0-2 (x = 0, z = 0) is shared by triangles 0 (0 -> 2) and 8 (2 -> 0): split it at p.
+  TriMesh cut = cube;
+  const uint32_t p = uint32_t(cut.vertices.size());
+  cut.vertices.push_back({0.0, 1.0 - 1e-9, 0.0});  // rounds onto vertex 2
+  cut.triangles[0] = {0, p, 1};
+  cut.triangles.push_back({p, 2, 1});
+  cut.triangles[8] = {p, 0, 4};
+  cut.triangles.push_back({2, p, 4});
+  ASSERT_TRUE(checkMesh(cut).validSolid()) << checkMesh(cut).problem();
+  roundToFloat(cut);
+  weldExact(cut);
+  EXPECT_FALSE(checkMesh(cut).validSolid());
+  EXPECT_EQ(dropCollapsedTriangles(cut), 2u);
+  const MeshCheck c = checkMesh(cut);
+  EXPECT_TRUE(c.validSolid()) << c.problem();
+  EXPECT_NEAR(c.volume_mm3, 1.0, 1e-12);
+  EXPECT_EQ(cut.triangles.size(), 12u);
+}
+
 }  // namespace
 }  // namespace caustica

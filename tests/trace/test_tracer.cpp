@@ -790,7 +790,7 @@ TEST(Tracer, ATiltedFacetsBeamIsNarrowedByItsTilt) {
   obj.nx = obj.ny = 1;
   obj.thickness = 5;
   const Illumination il = illuminate(obj, Light{});
-  for (const auto [a, b] : {std::pair{0.3, 0.0}, {0.0, -0.25}}) {
+  for (const auto& [a, b] : {std::pair{0.3, 0.0}, {0.0, -0.25}}) {
     FacetField f;
     f.nx = f.ny = 1;
     f.width = f.height = size;
