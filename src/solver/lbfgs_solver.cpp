@@ -1062,12 +1062,15 @@ constexpr int kBaseCells = 128;
 constexpr int kTryHalfCells = 64;
 /// The jitter of LbfgsOptions::restarts when start_jitter is 0.
 constexpr double kRestartJitter = 0.01;
-/// LbfgsOptions::restarts = -1 on grids of at most kTryHalfCells per side. Two took the single
-/// star at 64^2 from 0.0307 to 0.0206 (docs/solvers.md); four, scored on the receiver's grid,
-/// read 3% better than two on the mean over four starts (single star 0.0105 -> 0.0094, lamp
-/// -4%, sun -4%, mirror -3%, the others within 2%); solved side by side, the five starts take
-/// the single star's 64^2 solve 1.16-1.26 s (three, one after another) -> 1.31-1.34 s.
-constexpr int kAutoRestarts = 4;
+/// LbfgsOptions::restarts = -1 on grids of at most kTryHalfCells per side, for one pattern and
+/// for several. Two took the single star at 64^2 from 0.0307 to 0.0206 (docs/solvers.md);
+/// four, scored on the receiver's grid, read better than two on the mean over four starts of
+/// every single-pattern example (single star 0.0105 -> 0.0094, text -2%, lamp -4%, sun -4%,
+/// mirror -3%), and solved side by side the five starts take the single star's 64^2 solve
+/// 1.16-1.26 s (three, one after another) -> 1.31-1.34 s. Two patterns gained under 0.5%
+/// (default pair, QR pair), and the nine patterns of the rotating star paid 1.9 s.
+constexpr int kAutoRestartsOnePattern = 4;
+constexpr int kAutoRestarts = 2;
 
 /// The image pyramid's levels for `scene`: `levels` in all, `finest` the first one used.
 struct PyramidLevels {
@@ -1261,8 +1264,9 @@ double solveVariables(const Scene& scene, const std::vector<Target>& targets,
     s.assign(n_vars, 0.0);
     return refineFromHalfGrid(scene, targets, opts, frames, pl, s, report, evaluations);
   }
+  const int auto_restarts = targets.size() == 1 ? kAutoRestartsOnePattern : kAutoRestarts;
   const int restarts =
-      opts.restarts >= 0 ? opts.restarts : (side <= kTryHalfCells ? kAutoRestarts : 0);
+      opts.restarts >= 0 ? opts.restarts : (side <= kTryHalfCells ? auto_restarts : 0);
   const bool from_half = side > kTryHalfCells && opts.start == Start::Best;
   // The starts are independent, so they run side by side: on grids this small one solve keeps
   // two cores only 1.1 times as busy as one (the single star at 64^2: 2.13 s on one thread,

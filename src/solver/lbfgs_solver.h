@@ -64,8 +64,9 @@ struct LbfgsOptions {
   /// Also solve from this many more jittered starts (+-start_jitter, 0.01 when that is 0) and
   /// keep the solve whose fast-model image, on the receiver's own grid, is the closest to the
   /// targets; grids above 128 cells per side restart
-  /// their base grid (docs/solvers.md). -1: kAutoRestarts where the grid asked for has at most
-  /// 64 cells per side (a solve there takes under a second), none on larger grids.
+  /// their base grid (docs/solvers.md). -1: 4 for one pattern, 2 for several, where the grid
+  /// asked for has at most 64 cells per side (a solve there takes under a second), none on
+  /// larger grids.
   int restarts = -1;
   /// Also move every receiver, within max_shift of its size in x and y and
   /// max_distance_change of its distance (the screens then go where the report says).
