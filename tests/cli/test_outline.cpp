@@ -21,6 +21,22 @@ using testing::causticaBinary;
 using testing::runCommand;
 using testing::TempDir;
 
+/// `caustica design` on dir's `scene` (with `options`) into dir/out; its STL into `stl`, checked
+/// by CGAL as one valid closed solid. False (with the failures said) when it is not.
+bool designOneValidSolid(const TempDir& dir, const std::string& scene, const std::string& options,
+                         TriMesh& stl) {
+  std::string log;
+  const int rc = runCommand(
+      causticaBinary() + " design " + dir.file(scene) + " -o " + dir.file("out") + options, &log);
+  EXPECT_EQ(rc, 0) << log;
+  if (rc != 0) return false;
+  stl = readMesh(dir.file("out/object.stl"));
+  const MeshCheck c = checkMesh(stl);
+  EXPECT_TRUE(c.validSolid()) << c.problem();
+  EXPECT_EQ(c.components, 1u);
+  return c.validSolid() && c.components == 1;
+}
+
 TEST(Outline, DiscExampleStaysInItsCircleAndReachesItsGoal) {
   TempDir dir;
   const auto m = testing::designExample("disc", dir.path());
@@ -69,16 +85,8 @@ TEST(Outline, DiscExampleAt256CellsIsAValidSolid) {
   auto scene = testing::readJsonFile(dir.file("s/scene.json"));
   scene["object"]["cells"] = {256, 256};
   std::ofstream(dir.file("s/disc256.json")) << scene.dump(2);
-  std::string log;
-  ASSERT_EQ(runCommand(causticaBinary() + " design " + dir.file("s/disc256.json") + " -o " +
-                           dir.file("out") + " --step off --milling off",
-                       &log),
-            0)
-      << log;
-  const TriMesh stl = readMesh(dir.file("out/object.stl"));
-  const MeshCheck c = checkMesh(stl);
-  EXPECT_TRUE(c.validSolid()) << c.problem();
-  EXPECT_EQ(c.components, 1u);
+  TriMesh stl;
+  ASSERT_TRUE(designOneValidSolid(dir, "s/disc256.json", " --step off --milling off", stl));
   double worst = 0;
   for (const Vec3& v : stl.vertices) worst = std::max(worst, std::hypot(v.x, v.y) - 20.0);
   EXPECT_LT(worst, 0.01);
@@ -99,16 +107,8 @@ TEST(Outline, MaskWithAHoleGivesOneValidSolid) {
   scene["object"]["cells"] = {48, 48};
   scene["object"]["outline"] = {{"type", "mask"}, {"image", "annulus.png"}};
   std::ofstream(dir.file("s/mask.json")) << scene.dump(2);
-  std::string log;
-  ASSERT_EQ(
-      runCommand(causticaBinary() + " design " + dir.file("s/mask.json") + " -o " + dir.file("out"),
-                 &log),
-      0)
-      << log;
-  const TriMesh stl = readMesh(dir.file("out/object.stl"));
-  const MeshCheck c = checkMesh(stl);
-  EXPECT_TRUE(c.validSolid()) << c.problem();
-  EXPECT_EQ(c.components, 1u);
+  TriMesh stl;
+  ASSERT_TRUE(designOneValidSolid(dir, "s/mask.json", "", stl));
   double inner = 1e9, outer = 0;
   for (const Vec3& v : stl.vertices) {
     inner = std::min(inner, std::hypot(v.x, v.y));
