@@ -97,6 +97,7 @@ std::string writeRunScene(const BenchRun& r, const std::string& scene_dir,
   j["object"]["cells"] = {r.cells, r.cells};
   j["trace"]["rays_per_cell"] = r.rays_per_cell;
   j["solver"] = {{"name", r.solver}};
+  if (r.dark_weight > 0) j["solver"]["dark_weight"] = r.dark_weight;
   if (r.optimize) {
     const SolverEntry& e = findSolver(r.solver, "bench run " + r.id());
     if (e.bench_variant_scene.empty())
@@ -329,12 +330,13 @@ std::string fmt(double v, int digits = 3) {
 }  // namespace
 
 std::string BenchRun::config() const {
-  return optimize ? solver + findSolver(solver).bench_variant : solver;
+  const std::string c = optimize ? solver + findSolver(solver).bench_variant : solver;
+  return dark_weight > 0 ? c + "+dark" : c;
 }
 
 std::string BenchRun::id() const {
-  return scene + "_" + config() + "_" + std::to_string(cells) + "_r" +
-         std::to_string(rays_per_cell);
+  return scene + "_" + config() + (dark_weight > 0 ? fmt(dark_weight) : "") + "_" +
+         std::to_string(cells) + "_r" + std::to_string(rays_per_cell);
 }
 
 std::vector<BenchRun> benchSuite(const std::string& suite) {
@@ -367,6 +369,8 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
   if (suite == "quick") {
     for (const std::string& s : kScenes) configs(s, 64, 16);
     lights(64, 48);
+    // The dark areas' control against rel_l2, on the two-tone patterns (docs/solvers.md).
+    for (const char* scene : {"text", "qr"}) runs.push_back({scene, "lbfgs", false, 64, 16, 8.0});
     // The scaling series; joint-pmf's 256^2 run (some 45 s) is left to the full suite.
     runs.push_back({"default", "joint-pmf", false, 128, 16});
     runs.push_back({"default", "lbfgs", false, 128, 16});
@@ -467,6 +471,7 @@ json runJson(const RunResult& r) {
     return rj;
   }
   rj["total_s"] = r.total_s;
+  if (r.run.dark_weight > 0) rj["dark_weight"] = r.run.dark_weight;
   rj["solve_s"] = r.solve_s;
   rj["optimize_s"] = r.optimize_s;
   rj["mean_rel_l2"] = r.rel_l2;
@@ -635,6 +640,26 @@ void docRuns(std::ostream& md, const std::vector<RunResult>& results) {
              << fmt(a.rel_l2 / b.rel_l2) << " | " << fmt(a.total_s / b.total_s) << " |\n";
 }
 
+/// Each run with solver.dark_weight beside the same scene's plain lbfgs run: what the weight
+/// on dark pixels buys in leak and costs in rel_l2.
+void docDark(std::ostream& md, const std::vector<RunResult>& results) {
+  md << "\n## Dark areas: `solver.dark_weight`\n\nEvery dark pixel (under 2% of its target's "
+        "maximum) weighed 1 + dark_weight times in the lbfgs loss, beside the same scene "
+        "without it; means over the patterns, stl stage, converged.\n\n"
+     << "| scene | cells | dark_weight | rel_l2 | ssim | leak | design s |\n"
+        "| --- | --- | --- | --- | --- | --- | --- |\n";
+  for (const RunResult& d : results) {
+    if (!d.ok || !(d.run.dark_weight > 0)) continue;
+    for (const RunResult& p : results)
+      if (p.ok && p.run.config() == d.run.solver && p.run.scene == d.run.scene &&
+          p.run.cells == d.run.cells && p.run.rays_per_cell == d.run.rays_per_cell)
+        for (const RunResult* r : {&p, &d})
+          md << "| " << r->run.scene << " | " << r->run.cells << "² | " << fmt(r->run.dark_weight)
+             << " | " << fmt(r->rel_l2) << " | " << fmt(r->ssim) << " | " << fmt(100 * r->leak, 3)
+             << "% | " << fmt(r->total_s) << " |\n";
+  }
+}
+
 /// The resolution sweep: the default scene's runs of each solver by cells, compared at one
 /// resolution as well as at their own.
 void docSweep(std::ostream& md, const std::vector<RunResult>& results) {
@@ -768,6 +793,7 @@ void writeDoc(const BenchOptions& opts, const std::string& machine, double secon
         "suite took "
      << fmt(seconds, 4) << " s.\n\n";
   docRuns(md, results);
+  docDark(md, results);
   docSweep(md, results);
   docProfile(md, results, sum.start_s);
   docMeasures(md, sum);

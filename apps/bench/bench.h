@@ -23,6 +23,7 @@ struct BenchRun {
       false;       ///< the solver's bench variant (its registry entry: joint-pmf+opt, lbfgs+place)
   int cells = 64;  ///< per side
   int rays_per_cell = 16;
+  double dark_weight = 0;  ///< lbfgs's solver.dark_weight where above 0 (config "lbfgs+dark")
   std::string id() const;
   std::string config() const;  ///< "joint-pmf", "joint-pmf+opt", "lbfgs" or "lbfgs+place"
 };
