@@ -6,9 +6,10 @@
 //    profiles of the two cells beside it (or between one cell and z = 0 on the border);
 //  - profile: a cell's height along one of its sides, piecewise linear in t (distance from the
 //    side's first grid point), with knots at the corners and at notch points.
-// Every decision (equal, above, crossing) compares heights with one tolerance: 16 float32 steps
-// at the largest height, so that rounding to float32 for STL cannot merge or fold anything, or
-// SolidOptions::merge_fraction of a cell when larger (walls thinner than that would be slivers);
+// Every decision (equal, above, crossing) compares heights with one tolerance: 2^-22 of the
+// largest height (2 to 4 float32 steps at it), so that rounding to float32 for STL cannot merge
+// or fold anything, or SolidOptions::merge_fraction of a cell when larger (walls thinner than
+// that would be slivers);
 // positions along a side closer than 64 float32 steps at the object's size are one.
 #include "geometry/solid.h"
 
@@ -24,6 +25,9 @@
 
 namespace caustica {
 namespace {
+
+/// Heights closer than 2^this times the largest height are one (SolidBuilder::tol_z_).
+constexpr int kHeightToleranceExponent = -22;
 
 enum class Kind : uint8_t { Corner, NotchPoint, NotchCorner, Inserted };
 
@@ -65,12 +69,17 @@ class SolidBuilder {
   SolidBuilder(const FacetField& f, const SolidOptions& o) : f_(f), opts_(o) {
     const double scale = std::max({f.width, f.height, maxAbsHeight()});
     const double cell = std::min(f.dx(), f.dy());
-    // Positions along a side: 64 float32 steps at the largest coordinate. Heights: 16 float32
-    // steps at the largest height (what rounding z can fold), or the merge size when larger:
-    // a fixed size would tilt the facets of finer grids more (1.5e-4 mm at a 40 mm object
-    // tilted 256^2 cells by up to 1e-3 rad, half a pixel at 200 mm).
+    // Positions along a side: 64 float32 steps at the largest coordinate. Heights: 2^-22 of
+    // the largest height, or the merge size when larger: two heights further apart than 2
+    // float32 steps round to two floats, in the same order (rounding is monotonic), so
+    // rounding neither merges nor folds what the builder kept apart. A fixed size would tilt
+    // the facets of finer grids more (1.5e-4 mm at a 40 mm object tilted 256^2 cells by up to
+    // 1e-3 rad, half a pixel at 200 mm), and so did 16 float32 steps where the design is exact:
+    // corners merged to their mean within 6.1e-6 mm tilted the mirror example's 256^2 facets
+    // by up to 4e-5 rad, beams moved by up to 0.12 px, stl 0.0147 against 0.0121 at its facets.
     tol_ = std::ldexp(scale, -18);
-    tol_z_ = std::max(std::ldexp(maxAbsHeight(), -20), opts_.merge_fraction * cell);
+    tol_z_ =
+        std::max(std::ldexp(maxAbsHeight(), kHeightToleranceExponent), opts_.merge_fraction * cell);
     delta_ = std::max(opts_.notch_fraction * cell, 16 * std::max(tol_, tol_z_));
     CAUSTICA_CHECK(delta_ <= 0.25 * cell, "cells too small for float32 at this object size");
   }

@@ -485,6 +485,66 @@ TEST(Solid, MergedHeightsTiltFacetsByTheMergeFractionAtMost) {
   }
 }
 
+// With no merge asked for, heights are still one within the builder's float32 tolerance, and
+// a design whose model is exact (the mirror example at 256^2 cells, merge at that floor) sees
+// every tilt it leaves: at 16 float32 steps of the largest height 9.5% of the smooth surface's
+// 256^2 front tilted past 2e-5 rad, and the mirror's closed solid read 0.0147 against 0.0121
+// for its facets; at 2^-22 of it 0.12% (the saddles' notches), and the mirror reads 0.0124.
+TEST(Solid, UnmergedHeightsTiltFacetsByFloat32StepsAtMost) {
+  const int n = 256;
+  FacetField f = field(n, n, 40, 40);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const double x = f.xCenter(i), y = f.yCenter(j);
+      const size_t c = size_t(j) * n + i;
+      f.z0[c] = 5 + 0.3 * std::sin(x / 7) * std::cos(y / 9);
+      f.a[c] = 0.3 / 7 * std::cos(x / 7) * std::cos(y / 9);
+      f.b[c] = -0.3 / 9 * std::sin(x / 7) * std::sin(y / 9);
+    }
+  SolidOptions o;
+  o.merge_fraction = 0;
+  SolidStats st;
+  TriMesh m = buildSolid(f, o, &st);
+  EXPECT_LE(st.merge_mm, std::ldexp(5.3, -22));
+  EXPECT_LT(frontAreaTiltedBeyond(m, f, 2e-5), 0.01);  // 2^-20 of it: 9.5%
+  roundToFloat(m);
+  weldExact(m);
+  EXPECT_TRUE(checkMesh(m).validSolid());
+}
+
+// Heights a few float32 steps apart, no merge: the builder's tolerance alone keeps them apart
+// or one, and rounding to float32 then neither merges nor folds anything (many seeded fields of
+// near ties, 0 to 40 float32 steps apart at heights up to 8 mm).
+TEST(Solid, PropertyHeightsFloat32StepsApartStayValidWhenRounded) {
+  for (uint64_t seed = 0; seed < 300; ++seed) {
+    Rng rng(seed, 91);
+    const int nx = 2 + int(rng.below(7)), ny = 2 + int(rng.below(7));
+    FacetField f = field(nx, ny, 5 + 35 * rng.uniform(), 5 + 35 * rng.uniform());
+    const double level = 2 + 6 * rng.uniform();
+    const double step = std::ldexp(1.0, std::ilogb(level) - 23);  // float32's step there
+    const double slope = seed % 2 ? 0.0 : 1e-4 * rng.uniform();
+    for (size_t c = 0; c < f.cells(); ++c) {
+      f.z0[c] = level + step * double(rng.below(41));
+      f.a[c] = slope * (2 * rng.uniform() - 1);
+      f.b[c] = slope * (2 * rng.uniform() - 1);
+    }
+    SolidOptions o;
+    o.merge_fraction = 0;
+    const std::string what = "seed " + std::to_string(seed);
+    TriMesh m = buildSolid(f, o);
+    roundToFloat(m);
+    weldExact(m);
+    const MeshCheck c = checkMesh(m);
+    EXPECT_TRUE(c.validSolid()) << what << ": " << c.problem();
+    EXPECT_EQ(c.components, 1u) << what;
+    EXPECT_NEAR(c.volume_mm3, plannedVolume(f), 1e-6 * plannedVolume(f)) << what;
+    // The re-cut too (near ties leave it a few regions it keeps as built, as before).
+    const TriMesh r = retriangulate(m, planarRegions(m));
+    EXPECT_TRUE(checkMesh(r).validSolid()) << what << " (re-cut)";
+    if (::testing::Test::HasFailure()) break;
+  }
+}
+
 // Two flat cells side by side, 0.6 of the merge size apart in height: they meet at their mean
 // height, with no wall between them (the lower one would tilt the upper facet twice as much).
 TEST(Solid, MergedHeightsMeetAtTheirMean) {
