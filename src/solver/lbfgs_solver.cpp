@@ -1060,7 +1060,7 @@ bool halfGrid(const Scene& scene, const std::vector<Target>& targets, Scene& hal
 /// 0.0208): its smooth footprints flatter the direct solve's scattered cells.
 constexpr int kBaseCells = 128;
 constexpr int kTryHalfCells = 64;
-/// The jitter of LbfgsOptions::restarts when start_jitter is 0.
+/// How far each of LbfgsOptions::restarts moves its start (beyond start_jitter's move).
 constexpr double kRestartJitter = 0.01;
 /// LbfgsOptions::restarts = -1 on grids of at most kTryHalfCells per side, for one pattern and
 /// for several. Two took the single star at 64^2 from 0.0307 to 0.0206 (docs/solvers.md);
@@ -1225,18 +1225,24 @@ struct Solve {
   std::vector<double> levels;
 };
 
-/// The solve from straight through, moved by `jitter` (deterministic: stream `restart` of the
-/// grid's own seed), coarse to fine over the whole pyramid.
+/// The solve from straight through, coarse to fine over the whole pyramid, moved by
+/// opts.start_jitter (stream 0 of the grid's own seed) and, for `restart` above 0, by
+/// kRestartJitter more (stream `restart`): every start takes the same move of the path, and
+/// the restarts explore as far from it whatever that move (they moved by start_jitter alone
+/// when it was set, so a start moved by 1e-9 restarted within 1e-9 of itself).
 Solve solveFromStraight(const Scene& scene, const std::vector<Target>& targets,
                         const LbfgsOptions& opts, const CellFrames& frames, const PyramidLevels& pl,
-                        size_t n_vars, double jitter, uint64_t restart, int& evaluations) {
+                        size_t n_vars, uint64_t restart, int& evaluations) {
   const ObjectSpec& o = scene.object;
+  const size_t n_cells = size_t(o.nx) * o.ny;
   Solve r;
   r.s.assign(n_vars, 0.0);  // straight through, receivers in place
-  if (jitter > 0) {
-    Rng rng(uint64_t(o.nx) << 32 | uint64_t(o.ny), restart);
-    for (size_t i = 0; i < 2 * size_t(o.nx) * o.ny; ++i) r.s[i] = jitter * (2 * rng.uniform() - 1);
-  }
+  auto move = [&](double jitter, uint64_t stream) {
+    Rng rng(uint64_t(o.nx) << 32 | uint64_t(o.ny), stream);
+    for (size_t i = 0; i < 2 * n_cells; ++i) r.s[i] += jitter * (2 * rng.uniform() - 1);
+  };
+  if (opts.start_jitter > 0) move(opts.start_jitter, 0);
+  if (restart > 0) move(kRestartJitter, restart);
   LbfgsReport rep;
   r.loss = descendPyramid(scene, targets, opts, frames, pl.levels, pl.finest, opts.iterations, true,
                           r.s, &rep, evaluations);
@@ -1274,14 +1280,10 @@ double solveVariables(const Scene& scene, const std::vector<Target>& targets,
   const size_t n_solves = size_t(restarts) + 1 + (from_half ? 1 : 0);
   std::vector<Solve> solves(n_solves);
   std::vector<int> solve_evaluations(n_solves, 0);
-  const double restart_jitter = opts.start_jitter > 0 ? opts.start_jitter : kRestartJitter;
   tbb::parallel_for(size_t(0), n_solves, [&](size_t r) {
     int& e = solve_evaluations[r];
-    if (r == 0) {
-      solves[r] =
-          solveFromStraight(scene, targets, opts, frames, pl, n_vars, opts.start_jitter, 0, e);
-    } else if (r <= size_t(restarts)) {
-      solves[r] = solveFromStraight(scene, targets, opts, frames, pl, n_vars, restart_jitter, r, e);
+    if (r <= size_t(restarts)) {
+      solves[r] = solveFromStraight(scene, targets, opts, frames, pl, n_vars, r, e);
     } else {  // from the half grid
       Solve& h = solves[r];
       h.s.assign(n_vars, 0.0);

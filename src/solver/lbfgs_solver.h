@@ -61,7 +61,7 @@ struct LbfgsOptions {
   /// Every straight-through start moved by a deterministic pseudo-random amount, uniform in
   /// +-start_jitter, in every cell variable: how much the result depends on the path.
   double start_jitter = 0.0;
-  /// Also solve from this many more jittered starts (+-start_jitter, 0.01 when that is 0) and
+  /// Also solve from this many more jittered starts (each moved +-0.01 beyond start_jitter) and
   /// keep the solve whose fast-model image, on the receiver's own grid, is the closest to the
   /// targets; grids above 128 cells per side restart
   /// their base grid (docs/solvers.md). -1: 4 for one pattern, 2 for several, where the grid

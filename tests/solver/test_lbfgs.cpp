@@ -473,6 +473,31 @@ TEST(Lbfgs, JitteredStartsAreDeterministicAndRestartsKeepTheBest) {
   EXPECT_NEAR(rep.start_scores[size_t(rep.start_kept)], e_best, 1e-12);
 }
 
+// A restart moves its start by 0.01 beyond solver.start_jitter's move, whatever that move: with
+// no iterations the solves stay at their starts, and a start moved by 1e-12 restarts where an
+// unmoved one does (its restarts were moved by start_jitter alone, so by 1e-12, and scored as
+// the straight start did: the measure of the design's jitter then compared different solvers).
+TEST(Lbfgs, RestartsMoveAsFarWhateverTheStartJitter) {
+  TempDir dir;
+  Scene scene = loadScene(writeExample("single", dir.file("scene")), solverCatalog());
+  scene.object.nx = scene.object.ny = 32;
+  const std::vector<Target> targets = loadTargets(scene);
+  auto scores = [&](double jitter) {
+    LbfgsOptions opts;
+    opts.iterations = 0;
+    opts.restarts = 2;
+    opts.start_jitter = jitter;
+    LbfgsReport rep;
+    solveLbfgs(scene, targets, opts, &rep);
+    return rep.start_scores;
+  };
+  const std::vector<double> plain = scores(0), moved = scores(1e-12);
+  ASSERT_EQ(plain.size(), 3u);
+  ASSERT_EQ(moved.size(), 3u);
+  for (size_t r = 0; r < 3; ++r) EXPECT_NEAR(moved[r], plain[r], 1e-9 * plain[r]) << r;
+  for (size_t r = 1; r < 3; ++r) EXPECT_GT(std::abs(moved[r] - moved[0]), 1e-4 * moved[0]) << r;
+}
+
 TEST(Lbfgs, SameDirectionsOnOneAndTwoThreads) {
   TempDir dir;
   const std::string scene_path = writeExample("default", dir.file("scene"));
