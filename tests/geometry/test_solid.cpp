@@ -124,7 +124,11 @@ void expectCarriedRegions(const TriMesh& r, const std::vector<PlanarRegion>& car
 /// over a subset of the same vertices, tags kept, no more triangles, no region left as built.
 /// (The same to float32's precision: a facet's float32 corners lie off its plane by ~1e-7 of
 /// the object's size, so its other diagonal, or a fan centre gone, moves the volume that much.)
-void expectSameSolidRecut(const TriMesh& m, const MeshCheck& c, const std::string& what) {
+/// Whether a re-cut may keep regions as built (where its constrained Delaunay fails).
+enum class RecutKeeps { None, Some };
+
+void expectSameSolidRecut(const TriMesh& m, const MeshCheck& c, const std::string& what,
+                          RecutKeeps keeps = RecutKeeps::None) {
   RetriangulationStats rs;
   std::vector<PlanarRegion> carried;
   const TriMesh r = retriangulate(m, planarRegions(m), &rs, &carried);
@@ -139,7 +143,7 @@ void expectSameSolidRecut(const TriMesh& m, const MeshCheck& c, const std::strin
   }
   EXPECT_NEAR(rc.volume_mm3, c.volume_mm3, 1e-7 * c.volume_mm3) << what;
   EXPECT_NEAR(rc.area_mm2, c.area_mm2, 1e-7 * c.area_mm2) << what;
-  EXPECT_EQ(rs.regions_kept, 0u) << what;
+  if (keeps == RecutKeeps::None) EXPECT_EQ(rs.regions_kept, 0u) << what;
   EXPECT_LE(r.triangles.size(), m.triangles.size()) << what;
   EXPECT_LE(r.vertices.size(), m.vertices.size()) << what;
   EXPECT_EQ(r.faces.size(), r.triangles.size()) << what;
@@ -150,7 +154,7 @@ void expectSameSolidRecut(const TriMesh& m, const MeshCheck& c, const std::strin
 
 /// Builds, rounds to float32 (as written to STL) and checks every invariant.
 MeshCheck expectValid(const FacetField& f, const std::string& what, SolidStats* stats = nullptr,
-                      const SolidOptions& opts = {}) {
+                      const SolidOptions& opts = {}, RecutKeeps keeps = RecutKeeps::None) {
   TriMesh m = buildSolid(f, opts, stats);
   roundToFloat(m);
   weldExact(m);
@@ -173,7 +177,7 @@ MeshCheck expectValid(const FacetField& f, const std::string& what, SolidStats* 
   if (stats) {
     EXPECT_EQ(walls, stats->walls_triangles) << what;
   }
-  if (m.triangles.size() < 200000) expectSameSolidRecut(m, c, what);  // (a 512^2 check: 80 s)
+  if (m.triangles.size() < 200000) expectSameSolidRecut(m, c, what, keeps);  // (512^2: 80 s)
   return c;
 }
 
@@ -458,6 +462,21 @@ double frontAreaTiltedBeyond(const TriMesh& m, const FacetField& f, double bound
   return off / total;
 }
 
+/// n x n facets over 40 mm, each the tangent plane at its centre of the smooth surface
+/// h = 5 + 0.3 sin(x / 7) cos(y / 9).
+FacetField smoothTangentFacets(int n) {
+  FacetField f = field(n, n, 40, 40);
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const double x = f.xCenter(i), y = f.yCenter(j);
+      const size_t c = size_t(j) * n + i;
+      f.z0[c] = 5 + 0.3 * std::sin(x / 7) * std::cos(y / 9);
+      f.a[c] = 0.3 / 7 * std::cos(x / 7) * std::cos(y / 9);
+      f.b[c] = -0.3 / 9 * std::sin(x / 7) * std::sin(y / 9);
+    }
+  return f;
+}
+
 // A smooth surface's tangent facets meet their neighbours within a hair (integrated heights
 // do this everywhere): merging those corners tilts the facets, by at most about the merge
 // fraction, whatever the grid (only the saddles' small notches, by design, are steeper). A
@@ -465,16 +484,7 @@ double frontAreaTiltedBeyond(const TriMesh& m, const FacetField& f, double bound
 // front past the bound for a 5e-5 merge, by up to 1e-3 rad: half a pixel at 200 mm.
 TEST(Solid, MergedHeightsTiltFacetsByTheMergeFractionAtMost) {
   for (int n : {64, 256}) {
-    FacetField f = field(n, n, 40, 40);
-    for (int j = 0; j < n; ++j)
-      for (int i = 0; i < n; ++i) {
-        const double x = f.xCenter(i), y = f.yCenter(j);
-        const size_t c = size_t(j) * n + i;
-        // h = 5 + 0.3 sin(x / 7) cos(y / 9), each facet its tangent plane at the centre.
-        f.z0[c] = 5 + 0.3 * std::sin(x / 7) * std::cos(y / 9);
-        f.a[c] = 0.3 / 7 * std::cos(x / 7) * std::cos(y / 9);
-        f.b[c] = -0.3 / 9 * std::sin(x / 7) * std::sin(y / 9);
-      }
+    const FacetField f = smoothTangentFacets(n);
     for (double merge : {5e-4, 5e-5}) {
       SolidOptions o;
       o.merge_fraction = merge;
@@ -491,16 +501,7 @@ TEST(Solid, MergedHeightsTiltFacetsByTheMergeFractionAtMost) {
 // 256^2 front tilted past 2e-5 rad, and the mirror's closed solid read 0.0147 against 0.0121
 // for its facets; at 2^-22 of it 0.12% (the saddles' notches), and the mirror reads 0.0124.
 TEST(Solid, UnmergedHeightsTiltFacetsByFloat32StepsAtMost) {
-  const int n = 256;
-  FacetField f = field(n, n, 40, 40);
-  for (int j = 0; j < n; ++j)
-    for (int i = 0; i < n; ++i) {
-      const double x = f.xCenter(i), y = f.yCenter(j);
-      const size_t c = size_t(j) * n + i;
-      f.z0[c] = 5 + 0.3 * std::sin(x / 7) * std::cos(y / 9);
-      f.a[c] = 0.3 / 7 * std::cos(x / 7) * std::cos(y / 9);
-      f.b[c] = -0.3 / 9 * std::sin(x / 7) * std::sin(y / 9);
-    }
+  const FacetField f = smoothTangentFacets(256);
   SolidOptions o;
   o.merge_fraction = 0;
   SolidStats st;
@@ -530,17 +531,8 @@ TEST(Solid, PropertyHeightsFloat32StepsApartStayValidWhenRounded) {
     }
     SolidOptions o;
     o.merge_fraction = 0;
-    const std::string what = "seed " + std::to_string(seed);
-    TriMesh m = buildSolid(f, o);
-    roundToFloat(m);
-    weldExact(m);
-    const MeshCheck c = checkMesh(m);
-    EXPECT_TRUE(c.validSolid()) << what << ": " << c.problem();
-    EXPECT_EQ(c.components, 1u) << what;
-    EXPECT_NEAR(c.volume_mm3, plannedVolume(f), 1e-6 * plannedVolume(f)) << what;
-    // The re-cut too (near ties leave it a few regions it keeps as built, as before).
-    const TriMesh r = retriangulate(m, planarRegions(m));
-    EXPECT_TRUE(checkMesh(r).validSolid()) << what << " (re-cut)";
+    // (Near ties leave the re-cut a few regions it keeps as built, as they did before.)
+    expectValid(f, "seed " + std::to_string(seed), nullptr, o, RecutKeeps::Some);
     if (::testing::Test::HasFailure()) break;
   }
 }
