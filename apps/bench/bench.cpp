@@ -61,6 +61,9 @@ struct RunResult {
   /// flatters reads badly on any other.
   double rel_l2_off_grid = NAN;
   size_t patterns = 0;
+  /// A run with threads set: 1 when its STL is byte for byte the same run's on every core, 0
+  /// when it differs, -1 where there is no such run to compare.
+  int same_stl = -1;
 };
 
 constexpr int kCommonPixels = 64;
@@ -170,7 +173,9 @@ RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::st
   const std::string out = run_dir + "/out", log_path = run_dir + "/log.txt";
   const auto t0 = std::chrono::steady_clock::now();
   struct rusage ru {};
-  const int status = runCaustica({"design", scene_path, "-o", out}, log_path, ru);
+  std::vector<std::string> args = {"design", scene_path, "-o", out};
+  if (r.threads > 0) args.insert(args.begin(), {"--threads", std::to_string(r.threads)});
+  const int status = runCaustica(args, log_path, ru);
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   res.peak_mb = double(ru.ru_maxrss) / 1024.0;
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
@@ -329,14 +334,26 @@ std::string fmt(double v, int digits = 3) {
 
 }  // namespace
 
+namespace {
+
+/// The run's configuration without its thread count: "lbfgs", "lbfgs+place+dark", ...
+std::string solverConfig(const BenchRun& r) {
+  const std::string c = r.optimize ? r.solver + findSolver(r.solver).bench_variant : r.solver;
+  return r.dark_weight > 0 ? c + "+dark" : c;
+}
+
+}  // namespace
+
 std::string BenchRun::config() const {
-  const std::string c = optimize ? solver + findSolver(solver).bench_variant : solver;
-  return dark_weight > 0 ? c + "+dark" : c;
+  if (threads <= 0) return solverConfig(*this);
+  return solverConfig(*this) + " on " + std::to_string(threads) +
+         (threads == 1 ? " thread" : " threads");
 }
 
 std::string BenchRun::id() const {
-  return scene + "_" + config() + (dark_weight > 0 ? fmt(dark_weight) : "") + "_" +
-         std::to_string(cells) + "_r" + std::to_string(rays_per_cell);
+  return scene + "_" + solverConfig(*this) + (dark_weight > 0 ? fmt(dark_weight) : "") + "_" +
+         std::to_string(cells) + "_r" + std::to_string(rays_per_cell) +
+         (threads > 0 ? "_t" + std::to_string(threads) : "");
 }
 
 std::vector<BenchRun> benchSuite(const std::string& suite) {
@@ -350,6 +367,7 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
   if (suite == "smoke") {
     runs.push_back({"single", "joint-pmf", false, 16, 4});
     runs.push_back({"single", "lbfgs", false, 16, 4});
+    runs.push_back({"single", "lbfgs", false, 16, 4, 0, 1});
     runs.push_back({"default", "joint-pmf", true, 16, 4});
     runs.push_back({"default", "lbfgs", false, 24, 4});
     runs.push_back({"default", "lbfgs", true, 24, 4});
@@ -377,6 +395,9 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
     runs.push_back({"default", "lbfgs", false, 256, 16});
     // The speed goals' runs: one pattern and four patterns at 256^2, four at 512^2.
     runs.push_back({"single", "lbfgs", false, 256, 16});
+    // The same on one thread: every step's own CPU time, the profile's steps that run beside
+    // others (the facets trace, the exports) included.
+    runs.push_back({"single", "lbfgs", false, 256, 16, 0, 1});
     runs.push_back({"four-bars", "lbfgs", false, 256, 16});
     runs.push_back({"four-bars", "lbfgs", false, 512, 16});
     return runs;
@@ -429,6 +450,20 @@ std::vector<RunResult> runSuite(const std::vector<BenchRun>& runs, const std::st
   return results;
 }
 
+/// Every run on a set number of threads against the same run on every core: whether the two
+/// wrote the same STL (RunResult::same_stl).
+void compareThreadCounts(std::vector<RunResult>& results, const std::string& dir) {
+  for (RunResult& r : results) {
+    if (!r.ok || r.run.threads <= 0) continue;
+    BenchRun all = r.run;
+    all.threads = 0;
+    for (const RunResult& o : results)
+      if (o.ok && o.run.id() == all.id())
+        r.same_stl = readFileBytes(dir + "/runs/" + r.run.id() + "/out/object.stl") ==
+                     readFileBytes(dir + "/runs/" + all.id() + "/out/object.stl");
+  }
+}
+
 /// bench.csv: one row per run, stage and pattern.
 void writeCsv(const std::string& path, const std::vector<RunResult>& results) {
   std::ostringstream csv;
@@ -472,6 +507,8 @@ json runJson(const RunResult& r) {
   }
   rj["total_s"] = r.total_s;
   if (r.run.dark_weight > 0) rj["dark_weight"] = r.run.dark_weight;
+  if (r.run.threads > 0) rj["threads"] = r.run.threads;
+  if (r.same_stl >= 0) rj["stl_same_as_all_cores"] = r.same_stl == 1;
   rj["solve_s"] = r.solve_s;
   rj["optimize_s"] = r.optimize_s;
   rj["mean_rel_l2"] = r.rel_l2;
@@ -703,7 +740,10 @@ void docProfile(std::ostream& md, const std::vector<RunResult>& results, double 
     }
   md << "\n## Profile\n\nEvery run of 256² cells or more, step by step (`profile` in its "
         "metrics.json): seconds and share of the whole design; `other` is what no step "
-        "covers.\n\n| step |";
+        "covers. On every core the facets trace runs beside the solid's build and the exports "
+        "beside the closed trace, so their rows hold only the time they added; a run `on 1 "
+        "thread` has every step one after the other, each its own CPU time: the share of the "
+        "work each step is.\n\n| step |";
   for (const RunResult* r : big)
     md << " " << r->run.scene << " " << r->run.config() << " " << r->run.cells << "² |";
   md << "\n| --- |";
@@ -734,7 +774,21 @@ void docProfile(std::ostream& md, const std::vector<RunResult>& results, double 
   for (const RunResult* r : big) md << " " << fmt(std::max(0.0, r->wall_s - r->total_s)) << " s |";
   md << "\n| **process** |";
   for (const RunResult* r : big) md << " " << fmt(r->wall_s) << " s |";
-  md << "\n\nThe program's start alone (`caustica --help`, the fastest of " << kStartRuns
+  md << "\n";
+  for (const RunResult* r : big) {
+    if (r->same_stl < 0) continue;
+    BenchRun all = r->run;
+    all.threads = 0;
+    for (const RunResult* o : big)
+      if (o->run.id() == all.id())
+        md << "\n" << r->run.scene << " " << r->run.config() << " " << r->run.cells
+           << "²: its STL is "
+           << (r->same_stl == 1 ? "byte for byte the same as" : "NOT the same as")
+           << " the run's on every core; its steps took " << fmt(r->total_s)
+           << " s one after the other, " << fmt(r->total_s / o->total_s)
+           << " times the design's time on every core.\n";
+  }
+  md << "\nThe program's start alone (`caustica --help`, the fastest of " << kStartRuns
      << " runs): " << fmt(start_s)
      << " s, nearly all of it the dynamic loader binding the "
         "shared libraries that Debian's OpenImageIO links (docs/architecture.md).\n";
@@ -811,7 +865,8 @@ int runBench(const BenchOptions& opts, std::ostream& log) {
   const std::string machine = machineName();
   log << "bench: suite " << opts.suite << ", " << runs.size() << " runs, on " << machine << "\n";
   const auto t_start = std::chrono::steady_clock::now();
-  const std::vector<RunResult> results = runSuite(runs, dir, log);
+  std::vector<RunResult> results = runSuite(runs, dir, log);
+  compareThreadCounts(results, dir);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   Summary sum;

@@ -24,8 +24,14 @@ struct BenchRun {
   int cells = 64;  ///< per side
   int rays_per_cell = 16;
   double dark_weight = 0;  ///< lbfgs's solver.dark_weight where above 0 (config "lbfgs+dark")
+  /// Worker threads (`caustica --threads`); 0: every core. A run on one thread gives each
+  /// step's own CPU time, the steps that run beside others included, and its STL is compared
+  /// with the same run's on every core (the same bits whatever the thread count).
+  int threads = 0;
   std::string id() const;
-  std::string config() const;  ///< "joint-pmf", "joint-pmf+opt", "lbfgs" or "lbfgs+place"
+  /// "joint-pmf", "joint-pmf+opt", "lbfgs" or "lbfgs+place" (with "+dark", and " on 1 thread"
+  /// for a run with threads set).
+  std::string config() const;
 };
 
 /// The runs of a suite, in order. Throws InputError for an unknown suite.

@@ -2,6 +2,7 @@
 // plots and markdown summary agree with each other.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -57,8 +58,17 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
     } else {
       EXPECT_FALSE(r.contains("mean_rel_l2_off_grid")) << r.dump();
     }
+    // A run on one thread writes the same STL as on every core, byte for byte.
+    if (r.contains("threads")) {
+      ASSERT_TRUE(r.contains("stl_same_as_all_cores")) << r.dump();
+      EXPECT_TRUE(r["stl_same_as_all_cores"].get<bool>()) << r.dump();
+    } else {
+      EXPECT_FALSE(r.contains("stl_same_as_all_cores")) << r.dump();
+    }
     ids.insert(r["id"]);
   }
+  EXPECT_EQ(std::count_if(suite.begin(), suite.end(), [](const BenchRun& r) { return r.threads; }),
+            1);
   for (const BenchRun& r : suite) EXPECT_TRUE(ids.count(r.id())) << r.id();
   EXPECT_FALSE(j["pareto_front"].empty());
   // The program's start alone: measured, and shorter than any whole design process.
