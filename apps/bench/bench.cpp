@@ -781,8 +781,8 @@ void docProfile(std::ostream& md, const std::vector<RunResult>& results, double 
     all.threads = 0;
     for (const RunResult* o : big)
       if (o->run.id() == all.id())
-        md << "\n" << r->run.scene << " " << r->run.config() << " " << r->run.cells
-           << "²: its STL is "
+        md << "\n"
+           << r->run.scene << " " << r->run.config() << " " << r->run.cells << "²: its STL is "
            << (r->same_stl == 1 ? "byte for byte the same as" : "NOT the same as")
            << " the run's on every core; its steps took " << fmt(r->total_s)
            << " s one after the other, " << fmt(r->total_s / o->total_s)
