@@ -52,7 +52,7 @@ caustica_library(export
 target_include_directories(caustica_export SYSTEM PRIVATE ${OpenCASCADE_INCLUDE_DIR})
 caustica_library(report
   SOURCES report/report.cpp report/document.cpp report/chart.cpp report/preview.cpp
-          report/setup_sheet.cpp
+          report/setup_sheet.cpp report/precision.cpp
   DEPENDS caustica_geometry caustica_trace)
 caustica_library(solver
   SOURCES solver/candidates.cpp solver/joint_pmf.cpp solver/fast_model.cpp solver/optimize.cpp

@@ -662,6 +662,10 @@ void report(const DesignRecord& r, const DesignOptions& opts) {
   in.scene = &r.scene;
   in.solid_stats = &r.solid_stats;
   in.step = &r.step;
+  double highest = 0;
+  for (const Vec3& v : r.solid.vertices) highest = std::max(highest, std::abs(v.z));
+  const PrecisionReport precision = precisionOf(r.facets, r.scene, r.targets, highest);
+  in.precision = &precision;
   writeReport(r.out_dir, in);
 }
 

@@ -175,6 +175,44 @@ void fabricationSection(Document& d, const FabricationReport& f) {
   d.list(f.notes);
 }
 
+/// A float32 step that moves beams by more than this many pixels reads in the traced error:
+/// the mirror example's open facets in float32 against their own double-precision heights,
+/// 0.012 px at 256² read 0.0121 against 0.0117, 0.047 px at 512² 0.0166 against 0.0105
+/// (docs/fabrication.md, "Surface accuracy").
+constexpr double kFloat32NoticePx = 0.02;
+
+void precisionSection(Document& d, const PrecisionReport& p) {
+  d.heading(2, "Surface accuracy");
+  d.paragraph(
+      "A height error across a facet tilts it, and the tilt turns its beam: on a screen "
+      "far away a small error moves the light by whole pixels. The facets here are " +
+      mmText(p.facet_mm) +
+      " wide; at the facet where it matters most, per pattern (the rest move less):");
+  std::vector<std::vector<std::string>> rows;
+  for (const PatternPrecision& q : p.patterns)
+    rows.push_back({q.pattern, mmText(q.pixel_mm), formatNumber(q.px_per_um, 3) + " px",
+                    formatNumber(1e3 * q.um_for_tenth_px, 3) + " nm",
+                    formatNumber(q.float32_px, 2) + " px"});
+  d.table({"pattern", "screen pixel", "beam shift per µm of height error across a facet",
+           "height error that moves a beam by 0.1 px", "beam shift of one float32 step"},
+          rows);
+  d.paragraph(
+      "The STL stores coordinates in float32: heights up to " + mmText(p.highest_mm) +
+      " are held to within half a step (one step there: " + formatNumber(p.float32_step_nm, 3) +
+      " nm), so two corners of one facet can differ by a whole step from what was "
+      "designed; the last column is what that alone does. The fidelity section's "
+      "traces include it. A machined or printed surface adds its own form error: the "
+      "shift per µm turns it into pixels.");
+  double worst = 0;
+  for (const PatternPrecision& q : p.patterns) worst = std::max(worst, q.float32_px);
+  if (worst > kFloat32NoticePx)
+    d.paragraph("At this grid and throw the float32 step alone moves beams by up to " +
+                formatNumber(worst, 2) +
+                " px, enough to show in the traced error: the stl stage's error includes it, and "
+                "no export of this solid is finer (they are all written from the same float32 "
+                "coordinates).");
+}
+
 void fidelitySection(Document& d, const ReportInput& in) {
   d.heading(2, "Caustic fidelity");
   std::vector<std::vector<std::string>> rows;
@@ -376,6 +414,7 @@ void writeReport(const std::string& dir, const ReportInput& in) {
   if (in.pattern_pairs && in.scene && !in.pattern_pairs->empty())
     pairsSection(d, *in.pattern_pairs, *in.scene);
   fabricationSection(d, in.mesh.fabrication);
+  if (in.precision) precisionSection(d, *in.precision);
   meshSection(d, in.mesh.check, in.solid_stats);
   if (in.milling) millingSection(d, *in.milling, dir);
   if (in.smoothing) smoothingSection(d, *in.smoothing, *in.targets, dir);

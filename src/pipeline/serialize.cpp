@@ -441,6 +441,24 @@ json metricsJson(const DesignRecord& r) {
   return j;
 }
 
+json toJson(const PrecisionReport& p) {
+  json patterns = json::array();
+  for (const PatternPrecision& q : p.patterns)
+    patterns.push_back({{"pattern", q.pattern},
+                        {"pixel_mm", q.pixel_mm},
+                        {"beam_shift_px_per_um", q.px_per_um},
+                        {"height_error_um_for_tenth_px", q.um_for_tenth_px},
+                        {"float32_beam_shift_px", q.float32_px}});
+  return {{"facet_mm", p.facet_mm},
+          {"highest_mm", p.highest_mm},
+          {"float32_step_nm", p.float32_step_nm},
+          {"what",
+           "beam shift per micrometre of height error across one facet (the facet "
+           "where it is largest), the height error that moves a beam by a tenth of a "
+           "pixel, and the shift that one float32 step across a facet makes"},
+          {"patterns", patterns}};
+}
+
 json reportJson(const ReportInput& in) {
   json j;
   j["title"] = in.title;
@@ -454,6 +472,7 @@ json reportJson(const ReportInput& in) {
     j["triangulation"]["merge_mm"] = in.solid_stats->merge_mm;
   }
   if (in.milling) j["milling_study"] = toJson(*in.milling);
+  if (in.precision) j["surface_accuracy"] = toJson(*in.precision);
   if (in.step)
     j["step"] = {{"written", in.step->written},
                  {"skipped", in.step->written ? json(nullptr) : json(in.step->skipped)},

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "pipeline/record.h"
+#include "report/precision.h"
 #include "report/report.h"
 #include "solver/seed_optimization.h"
 
@@ -18,6 +19,7 @@ nlohmann::json toJson(const StageResult& stage, const std::vector<Target>& targe
 nlohmann::json toJson(const OptimizationReport& report);
 nlohmann::json toJson(const SmoothingReport& report, const std::vector<Target>& targets);
 nlohmann::json toJson(const FabricationReport& report);
+nlohmann::json toJson(const PrecisionReport& report);
 nlohmann::json toJson(const PatternPair& pair, const Scene& scene);
 
 /// metrics.json of a design.
@@ -42,6 +44,7 @@ struct ReportInput {
   const SolidStats* solid_stats = nullptr;  ///< the solid's merge size and re-cut triangles
   const StepRecord* step = nullptr;         ///< object.step, written or not
   const MillingStudy* milling = nullptr;    ///< which ball-end tool cuts it
+  const PrecisionReport* precision = nullptr;  ///< the surface accuracy the image needs
 };
 
 /// report.json.

@@ -100,6 +100,32 @@ TEST_F(DefaultDesign, MillingStudyNamesTheLargestToolWithinToleranceAndWritesIts
   EXPECT_TRUE(c.validSolid()) << c.problem();
 }
 
+// The surface accuracy the image needs, per pattern: light through glass of index n along z
+// turns by at least (n - 1) times a facet's tilt, and by at most twice that at the tilt limit
+// (30°: 0.94 (n - 1) ... at n = 1.49), onto screens between `distance` and `distance +
+// thickness` from the facets.
+TEST_F(DefaultDesign, ReportStatesTheSurfaceAccuracyEachPatternNeeds) {
+  const auto report = testing::readJsonFile(dir_->file("out/report.json"));
+  const auto scene = testing::readJsonFile(dir_->file("s/small.json"));
+  ASSERT_TRUE(report.contains("surface_accuracy")) << report.dump();
+  const auto& acc = report["surface_accuracy"];
+  const double facet = acc["facet_mm"].get<double>(), ior = scene["object"]["ior"];
+  const double thickness = scene["object"]["thickness"];
+  EXPECT_DOUBLE_EQ(facet, 40.0 / 24);
+  ASSERT_EQ(acc["patterns"].size(), scene["patterns"].size());
+  for (size_t k = 0; k < scene["patterns"].size(); ++k) {
+    const auto& p = acc["patterns"][k];
+    const auto& spec = scene["patterns"][k];
+    const double D = spec["distance"], pixel = p["pixel_mm"], per_um = p["beam_shift_px_per_um"];
+    const double flat = (ior - 1) * 1e-3 / facet * D / pixel;
+    EXPECT_GE(per_um, flat) << p.dump();
+    EXPECT_LE(per_um, 2 * flat * (D + thickness) / D) << p.dump();
+    EXPECT_NEAR(p["height_error_um_for_tenth_px"].get<double>(), 0.1 / per_um, 1e-9 / per_um);
+    EXPECT_NEAR(p["float32_beam_shift_px"].get<double>(),
+                1e-3 * acc["float32_step_nm"].get<double>() * per_um, 1e-12);
+  }
+}
+
 TEST_F(DefaultDesign, ReportLoadsEveryImageInABrowserAndStatesTheVerdict) {
   ASSERT_EQ(runCommand("command -v chromium > /dev/null"), 0)
       << "chromium is not installed (apt-get install chromium; it is in .ci/debian-packages)";
@@ -116,6 +142,7 @@ TEST_F(DefaultDesign, ReportLoadsEveryImageInABrowserAndStatesTheVerdict) {
   EXPECT_EQ(m[1].str(), m[2].str()) << "images that did not load";
   EXPECT_GE(std::stoi(m[2].str()), 10);  // preview, targets, renders, errors
   EXPECT_NE(dom.find("Verdict: "), std::string::npos);
+  EXPECT_NE(dom.find("Surface accuracy"), std::string::npos);
   EXPECT_NE(dom.find("<svg"), std::string::npos);  // the set-up sheet and the charts inline
   const std::string console = slurp(dir.file("dom.log"));
   EXPECT_EQ(console.find(":CONSOLE"), std::string::npos) << console;

@@ -2,12 +2,14 @@
 // nothing crashes, and the HTML report is one file that carries its images.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "geometry/validate.h"
 #include "meshio/mesh_io.h"
+#include "report/precision.h"
 #include "report/report.h"
 #include "test_util.h"
 
@@ -132,6 +134,82 @@ TEST(Report, VerdictFollowsItsReasons) {
   EXPECT_FALSE(decideVerdict(r.check, r.fabrication, {}, &none).mill.ready);
   ToolLimit half{0.5, 0.04, 0.1, 0.05};
   EXPECT_TRUE(decideVerdict(r.check, r.fabrication, {}, &half).mill.ready);
+}
+
+/// A flat 8 x 8-facet front over 8 x 8 mm, lit along `light`, and one receiver D = 200 mm above
+/// its reference plane with 0.5 mm pixels: a tilt of the facets changes the beam's slope by a
+/// known amount there.
+struct FlatFront {
+  Scene scene;
+  FacetField facets;
+  std::vector<Target> targets;
+  static constexpr double kDistance = 200, kPixel = 0.5;
+  FlatFront(Surface surface, const Vec3& light, double ior) {
+    ObjectSpec& o = scene.object;
+    o.width = o.height = 8;
+    o.nx = o.ny = 8;
+    o.thickness = 5;
+    o.ior = ior;
+    o.surface = surface;
+    Light l;
+    l.direction = normalize(light);
+    scene.lights = {l};
+    PatternSpec p;
+    p.name = "screen";
+    p.distance = kDistance;
+    scene.patterns = {p};
+    facets.nx = facets.ny = 8;
+    facets.width = facets.height = 8;
+    facets.z0.assign(64, o.thickness);
+    facets.a.assign(64, 0.0);
+    facets.b.assign(64, 0.0);
+    Target t;
+    t.receiver.name = "screen";
+    t.receiver.z = o.thickness + kDistance;
+    t.receiver.w = t.receiver.h = 40;
+    t.receiver.res_x = t.receiver.res_y = 80;  // 0.5 mm pixels
+    targets = {t};
+  }
+};
+
+// A mirror turns its beam by twice its tilt: a height error e across a 1 mm facet moves the
+// beam by 2 e D on a screen D away, straight above it.
+TEST(Precision, AMirrorTurnsItsBeamByTwiceItsTilt) {
+  const FlatFront f(Surface::Mirror, {0, 0, -1}, 1.49);
+  const PrecisionReport p = precisionOf(f.facets, f.scene, f.targets, 5.0);
+  ASSERT_EQ(p.patterns.size(), 1u);
+  EXPECT_DOUBLE_EQ(p.facet_mm, 1.0);
+  const double expected = 2 * 1e-3 * FlatFront::kDistance / FlatFront::kPixel;  // px per um
+  EXPECT_NEAR(p.patterns[0].px_per_um, expected, 1e-6 * expected);
+  EXPECT_NEAR(p.patterns[0].um_for_tenth_px, 0.1 / expected, 1e-6 / expected);
+  EXPECT_DOUBLE_EQ(p.patterns[0].pixel_mm, FlatFront::kPixel);
+}
+
+// Light leaving glass of index n through a facet tilted by a small angle turns by (n - 1)
+// times the tilt (Snell's law at normal incidence, to first order).
+TEST(Precision, GlassTurnsItsBeamByIorLessOneTimesItsTilt) {
+  const FlatFront f(Surface::Refract, {0, 0, 1}, 1.5);
+  const PrecisionReport p = precisionOf(f.facets, f.scene, f.targets, 5.0);
+  ASSERT_EQ(p.patterns.size(), 1u);
+  const double expected = 0.5 * 1e-3 * FlatFront::kDistance / FlatFront::kPixel;
+  EXPECT_NEAR(p.patterns[0].px_per_um, expected, 1e-6 * expected);
+  // Half as far, half the shift.
+  FlatFront g(Surface::Refract, {0, 0, 1}, 1.5);
+  g.targets[0].receiver.z = g.scene.object.thickness + 0.5 * FlatFront::kDistance;
+  EXPECT_NEAR(precisionOf(g.facets, g.scene, g.targets, 5.0).patterns[0].px_per_um, 0.5 * expected,
+              1e-6 * expected);
+}
+
+// One float32 step: 2^-21 mm from 4 to 8 mm, 2^-22 from 2 to 4; the beam shift it makes is
+// that step across a facet, at the sensitivity above.
+TEST(Precision, Float32StepAndItsBeamShift) {
+  EXPECT_DOUBLE_EQ(float32Step(4.0), std::ldexp(1.0, -21));
+  EXPECT_DOUBLE_EQ(float32Step(5.9), std::ldexp(1.0, -21));
+  EXPECT_DOUBLE_EQ(float32Step(-3.0), std::ldexp(1.0, -22));
+  const FlatFront f(Surface::Mirror, {0, 0, -1}, 1.49);
+  const PrecisionReport p = precisionOf(f.facets, f.scene, f.targets, 6.0);
+  EXPECT_DOUBLE_EQ(p.float32_step_nm, 1e6 * std::ldexp(1.0, -21));
+  EXPECT_NEAR(p.patterns[0].float32_px, 1e3 * std::ldexp(1.0, -21) * p.patterns[0].px_per_um, 1e-9);
 }
 
 }  // namespace
