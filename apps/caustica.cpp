@@ -75,6 +75,10 @@ void addDesign(CLI::App& app, Commands& c) {
                   "the milling study (ball-end tools traced, object_milled.stl): auto (up to 64 "
                   "x 64 cells), on or off")
       ->check(CLI::IsMember({"auto", "on", "off"}));
+  cmd->add_option("--form-study", d.form_study,
+                  "the form-error study (facets tilted at random, traced): auto (up to 64 x 64 "
+                  "cells), on or off")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
   cmd->add_flag("--smooth", d.smooth,
                 "also build the smoothed stage (OpenSubdiv) under the fidelity tolerance");
   cmd->add_option("--tool-radius", d.tool_radius_mm,

@@ -65,6 +65,6 @@ caustica_library(examples
 caustica_library(pipeline
   SOURCES pipeline/outputs.cpp pipeline/serialize.cpp pipeline/report_content.cpp
           pipeline/trace_job.cpp pipeline/report_job.cpp pipeline/design.cpp
-          pipeline/smoothing.cpp pipeline/milling_study.cpp
+          pipeline/smoothing.cpp pipeline/milling_study.cpp pipeline/form_study.cpp
   DEPENDS caustica_solver caustica_trace caustica_export caustica_report caustica_smooth
           caustica_examples nlohmann_json::nlohmann_json TBB::tbb)

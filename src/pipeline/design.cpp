@@ -22,6 +22,7 @@
 #include "image/outline_mask.h"
 #include "meshio/mesh_io.h"
 #include "optics/optics.h"
+#include "pipeline/form_study.h"
 #include "pipeline/jobs.h"
 #include "pipeline/milling_study.h"
 #include "pipeline/report_content.h"
@@ -596,6 +597,30 @@ void traceExportAndStudy(DesignRecord& r, const DesignOptions& opts, std::ostrea
        std::max(0.0, since(t0) - others)});
 }
 
+/// The surface accuracy the image needs (report/precision.h), and the form-error study where
+/// asked for or small enough (pipeline/form_study.h), from the most sensitive pattern's height
+/// error for a tenth of a pixel.
+void surfaceAccuracy(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
+  double highest = 0;
+  for (const Vec3& v : r.solid.vertices) highest = std::max(highest, std::abs(v.z));
+  r.precision = precisionOf(r.facets, r.scene, r.targets, highest);
+  double sigma0_nm = std::numeric_limits<double>::infinity();
+  for (const PatternPrecision& p : r.precision.patterns)
+    sigma0_nm = std::min(sigma0_nm, 1e3 * p.um_for_tenth_px);
+  std::string& skipped = r.precision.study_skipped;
+  if (opts.form_study == "off")
+    skipped = "--form-study off";
+  else if (opts.form_study == "auto" && r.facets.cells() > kFormStudyAutoCells)
+    skipped = std::to_string(r.facets.nx) + " x " + std::to_string(r.facets.ny) +
+              " cells is above the automatic limit of 64 x 64 (up to " +
+              std::to_string(kFormStudyTraces) + " traces); --form-study on runs it";
+  else if (!std::isfinite(sigma0_nm))
+    skipped = "no pattern's beams move with the facets' tilts";
+  else
+    r.precision.study = runFormErrorStudy(r, sigma0_nm, log);
+  if (!r.precision.study) log << "[form] no form-error study: " << skipped << "\n";
+}
+
 /// The smoothed stage under the fidelity constraint (on request).
 void smooth(DesignRecord& r, const DesignOptions& opts, std::ostream& log) {
   if (!opts.smooth && !r.scene.mesh.smooth) return;
@@ -662,10 +687,7 @@ void report(const DesignRecord& r, const DesignOptions& opts) {
   in.scene = &r.scene;
   in.solid_stats = &r.solid_stats;
   in.step = &r.step;
-  double highest = 0;
-  for (const Vec3& v : r.solid.vertices) highest = std::max(highest, std::abs(v.z));
-  const PrecisionReport precision = precisionOf(r.facets, r.scene, r.targets, highest);
-  in.precision = &precision;
+  in.precision = &r.precision;
   writeReport(r.out_dir, in);
 }
 
@@ -710,6 +732,7 @@ DesignRecord runDesign(const DesignOptions& opts, std::ostream& log) {
   timed(r, "facet heights and model image", [&] { buildFacets(r, solve_start, log); });
   traceFacetsAndCloseSolid(r, opts, log);
   traceExportAndStudy(r, opts, log);
+  timed(r, "surface accuracy and form-error study", [&] { surfaceAccuracy(r, opts, log); });
   timed(r, "smoothing", [&] { smooth(r, opts, log); });
   timed(r, "height modes compared", [&] { compareHeights(r, opts, log); });
   writeOutputs(r, opts, start, log);

@@ -51,6 +51,10 @@ constexpr size_t kStepAutoCells = 128 * 128;
 /// ball-end radius tried (2 to 9 of them).
 constexpr size_t kMillingAutoCells = 64 * 64;
 
+/// Largest grid for which the design runs the form-error study unasked: it traces the open
+/// facets up to kFormStudyTraces times.
+constexpr size_t kFormStudyAutoCells = 64 * 64;
+
 struct DesignOptions {
   std::string scene;                  ///< empty: the bundled default scene
   std::string out_dir;                ///< empty: out/default, or out/<scene file's stem>
@@ -67,6 +71,8 @@ struct DesignOptions {
   std::string step = "auto";
   /// The milling study: "auto" (up to kMillingAutoCells cells), "on" or "off".
   std::string milling = "auto";
+  /// The form-error study: "auto" (up to kFormStudyAutoCells cells), "on" or "off".
+  std::string form_study = "auto";
   /// Overrides the scene's optimize.*.enabled: "none", "placement", "shape" or "both".
   std::optional<std::string> optimize;
 };

@@ -16,6 +16,7 @@
 #include "geometry/validate.h"
 #include "image/targets.h"
 #include "pipeline/outputs.h"
+#include "report/precision.h"
 #include "report/report.h"
 #include "scene/illumination.h"
 #include "scene/scene.h"
@@ -135,6 +136,8 @@ struct DesignRecord {
   std::optional<SmoothingReport> smoothing;
   std::optional<MillingStudy> milling;
   std::string milling_skipped;  ///< why there is no milling study, when there is none
+  /// The surface accuracy the image needs, and the form-error study (pipeline/form_study.h).
+  PrecisionReport precision;
 
   // What was written.
   std::vector<ExportedFile> exports;

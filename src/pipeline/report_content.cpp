@@ -203,6 +203,31 @@ void precisionSection(Document& d, const PrecisionReport& p) {
       "designed; the last column is what that alone does. The fidelity section's "
       "traces include it. A machined or printed surface adds its own form error: the "
       "shift per µm turns it into pixels.");
+  if (p.study) {
+    const FormErrorStudy& st = *p.study;
+    d.heading(3, "Form error, traced");
+    d.paragraph((st.largest_sigma_nm > 0
+                     ? "The image stays within +" + formatNumber(100 * st.tolerance, 3) +
+                           "% of its error while every facet is tilted at random by up to " +
+                           formatNumber(st.largest_sigma_nm, 3) + " nm across (standard deviation)"
+                     : "Even " + formatNumber(st.rows.empty() ? 0 : st.rows.front().sigma_nm, 3) +
+                           " nm across every facet, at random, costs the image more than +" +
+                           formatNumber(100 * st.tolerance, 3) + "% of its error") +
+                ": the open facets traced with each facet's height difference across it, along x "
+                "and along y, drawn at random (seeded), against the facets stage.");
+    std::vector<std::vector<std::string>> srows;
+    for (const FormErrorRow& row : st.rows)
+      srows.push_back({formatNumber(row.sigma_nm, 3) + " nm",
+                       "+" + formatNumber(100 * row.increase, 3) + "%", yesNo(row.within)});
+    d.table({"height error across a facet (sigma)", "worst pattern's rel_l2", "within"}, srows);
+    if (st.largest_sigma_nm > 0 && st.largest_sigma_nm >= st.cap_nm)
+      d.paragraph(
+          "That is the largest error the study tries (a tilt of about 0.02 rad): the "
+          "image tolerates at least that much.");
+    if (!st.stopped.empty()) d.paragraph("The study stopped there: " + st.stopped);
+  } else if (!p.study_skipped.empty()) {
+    d.paragraph("No form-error study: " + p.study_skipped + ".");
+  }
   double worst = 0;
   for (const PatternPrecision& q : p.patterns) worst = std::max(worst, q.float32_px);
   if (worst > kFloat32NoticePx)

@@ -437,6 +437,7 @@ json metricsJson(const DesignRecord& r) {
   if (r.smoothing) j["smoothing"] = toJson(*r.smoothing, r.targets);
   j["exports"] = exportsJson(r);
   j["milling_study"] = r.milling ? toJson(*r.milling) : json({{"skipped", r.milling_skipped}});
+  j["surface_accuracy"] = toJson(r.precision);
   j["scene"] = json::parse(sceneToJson(r.scene, fs::absolute(r.scene_path).parent_path().string()));
   return j;
 }
@@ -449,7 +450,26 @@ json toJson(const PrecisionReport& p) {
                         {"beam_shift_px_per_um", q.px_per_um},
                         {"height_error_um_for_tenth_px", q.um_for_tenth_px},
                         {"float32_beam_shift_px", q.float32_px}});
+  json study = {{"skipped", p.study_skipped}};
+  if (p.study) {
+    json rows = json::array();
+    for (const FormErrorRow& r : p.study->rows)
+      rows.push_back({{"sigma_nm", r.sigma_nm},
+                      {"rel_l2_increase", r.increase},
+                      {"within_tolerance", r.within}});
+    study = {{"tolerance", p.study->tolerance},
+             {"largest_sigma_nm", p.study->largest_sigma_nm},
+             {"seed", p.study->seed},
+             {"largest_tried_nm", p.study->cap_nm},
+             {"stopped", p.study->stopped.empty() ? json(nullptr) : json(p.study->stopped)},
+             {"what",
+              "every facet tilted at random, the height across it along x and along y "
+              "normal with standard deviation sigma; the open facets traced with the "
+              "facets stage's rays; the worst pattern's rel_l2 increase over that stage"},
+             {"rows", rows}};
+  }
   return {{"facet_mm", p.facet_mm},
+          {"form_error_study", study},
           {"highest_mm", p.highest_mm},
           {"float32_step_nm", p.float32_step_nm},
           {"what",

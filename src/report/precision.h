@@ -7,6 +7,8 @@
 // alone moves beams by a visible fraction of a pixel (docs/fabrication.md, "Surface accuracy").
 #pragma once
 
+#include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -29,11 +31,32 @@ struct PatternPrecision {
   double float32_px = 0;
 };
 
+/// The traced answer: every facet tilted at random (the height difference across it along x
+/// and along y, each normal with standard deviation sigma), the open facets traced as the
+/// facets stage was, and the worst pattern's rel_l2 increase over that stage's.
+struct FormErrorRow {
+  double sigma_nm = 0;
+  double increase = 0;  ///< relative, worst pattern
+  bool within = false;  ///< increase <= the study's tolerance
+};
+struct FormErrorStudy {
+  double tolerance = 0.1;
+  double largest_sigma_nm = 0;     ///< the largest sigma within it; 0: not even the smallest tried
+  std::vector<FormErrorRow> rows;  ///< by sigma
+  uint64_t seed = 0;               ///< of the tilts
+  /// The largest sigma tried (tilts of about 0.02 rad, pipeline/form_study.cpp): where it is
+  /// within, the answer is at least this.
+  double cap_nm = 0;
+  std::string stopped;  ///< why the study stopped before bracketing the answer, when it did
+};
+
 struct PrecisionReport {
   double facet_mm = 0;         ///< the facets' smaller side
   double highest_mm = 0;       ///< the largest |z| of the solid's vertices
   double float32_step_nm = 0;  ///< one float32 step at that height
   std::vector<PatternPrecision> patterns;
+  std::optional<FormErrorStudy> study;
+  std::string study_skipped;  ///< why there is no study, when there is none
 };
 
 /// The beam's sensitivity to height errors over every cell of `facets`, each pattern lit by

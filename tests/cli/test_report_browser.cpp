@@ -4,6 +4,7 @@
 // read back by OpenCASCADE.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -11,6 +12,7 @@
 #include "export/step.h"
 #include "geometry/validate.h"
 #include "meshio/mesh_io.h"
+#include "pipeline/form_study.h"
 #include "test_util.h"
 
 namespace caustica {
@@ -124,6 +126,36 @@ TEST_F(DefaultDesign, ReportStatesTheSurfaceAccuracyEachPatternNeeds) {
     EXPECT_NEAR(p["float32_beam_shift_px"].get<double>(),
                 1e-3 * acc["float32_step_nm"].get<double>() * per_um, 1e-12);
   }
+  // The form-error study (run unasked at 24 x 24): from the most sensitive pattern's height
+  // error for a tenth of a pixel, doubled or halved until the tolerance is bracketed; the
+  // answer is the largest sigma within it, and more error costs more.
+  const auto& st = acc["form_error_study"];
+  ASSERT_TRUE(st.contains("rows")) << st.dump();
+  const auto& rows = st["rows"];
+  ASSERT_GE(rows.size(), 2u) << st.dump();
+  double first = INFINITY;
+  for (const auto& p : acc["patterns"])
+    first = std::min(first, 1e3 * p["height_error_um_for_tenth_px"].get<double>());
+  double largest = 0, previous = 0;
+  bool seen_first = false;
+  for (const auto& row : rows) {
+    const double sigma = row["sigma_nm"].get<double>();
+    EXPECT_GT(sigma, previous) << st.dump();
+    previous = sigma;
+    seen_first = seen_first || std::abs(sigma - first) < 1e-9 * first;
+    const bool within = row["within_tolerance"].get<bool>();
+    EXPECT_EQ(within, row["rel_l2_increase"].get<double>() <= st["tolerance"].get<double>());
+    if (within) largest = sigma;
+  }
+  EXPECT_TRUE(seen_first) << st.dump();
+  EXPECT_DOUBLE_EQ(st["largest_sigma_nm"].get<double>(), largest);
+  EXPECT_GT(rows.back()["rel_l2_increase"].get<double>(),
+            rows.front()["rel_l2_increase"].get<double>());
+  const bool bracketed =
+      rows.front()["within_tolerance"].get<bool>() && !rows.back()["within_tolerance"].get<bool>();
+  const bool at_cap = 2 * rows.back()["sigma_nm"].get<double>() > st["largest_tried_nm"];
+  EXPECT_TRUE(bracketed || at_cap || rows.size() == size_t(kFormStudyTraces)) << st.dump();
+  EXPECT_TRUE(st["stopped"].is_null()) << st.dump();
 }
 
 TEST_F(DefaultDesign, ReportLoadsEveryImageInABrowserAndStatesTheVerdict) {

@@ -105,6 +105,18 @@ TEST_P(Stability, ValidMeshAndFiniteMetrics) {
         EXPECT_TRUE(p[key].is_number() && std::isfinite(p[key].get<double>()))
             << s["name"] << " " << key << " " << p[key];
   EXPECT_LE(m["geometry"]["max_tilt_deg"].get<double>(), c.max_tilt + 1e-6);
+  // The surface accuracy: finite sensitivities, and a form-error study (every case is at most
+  // 64 x 64 cells) whose rows stay within the largest error it tries, even where a tilted
+  // sheet would reach a near receiver.
+  const json& acc = m["surface_accuracy"];
+  for (const json& p : acc["patterns"])
+    EXPECT_TRUE(std::isfinite(p["beam_shift_px_per_um"].get<double>())) << acc.dump();
+  const json& st = acc["form_error_study"];
+  if (st.contains("rows")) {
+    for (const json& row : st["rows"])
+      EXPECT_LE(row["sigma_nm"].get<double>(), st["largest_tried_nm"].get<double>() * (1 + 1e-12))
+          << st.dump();
+  }
   std::string check;
   EXPECT_EQ(testing::runCommand(testing::causticaBinary() + " check " + dir.file("out/object.stl"),
                                 &check),

@@ -9,6 +9,7 @@
 
 #include "geometry/validate.h"
 #include "meshio/mesh_io.h"
+#include "pipeline/form_study.h"
 #include "report/precision.h"
 #include "report/report.h"
 #include "test_util.h"
@@ -210,6 +211,31 @@ TEST(Precision, Float32StepAndItsBeamShift) {
   const PrecisionReport p = precisionOf(f.facets, f.scene, f.targets, 6.0);
   EXPECT_DOUBLE_EQ(p.float32_step_nm, 1e6 * std::ldexp(1.0, -21));
   EXPECT_NEAR(p.patterns[0].float32_px, 1e3 * std::ldexp(1.0, -21) * p.patterns[0].px_per_um, 1e-9);
+}
+
+// The form-error study's tilts: seeded, of the standard deviation asked for (the height across
+// a facet), the facets' heights at their centres untouched; none at sigma 0.
+TEST(FormErrorStudy, TiltsAtRandomOfTheSigmaAskedFor) {
+  FlatFront f(Surface::Refract, {0, 0, 1}, 1.5);
+  FacetField big = f.facets;
+  big.nx = big.ny = 64;
+  big.width = big.height = 32;  // 0.5 mm facets
+  big.z0.assign(64 * 64, 5.0);
+  big.a.assign(64 * 64, 0.1);
+  big.b.assign(64 * 64, -0.2);
+  const double sigma = 1e-4;  // mm: 100 nm
+  const FacetField g = tiltedAtRandom(big, sigma, 7);
+  double sa = 0, sb = 0;
+  for (size_t c = 0; c < big.cells(); ++c) {
+    sa += std::pow((g.a[c] - big.a[c]) * big.dx(), 2);
+    sb += std::pow((g.b[c] - big.b[c]) * big.dy(), 2);
+    EXPECT_EQ(g.z0[c], big.z0[c]);
+  }
+  EXPECT_NEAR(std::sqrt(sa / double(big.cells())), sigma, 0.05 * sigma);
+  EXPECT_NEAR(std::sqrt(sb / double(big.cells())), sigma, 0.05 * sigma);
+  EXPECT_EQ(tiltedAtRandom(big, sigma, 7).a, g.a);  // the same seed, the same tilts
+  EXPECT_NE(tiltedAtRandom(big, sigma, 8).a, g.a);
+  EXPECT_EQ(tiltedAtRandom(big, 0.0, 7).a, big.a);
 }
 
 }  // namespace
