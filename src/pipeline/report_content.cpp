@@ -37,6 +37,27 @@ void verdictSection(Document& d, const Verdict& v) {
   processVerdict(d, "Printing (back face down)", v.print);
 }
 
+/// The form accuracy the image needs, in one sentence for the verdict (the section below has
+/// the numbers per pattern).
+std::string accuracySummary(const PrecisionReport& p) {
+  double per_um = 0, tenth_nm = INFINITY;
+  for (const PatternPrecision& q : p.patterns) {
+    per_um = std::max(per_um, q.px_per_um);
+    tenth_nm = std::min(tenth_nm, 1e3 * q.um_for_tenth_px);
+  }
+  std::string s = "Surface accuracy: a micrometre of height error across one of its " +
+                  mmText(p.facet_mm) + " facets moves a beam by up to " + formatNumber(per_um, 3) +
+                  " px";
+  if (p.study && p.study->largest_sigma_nm > 0)
+    return s + "; traced, the image stays within +" + formatNumber(100 * p.study->tolerance, 3) +
+           "% of its error for random form errors up to " +
+           formatNumber(p.study->largest_sigma_nm, 3) + " nm across each facet.";
+  if (p.study)
+    return s + "; traced, even the smallest random form error tried costs more than +" +
+           formatNumber(100 * p.study->tolerance, 3) + "% of its error.";
+  return s + " (" + formatNumber(tenth_nm, 3) + " nm moves it by 0.1 px).";
+}
+
 constexpr const char* kBlackSides =
     "black: paint them matte black or hold the part in an opaque frame. The light runs "
     "outwards through the glass; what reaches a side before the front would be totally "
@@ -433,6 +454,7 @@ void writeReport(const std::string& dir, const ReportInput& in) {
   }
   Document d(in.title);
   verdictSection(d, in.mesh.verdict);
+  if (in.precision) d.paragraph(accuracySummary(*in.precision));
   partSection(d, in, dir);
   if (!in.stages.empty()) fidelitySection(d, in);
   if (in.lights && in.source_blur) lightSection(d, *in.lights, *in.source_blur, in.surface);
