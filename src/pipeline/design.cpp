@@ -616,8 +616,8 @@ void surfaceAccuracy(DesignRecord& r, const DesignOptions& opts, std::ostream& l
               std::to_string(kFormStudyTraces) + " traces); --form-study on runs it";
   else if (!std::isfinite(sigma0_nm))
     skipped = "no pattern's beams move with the facets' tilts";
-  else
-    r.precision.study = runFormErrorStudy(r, sigma0_nm, log);
+  else if (!(r.precision.study = runFormErrorStudy(r, sigma0_nm, log)))
+    skipped = "no facets stage to compare with";
   if (!r.precision.study) log << "[form] no form-error study: " << skipped << "\n";
 }
 

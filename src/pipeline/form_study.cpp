@@ -39,12 +39,13 @@ const StageResult* facetsStage(const DesignRecord& r) {
 
 }  // namespace
 
-FormErrorStudy runFormErrorStudy(const DesignRecord& r, double sigma0_nm, std::ostream& log) {
+std::optional<FormErrorStudy> runFormErrorStudy(const DesignRecord& r, double sigma0_nm,
+                                                std::ostream& log) {
+  const StageResult* base = facetsStage(r);
+  if (!base || !(sigma0_nm > 0) || !std::isfinite(sigma0_nm)) return std::nullopt;
   FormErrorStudy st;
   st.tolerance = kFormTolerance;
   st.seed = kFormSeed;
-  const StageResult* base = facetsStage(r);
-  if (!base || !(sigma0_nm > 0) || !std::isfinite(sigma0_nm)) return st;
   StageTrace how{true, nullptr, base->rays_per_cell};
   how.shadows = base->exact_shadows;
   st.cap_nm = 1e6 * kFormMaxTilt * std::min(r.facets.dx(), r.facets.dy());

@@ -6,15 +6,18 @@
 // (report/precision.h) until the largest within the tolerance is bracketed.
 #pragma once
 
+#include <optional>
 #include <ostream>
 
 #include "pipeline/record.h"
 
 namespace caustica {
 
-/// The study against the design's facets stage (r.stages must hold it); `sigma0_nm` the first
-/// sigma tried. At most kFormStudyTraces traces.
-FormErrorStudy runFormErrorStudy(const DesignRecord& r, double sigma0_nm, std::ostream& log);
+/// The study against the design's facets stage; `sigma0_nm` the first sigma tried. At most
+/// kFormStudyTraces traces. Empty where r.stages holds no facets stage or sigma0 is not a
+/// positive number.
+std::optional<FormErrorStudy> runFormErrorStudy(const DesignRecord& r, double sigma0_nm,
+                                                std::ostream& log);
 
 /// The traces a study may take: from sigma0, up by doublings while within the tolerance or
 /// down by halvings while not.
