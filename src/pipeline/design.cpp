@@ -320,7 +320,8 @@ void solveDirections(DesignRecord& r, std::ostream& log) {
   checkPatternPairs(r, log);
 }
 
-/// The facets for the solver's directions, with heights by `mode` ("equal" or "integrated");
+/// The facets for the solver's directions, with heights by `mode` ("equal", "integrated" or
+/// "sparse");
 /// `lit`, when given, receives every scene light as it meets the facets at their heights.
 FacetField facetsForMode(const std::string& mode, const DesignRecord& r,
                          std::vector<Illumination>* lit = nullptr) {
@@ -329,8 +330,9 @@ FacetField facetsForMode(const std::string& mode, const DesignRecord& r,
   const size_t design = size_t(r.scene.patterns[0].light);
   FacetField f = facetsFromDirections(obj, r.lights[design], dirs, r.scene.referenceZ());
   std::vector<Illumination> at_heights = r.lights;  // equal heights: the reference plane's
-  if (mode == "integrated") {
+  if (mode == "integrated" || mode == "sparse") {
     HeightOptions ho;
+    ho.sparse = mode == "sparse";
     ho.min_thickness = obj.min_thickness;
     ho.max_tilt_deg = obj.max_tilt_deg;
     at_heights[design] = integrateAndReaim(f, dirs, obj, r.scene.lights[design],
@@ -355,7 +357,7 @@ void buildFacets(DesignRecord& r, Clock::time_point solve_start, std::ostream& l
   log << "        " << r.grid.nu * size_t(r.grid.nv) << " candidate directions, "
       << r.solve.field.missing << " missing cells (" << r.solve.field.unreachable
       << " unreachable), " << solve_seconds << " s\n";
-  if (obj.heights == "integrated" && facets.minCornerZ() > 0) {
+  if (obj.heights != "equal" && facets.minCornerZ() > 0) {
     double mean = 0;
     for (double z : facets.z0) mean += z / double(facets.cells());
     if (mean > r.scene.referenceZ() + 1e-9)
@@ -648,7 +650,8 @@ void compareHeights(DesignRecord& r, const DesignOptions& opts, std::ostream& lo
         << " cells (--compare-heights does)\n";
     return;
   }
-  const std::string other = obj.heights == "equal" ? "integrated" : "equal";
+  // Sparse heights against the least-squares ones they start from; those against equal heights.
+  const std::string other = obj.heights == "integrated" ? "equal" : "integrated";
   log << "[heights] comparing with '" << other << "' heights\n";
   SolidStats other_stats;
   MeshCheck other_check;

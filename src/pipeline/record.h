@@ -28,7 +28,7 @@ namespace caustica {
 
 /// One facet-height mode's solid, for the comparison of the two modes.
 struct HeightModeSummary {
-  std::string mode;  ///< "equal" or "integrated"
+  std::string mode;  ///< "equal", "integrated" or "sparse"
   SolidStats solid;
   double flux_hitting_walls = 0;
   double min_corner_z_mm = 0;

@@ -265,9 +265,10 @@ void parseObject(FieldReader& r, ObjectSpec& o, const std::string& base_dir) {
     r.fail(r.full("min_thickness"), o.min_thickness,
            "must be less than object.thickness (" + std::to_string(o.thickness) + " mm)");
   o.density = r.number("density", 0, 30, true, "g/cm^3 in (0, 30] (PMMA 1.18, glass 2.5)", 1.18);
-  o.heights = r.string("heights", "\"equal\" or \"integrated\"", o.heights);
-  if (o.heights != "equal" && o.heights != "integrated")
-    r.fail(r.full("heights"), o.heights, "\"equal\" or \"integrated\"");
+  const char* heights = "\"equal\", \"integrated\" or \"sparse\"";
+  o.heights = r.string("heights", heights, o.heights);
+  if (o.heights != "equal" && o.heights != "integrated" && o.heights != "sparse")
+    r.fail(r.full("heights"), o.heights, heights);
   if (r.has("outline")) {
     FieldReader orr(r.raw("outline"), r.full("outline"), r.file());
     parseOutline(orr, o.outline, base_dir);

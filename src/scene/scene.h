@@ -25,7 +25,9 @@ struct ObjectSpec {
   double max_tilt_deg = 30;  ///< largest facet tilt from the z axis, degrees
   double min_thickness = 1;  ///< mm, thinnest the solid may be anywhere
   double density = 1.18;     ///< g/cm^3, for the report's mass (PMMA: cast acrylic)
-  std::string heights = "integrated";  ///< facet heights: "equal" (the seed's) or "integrated"
+  /// Facet heights: "equal" (the seed's), "integrated" (least squares: the smallest walls) or
+  /// "sparse" (the mismatch gathered into few steps: fewer walls for a ball-end mill).
+  std::string heights = "integrated";
   /// "refract": a transparent slab lit through its flat back face; "mirror": the faceted front
   /// is a mirror lit from the front (the light travels towards -z).
   Surface surface = Surface::Refract;

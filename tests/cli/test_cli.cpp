@@ -179,6 +179,45 @@ TEST(Cli, SolverSettingsOnTheCommandLineAreChecked) {
   EXPECT_FALSE(std::filesystem::exists(dir.file("o/object.stl")));
 }
 
+// Sparse heights (object.heights "sparse") on the default pair at 32 x 32 cells: the same image
+// within its noise, and a front whose mismatch gathers into fewer steps, so the milling study's
+// smallest ball-end tool rounds less of it and costs the image less than with least-squares
+// heights (measured: 7.2% of the front cut against 9.5%, +27% against +60%).
+TEST(Cli, SparseHeightsLeaveABallEndToolLessToRound) {
+  TempDir dir;
+  ASSERT_EQ(runCommand(causticaBinary() + " example default -o " + dir.file("s")), 0);
+  auto scene = readJson(dir.file("s/scene.json"));
+  scene["object"]["cells"] = {32, 32};
+  nlohmann::json milling[2], stl[2];
+  const char* modes[2] = {"integrated", "sparse"};
+  for (int k = 0; k < 2; ++k) {
+    scene["object"]["heights"] = modes[k];
+    const std::string path = dir.file(std::string("s/") + modes[k] + ".json");
+    std::ofstream(path) << scene.dump(2);
+    std::string out;
+    ASSERT_EQ(runCommand(causticaBinary() + " design " + path + " --step off --form-study off -o " +
+                             dir.file(modes[k]),
+                         &out),
+              0)
+        << out;
+    const auto m = readJson(dir.file(std::string(modes[k]) + "/metrics.json"));
+    EXPECT_EQ(m["geometry"]["heights"], modes[k]);
+    milling[k] = m["milling_study"]["rows"][0];
+    for (const auto& st : m["stages"])
+      if (st["name"] == "stl") stl[k] = st["patterns"];
+  }
+  ASSERT_EQ(milling[0]["radius_mm"], milling[1]["radius_mm"]);
+  EXPECT_LT(milling[1]["cut_fraction"].get<double>(),
+            0.9 * milling[0]["cut_fraction"].get<double>());
+  EXPECT_LT(milling[1]["increase"].get<double>(), 0.7 * milling[0]["increase"].get<double>());
+  for (size_t p = 0; p < stl[0].size(); ++p) {
+    const double noise =
+        std::max(stl[0][p]["noise_floor"].get<double>(), stl[1][p]["noise_floor"].get<double>());
+    EXPECT_NEAR(stl[1][p]["rel_l2"].get<double>(), stl[0][p]["rel_l2"].get<double>(), 2 * noise)
+        << "pattern " << p;
+  }
+}
+
 TEST(Cli, UnwritableOutputIsAnIoError) {
   std::string out;
   EXPECT_EQ(runCommand(causticaBinary() + " example single -o /proc/caustica-cannot-write", &out),

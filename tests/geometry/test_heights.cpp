@@ -118,6 +118,89 @@ TEST(Heights, SlopesOfARealSurfaceIntegrateToZeroWalls) {
   EXPECT_NEAR(mean, 10.0, 1e-9);
 }
 
+/// Integrable slopes (a per column, b per row: every edge can close) with a few cells tilted
+/// off them: the mismatch that no heights close lies around those cells alone.
+FacetField fieldWithDefects(uint64_t seed, int& defects) {
+  Rng rng(seed);
+  FacetField f;
+  f.nx = 8 + int(rng.below(17));
+  f.ny = 8 + int(rng.below(17));
+  f.width = 10 + 30 * rng.uniform();
+  f.height = 10 + 30 * rng.uniform();
+  std::vector<double> col(size_t(f.nx)), row(size_t(f.ny));
+  for (double& a : col) a = 0.4 * rng.uniform() - 0.2;
+  for (double& b : row) b = 0.4 * rng.uniform() - 0.2;
+  for (int j = 0; j < f.ny; ++j)
+    for (int i = 0; i < f.nx; ++i) {
+      f.z0.push_back(5);
+      f.a.push_back(col[size_t(i)]);
+      f.b.push_back(row[size_t(j)]);
+    }
+  defects = 1 + int(rng.below(3));
+  for (int k = 0; k < defects; ++k) {
+    const size_t c = rng.below(f.cells());
+    f.a[c] += 0.3 * rng.uniform() - 0.15;
+    f.b[c] += 0.3 * rng.uniform() - 0.15;
+  }
+  return f;
+}
+
+/// Interior edges whose two planes' mean mismatch exceeds `tol` mm.
+int steppedEdges(const FacetField& f, double tol) {
+  int n = 0;
+  for (int j = 0; j < f.ny; ++j)
+    for (int i = 0; i < f.nx; ++i) {
+      const size_t c = size_t(j) * f.nx + i;
+      const double x = f.xEdge(i + 1), y = f.yEdge(j + 1);
+      if (i + 1 < f.nx && std::abs(f.zAt(c, x, f.yCenter(j)) - f.zAt(c + 1, x, f.yCenter(j))) > tol)
+        ++n;
+      if (j + 1 < f.ny &&
+          std::abs(f.zAt(c, f.xCenter(i), y) - f.zAt(c + f.nx, f.xCenter(i), y)) > tol)
+        ++n;
+    }
+  return n;
+}
+
+TEST(Heights, SparseHeightsGatherTheMismatchIntoFewSteps) {
+  for (uint64_t seed = 1; seed <= 30; ++seed) {
+    int defects = 0;
+    FacetField ls = fieldWithDefects(seed, defects);
+    FacetField sparse = ls;
+    integrateHeights(ls, 5.0, 1.0);
+    integrateHeightsSparse(sparse, 5.0, 1.0);
+    // Least squares spreads every defect's mismatch over the whole grid; the L^0.5 cost keeps
+    // it near the defects: each one's four edges close the four loops about it (its cost is
+    // not convex, so a few more where the reweighting settles in a local minimum).
+    const int ls_steps = steppedEdges(ls, 1e-5), sparse_steps = steppedEdges(sparse, 1e-5);
+    EXPECT_LE(sparse_steps, 10 * defects)
+        << "seed " << seed << ", " << defects << " defects (least squares: " << ls_steps << ")";
+    EXPECT_GT(ls_steps, 4 * sparse_steps) << "seed " << seed;
+    EXPECT_LT(sparseStepCost(sparse), sparseStepCost(ls)) << "seed " << seed;
+    EXPECT_GE(sparse.minCornerZ(), 1.0 - 1e-9) << "seed " << seed;
+    const TriMesh m = buildSolid(sparse);
+    EXPECT_TRUE(checkMesh(m).validSolid()) << "seed " << seed;
+  }
+}
+
+TEST(Heights, SparseHeightsOfRandomSlopesCostLessAndKeepTheMeanAndMinThickness) {
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    FacetField ls = randomField(seed, 4 + int(seed % 13), 0.05 + 0.3 * double(seed % 5) / 5);
+    FacetField sparse = ls;
+    integrateHeights(ls, 8.0, -1e300);
+    integrateHeightsSparse(sparse, 8.0, -1e300);
+    EXPECT_LT(sparseStepCost(sparse), sparseStepCost(ls)) << "seed " << seed;
+    double mean = 0;
+    for (double z : sparse.z0) mean += z / double(sparse.cells());
+    EXPECT_NEAR(mean, 8.0, 1e-9) << "seed " << seed;
+    FacetField again = ls;
+    integrateHeightsSparse(again, 8.0, -1e300);
+    EXPECT_EQ(again.z0, sparse.z0) << "seed " << seed << ": deterministic";
+    FacetField lifted = sparse;
+    integrateHeightsSparse(lifted, 0.0, 2.0);
+    EXPECT_NEAR(lifted.minCornerZ(), 2.0, 1e-9) << "seed " << seed;
+  }
+}
+
 TEST(Heights, ReaimKeepsTheLandingPointOnASingleReceiver) {
   FacetField f = randomField(8, 8, 0.1);
   const Vec3 d_in{0, 0, 1};
