@@ -11,9 +11,16 @@ namespace caustica {
 double FacetField::minCornerZ() const {
   double m = 1e300;
   for (size_t c = 0; c < cells(); ++c) {
-    const double hx = 0.5 * dx(), hy = 0.5 * dy();
+    const double hx = 0.5 * dxAt(int(c % nx)), hy = 0.5 * dyAt(int(c / nx));
     m = std::min(m, z0[c] - std::abs(a[c]) * hx - std::abs(b[c]) * hy);
   }
+  return m;
+}
+
+double FacetField::minSide() const {
+  double m = std::min(dx(), dy());
+  for (size_t i = 0; i + 1 < x_edges.size(); ++i) m = std::min(m, x_edges[i + 1] - x_edges[i]);
+  for (size_t j = 0; j + 1 < y_edges.size(); ++j) m = std::min(m, y_edges[j + 1] - y_edges[j]);
   return m;
 }
 

@@ -9,46 +9,65 @@
 
 namespace caustica {
 
-std::vector<double> ballEndCut(const std::vector<double>& h, int nx, int ny, double pitch,
-                               double r) {
+std::vector<double> ballEndCut(const std::vector<double>& h, int nx, int ny, double pitch, double r,
+                               const CutBand& band) {
   const int R = std::max(1, int(std::ceil(r / pitch)));
   const int side = 2 * R + 1;
-  std::vector<double> cap(size_t(side) * side, -1.0);  // -1: outside the ball's disc
+  // The ball's cap over its disc, row by row: row dy spans dx in [-half[dy], half[dy]].
+  std::vector<double> cap(size_t(side) * side, 0.0);
+  std::vector<int> half(size_t(side), -1);
   for (int dy = -R; dy <= R; ++dy)
     for (int dx = -R; dx <= R; ++dx) {
       const double d2 = (dx * dx + dy * dy) * pitch * pitch;
-      if (d2 <= r * r) cap[size_t(dy + R) * side + dx + R] = std::sqrt(r * r - d2);
+      if (d2 <= r * r) {
+        cap[size_t(dy + R) * side + dx + R] = std::sqrt(r * r - d2);
+        half[size_t(dy + R)] = std::max(half[size_t(dy + R)], std::abs(dx));
+      }
     }
+  // Within `margin` samples of a cell's edge along x or y (every sample without a band).
+  auto near = [&](int i, int j, int margin) {
+    if (band.cell_samples <= 0) return true;
+    const int s = band.cell_samples;
+    auto from = [s](int k) {
+      const int m = ((k % s) + s) % s;
+      return std::min(m, s - 1 - m);
+    };
+    return from(i) < margin || from(j) < margin;
+  };
   // The tool's centre, on a grid R samples wider on every side: the tool passes beyond the
-  // part's edge, where there is no material to stop it.
+  // part's edge, where there is no material to stop it. Only centres whose ball covers a sample
+  // within the band are needed.
   const int px = nx + 2 * R, py = ny + 2 * R;
   std::vector<double> centre(size_t(px) * py, -1e300);
   tbb::parallel_for(0, py, [&](int cy) {
     for (int cx = 0; cx < px; ++cx) {
+      if (!near(cx - R, cy - R, band.samples + R)) continue;
       double best = -1e300;
       for (int dy = -R; dy <= R; ++dy) {
-        const int y = cy - R + dy;
-        if (y < 0 || y >= ny) continue;
-        for (int dx = -R; dx <= R; ++dx) {
-          const int x = cx - R + dx;
-          const double k = cap[size_t(dy + R) * side + dx + R];
-          if (k >= 0 && x >= 0 && x < nx) best = std::max(best, h[size_t(y) * nx + x] + k);
-        }
+        const int y = cy - R + dy, w = half[size_t(dy + R)];
+        if (y < 0 || y >= ny || w < 0) continue;
+        const int x0 = std::max(cx - R - w, 0), x1 = std::min(cx - R + w, nx - 1);
+        const double* hy = h.data() + size_t(y) * nx;
+        const double* ky = cap.data() + size_t(dy + R) * side + R - (cx - R);
+        for (int x = x0; x <= x1; ++x) best = std::max(best, hy[x] + ky[x]);
       }
       centre[size_t(cy) * px + cx] = best;
     }
   });
-  // The surface the ball's lowest points sweep.
-  std::vector<double> cut(h.size());
+  // The surface the ball's lowest points sweep; outside the band, the surface itself.
+  std::vector<double> cut(h);
   tbb::parallel_for(0, ny, [&](int y) {
     for (int x = 0; x < nx; ++x) {
+      if (!near(x, y, band.samples)) continue;
       double low = 1e300;
-      for (int dy = -R; dy <= R; ++dy)
-        for (int dx = -R; dx <= R; ++dx) {
-          const double k = cap[size_t(dy + R) * side + dx + R];
-          const double c = centre[size_t(y + R + dy) * px + (x + R + dx)];
-          if (k >= 0 && c > -1e299) low = std::min(low, c - k);
-        }
+      for (int dy = -R; dy <= R; ++dy) {
+        const int w = half[size_t(dy + R)];
+        if (w < 0) continue;
+        const double* cyr = centre.data() + size_t(y + R + dy) * px + R + x;
+        const double* ky = cap.data() + size_t(dy + R) * side + R;
+        // Every centre here covers sample (x, y), so its height is set and finite.
+        for (int dx = -w; dx <= w; ++dx) low = std::min(low, cyr[dx] - ky[dx]);
+      }
       cut[size_t(y) * nx + x] = low;
     }
   });
@@ -68,33 +87,104 @@ std::vector<double> sampleFront(const FacetField& f, int s, double* pitch) {
   return z;
 }
 
-FacetField millFacets(const FacetField& f, double r, int sub, int q, double* changed) {
-  size_t refit = 0;
+namespace {
+
+/// A graded field's middle pieces, in uniform sub-facets: on the default design's 0.05 mm ball
+/// (32 sub-facets a cell side), pieces of 4 read +19.0% against the uniform sub-facets' +18.7%
+/// on 6 times fewer sub-facets, pieces of 8 +20.3%.
+constexpr int kGradedMiddle = 4;
+
+/// The sub-facet boundaries along one axis of every cell, in samples from the cell's edge: every
+/// q samples; for a graded field, every q samples only within `zone` samples of either edge, and
+/// pieces of about `middle` samples (a multiple of q) between.
+std::vector<int> subFacetCuts(int s, int q, int zone, int middle, bool graded) {
+  std::vector<int> cuts;
+  if (!graded || 2 * zone + middle >= s) {
+    for (int b = 0; b <= s; b += q) cuts.push_back(b);
+    return cuts;
+  }
+  for (int b = 0; b <= zone; b += q) cuts.push_back(b);
+  const int span = (s - 2 * zone) / q, pieces = std::max(1, (span * q + middle / 2) / middle);
+  for (int k = 1; k < pieces; ++k) cuts.push_back(zone + k * span / pieces * q);
+  for (int b = s - zone; b <= s; b += q) cuts.push_back(b);
+  return cuts;
+}
+
+/// How far (samples) into its cell the cut reaches from the cell's nearest edge: one more than
+/// the farthest any cut sample lies from it, over the whole front.
+int cutReach(const std::vector<double>& front, const std::vector<double>& cut, int nx, int ny,
+             int s, double tol) {
+  int reach = 0;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i)
+      if (cut[size_t(j) * nx + i] > front[size_t(j) * nx + i] + tol) {
+        const int from_x = std::min(i % s, s - 1 - i % s), from_y = std::min(j % s, s - 1 - j % s);
+        reach = std::max(reach, 1 + std::min(from_x, from_y));
+      }
+  return reach;
+}
+
+}  // namespace
+
+FacetField millFacets(const FacetField& f, double r, int sub, int q, double* changed, bool graded) {
   const int s = sub * q;
   double pitch = 0;
   const std::vector<double> front = sampleFront(f, s, &pitch);
   const int nx = f.nx * s, ny = f.ny * s;
-  const std::vector<double> cut = ballEndCut(front, nx, ny, pitch, r);
+  // A ball touching a facet's plane at a point lies within r (1 + sin tilt) of it across: a
+  // point farther than that from its cell's edges is reached.
+  double steepest = 0;
+  for (size_t c = 0; c < f.cells(); ++c) steepest = std::max(steepest, std::hypot(f.a[c], f.b[c]));
+  const double sin_tilt = steepest / std::sqrt(1 + steepest * steepest);
+  const CutBand band{s, int(std::ceil(r * (1 + sin_tilt) / pitch)) + 2};
+  const std::vector<double> cut = ballEndCut(front, nx, ny, pitch, r, band);
+  const double tol = 1e-6;  // mm: the cut's own rounding
+  // A graded field merges each cell's middle, where the ball cuts nothing, into one sub-facet
+  // of the facet's plane: the same surface as the uniform sub-facets, with fewer of them.
+  const int reach = graded ? cutReach(front, cut, nx, ny, s, tol) : 0;
+  const int zone = (reach + q - 1) / q * q, middle = kGradedMiddle * q;
+  const std::vector<int> cx = subFacetCuts(s, q, zone, middle, graded);
+  const std::vector<int> cy = subFacetCuts(s, q, zone, middle, graded);
+  const int kx = int(cx.size()) - 1, ky = int(cy.size()) - 1;  // sub-facets a cell side
   FacetField g;
-  g.nx = f.nx * sub;
-  g.ny = f.ny * sub;
+  g.nx = f.nx * kx;
+  g.ny = f.ny * ky;
   g.width = f.width;
   g.height = f.height;
+  // Sample ranges [first, last) of every sub-facet column and row.
+  std::vector<int> x_first(size_t(g.nx) + 1), y_first(size_t(g.ny) + 1);
+  for (int I = 0; I < g.nx; ++I) x_first[size_t(I)] = I / kx * s + cx[size_t(I % kx)];
+  for (int J = 0; J < g.ny; ++J) y_first[size_t(J)] = J / ky * s + cy[size_t(J % ky)];
+  x_first.back() = nx;
+  y_first.back() = ny;
+  if (graded) {
+    // Edges on the facets' own cell edges, and the sample boundaries between them.
+    auto edges = [](const std::vector<int>& first, int k, int s, double lo, double side) {
+      std::vector<double> e(first.size());
+      for (size_t I = 0; I < first.size(); ++I) {
+        const int cell = int(I) / k, in = first[I] - cell * s;
+        e[I] = lo + cell * side + (in == 0 ? 0.0 : in * side / s);
+      }
+      e.back() = -lo;
+      return e;
+    };
+    g.x_edges = edges(x_first, kx, s, -0.5 * f.width, f.dx());
+    g.y_edges = edges(y_first, ky, s, -0.5 * f.height, f.dy());
+  }
   g.z0.resize(g.cells());
   g.a.resize(g.cells());
   g.b.resize(g.cells());
-  const double tol = 1e-6;  // mm: the cut's own rounding
+  double refit = 0;  // samples under sub-facets refitted
   for (int J = 0; J < g.ny; ++J)
     for (int I = 0; I < g.nx; ++I) {
-      const size_t c = size_t(J) * g.nx + I, parent = size_t(J / sub) * f.nx + I / sub;
+      const size_t c = size_t(J) * g.nx + I, parent = size_t(J / ky) * f.nx + I / kx;
       const double xc = g.xCenter(I), yc = g.yCenter(J);
-      // Least squares z = z0 + a dx + b dy over the sub-facet's samples (a symmetric grid:
-      // the normal equations decouple).
+      // Least squares z = z0 + a dx + b dy over the sub-facet's samples (a grid symmetric about
+      // its centre: the normal equations decouple).
       double sz = 0, sxz = 0, syz = 0, sxx = 0, syy = 0;
       bool reached = true;
-      for (int v = 0; v < q; ++v)
-        for (int u = 0; u < q; ++u) {
-          const int i = I * q + u, j = J * q + v;
+      for (int j = y_first[size_t(J)]; j < y_first[size_t(J) + 1]; ++j)
+        for (int i = x_first[size_t(I)]; i < x_first[size_t(I) + 1]; ++i) {
           const double z = cut[size_t(j) * nx + i];
           reached = reached && z <= front[size_t(j) * nx + i] + tol;
           const double dx = -0.5 * f.width + (i + 0.5) * pitch - xc;
@@ -106,13 +196,15 @@ FacetField millFacets(const FacetField& f, double r, int sub, int q, double* cha
         g.a[c] = f.a[parent];
         g.b[c] = f.b[parent];
       } else {
-        ++refit;
-        g.z0[c] = sz / (q * q);
+        const int n = (x_first[size_t(I) + 1] - x_first[size_t(I)]) *
+                      (y_first[size_t(J) + 1] - y_first[size_t(J)]);
+        refit += n;
+        g.z0[c] = sz / n;
         g.a[c] = sxx > 0 ? sxz / sxx : 0.0;
         g.b[c] = syy > 0 ? syz / syy : 0.0;
       }
     }
-  if (changed) *changed = double(refit) / double(g.cells());
+  if (changed) *changed = refit / (double(nx) * double(ny));
   return g;
 }
 

@@ -11,10 +11,19 @@
 
 namespace caustica {
 
+/// Where a cut can differ from the surface: within `samples` of the edges of cells of
+/// `cell_samples` samples a side (the concave edges of a facet field all lie on its cell grid);
+/// cell_samples 0: everywhere.
+struct CutBand {
+  int cell_samples = 0;
+  int samples = 0;
+};
+
 /// The surface a ball of radius `r` mm cuts from above into the heightfield `h` (nx x ny
-/// samples, row-major, `pitch` mm apart): never below `h`, equal to it where the ball reaches.
-std::vector<double> ballEndCut(const std::vector<double>& h, int nx, int ny, double pitch,
-                               double r);
+/// samples, row-major, `pitch` mm apart): never below `h`, equal to it where the ball reaches;
+/// outside `band`, taken to be `h`.
+std::vector<double> ballEndCut(const std::vector<double>& h, int nx, int ny, double pitch, double r,
+                               const CutBand& band = {});
 
 /// The facets' front sampled at the centres of an (nx * s) x (ny * s) grid (s samples per cell
 /// side), row-major from -y, the grid's pitch in `pitch`.
@@ -24,8 +33,12 @@ std::vector<double> sampleFront(const FacetField& f, int s, double* pitch);
 /// sub-facets, each the plane of its parent facet where the ball reaches all of it (so that an
 /// uncut facet stays exactly as designed), else the least-squares plane through the cut
 /// surface sampled q x q times over it. The result closes into a solid like any facet field.
-/// `changed`, when given, receives the fraction of sub-facets the ball could not reach whole.
+/// `changed`, when given, receives the fraction of the front under sub-facets the ball could
+/// not reach whole. `graded`: the same surface on fewer sub-facets, a graded field: a ball cuts
+/// only near the cells' edges (the concave edges of a facet field all lie on its grid), so the
+/// sub-facets in every cell's middle, beyond the farthest any cut sample lies from its cell's
+/// edge (over the whole front, along x and along y), are one, of its facet's plane.
 FacetField millFacets(const FacetField& f, double r, int sub = 4, int q = 3,
-                      double* changed = nullptr);
+                      double* changed = nullptr, bool graded = false);
 
 }  // namespace caustica

@@ -68,7 +68,7 @@ class SolidBuilder {
  public:
   SolidBuilder(const FacetField& f, const SolidOptions& o) : f_(f), opts_(o) {
     const double scale = std::max({f.width, f.height, maxAbsHeight()});
-    const double cell = std::min(f.dx(), f.dy());
+    const double cell = f.minSide();
     // Positions along a side: 64 float32 steps at the largest coordinate. Heights: 2^-22 of
     // the largest height, or the merge size when larger: two heights further apart than 2
     // float32 steps round to two floats, in the same order (rounding is monotonic), so
@@ -255,7 +255,7 @@ class SolidBuilder {
     // Corner indices at t = 0 and t = L for each side (sides run along +x or +y).
     static constexpr int k0[4] = {0, 1, 3, 0}, k1[4] = {1, 2, 2, 3};
     const bool along_x = s == 0 || s == 2;
-    const double L = along_x ? f_.dx() : f_.dy();
+    const double L = along_x ? f_.dxAt(i) : f_.dyAt(j);
     const double x0 = f_.xEdge(i + kCornerDi[k0[s]]), y0 = f_.yEdge(j + kCornerDj[k0[s]]);
     auto point = [&](double t) { return along_x ? std::pair{x0 + t, y0} : std::pair{x0, y0 + t}; };
     Profile p;
@@ -329,7 +329,7 @@ class SolidBuilder {
   void edge(int gi0, int gj0, int gi1, int gj1, const Vec3& axis, const Vec3& a_to_b, long ca,
             int sa, long cb, int sb) {
     const bool along_x = axis.x != 0;
-    const double L = along_x ? f_.dx() : f_.dy();
+    const double L = along_x ? f_.dxAt(gi0) : f_.dyAt(gj0);
     const Profile A = ca >= 0 ? profile(size_t(ca), sa) : flatProfile(L);
     const Profile B = cb >= 0 ? profile(size_t(cb), sb) : flatProfile(L);
     const Vec3 origin{f_.xEdge(gi0), f_.yEdge(gj0), 0};

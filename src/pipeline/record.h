@@ -63,12 +63,12 @@ struct MillingRow {
   double radius_mm = 0;
   std::vector<double> rel_l2;  ///< per pattern, at the stl stage's rays
   double increase = 0;         ///< worst relative rel_l2 increase over the stl stage
-  double cut_fraction = 0;     ///< sub-facets the ball cannot reach whole
+  double cut_fraction = 0;     ///< the front under sub-facets the ball cannot reach whole
   bool within_tolerance = false;
   int sub_facets = 0;  ///< per cell side: the resolution of the cut surface traced
-  /// The same tool's increase on sub-facets twice as wide, where this row is the refinement of
-  /// the deciding tool; negative otherwise.
-  double coarse_increase = -1;
+  /// The sub-facets were graded: that fine within reach of the cells' edges, coarser over each
+  /// cell's middle, which the ball does not reach (geometry/milling.h).
+  bool graded = false;
 };
 
 /// Which ball-end tool can cut the part, and what it costs the image (pipeline/milling_study.h).

@@ -401,22 +401,21 @@ void millingSection(Document& d, const MillingStudy& m, const std::string& dir) 
   for (const MillingRow& r : m.rows) {
     std::string per;
     for (double v : r.rel_l2) per += (per.empty() ? "" : ", ") + formatNumber(v, 3);
-    std::string increase = "+" + formatNumber(100 * r.increase, 3) + "%";
-    if (r.coarse_increase >= 0)
-      increase +=
-          " (+" + formatNumber(100 * r.coarse_increase, 3) + "% on sub-facets twice as wide)";
-    rows.push_back(
-        {mmText(r.radius_mm), std::to_string(r.sub_facets) + " x " + std::to_string(r.sub_facets),
-         formatNumber(100 * r.cut_fraction, 3) + "%", per, increase, yesNo(r.within_tolerance)});
+    const std::string increase = "+" + formatNumber(100 * r.increase, 3) + "%";
+    rows.push_back({mmText(r.radius_mm),
+                    std::to_string(r.sub_facets) + " x " + std::to_string(r.sub_facets) +
+                        (r.graded ? " near the edges" : ""),
+                    formatNumber(100 * r.cut_fraction, 3) + "%", per, increase,
+                    yesNo(r.within_tolerance)});
   }
   d.table({"tool radius", "sub-facets a cell", "front the ball cannot reach", "rel_l2 per pattern",
            "worst increase", "within tolerance"},
           rows);
   d.paragraph(
       "Each sub-facet the ball cannot reach whole is one plane through the cut surface over it, "
-      "which overstates the fillets: the error falls as the sub-facets shrink. The tool that "
-      "decides (the smallest past the tolerance) is traced again on sub-facets half as wide, and "
-      "that row counts.");
+      "which overstates the fillets, so the sub-facets are at most 0.4 of the tool's radius "
+      "wide (that fine only near the cells' edges, where the row says so: a ball does not reach "
+      "their middles).");
   d.svg(readFileBytes(dir + "/" + m.plot), m.plot);
 }
 

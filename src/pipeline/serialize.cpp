@@ -339,14 +339,13 @@ json toJson(const FabricationReport& f) {
 json toJson(const MillingStudy& m) {
   json rows = json::array();
   for (const MillingRow& r : m.rows)
-    rows.push_back(
-        {{"radius_mm", r.radius_mm},
-         {"rel_l2", r.rel_l2},
-         {"increase", r.increase},
-         {"cut_fraction", r.cut_fraction},
-         {"within_tolerance", r.within_tolerance},
-         {"sub_facets", r.sub_facets},
-         {"coarse_increase", r.coarse_increase >= 0 ? json(r.coarse_increase) : json(nullptr)}});
+    rows.push_back({{"radius_mm", r.radius_mm},
+                    {"rel_l2", r.rel_l2},
+                    {"increase", r.increase},
+                    {"cut_fraction", r.cut_fraction},
+                    {"within_tolerance", r.within_tolerance},
+                    {"sub_facets", r.sub_facets},
+                    {"graded", r.graded}});
   return {{"tool", "ball end, 3-axis from above"},
           {"tolerance", m.tolerance},
           {"pitch_mm", m.pitch_mm},

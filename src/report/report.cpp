@@ -264,9 +264,9 @@ Verdict decideVerdict(const MeshCheck& c, const FabricationReport& f, const Repo
                 : "the smallest tool tried, a " + mm(tool->smallest_tried_mm) +
                       " ball-end, costs +" + shortNumber(100 * tool->error_increase, 3) +
                       "% error (allowed +" + shortNumber(100 * tool->tolerance, 2) +
-                      "%); a ball cannot reach the feet of the walls: solver.integrability "
-                      "lowers them and object.heights \"sparse\" gathers them into fewer "
-                      "steps (docs/solvers.md)"});
+                      "%); a ball cannot reach the feet of the walls: object.heights \"sparse\" "
+                      "gathers them into fewer steps, and larger cells make their fillets a "
+                      "smaller share of the front (docs/fabrication.md)"});
   } else if (f.milling) {
     const MillingCheck& m = *f.milling;
     v.mill.reasons.push_back(

@@ -82,21 +82,20 @@ TEST_F(DefaultDesign, MillingStudyNamesTheLargestToolWithinToleranceAndWritesIts
   const auto& rows = st["rows"];
   ASSERT_FALSE(rows.empty());
   const double limit = st["largest_radius_mm"].get<double>();
-  double deciding_radius = -1;  // the smallest tool past the tolerance
-  for (const auto& row : rows)
-    if (deciding_radius < 0 && !row["within_tolerance"].get<bool>())
-      deciding_radius = row["radius_mm"].get<double>();
   double previous = 0;
   for (const auto& row : rows) {
     const double r = row["radius_mm"].get<double>();
     EXPECT_GT(r, previous) << "rows in radius order";
     previous = r;
     EXPECT_EQ(row["within_tolerance"].get<bool>(), r <= limit && limit > 0) << r;
-    // Traced again finer where its sub-facets (an eighth of the 40 / 24 mm cell) are wider
-    // than 0.4 of its radius.
-    const bool deciding = r == deciding_radius && 40.0 / 24 / 8 > 0.4 * r;
-    EXPECT_EQ(row["sub_facets"].get<int>(), deciding ? 16 : 8) << r;
-    EXPECT_EQ(row["coarse_increase"].is_number(), deciding) << r;
+    // Sub-facets at most 0.4 of the radius wide, at least 8 a side of the 40 / 24 mm cell, and
+    // no more than 4096 samples across the 24 cells (at least 2 a sub-facet, 4 a ball).
+    const double cell = 40.0 / 24;
+    int sub = std::max(8, int(std::ceil(cell / (0.4 * r) - 1e-9)));
+    auto samples = [&](int n) { return std::max(2, int(std::ceil(cell / (n * 0.5 * r)))); };
+    while (sub > 8 && sub * samples(sub) * 24 > 4096) --sub;
+    EXPECT_EQ(row["sub_facets"].get<int>(), sub) << r;
+    EXPECT_EQ(row["graded"].get<bool>(), sub > 8) << r;
   }
   const MeshCheck c = checkMesh(readMesh(dir_->file("out/object_milled.stl")));
   EXPECT_TRUE(c.validSolid()) << c.problem();

@@ -7,6 +7,7 @@
 #include "core/rng.h"
 #include "geometry/milling.h"
 #include "geometry/solid.h"
+#include "geometry/validate.h"
 
 namespace caustica {
 namespace {
@@ -83,6 +84,97 @@ TEST(Milling, MilledFacetsKeepWhatTheBallReachesAndCloseIntoASolid) {
   MeshCheck check;
   outlinedSolid(g, o, nullptr, check);
   EXPECT_TRUE(check.validSolid()) << check.problem();
+}
+
+// Graded sub-facets on random stepped fronts: every sub-facet as fine as the uniform ones is
+// the uniform sub-facet over the same samples, every graded sub-facet the ball reaches whole
+// covers uniform ones that all keep their facet's plane, and the graded field has fewer
+// sub-facets and closes into a valid solid.
+TEST(Milling, GradedSubFacetsKeepTheUniformSurfaceWhereTheBallCuts) {
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    Rng rng(seed);
+    FacetField f = flat(3 + int(rng.below(4)), 6 + 6 * rng.uniform(), 3);
+    for (size_t c = 0; c < f.cells(); ++c) {
+      f.z0[c] += 0.3 * rng.uniform();
+      f.a[c] = 0.4 * rng.uniform() - 0.2;
+      f.b[c] = 0.4 * rng.uniform() - 0.2;
+    }
+    const double r = 0.05 + 0.1 * rng.uniform();
+    // As the milling study samples: at least 4 samples across the ball.
+    const int sub = 16, q = std::max(2, int(std::ceil(f.dx() / (sub * 0.5 * r))));
+    double cut_uniform = 0, cut_graded = 0;
+    const FacetField u = millFacets(f, r, sub, q, &cut_uniform);
+    const FacetField g = millFacets(f, r, sub, q, &cut_graded, true);
+    ASSERT_EQ(g.x_edges.size(), size_t(g.nx) + 1) << "seed " << seed;
+    EXPECT_LT(g.cells(), u.cells()) << "seed " << seed;
+    EXPECT_GT(cut_uniform, 0) << "seed " << seed;
+    const double side = f.dx() / sub;
+    for (int J = 0; J < g.ny; ++J)
+      for (int I = 0; I < g.nx; ++I) {
+        const size_t c = size_t(J) * g.nx + I;
+        const size_t parent = size_t(J / (g.ny / f.ny)) * f.nx + size_t(I / (g.nx / f.nx));
+        // The uniform sub-facets under this one.
+        const int i0 = int(std::lround((g.xEdge(I) + 0.5 * f.width) / side));
+        const int i1 = int(std::lround((g.xEdge(I + 1) + 0.5 * f.width) / side));
+        const int j0 = int(std::lround((g.yEdge(J) + 0.5 * f.height) / side));
+        const int j1 = int(std::lround((g.yEdge(J + 1) + 0.5 * f.height) / side));
+        const bool keeps = g.a[c] == f.a[parent] && g.b[c] == f.b[parent];
+        for (int j = j0; j < j1; ++j)
+          for (int i = i0; i < i1; ++i) {
+            const size_t k = size_t(j) * u.nx + i;
+            if (i1 - i0 == 1 && j1 - j0 == 1) {
+              EXPECT_NEAR(g.a[c], u.a[k], 1e-9) << "seed " << seed;
+              EXPECT_NEAR(g.b[c], u.b[k], 1e-9) << "seed " << seed;
+              EXPECT_NEAR(g.zAt(c, g.xCenter(I), g.yCenter(J)),
+                          u.zAt(k, u.xCenter(i), u.yCenter(j)), 1e-9)
+                  << "seed " << seed;
+            } else if (keeps) {
+              EXPECT_TRUE(u.a[k] == f.a[parent] && u.b[k] == f.b[parent]) << "seed " << seed;
+            }
+          }
+      }
+    ObjectSpec o;
+    o.nx = g.nx;
+    o.ny = g.ny;
+    o.width = f.width;
+    o.height = f.height;
+    const TriMesh solid = buildSolid(g);
+    EXPECT_TRUE(checkMesh(solid).validSolid())
+        << "seed " << seed << ": " << checkMesh(solid).problem();
+  }
+}
+
+// A facet field's concave edges all lie on its cell grid, so a ball cuts only within r (1 + sin
+// tilt) of it: the cut computed only in that band (and the surface taken beyond it) is the cut
+// computed everywhere, on random stepped and tilted fronts.
+TEST(Milling, CutInTheBandAlongTheCellEdgesIsTheWholeCut) {
+  for (uint64_t seed = 1; seed <= 8; ++seed) {
+    Rng rng(seed);
+    FacetField f = flat(3 + int(rng.below(3)), 4 + 4 * rng.uniform(), 3);
+    double steepest = 0;
+    for (size_t c = 0; c < f.cells(); ++c) {
+      f.z0[c] += 0.3 * rng.uniform();
+      f.a[c] = 1.2 * rng.uniform() - 0.6;
+      f.b[c] = 1.2 * rng.uniform() - 0.6;
+      steepest = std::max(steepest, std::hypot(f.a[c], f.b[c]));
+    }
+    const double r = 0.05 + 0.2 * rng.uniform();
+    const int s = std::max(40, int(std::ceil(f.dx() / (0.5 * r))));  // 2 samples a radius
+    double pitch = 0;
+    const std::vector<double> h = sampleFront(f, s, &pitch);
+    const int n = f.nx * s;
+    const std::vector<double> all = ballEndCut(h, n, n, pitch, r);
+    const double sin_tilt = steepest / std::sqrt(1 + steepest * steepest);
+    const CutBand band{s, int(std::ceil(r * (1 + sin_tilt) / pitch)) + 2};
+    ASSERT_LT(2 * band.samples, s) << "seed " << seed << ": the band must leave a middle";
+    const std::vector<double> banded = ballEndCut(h, n, n, pitch, r, band);
+    size_t cut = 0;
+    for (size_t k = 0; k < h.size(); ++k) {
+      ASSERT_NEAR(banded[k], all[k], 1e-9) << "seed " << seed << ", sample " << k;
+      cut += all[k] > h[k] + 1e-6;
+    }
+    EXPECT_GT(cut, 0u) << "seed " << seed;
+  }
 }
 
 }  // namespace
