@@ -139,8 +139,8 @@ FacetField millFacets(const FacetField& f, double r, int sub, int q, double* cha
   const CutBand band{s, int(std::ceil(r * (1 + sin_tilt) / pitch)) + 2};
   const std::vector<double> cut = ballEndCut(front, nx, ny, pitch, r, band);
   const double tol = 1e-6;  // mm: the cut's own rounding
-  // A graded field merges each cell's middle, where the ball cuts nothing, into one sub-facet
-  // of the facet's plane: the same surface as the uniform sub-facets, with fewer of them.
+  // A graded field: sub-facets as fine as the uniform ones only where the ball cuts, near the
+  // cells' edges; pieces four times as wide over each cell's middle.
   const int reach = graded ? cutReach(front, cut, nx, ny, s, tol) : 0;
   const int zone = (reach + q - 1) / q * q, middle = kGradedMiddle * q;
   const std::vector<int> cx = subFacetCuts(s, q, zone, middle, graded);

@@ -34,10 +34,13 @@ std::vector<double> sampleFront(const FacetField& f, int s, double* pitch);
 /// uncut facet stays exactly as designed), else the least-squares plane through the cut
 /// surface sampled q x q times over it. The result closes into a solid like any facet field.
 /// `changed`, when given, receives the fraction of the front under sub-facets the ball could
-/// not reach whole. `graded`: the same surface on fewer sub-facets, a graded field: a ball cuts
-/// only near the cells' edges (the concave edges of a facet field all lie on its grid), so the
-/// sub-facets in every cell's middle, beyond the farthest any cut sample lies from its cell's
-/// edge (over the whole front, along x and along y), are one, of its facet's plane.
+/// not reach whole. `graded`: far fewer sub-facets, a graded field (FacetField::x_edges). A ball
+/// cuts only near the cells' edges (the concave edges of a facet field all lie on its grid), so
+/// the sub-facets are that fine only within the farthest any cut sample lies from its cell's
+/// nearest edge, over the whole front; beyond, each cell's middle is split into pieces four
+/// sub-facets wide. Sub-facets fine both ways are the uniform ones; a piece of the middle the
+/// ball reaches whole is its facet's plane, as the uniform ones under it are; a strip along an
+/// edge (fine across, a piece long) fits its cut samples with one plane.
 FacetField millFacets(const FacetField& f, double r, int sub = 4, int q = 3,
                       double* changed = nullptr, bool graded = false);
 
