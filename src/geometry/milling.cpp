@@ -10,61 +10,62 @@
 namespace caustica {
 
 std::vector<double> ballEndCut(const std::vector<double>& h, int nx, int ny, double pitch, double r,
-                               const CutBand& band) {
-  const int R = std::max(1, int(std::ceil(r / pitch)));
-  const int side = 2 * R + 1;
+                               const CutBand& band, double pitch_y) {
+  const double px = pitch, py = pitch_y > 0 ? pitch_y : pitch;
+  const int Rx = std::max(1, int(std::ceil(r / px))), Ry = std::max(1, int(std::ceil(r / py)));
+  const int side = 2 * Rx + 1;
   // The ball's cap over its disc, row by row: row dy spans dx in [-half[dy], half[dy]].
-  std::vector<double> cap(size_t(side) * side, 0.0);
-  std::vector<int> half(size_t(side), -1);
-  for (int dy = -R; dy <= R; ++dy)
-    for (int dx = -R; dx <= R; ++dx) {
-      const double d2 = (dx * dx + dy * dy) * pitch * pitch;
+  std::vector<double> cap(size_t(2 * Ry + 1) * side, 0.0);
+  std::vector<int> half(size_t(2 * Ry + 1), -1);
+  for (int dy = -Ry; dy <= Ry; ++dy)
+    for (int dx = -Rx; dx <= Rx; ++dx) {
+      const double d2 = dx * dx * px * px + dy * dy * py * py;
       if (d2 <= r * r) {
-        cap[size_t(dy + R) * side + dx + R] = std::sqrt(r * r - d2);
-        half[size_t(dy + R)] = std::max(half[size_t(dy + R)], std::abs(dx));
+        cap[size_t(dy + Ry) * side + dx + Rx] = std::sqrt(r * r - d2);
+        half[size_t(dy + Ry)] = std::max(half[size_t(dy + Ry)], std::abs(dx));
       }
     }
-  // Within `margin` samples of a cell's edge along x or y (every sample without a band).
-  auto near = [&](int i, int j, int margin) {
+  // Within `mx` samples of a cell's edge along x or `my` along y (everywhere without a band).
+  auto near = [&](int i, int j, int mx, int my) {
     if (band.cell_samples <= 0) return true;
     const int s = band.cell_samples;
     auto from = [s](int k) {
       const int m = ((k % s) + s) % s;
       return std::min(m, s - 1 - m);
     };
-    return from(i) < margin || from(j) < margin;
+    return from(i) < mx || from(j) < my;
   };
-  // The tool's centre, on a grid R samples wider on every side: the tool passes beyond the
-  // part's edge, where there is no material to stop it. Only centres whose ball covers a sample
-  // within the band are needed.
-  const int px = nx + 2 * R, py = ny + 2 * R;
-  std::vector<double> centre(size_t(px) * py, -1e300);
-  tbb::parallel_for(0, py, [&](int cy) {
-    for (int cx = 0; cx < px; ++cx) {
-      if (!near(cx - R, cy - R, band.samples + R)) continue;
+  // The tool's centre, on a grid Rx, Ry samples wider on every side: the tool passes beyond
+  // the part's edge, where there is no material to stop it. Only centres whose ball covers a
+  // sample within the band are needed.
+  const int cw = nx + 2 * Rx, ch = ny + 2 * Ry;
+  std::vector<double> centre(size_t(cw) * ch, -1e300);
+  tbb::parallel_for(0, ch, [&](int cy) {
+    for (int cx = 0; cx < cw; ++cx) {
+      if (!near(cx - Rx, cy - Ry, band.samples_x + Rx, band.samples_y + Ry)) continue;
       double best = -1e300;
-      for (int dy = -R; dy <= R; ++dy) {
-        const int y = cy - R + dy, w = half[size_t(dy + R)];
+      for (int dy = -Ry; dy <= Ry; ++dy) {
+        const int y = cy - Ry + dy, w = half[size_t(dy + Ry)];
         if (y < 0 || y >= ny || w < 0) continue;
-        const int x0 = std::max(cx - R - w, 0), x1 = std::min(cx - R + w, nx - 1);
+        const int x0 = std::max(cx - Rx - w, 0), x1 = std::min(cx - Rx + w, nx - 1);
         const double* hy = h.data() + size_t(y) * nx;
-        const double* ky = cap.data() + size_t(dy + R) * side + R - (cx - R);
+        const double* ky = cap.data() + size_t(dy + Ry) * side + Rx - (cx - Rx);
         for (int x = x0; x <= x1; ++x) best = std::max(best, hy[x] + ky[x]);
       }
-      centre[size_t(cy) * px + cx] = best;
+      centre[size_t(cy) * cw + cx] = best;
     }
   });
   // The surface the ball's lowest points sweep; outside the band, the surface itself.
   std::vector<double> cut(h);
   tbb::parallel_for(0, ny, [&](int y) {
     for (int x = 0; x < nx; ++x) {
-      if (!near(x, y, band.samples)) continue;
+      if (!near(x, y, band.samples_x, band.samples_y)) continue;
       double low = 1e300;
-      for (int dy = -R; dy <= R; ++dy) {
-        const int w = half[size_t(dy + R)];
+      for (int dy = -Ry; dy <= Ry; ++dy) {
+        const int w = half[size_t(dy + Ry)];
         if (w < 0) continue;
-        const double* cyr = centre.data() + size_t(y + R + dy) * px + R + x;
-        const double* ky = cap.data() + size_t(dy + R) * side + R;
+        const double* cyr = centre.data() + size_t(y + Ry + dy) * cw + Rx + x;
+        const double* ky = cap.data() + size_t(dy + Ry) * side + Rx;
         // Every centre here covers sample (x, y), so its height is set and finite.
         for (int dx = -w; dx <= w; ++dx) low = std::min(low, cyr[dx] - ky[dx]);
       }
@@ -74,7 +75,7 @@ std::vector<double> ballEndCut(const std::vector<double>& h, int nx, int ny, dou
   return cut;
 }
 
-std::vector<double> sampleFront(const FacetField& f, int s, double* pitch) {
+std::vector<double> sampleFront(const FacetField& f, int s, double* pitch_x, double* pitch_y) {
   const int nx = f.nx * s, ny = f.ny * s;
   std::vector<double> z(size_t(nx) * ny);
   for (int j = 0; j < ny; ++j)
@@ -83,7 +84,8 @@ std::vector<double> sampleFront(const FacetField& f, int s, double* pitch) {
       const double y = -0.5 * f.height + (j + 0.5) * f.height / ny;
       z[size_t(j) * nx + i] = f.zAt(size_t(j / s) * f.nx + i / s, x, y);
     }
-  if (pitch) *pitch = std::min(f.width / nx, f.height / ny);
+  if (pitch_x) *pitch_x = f.width / nx;
+  if (pitch_y) *pitch_y = f.height / ny;
   return z;
 }
 
@@ -128,16 +130,17 @@ int cutReach(const std::vector<double>& front, const std::vector<double>& cut, i
 
 FacetField millFacets(const FacetField& f, double r, int sub, int q, double* changed, bool graded) {
   const int s = sub * q;
-  double pitch = 0;
-  const std::vector<double> front = sampleFront(f, s, &pitch);
+  double px = 0, py = 0;
+  const std::vector<double> front = sampleFront(f, s, &px, &py);
   const int nx = f.nx * s, ny = f.ny * s;
   // A ball touching a facet's plane at a point lies within r (1 + sin tilt) of it across: a
   // point farther than that from its cell's edges is reached.
   double steepest = 0;
   for (size_t c = 0; c < f.cells(); ++c) steepest = std::max(steepest, std::hypot(f.a[c], f.b[c]));
   const double sin_tilt = steepest / std::sqrt(1 + steepest * steepest);
-  const CutBand band{s, int(std::ceil(r * (1 + sin_tilt) / pitch)) + 2};
-  const std::vector<double> cut = ballEndCut(front, nx, ny, pitch, r, band);
+  const double reach_mm = r * (1 + sin_tilt);
+  const CutBand band{s, int(std::ceil(reach_mm / px)) + 2, int(std::ceil(reach_mm / py)) + 2};
+  const std::vector<double> cut = ballEndCut(front, nx, ny, px, r, band, py);
   const double tol = 1e-6;  // mm: the cut's own rounding
   // A graded field: sub-facets as fine as the uniform ones only where the ball cuts, near the
   // cells' edges; pieces four times as wide over each cell's middle.
@@ -187,8 +190,8 @@ FacetField millFacets(const FacetField& f, double r, int sub, int q, double* cha
         for (int i = x_first[size_t(I)]; i < x_first[size_t(I) + 1]; ++i) {
           const double z = cut[size_t(j) * nx + i];
           reached = reached && z <= front[size_t(j) * nx + i] + tol;
-          const double dx = -0.5 * f.width + (i + 0.5) * pitch - xc;
-          const double dy = -0.5 * f.height + (j + 0.5) * pitch - yc;
+          const double dx = -0.5 * f.width + (i + 0.5) * px - xc;
+          const double dy = -0.5 * f.height + (j + 0.5) * py - yc;
           sz += z, sxz += dx * z, syz += dy * z, sxx += dx * dx, syy += dy * dy;
         }
       if (reached) {

@@ -11,23 +11,24 @@
 
 namespace caustica {
 
-/// Where a cut can differ from the surface: within `samples` of the edges of cells of
-/// `cell_samples` samples a side (the concave edges of a facet field all lie on its cell grid);
-/// cell_samples 0: everywhere.
+/// Where a cut can differ from the surface: within `samples_x` (along x) or `samples_y` (along
+/// y) of the edges of cells of `cell_samples` samples a side (the concave edges of a facet
+/// field all lie on its cell grid); cell_samples 0: everywhere.
 struct CutBand {
   int cell_samples = 0;
-  int samples = 0;
+  int samples_x = 0, samples_y = 0;
 };
 
 /// The surface a ball of radius `r` mm cuts from above into the heightfield `h` (nx x ny
-/// samples, row-major, `pitch` mm apart): never below `h`, equal to it where the ball reaches;
-/// outside `band`, taken to be `h`.
+/// samples, row-major, `pitch` mm apart along x and `pitch_y` along y, `pitch` when 0): never
+/// below `h`, equal to it where the ball reaches; outside `band`, taken to be `h`.
 std::vector<double> ballEndCut(const std::vector<double>& h, int nx, int ny, double pitch, double r,
-                               const CutBand& band = {});
+                               const CutBand& band = {}, double pitch_y = 0);
 
 /// The facets' front sampled at the centres of an (nx * s) x (ny * s) grid (s samples per cell
-/// side), row-major from -y, the grid's pitch in `pitch`.
-std::vector<double> sampleFront(const FacetField& f, int s, double* pitch);
+/// side), row-major from -y, the grid's pitches along x and y in `pitch_x` and `pitch_y`.
+std::vector<double> sampleFront(const FacetField& f, int s, double* pitch_x,
+                                double* pitch_y = nullptr);
 
 /// The facets as a ball-end mill of radius `r` cuts them: every cell split into sub x sub
 /// sub-facets, each the plane of its parent facet where the ball reaches all of it (so that an

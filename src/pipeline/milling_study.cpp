@@ -48,7 +48,8 @@ class ToolStudy {
   static constexpr int kMaxSamples = 4096;
 
   ToolStudy(const DesignRecord& r, MillingStudy& st, std::ostream& log)
-      : r_(r), st_(st), log_(log), cell_(std::min(r.facets.dx(), r.facets.dy())) {
+      // Sampled and split by the cells' longer side: the shorter is then finer still.
+      : r_(r), st_(st), log_(log), cell_(std::max(r.facets.dx(), r.facets.dy())) {
     for (double radius : kRadii)
       if (fits(radius, kSub)) radii_.push_back(radius);
     rows_.resize(radii_.size());

@@ -27,6 +27,8 @@ struct Case {
     Image image;  // empty: uniform
   };
   std::vector<Pat> patterns;
+  double height = 0;  // mm; 0: width (a square object)
+  int cells_y = 0;    // 0: cells
 };
 
 // Test logs name the case instead of dumping its bytes.
@@ -51,8 +53,8 @@ std::string writeCase(const Case& c, const std::string& dir, const std::string& 
   std::filesystem::create_directories(dir);
   json j;
   j["object"] = {{"width", c.width},
-                 {"height", c.width},
-                 {"cells", {c.cells, c.cells}},
+                 {"height", c.height > 0 ? c.height : c.width},
+                 {"cells", {c.cells, c.cells_y > 0 ? c.cells_y : c.cells}},
                  {"thickness", c.thickness},
                  {"min_thickness", 0.1 * c.thickness},
                  {"max_tilt_deg", c.max_tilt}};
@@ -108,6 +110,11 @@ TEST_P(Stability, ValidMeshAndFiniteMetrics) {
   // The surface accuracy: finite sensitivities, and a form-error study (every case is at most
   // 64 x 64 cells) whose rows stay within the largest error it tries, even where a tilted
   // sheet would reach a near receiver.
+  // The milling study (run unasked on every case, whose cells it can resolve a tool on): a
+  // finite answer for every tool it traced.
+  if (m.contains("milling_study") && m["milling_study"].contains("rows"))
+    for (const json& row : m["milling_study"]["rows"])
+      EXPECT_TRUE(std::isfinite(row["increase"].get<double>())) << row.dump();
   const json& acc = m["surface_accuracy"];
   for (const json& p : acc["patterns"])
     EXPECT_TRUE(std::isfinite(p["beam_shift_px_per_um"].get<double>())) << acc.dump();
@@ -143,6 +150,11 @@ const std::vector<Case> kCases = {
     {"mostly_dark", 20, 6, 30, 16, {0, 0, 1}, {{150, 20, 0, 0, mostlyDark(16)}}},
     // Half of the rectangle lies beyond the reach of a 10 degree facet: a warning, not an error.
     {"partly_unreachable", 20, 6, 10, 12, {0, 0, 1}, {{100, 40, 20, 0, {}}}},
+    // Cells twice as wide as they are tall (20 x 10 mm in 12 x 12 cells): the milling study
+    // sampled both axes at the shorter side's pitch and failed an internal check.
+    {"non_square_cells", 20, 6, 30, 12, {0, 0, 1}, {{150, 20, 0, 0, {}}}, 10, 12},
+    // A rectangular grid of square cells, 16 x 8.
+    {"rectangular_grid", 20, 6, 30, 16, {0, 0, 1}, {{150, 20, 0, 0, {}}}, 10, 8},
 };
 
 std::string caseName(const ::testing::TestParamInfo<std::tuple<Case, std::string>>& info) {

@@ -59,6 +59,39 @@ TEST(Milling, StepLeavesTheBallsFilletAtItsFoot) {
   for (int i = 0; i < n / 2; ++i) EXPECT_NEAR(cut[j * n + i], 2.0, 1e-9);
 }
 
+// A grid whose pitch differs along x and y (cells that are not square): a step across x, and one
+// across y, leave the fillet a grid of that pitch both ways leaves, and the analytic quarter
+// circle on the finer pitch.
+TEST(Milling, StepLeavesTheSameFilletOnAGridOfTwoPitches) {
+  const int nx = 200, ny = 80;
+  const double px = 0.01, py = 0.025, r = 0.3;
+  auto step = [](int w, int h, int axis) {
+    std::vector<double> z(size_t(w) * h);
+    for (int j = 0; j < h; ++j)
+      for (int i = 0; i < w; ++i)
+        z[size_t(j) * w + i] = (axis == 0 ? i < w / 2 : j < h / 2) ? 2 : 1;
+    return z;
+  };
+  for (int axis = 0; axis < 2; ++axis) {
+    const auto cut = ballEndCut(step(nx, ny, axis), nx, ny, px, r, {}, py);
+    // The same step on a square grid of the pitch across it.
+    const double pitch = axis == 0 ? px : py;
+    const int n = axis == 0 ? nx : ny, m = 60;
+    const auto square = axis == 0 ? ballEndCut(step(n, m, 0), n, m, pitch, r)
+                                  : ballEndCut(step(m, n, 1), m, n, pitch, r);
+    for (int k = 0; k < n; ++k) {
+      const size_t at = axis == 0 ? size_t(ny / 2) * nx + k : size_t(k) * nx + nx / 2;
+      const size_t sq = axis == 0 ? size_t(m / 2) * n + k : size_t(k) * m + m / 2;
+      EXPECT_NEAR(cut[at], square[sq], 1e-12) << "axis " << axis << ", sample " << k;
+      const double d = (k - n / 2) * pitch;
+      const double fillet = d < 0   ? 2.0
+                            : d < r ? 1.0 + r - std::sqrt(r * r - (r - d) * (r - d))
+                                    : 1.0;
+      if (axis == 0) EXPECT_NEAR(cut[at], fillet, 1e-3) << "d = " << d;
+    }
+  }
+}
+
 TEST(Milling, MilledFacetsKeepWhatTheBallReachesAndCloseIntoASolid) {
   FacetField f = flat(4, 8, 3);
   EXPECT_EQ(millFacets(f, 0.5).z0, flat(16, 8, 3).z0);  // a flat front: nothing changes
@@ -165,8 +198,9 @@ TEST(Milling, CutInTheBandAlongTheCellEdgesIsTheWholeCut) {
     const int n = f.nx * s;
     const std::vector<double> all = ballEndCut(h, n, n, pitch, r);
     const double sin_tilt = steepest / std::sqrt(1 + steepest * steepest);
-    const CutBand band{s, int(std::ceil(r * (1 + sin_tilt) / pitch)) + 2};
-    ASSERT_LT(2 * band.samples, s) << "seed " << seed << ": the band must leave a middle";
+    const int margin = int(std::ceil(r * (1 + sin_tilt) / pitch)) + 2;
+    const CutBand band{s, margin, margin};
+    ASSERT_LT(2 * margin, s) << "seed " << seed << ": the band must leave a middle";
     const std::vector<double> banded = ballEndCut(h, n, n, pitch, r, band);
     size_t cut = 0;
     for (size_t k = 0; k < h.size(); ++k) {
