@@ -3,6 +3,8 @@
 // construction (checked again by CGAL in validate.h before anything is written).
 #pragma once
 
+#include <cmath>
+
 #include "core/mesh.h"
 #include "geometry/facets.h"
 #include "geometry/retriangulate.h"
@@ -70,6 +72,11 @@ TriMesh outlinedSolid(const FacetField& facets, const ObjectSpec& obj, SolidStat
 /// pipeline/outputs.h; docs/fabrication.md, "Planar regions").
 double mergeFractionFor(double pixel_mm, double distance_mm, double deflection,
                         double pixels = 0.075);
+
+/// The narrowest column or row buildSolid takes in a facet field whose largest coordinate (its
+/// width, height or highest corner) is `scale`: 16 float32 steps at that size must fit in a
+/// quarter of a cell, or rounding to float32 could merge what the builder keeps apart.
+inline double narrowestCellSide(double scale) { return std::ldexp(scale, -12); }
 
 /// Builds the closed solid over `facets` (every facet corner must lie above z = 0).
 TriMesh buildSolid(const FacetField& facets, const SolidOptions& opts = {},

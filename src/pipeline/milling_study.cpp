@@ -49,9 +49,19 @@ class ToolStudy {
 
   ToolStudy(const DesignRecord& r, MillingStudy& st, std::ostream& log)
       // Sampled and split by the cells' longer side: the shorter is then finer still.
-      : r_(r), st_(st), log_(log), cell_(std::max(r.facets.dx(), r.facets.dy())) {
+      : r_(r),
+        st_(st),
+        log_(log),
+        cell_(std::max(r.facets.dx(), r.facets.dy())),
+        short_(std::min(r.facets.dx(), r.facets.dy())) {
+    // The cut never rises above the front's highest corner.
+    double top = 0;
+    for (size_t c = 0; c < r.facets.cells(); ++c)
+      top = std::max(top, r.facets.z0[c] + 0.5 * std::abs(r.facets.a[c]) * r.facets.dx() +
+                              0.5 * std::abs(r.facets.b[c]) * r.facets.dy());
+    narrowest_ = 1.25 * narrowestCellSide(std::max({r.facets.width, r.facets.height, top}));
     for (double radius : kRadii)
-      if (fits(radius, kSub)) radii_.push_back(radius);
+      if (fits(radius, kSub) && buildable(kSub)) radii_.push_back(radius);
     rows_.resize(radii_.size());
   }
 
@@ -65,10 +75,10 @@ class ToolStudy {
   /// the fillets the ball leaves (a whole sub-facet tilts where only part of it is curved), so
   /// they are at most 0.4 of its radius wide (on the default design's 0.05 mm ball: +174% on
   /// sub-facets 1.6 radii wide, +38% at 0.8, +19% at 0.4, +17.5% at 0.2), and never fewer than
-  /// kSub; as many as the sampling cap allows where that is fewer.
+  /// kSub; as many as the sampling cap and the builder (buildable) allow where that is fewer.
   int subFacetsFor(double radius) const {
     int sub = std::max(kSub, int(std::ceil(cell_ / (0.4 * radius) - 1e-9)));
-    while (sub > kSub && !fits(radius, sub)) --sub;
+    while (sub > kSub && (!fits(radius, sub) || !buildable(sub))) --sub;
     return sub;
   }
 
@@ -96,6 +106,10 @@ class ToolStudy {
   }
 
  private:
+  /// Whether the shorter side's sub-facets are wide enough for the solid's builder in float32
+  /// (narrowestCellSide): cells much longer than wide, split by their longer side, may not be.
+  bool buildable(int sub) const { return short_ / sub >= narrowest_; }
+
   bool fits(double radius, int sub) const {
     return sub * samplesFor(radius, sub) * std::max(r_.facets.nx, r_.facets.ny) <= kMaxSamples;
   }
@@ -161,7 +175,7 @@ class ToolStudy {
   const DesignRecord& r_;
   MillingStudy& st_;
   std::ostream& log_;
-  double cell_;
+  double cell_, short_, narrowest_ = 0;
   std::vector<double> radii_;
   std::vector<std::optional<MillingRow>> rows_;
 };

@@ -153,6 +153,10 @@ const std::vector<Case> kCases = {
     // Cells twice as wide as they are tall (20 x 10 mm in 12 x 12 cells): the milling study
     // sampled both axes at the shorter side's pitch and failed an internal check.
     {"non_square_cells", 20, 6, 30, 12, {0, 0, 1}, {{150, 20, 0, 0, {}}}, 10, 12},
+    // Cells five times as long as they are wide (30 x 10 mm in 9 x 15 cells): split finely
+    // enough for a small ball along their long side, the short side's sub-facets were too
+    // narrow for the solid's builder in float32.
+    {"elongated_cells", 30, 6, 30, 9, {0, 0, 1}, {{150, 30, 0, 0, {}}}, 10, 15},
     // A rectangular grid of square cells, 16 x 8.
     {"rectangular_grid", 20, 6, 30, 16, {0, 0, 1}, {{150, 20, 0, 0, {}}}, 10, 8},
 };
