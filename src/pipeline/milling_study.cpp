@@ -59,6 +59,7 @@ class ToolStudy {
     for (size_t c = 0; c < r.facets.cells(); ++c)
       top = std::max(top, r.facets.z0[c] + 0.5 * std::abs(r.facets.a[c]) * r.facets.dx() +
                               0.5 * std::abs(r.facets.b[c]) * r.facets.dy());
+    // With a quarter to spare.
     narrowest_ = 1.25 * narrowestCellSide(std::max({r.facets.width, r.facets.height, top}));
     for (double radius : kRadii)
       if (fits(radius, kSub) && buildable(kSub)) radii_.push_back(radius);
@@ -85,8 +86,7 @@ class ToolStudy {
   /// Fills st.rows and st.limit, and returns the solid to write (re-cut, checked by CGAL): the
   /// answer's tool, or the smallest tool's when none passes, on kSub x kSub sub-facets a cell.
   TriMesh run() {
-    size_t best = 0, first_out = radii_.size();
-    bisect(best, first_out);
+    const size_t best = bisect();
     for (const std::optional<MillingRow>& row : rows_)
       if (row) st_.rows.push_back(*row);
     st_.limit.tolerance = st_.tolerance;
@@ -153,23 +153,17 @@ class ToolStudy {
 
   /// A larger ball cuts more of every facet: the error only grows with the radius, so the
   /// largest tool within tolerance is found by bisection (the smallest first: a design no tool
-  /// can cut costs one solid; the largest next: one every tool can cut costs two). `best`: the
-  /// largest within tolerance, or the smallest when none is; `first_out`: the smallest past
-  /// it, if any.
-  void bisect(size_t& best, size_t& first_out) {
-    if (!within(0)) {
-      first_out = 0;
-      return;
-    }
-    if (radii_.size() == 1) return;
+  /// can cut costs one solid; the largest next: one every tool can cut costs two). Returns the
+  /// largest within tolerance, or the smallest when none is.
+  size_t bisect() {
+    if (!within(0) || radii_.size() == 1) return 0;
     size_t lo = 0, hi = radii_.size() - 1;
     if (within(hi)) lo = hi;
     while (hi - lo > 1) {
       const size_t mid = (lo + hi) / 2;
       (within(mid) ? lo : hi) = mid;
     }
-    best = lo;
-    if (lo != hi) first_out = hi;
+    return lo;
   }
 
   const DesignRecord& r_;
