@@ -2,6 +2,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
 
 #include <algorithm>
 #include <array>
@@ -207,13 +208,23 @@ bool exitWithJacobian(const CellFrames& f, size_t l, size_t c, double tx, double
 }
 
 /// The solver's long vectors in fixed chunks, each on its own task: fn(first, last) per chunk.
+/// These loops, and every loop over the cells in an evaluation, split their range evenly
+/// between the threads in the same way every time (tbb::static_partitioner): a cell's
+/// variables, direction, slopes and gradient then stay in one core's cache from one loop to
+/// the next, where each loop's own split sent them between the cores (the single star at 256^2:
+/// solve 2.38 -> 2.31 s; with the cells' loops alone split so, no faster).
 constexpr size_t kVectorChunk = 16384;
 template <class Fn>
 void forChunks(size_t n, const Fn& fn) {
   const size_t chunks = (n + kVectorChunk - 1) / kVectorChunk;
   if (chunks <= 1) return fn(size_t(0), n);
-  tbb::parallel_for(size_t(0), chunks,
-                    [&](size_t c) { fn(c * kVectorChunk, std::min(n, (c + 1) * kVectorChunk)); });
+  tbb::parallel_for(
+      tbb::blocked_range<size_t>(0, chunks),
+      [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t c = r.begin(); c < r.end(); ++c)
+          fn(c * kVectorChunk, std::min(n, (c + 1) * kVectorChunk));
+      },
+      tbb::static_partitioner());
 }
 
 /// Sums per fixed chunk (each on its own task) added in chunk order, so the same on any thread
@@ -266,15 +277,17 @@ class Problem {
     std::vector<double>& t = t_;
     t.resize(2 * n_);
     slopes_.resize(need_slopes_ ? 6 * n_ : 0);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n_, 4096),
-                      [&](const tbb::blocked_range<size_t>& br) {
-                        for (size_t c = br.begin(); c < br.end(); ++c) {
-                          directionOf(s, c, f_, t[2 * c], t[2 * c + 1]);
-                          if (need_slopes_)
-                            facetSlopes(c, t[2 * c], t[2 * c + 1], slopes_[6 * c],
-                                        slopes_[6 * c + 1], &slopes_[6 * c + 2]);
-                        }
-                      });
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, n_, 4096),
+        [&](const tbb::blocked_range<size_t>& br) {
+          for (size_t c = br.begin(); c < br.end(); ++c) {
+            directionOf(s, c, f_, t[2 * c], t[2 * c + 1]);
+            if (need_slopes_)
+              facetSlopes(c, t[2 * c], t[2 * c + 1], slopes_[6 * c], slopes_[6 * c + 1],
+                          &slopes_[6 * c + 2]);
+          }
+        },
+        tbb::static_partitioner());
     const bool placing = !bounds_.empty();
     const size_t nk = images_.size();
     if (placing)
@@ -287,10 +300,12 @@ class Problem {
     std::vector<double>& off = off_;
     off.assign(n_, 0.0);
     tbb::parallel_for(
-        tbb::blocked_range<size_t>(0, n_, 256), [&](const tbb::blocked_range<size_t>& br) {
+        tbb::blocked_range<size_t>(0, n_, 256),
+        [&](const tbb::blocked_range<size_t>& br) {
           for (size_t c = br.begin(); c < br.end(); ++c)
             cellGradient(c, s, t, grad, off[c], placing ? &dmove[c * nk * 3] : nullptr);
-        });
+        },
+        tbb::static_partitioner());
     const double smooth_f = smooth_ > 0 ? smoothLoss(t) : 0.0;
     for (double v : off) f += v;
     if (placing) {
@@ -360,10 +375,15 @@ class Problem {
     while (slices > 1 && slices * pixels > 8 * n_) --slices;  // clearing and adding images
     std::vector<std::vector<double>>& part = parts_[k];
     part.resize(slices);
-    tbb::parallel_for(size_t(0), slices, [&](size_t q) {
-      part[q].assign(size_t(L.w) * L.h, 0.0);
-      splat(k, t, q * n_ / slices, (q + 1) * n_ / slices, part[q]);
-    });
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, slices),
+        [&](const tbb::blocked_range<size_t>& r) {
+          for (size_t q = r.begin(); q < r.end(); ++q) {
+            part[q].assign(size_t(L.w) * L.h, 0.0);
+            splat(k, t, q * n_ / slices, (q + 1) * n_ / slices, part[q]);
+          }
+        },
+        tbb::static_partitioner());
     if (slices > 1)  // every pixel's slices added in slice order, the pixels in parallel
       forChunks(pixels, [&](size_t first, size_t last) {
         for (size_t q = 1; q < slices; ++q)
