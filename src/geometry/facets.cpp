@@ -17,6 +17,15 @@ double FacetField::minCornerZ() const {
   return m;
 }
 
+double FacetField::maxCornerZ() const {
+  double m = -1e300;
+  for (size_t c = 0; c < cells(); ++c) {
+    const double hx = 0.5 * dxAt(int(c % nx)), hy = 0.5 * dyAt(int(c / nx));
+    m = std::max(m, z0[c] + std::abs(a[c]) * hx + std::abs(b[c]) * hy);
+  }
+  return m;
+}
+
 double FacetField::minSide() const {
   double m = std::min(dx(), dy());
   for (size_t i = 0; i + 1 < x_edges.size(); ++i) m = std::min(m, x_edges[i + 1] - x_edges[i]);

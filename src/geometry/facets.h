@@ -52,8 +52,9 @@ struct FacetField {
     const int i = int(c % nx), j = int(c / nx);
     return z0[c] + a[c] * (x - xCenter(i)) + b[c] * (y - yCenter(j));
   }
-  /// Lowest corner over all facets (mm).
+  /// Lowest and highest corner over all facets (mm).
   double minCornerZ() const;
+  double maxCornerZ() const;
 };
 
 /// Facets whose normals refract each cell's light inside the glass (`light`'s d_in) into the

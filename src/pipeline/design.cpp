@@ -364,14 +364,34 @@ void buildFacets(DesignRecord& r, Clock::time_point solve_start, std::ostream& l
       log << "        integrated heights: facets lifted by " << mean - r.scene.referenceZ()
           << " mm on average to keep object.min_thickness\n";
   }
-  if (facets.minCornerZ() < obj.min_thickness) {
-    const double need = r.scene.referenceZ() - facets.minCornerZ() + obj.min_thickness;
+  // A nanometre's slack: under a lamp the heights' last lift re-aims the facets, which can
+  // leave a corner that much under min_thickness (the lamp at 2 x 2 cells: 6 mm was "too thin,
+  // use at least 6.000000 mm").
+  constexpr double kThicknessSlackMm = 1e-6;
+  if (facets.minCornerZ() < obj.min_thickness - kThicknessSlackMm) {
+    // The thickness to ask for, rounded up to a micrometre so that it reads above the one given.
+    const double need =
+        std::ceil(1e3 * (r.scene.referenceZ() - facets.minCornerZ() + obj.min_thickness)) / 1e3;
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.3f", need);
     throw InputError(r.scene.path + ": object.thickness: " + std::to_string(obj.thickness) +
                      " mm is too thin: the steepest facets dip to " +
                      std::to_string(facets.minCornerZ()) + " mm, under object.min_thickness (" +
-                     std::to_string(obj.min_thickness) + " mm); use at least " +
-                     std::to_string(need) + " mm, or a smaller max_tilt_deg or cells");
+                     std::to_string(obj.min_thickness) + " mm); use at least " + buf +
+                     " mm, or a smaller max_tilt_deg or cells");
   }
+  // A screen inside the object: its front is known only now (the tracer would refuse it too,
+  // naming no field).
+  const double top = facets.maxCornerZ();
+  for (size_t k = 0; k < r.targets.size(); ++k)
+    if (const Receiver& rc = r.targets[k].receiver; !(rc.z > top)) {
+      const PatternSpec& p = r.scene.patterns[k];
+      throw InputError(r.scene.path + ": patterns[" + std::to_string(k) + "] ('" + p.name +
+                       "').distance: its screen at z = " + std::to_string(rc.z) +
+                       " mm lies inside the object, whose front rises to z = " +
+                       std::to_string(top) + " mm; use more than " +
+                       std::to_string(p.distance + top - rc.z) + " mm");
+    }
   std::vector<const Illumination*> lit;  // each receiver's light
   for (size_t k = 0; k < r.targets.size(); ++k)
     lit.push_back(&lights_at_facets[size_t(r.scene.patterns[k].light)]);

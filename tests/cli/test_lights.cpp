@@ -60,6 +60,24 @@ TEST(Lights, LampExampleReachesItsGoal) {
   EXPECT_EQ(m["source_blur"][0]["blur_mm"].get<double>(), 0.0);  // a point: no blur
 }
 
+// A lamp over a grid of few cells: the heights' last lift re-aims the facets, which left a
+// corner a nanometre under min_thickness, and the design stopped on "object.thickness: 6 mm
+// is too thin ... use at least 6.000000 mm". It now designs, its thinnest corner within that
+// nanometre of min_thickness.
+TEST(Lights, ALampOverFewCellsKeepsItsThickness) {
+  TempDir dir;
+  std::string log;
+  ASSERT_EQ(runCommand(causticaBinary() + " example lamp -o " + dir.file("scene"), &log), 0)
+      << log;
+  nlohmann::json scene = readJson(dir.file("scene/scene.json"));
+  scene["object"]["cells"] = {2, 2};
+  std::ofstream(dir.file("scene/scene.json")) << scene.dump(2);
+  const nlohmann::json m = design(dir.file("scene/scene.json"), dir.file("out"));
+  ASSERT_TRUE(m.contains("geometry")) << m.dump();
+  EXPECT_GE(m["geometry"]["min_corner_z_mm"].get<double>(),
+            scene["object"]["min_thickness"].get<double>() - 1e-6);
+}
+
 // The sun's disc: the blur at each receiver is reported, the report has its light section,
 // and a finer grid than the sun resolves is warned about.
 TEST(Lights, SunExampleReportsTheBlurAndWarnsWhereCellsAreTooFine) {

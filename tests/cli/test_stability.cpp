@@ -190,6 +190,22 @@ TEST(StabilityMessages, UnreachablePatternIsAClearErrorNamingIt) {
   }
 }
 
+// A screen closer than the front rises: the error names the pattern's distance and the
+// distance to use, and nothing is written (the tracer refused it naming no field).
+TEST(StabilityMessages, AScreenInsideTheObjectIsAClearErrorNamingItsDistance) {
+  TempDir dir;
+  const Case c{"inside", 20, 6, 30, 12, {0, 0, 1}, {{0.01, 20, 0, 0, dots(16, 4)}}};
+  const std::string scene = writeCase(c, dir.file("scene"), "lbfgs");
+  std::string log;
+  EXPECT_EQ(testing::runCommand(
+                testing::causticaBinary() + " design " + scene + " -o " + dir.file("out"), &log),
+            2);
+  EXPECT_NE(log.find("patterns[0] ('p0').distance: its screen at z = "), std::string::npos) << log;
+  EXPECT_NE(log.find("lies inside the object"), std::string::npos) << log;
+  EXPECT_NE(log.find("use more than"), std::string::npos) << log;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("out/object.stl")));
+}
+
 TEST(StabilityMessages, PartlyUnreachablePatternIsAWarningInMetrics) {
   TempDir dir;
   const Case c{"partly", 20, 6, 10, 12, {0, 0, 1}, {{100, 40, 20, 0, {}}}};
