@@ -239,6 +239,36 @@ double orderedSum(size_t n, const ChunkSum& chunk_sum) {
   return sum;
 }
 
+/// orderedSum over the pixels of a w-wide image of n pixels inside `rect`, `term(i)` per pixel
+/// i: the same chunks added in the same order, each chunk's pixels in index order, the
+/// pixels outside `rect` left out. Where their terms are zero (adding a zero changes no sum)
+/// that is orderedSum over every pixel, bit for bit.
+template <class Term>
+double orderedRectSum(size_t n, int w, const PixelRect& rect, const Term& term) {
+  return orderedSum(n, [&](size_t first, size_t last) {
+    double part = 0;
+    if (rect.empty()) return part;
+    const size_t width = size_t(w), y_end = std::min((last - 1) / width + 1, size_t(rect.y1));
+    for (size_t y = std::max(first / width, size_t(rect.y0)); y < y_end; ++y) {
+      const size_t row = y * width;
+      const size_t i1 = std::min(last, row + size_t(rect.x1));
+      for (size_t i = std::max(first, row + size_t(rect.x0)); i < i1; ++i) part += term(i);
+    }
+    return part;
+  });
+}
+
+/// The pixels where `img` (w wide) is not zero.
+PixelRect supportOf(const std::vector<double>& img, int w) {
+  PixelRect r;
+  for (size_t i = 0; i < img.size(); ++i)
+    if (img[i] != 0) {
+      const int x = int(i % size_t(w)), y = int(i / size_t(w));
+      r.add({x, y, x + 1, y + 1});
+    }
+  return r;
+}
+
 class Problem {
  public:
   /// `bounds`: when not empty, three per pattern (the largest shift in x and y and change of
@@ -255,6 +285,7 @@ class Problem {
     n_ = size_t(o_.nx) * o_.ny;
     residual_.resize(images.size());
     parts_.resize(images.size());
+    lit_rects_.resize(images.size());
     coarse_scratch_.resize(images.size());
     centre_x_.resize(n_);
     centre_y_.resize(n_);
@@ -265,6 +296,16 @@ class Problem {
     }
     move_.assign(3 * images.size(), 0.0);
     for (const LevelImage& L : images) tilt_scales_ = tilt_scales_ || L.tilt_scales;
+    // Every pixel that a target or the receiver's own grid covers is computed on every
+    // evaluation; the others only where light lands (Problem::dataLoss).
+    fixed_rect_.resize(images.size());
+    for (size_t k = 0; k < images.size(); ++k) {
+      const LevelImage& L = images[k];
+      PixelRect& q = fixed_rect_[k];
+      q = L.blur.empty() ? supportOf(L.target, L.w) : PixelRect::whole(L.w, L.h);
+      const LevelImage::OwnGrid& R = L.own;
+      if (!R.target.empty()) q.add({R.mx, R.my, R.mx + R.w * R.f, R.my + R.h * R.f});
+    }
     need_slopes_ = tilt_scales_ || integrability_ > 0;
     for (const Illumination& il : f_.lights) {
       bool any = false;
@@ -346,49 +387,77 @@ class Problem {
     return at(tx, ty);
   }
 
-  /// Cells [first, last)'s boxes added to pattern k's image e.
-  void splat(size_t k, const std::vector<double>& t, size_t first, size_t last,
-             std::vector<double>& e) const {
+  /// Cells [first, last)'s boxes added to pattern k's image e; returns the pixels they cover.
+  PixelRect splat(size_t k, const std::vector<double>& t, size_t first, size_t last,
+                  std::vector<double>& e) const {
     const LevelImage& L = images_[k];
     Overlap ox, oy;
+    PixelRect lit_px;
     const std::vector<CellLight>& lit = f_.lights[L.light].cells;
     for (size_t c = first; c < last; ++c) {
       double u = t[2 * c], v = t[2 * c + 1];
       if (L.light != f_.design && !exitFor(f_, L.light, c, t[2 * c], t[2 * c + 1], u, v)) continue;
       boxOn(k, c, u, v, nullptr, nullptr, ox, oy);
+      if (ox.count == 0 || oy.count == 0) continue;
+      lit_px.add({ox.first, oy.first, ox.first + ox.count, oy.first + oy.count});
       const double share = lit[c].share * catchFor(L.light, c, t[2 * c], t[2 * c + 1]);
       for (int b = 0; b < oy.count; ++b)
         for (int a = 0; a < ox.count; ++a)
           e[size_t(oy.first + b) * L.w + ox.first + a] += share * ox.w[a] * oy.w[b];
     }
+    return lit_px;
+  }
+
+  /// Zeroes `rect` of the w-wide image img.
+  static void clear(std::vector<double>& img, int w, const PixelRect& rect) {
+    for (int y = rect.y0; y < rect.y1; ++y)
+      std::fill(img.begin() + ptrdiff_t(y) * w + rect.x0, img.begin() + ptrdiff_t(y) * w + rect.x1,
+                0.0);
   }
 
   /// Pattern k's image of the boxes: the cells in a fixed number of slices (one per 4096 cells,
   /// at most 4, fewer where clearing and adding the slices' images would cost more than the
   /// cells), each splatted into its own image on its own task and the images added in slice
   /// order, so the sums are the same on any thread count. The images are kept from one
-  /// evaluation to the next (fresh large buffers cost a page fault per 4 KiB every time).
+  /// evaluation to the next (fresh large buffers cost a page fault per 4 KiB every time), and
+  /// only the pixels the last evaluation lit are cleared and added (lit_rects_): with the
+  /// dark margin around every target, the single star's finest images at 256^2 are lit on
+  /// 30% of their pixels. Per-pixel work in the loss follows the same rectangles (dataLoss):
+  /// the single star's 256^2 solve 2.26 -> 2.17 s, the four bars' 5.71 -> 5.32 s, same bits.
   std::vector<double>& boxImage(size_t k, const std::vector<double>& t) {
     const LevelImage& L = images_[k];
     const size_t pixels = size_t(L.w) * L.h;
     size_t slices = std::clamp<size_t>(n_ / 4096, 1, 4);
     while (slices > 1 && slices * pixels > 8 * n_) --slices;  // clearing and adding images
     std::vector<std::vector<double>>& part = parts_[k];
+    std::vector<PixelRect>& lit = lit_rects_[k];  // where each slice's image is not zero
     part.resize(slices);
+    lit.resize(slices);
     tbb::parallel_for(
         tbb::blocked_range<size_t>(0, slices),
         [&](const tbb::blocked_range<size_t>& r) {
           for (size_t q = r.begin(); q < r.end(); ++q) {
-            part[q].assign(size_t(L.w) * L.h, 0.0);
-            splat(k, t, q * n_ / slices, (q + 1) * n_ / slices, part[q]);
+            if (part[q].size() != pixels)
+              part[q].assign(pixels, 0.0);
+            else
+              clear(part[q], L.w, lit[q]);  // the last evaluation's light
+            lit[q] = splat(k, t, q * n_ / slices, (q + 1) * n_ / slices, part[q]);
           }
         },
         tbb::static_partitioner());
-    if (slices > 1)  // every pixel's slices added in slice order, the pixels in parallel
+    PixelRect all;
+    for (const PixelRect& q : lit) all.add(q);
+    if (slices > 1) {  // every lit pixel's slices added in slice order, the pixels in parallel
       forChunks(pixels, [&](size_t first, size_t last) {
-        for (size_t q = 1; q < slices; ++q)
-          for (size_t i = first; i < last; ++i) part[0][i] += part[q][i];
+        for (int y = all.y0; y < all.y1; ++y) {
+          const size_t row = size_t(y) * L.w;
+          const size_t i0 = std::max(first, row + all.x0), i1 = std::min(last, row + all.x1);
+          for (size_t q = 1; q < slices; ++q)
+            for (size_t i = i0; i < i1; ++i) part[0][i] += part[q][i];
+        }
       });
+      lit[0] = all;
+    }
     return part[0];
   }
 
@@ -400,20 +469,23 @@ class Problem {
       const LevelImage& L = images_[k];
       std::vector<double>& e = boxImage(k, t);
       convolve(e, L.w, L.h, L.blur);  // the source's size blurs every cell's box
+      if (!L.blur.empty()) lit_rects_[k][0] = PixelRect::whole(L.w, L.h);  // spread everywhere
+      // The pixels computed: where light landed, the target and the receiver's own grid
+      // (fixed_rect_; with a blur, every pixel). Elsewhere the image and the target are zero,
+      // so the loss gains nothing there, and the residual is read nowhere (a cell's gradient
+      // reads it under the cell's box only).
+      PixelRect q = fixed_rect_[k];
+      q.add(lit_rects_[k][0]);
       std::vector<double>& r = residual_[k];
       r.resize(e.size());
       const double scale = 2.0 * L.weight * L.inv_norm;
-      const double sum = orderedSum(e.size(), [&](size_t first, size_t last) {
-        double part = 0;
-        for (size_t i = first; i < last; ++i) {
-          const double d = e[i] - L.target[i];
-          const double m = L.pixel_weight.empty() ? 1.0 : L.pixel_weight[i];
-          part += m * d * d;
-          r[i] = scale * m * d;
-        }
-        return part;
+      const double sum = orderedRectSum(e.size(), L.w, q, [&](size_t i) {
+        const double d = e[i] - L.target[i];
+        const double m = L.pixel_weight.empty() ? 1.0 : L.pixel_weight[i];
+        r[i] = scale * m * d;
+        return m * d * d;
       });
-      loss[k] = L.weight * L.inv_norm * sum + coarseLoss(k, e, r) + receiverLoss(L, e, r);
+      loss[k] = L.weight * L.inv_norm * sum + coarseLoss(k, e, q, r) + receiverLoss(L, e, r);
       convolve(r, L.w, L.h, L.blur);  // back through the (symmetric) blur
     });
     double f = 0;
@@ -422,39 +494,44 @@ class Problem {
   }
 
   /// The coarse copies' part of pattern k's loss for its image e; their gradient with respect
-  /// to e added to r.
-  double coarseLoss(size_t k, const std::vector<double>& e, std::vector<double>& r) {
+  /// to e added to r. `q`: the pixels of e and r computed (dataLoss); each copy's are those
+  /// its tent spreads the finer copy's onto (PixelRect::shrunk), outside which its image and
+  /// its target are zero: the sums are those over every pixel, bit for bit.
+  double coarseLoss(size_t k, const std::vector<double>& e, const PixelRect& q,
+                    std::vector<double>& r) {
     const LevelImage& L = images_[k];
     const size_t n = L.coarse.size();
     if (n == 0) return 0.0;
     CoarseScratch& m = coarse_scratch_[k];
     m.img.resize(n);
     m.res.resize(n);
+    m.rect.resize(n);
     double loss = 0;
     for (size_t l = 0; l < n; ++l) {  // down: every copy's image and residual
       const LevelImage::Coarse& C = L.coarse[l];
-      if (l == 0)
-        shrinkByTwo(e, L.w, L.h, m.img[0], m.rows);
-      else
-        shrinkByTwo(m.img[l - 1], L.coarse[l - 1].w, L.coarse[l - 1].h, m.img[l], m.rows);
+      if (l == 0) {
+        shrinkByTwo(e, L.w, L.h, m.img[0], m.rows, q);
+        m.rect[0] = q.shrunk(L.w, L.h);
+      } else {
+        const LevelImage::Coarse& F = L.coarse[l - 1];
+        shrinkByTwo(m.img[l - 1], F.w, F.h, m.img[l], m.rows, m.rect[l - 1]);
+        m.rect[l] = m.rect[l - 1].shrunk(F.w, F.h);
+      }
       const std::vector<double>& img = m.img[l];
       std::vector<double>& res = m.res[l];
       res.resize(img.size());
-      const double sum = orderedSum(img.size(), [&](size_t first, size_t last) {
-        double part = 0;
-        for (size_t i = first; i < last; ++i) {
-          const double d = img[i] - C.target[i];
-          part += d * d;
-          res[i] = 2.0 * C.inv_norm * d;
-        }
-        return part;
+      const double sum = orderedRectSum(img.size(), C.w, m.rect[l], [&](size_t i) {
+        const double d = img[i] - C.target[i];
+        res[i] = 2.0 * C.inv_norm * d;
+        return d * d;
       });
       loss += C.inv_norm * sum;
     }
     // Up: every residual grown into the next finer one's, the finest copy's into r.
     for (size_t l = n; l-- > 1;)
-      addGrownByTwo(m.res[l], L.coarse[l - 1].w, L.coarse[l - 1].h, m.res[l - 1], m.rows);
-    addGrownByTwo(m.res[0], L.w, L.h, r, m.rows);
+      addGrownByTwo(m.res[l], L.coarse[l - 1].w, L.coarse[l - 1].h, m.res[l - 1], m.rows,
+                    m.rect[l - 1]);
+    addGrownByTwo(m.res[0], L.w, L.h, r, m.rows, q);
     return loss;
   }
 
@@ -726,8 +803,13 @@ class Problem {
   std::vector<double> t_, off_, dmove_;
   std::vector<double> centre_x_, centre_y_;  // every cell's centre, mm
   std::vector<std::vector<std::vector<double>>> parts_;
+  /// Per pattern and slice: the pixels its image of the boxes is not zero in (the last
+  /// evaluation's, cleared by the next), slice 0's after the others are added to it.
+  std::vector<std::vector<PixelRect>> lit_rects_;
+  std::vector<PixelRect> fixed_rect_;  ///< per pattern: its target's and own grid's pixels
   struct CoarseScratch {
     std::vector<std::vector<double>> img, res;  // per coarse copy
+    std::vector<PixelRect> rect;                // per coarse copy: its pixels computed
     std::vector<double> rows;
   };
   std::vector<CoarseScratch> coarse_scratch_;  // per pattern

@@ -9,6 +9,18 @@
 
 namespace caustica {
 
+/// The pixels [x0, x1) x [y0, y1) of an image.
+struct PixelRect {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  bool empty() const { return x0 >= x1 || y0 >= y1; }
+  static PixelRect whole(int w, int h) { return {0, 0, w, h}; }
+  /// The smallest rectangle holding both (either may be empty).
+  void add(const PixelRect& o);
+  /// This rectangle of a w x h image as the (w + 1) / 2 x (h + 1) / 2 image's pixels that
+  /// shrinkByTwo spreads it onto: those that addGrownByTwo reads for it.
+  PixelRect shrunk(int w, int h) const;
+};
+
 /// `img` (w x h, row-major) shrunk to (w + 1) / 2 x (h + 1) / 2 into `out`: the transpose of
 /// addGrownByTwo, so each fine pixel's value is shared between the coarse pixels it is
 /// interpolated from and the total is kept. `scratch` is working memory (kept by callers
@@ -16,11 +28,20 @@ namespace caustica {
 void shrinkByTwo(const std::vector<double>& img, int w, int h, std::vector<double>& out,
                  std::vector<double>& scratch);
 std::vector<double> shrinkByTwo(const std::vector<double>& img, int w, int h);
+/// shrinkByTwo of an image that is zero outside `in`, reading `img` inside `in` alone and
+/// writing `out` inside in.shrunk(w, h) alone: there the same bits as the whole image's
+/// shrink (every sample outside `in` would add a zero), elsewhere `out` keeps what it held.
+void shrinkByTwo(const std::vector<double>& img, int w, int h, std::vector<double>& out,
+                 std::vector<double>& scratch, const PixelRect& in);
 
 /// `coarse` ((w + 1) / 2 x (h + 1) / 2) linearly interpolated up to w x h and added to `fine`:
 /// fine pixel i sits at i / 2 - 1 / 4 in coarse pixels (the centres aligned), clamped at the
 /// edges.
 void addGrownByTwo(const std::vector<double>& coarse, int w, int h, std::vector<double>& fine,
                    std::vector<double>& scratch);
+/// addGrownByTwo into the fine pixels inside `out` alone (the same bits there), reading
+/// `coarse` inside out.shrunk(w, h) alone.
+void addGrownByTwo(const std::vector<double>& coarse, int w, int h, std::vector<double>& fine,
+                   std::vector<double>& scratch, const PixelRect& out);
 
 }  // namespace caustica

@@ -243,6 +243,62 @@ TEST(Tent, ShrinkIsTheTransposeOfGrowAndKeepsTheTotal) {
   }
 }
 
+// The solver computes its coarse copies only where light or a target is (Problem::dataLoss):
+// on random images that are zero outside a random rectangle (at the edges too, on even and
+// odd sizes), the shrink restricted to it and the grow restricted to a random rectangle give
+// the whole image's values bit for bit inside their own rectangles, and leave the rest of
+// their output as it was.
+TEST(Tent, RestrictedToARectangleTheFiltersGiveTheWholeImagesBits) {
+  Rng rng(11);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int w = 1 + int(rng.below(40)), h = 1 + int(rng.below(40));
+    auto randomRect = [&] {
+      PixelRect r;
+      r.x0 = int(rng.below(uint64_t(w)));
+      r.x1 = r.x0 + 1 + int(rng.below(uint64_t(w - r.x0)));
+      r.y0 = int(rng.below(uint64_t(h)));
+      r.y1 = r.y0 + 1 + int(rng.below(uint64_t(h - r.y0)));
+      return r;
+    };
+    const PixelRect in = randomRect(), out = randomRect();
+    const int w2 = (w + 1) / 2, h2 = (h + 1) / 2;
+    std::vector<double> fine(size_t(w) * h, 0.0), coarse(size_t(w2) * h2), scratch;
+    for (int y = in.y0; y < in.y1; ++y)
+      for (int x = in.x0; x < in.x1; ++x) fine[size_t(y) * w + x] = rng.uniform() - 0.5;
+    for (double& v : coarse) v = rng.uniform() - 0.5;
+    const std::vector<double> whole = shrinkByTwo(fine, w, h);
+    std::vector<double> part(coarse.size(), 7.0);  // 7: what the restricted shrink must keep
+    shrinkByTwo(fine, w, h, part, scratch, in);
+    const PixelRect c = in.shrunk(w, h);
+    for (int y = 0; y < h2; ++y)
+      for (int x = 0; x < w2; ++x) {
+        const size_t i = size_t(y) * w2 + x;
+        const bool inside = x >= c.x0 && x < c.x1 && y >= c.y0 && y < c.y1;
+        if (inside)
+          EXPECT_EQ(part[i], whole[i]) << w << " x " << h << " at " << x << ", " << y;
+        else
+          EXPECT_TRUE(part[i] == 7.0 && whole[i] == 0.0) << w << " x " << h;
+      }
+    // The grow: the whole one's values inside `out`, reading the coarse image inside
+    // out.shrunk() alone (poisoned elsewhere), the rest of the fine image untouched.
+    std::vector<double> grown(fine.size(), 1.0), grown_part(fine.size(), 1.0);
+    addGrownByTwo(coarse, w, h, grown, scratch);
+    std::vector<double> poisoned = coarse;
+    const PixelRect read = out.shrunk(w, h);
+    for (int y = 0; y < h2; ++y)
+      for (int x = 0; x < w2; ++x)
+        if (!(x >= read.x0 && x < read.x1 && y >= read.y0 && y < read.y1))
+          poisoned[size_t(y) * w2 + x] = std::nan("");
+    addGrownByTwo(poisoned, w, h, grown_part, scratch, out);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const size_t i = size_t(y) * w + x;
+        const bool inside = x >= out.x0 && x < out.x1 && y >= out.y0 && y < out.y1;
+        EXPECT_EQ(grown_part[i], inside ? grown[i] : 1.0) << w << " x " << h;
+      }
+  }
+}
+
 // At two pixels per cell (the half grid of a 128^2 design solves 64^2 cells against 128-pixel
 // images), the fine residual alone left part of the single star's light in a haze around it,
 // by an amount a 1e-9 jitter of the start changed: 0.082, 0.064 and 0.115 for jitters 0, 1e-9
