@@ -61,16 +61,6 @@ Gather gatherOf(const std::vector<Tap>& taps) {
 
 }  // namespace
 
-void PixelRect::add(const PixelRect& o) {
-  if (o.empty()) return;
-  if (empty()) {
-    *this = o;
-    return;
-  }
-  x0 = std::min(x0, o.x0), y0 = std::min(y0, o.y0);
-  x1 = std::max(x1, o.x1), y1 = std::max(y1, o.y1);
-}
-
 PixelRect PixelRect::shrunk(int w, int h) const {
   if (empty()) return {};
   // Taps are monotone in the fine sample: the first sample's lower tap and the last one's

@@ -5,6 +5,7 @@
 // towards where light is missing, which the fine residual alone (flat there) never shows it.
 #pragma once
 
+#include <algorithm>
 #include <vector>
 
 namespace caustica {
@@ -15,7 +16,15 @@ struct PixelRect {
   bool empty() const { return x0 >= x1 || y0 >= y1; }
   static PixelRect whole(int w, int h) { return {0, 0, w, h}; }
   /// The smallest rectangle holding both (either may be empty).
-  void add(const PixelRect& o);
+  void add(const PixelRect& o) {
+    if (o.empty()) return;
+    if (empty()) {
+      *this = o;
+      return;
+    }
+    x0 = std::min(x0, o.x0), y0 = std::min(y0, o.y0);
+    x1 = std::max(x1, o.x1), y1 = std::max(y1, o.y1);
+  }
   /// This rectangle of a w x h image as the (w + 1) / 2 x (h + 1) / 2 image's pixels that
   /// shrinkByTwo spreads it onto: those that addGrownByTwo reads for it.
   PixelRect shrunk(int w, int h) const;
