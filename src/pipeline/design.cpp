@@ -386,11 +386,11 @@ void buildFacets(DesignRecord& r, Clock::time_point solve_start, std::ostream& l
   for (size_t k = 0; k < r.targets.size(); ++k)
     if (const Receiver& rc = r.targets[k].receiver; !(rc.z > top)) {
       const PatternSpec& p = r.scene.patterns[k];
-      throw InputError(r.scene.path + ": patterns[" + std::to_string(k) + "] ('" + p.name +
-                       "').distance: its screen at z = " + std::to_string(rc.z) +
-                       " mm lies inside the object, whose front rises to z = " +
-                       std::to_string(top) + " mm; use more than " +
-                       std::to_string(p.distance + top - rc.z) + " mm");
+      throw InputError(
+          r.scene.path + ": patterns[" + std::to_string(k) + "] ('" + p.name +
+          "').distance: its screen at z = " + std::to_string(rc.z) +
+          " mm lies inside the object, whose front rises to z = " + std::to_string(top) +
+          " mm; use more than " + std::to_string(p.distance + top - rc.z) + " mm");
     }
   std::vector<const Illumination*> lit;  // each receiver's light
   for (size_t k = 0; k < r.targets.size(); ++k)

@@ -67,8 +67,7 @@ TEST(Lights, LampExampleReachesItsGoal) {
 TEST(Lights, ALampOverFewCellsKeepsItsThickness) {
   TempDir dir;
   std::string log;
-  ASSERT_EQ(runCommand(causticaBinary() + " example lamp -o " + dir.file("scene"), &log), 0)
-      << log;
+  ASSERT_EQ(runCommand(causticaBinary() + " example lamp -o " + dir.file("scene"), &log), 0) << log;
   nlohmann::json scene = readJson(dir.file("scene/scene.json"));
   scene["object"]["cells"] = {2, 2};
   std::ofstream(dir.file("scene/scene.json")) << scene.dump(2);
