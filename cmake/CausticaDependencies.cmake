@@ -10,6 +10,8 @@ find_package(embree 3 REQUIRED)
 
 # OpenImageIO's CMake config needs openimageio-tools and opencv; pkg-config does not.
 pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+# libpng: plain PNG targets are read without waiting for OpenImageIO (src/image/codec.h).
+find_package(PNG REQUIRED)
 
 # lib3mf 1.8 (3MF export), through pkg-config. Its .pc file asks for -lzip: libzip-dev is needed
 # though Debian does not make lib3mf-dev depend on it.

@@ -1,7 +1,7 @@
 # The caustica libraries: one static library per folder, each linking only the folders it
 # builds on and its own third-party dependency, so the build enforces the layering:
 #
-#   core -> scene -> image (OpenImageIO) -> metrics
+#   core -> scene -> image (libpng; OpenImageIO in a module) -> metrics
 #   core -> meshio                        trace (Embree) -> report
 #   geometry (Eigen; CGAL in geometry_check) -> smooth (OpenSubdiv),
 #                                             export (lib3mf, OpenMesh, OpenCASCADE)
@@ -22,8 +22,17 @@ caustica_library(scene
   SOURCES scene/scene.cpp scene/illumination.cpp
   DEPENDS caustica_core PRIVATE nlohmann_json::nlohmann_json)
 caustica_library(image
-  SOURCES image/image_io.cpp image/targets.cpp image/bitmap_font.cpp image/outline_mask.cpp
-  DEPENDS caustica_scene PRIVATE PkgConfig::OIIO)
+  SOURCES image/image_io.cpp image/image_library.cpp image/png_reader.cpp image/targets.cpp
+          image/bitmap_font.cpp image/outline_mask.cpp
+  DEPENDS caustica_scene PRIVATE PNG::PNG ${CMAKE_DL_LIBS})
+# OpenImageIO in a module of its own (image/codec.h says why), built beside the programs, where
+# image_library.cpp loads it.
+add_library(caustica_oiio MODULE image/oiio_codec.cpp)
+set_target_properties(caustica_oiio PROPERTIES PREFIX "" OUTPUT_NAME caustica-oiio
+                      LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin CXX_VISIBILITY_PRESET hidden)
+target_include_directories(caustica_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(caustica_oiio PRIVATE caustica_warnings PkgConfig::OIIO)
+add_dependencies(caustica_image caustica_oiio)
 caustica_library(metrics
   SOURCES metrics/metrics.cpp
   DEPENDS caustica_image)

@@ -21,10 +21,11 @@ foreach(path ${CAUSTICA_TESTS})
   get_filename_component(name ${path} NAME)
   add_executable(${name} ${path}.cpp)
   target_link_libraries(${name} PRIVATE caustica_test_util caustica_warnings GTest::gtest_main
-                        TBB::tbb PkgConfig::OIIO)
+                        TBB::tbb)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
 target_link_libraries(test_bench PRIVATE caustica_bench)
+target_link_libraries(test_images PRIVATE PkgConfig::OIIO PNG::PNG)  # fixtures, and both readers
 target_link_libraries(test_qr PRIVATE PkgConfig::ZBAR)
 target_link_libraries(test_heights PRIVATE Eigen3::Eigen)  # the sparse reference solve
 target_link_libraries(test_export PRIVATE OpenMeshCore)  # OpenMesh's own mesh, for comparison

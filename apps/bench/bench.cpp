@@ -790,8 +790,8 @@ void docProfile(std::ostream& md, const std::vector<RunResult>& results, double 
   }
   md << "\nThe program's start alone (`caustica --help`, the fastest of " << kStartRuns
      << " runs): " << fmt(start_s)
-     << " s, nearly all of it the dynamic loader binding the "
-        "shared libraries that Debian's OpenImageIO links (docs/architecture.md).\n";
+     << " s: the dynamic loader binding the program's 37 shared libraries (OpenImageIO's 261 "
+        "load on a thread of their own, beside the solve: docs/architecture.md).\n";
 }
 
 void docMeasures(std::ostream& md, const Summary& sum) {

@@ -1,7 +1,5 @@
-// OpenImageIO stays in this file: reading targets, resampling, writing renders.
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
-#include <OpenImageIO/imageio.h>
+// Image files (through the codec module, codec.h, or libpng for plain PNGs), resampling,
+// tone maps.
 
 #include <algorithm>
 #include <cmath>
@@ -9,7 +7,9 @@
 
 #include "core/atomic_file.h"
 #include "core/error.h"
+#include "image/codec.h"
 #include "image/image.h"
+#include "image/image_library.h"
 
 namespace caustica {
 
@@ -49,38 +49,22 @@ Image loadLuminance(const std::string& path, const ImageLoadOptions& opts) {
   if (fs::is_directory(path, ec)) throw InputError(path + ": is a folder, not an image");
   if (fs::file_size(path, ec) == 0) throw InputError(path + ": image file is empty (0 bytes)");
 
-  auto in = OIIO::ImageInput::open(path);
-  if (!in) {
-    std::string err = OIIO::geterror();
-    throw InputError(path + ": not a readable image (" + (err.empty() ? "unknown format" : err) +
-                     ")");
+  DecodedImage d;
+  if (!decodePlainPng(path, opts.max_pixels, d)) {
+    d = {};
+    const std::string why = imageCodec().decode(path, opts.max_pixels, d);
+    if (!why.empty()) throw InputError(path + ": " + why);
   }
-  const OIIO::ImageSpec spec = in->spec();
-  const int w = spec.width, h = spec.height, nc = spec.nchannels;
-  if (w <= 0 || h <= 0 || nc <= 0)
-    throw InputError(path + ": image has no pixels (" + std::to_string(w) + "x" +
-                     std::to_string(h) + ")");
-  if (spec.depth > 1) throw InputError(path + ": volume images are not supported");
-  if (static_cast<long>(w) * h > opts.max_pixels)
-    throw InputError(path + ": image is " + std::to_string(w) + "x" + std::to_string(h) +
-                     " pixels, more than the " + std::to_string(opts.max_pixels) + " allowed");
-
-  std::vector<float> data(size_t(w) * h * nc);
-  if (!in->read_image(0, 0, 0, nc, OIIO::TypeDesc::FLOAT, data.data())) {
-    std::string err = in->geterror();
-    throw InputError(path + ": image data cannot be read (" + err + ")");
-  }
-  in->close();
+  const int w = d.width, h = d.height, nc = d.channels;
+  const std::vector<float>& data = d.samples;
 
   // 8-bit files are sRGB-encoded; other integer files only when tagged so; float is linear.
-  std::string cs = spec.get_string_attribute("oiio:ColorSpace");
+  std::string cs = d.colour_space;
   std::transform(cs.begin(), cs.end(), cs.begin(), ::tolower);
-  const bool is_float = spec.format.is_floating_point();
-  bool srgb = !is_float && (spec.format.size() == 1 || cs == "srgb");
+  bool srgb = !d.is_float && (d.sample_bytes == 1 || cs == "srgb");
   if (cs == "linear" || cs == "scene_linear") srgb = false;
 
-  const int alpha =
-      spec.alpha_channel >= 0 ? spec.alpha_channel : (nc == 2 || nc == 4 ? nc - 1 : -1);
+  const int alpha = d.alpha_channel >= 0 ? d.alpha_channel : (nc == 2 || nc == 4 ? nc - 1 : -1);
   Image img(w, h);
   for (size_t i = 0; i < size_t(w) * h; ++i) {
     const float* px = &data[i * nc];
@@ -145,37 +129,49 @@ Image resample(const Image& src, int w, int h) {
 }
 
 namespace {
-void writeWithOiio(const std::string& path, const OIIO::ImageSpec& spec, OIIO::TypeDesc type,
-                   const void* data) {
+/// One image through the codec, atomically.
+void encodeAtomically(const std::string& path, EncodeRequest request) {
   TemporaryFile tmp(path);
-  auto out = OIIO::ImageOutput::create(path);
-  if (!out) throw IoError(path + ": no image writer for this file type");
-  const bool ok = out->open(tmp.path(), spec) && out->write_image(type, data) && out->close();
-  if (!ok) throw IoError(path + ": cannot write image (" + out->geterror() + ")");
+  request.format_path = path;
+  request.write_path = tmp.path();
+  const std::string why = imageCodec().encode(request);
+  if (!why.empty()) throw IoError(path + ": " + why);
   tmp.commit();
 }
 }  // namespace
 
 void writeExr(const std::string& path, const Image& img) {
-  OIIO::ImageSpec spec(img.width, img.height, 1, OIIO::TypeDesc::FLOAT);
-  spec.channelnames = {"Y"};
-  spec.attribute("oiio:ColorSpace", "Linear");
-  spec.attribute("Software", "caustica");
-  writeWithOiio(path, spec, OIIO::TypeDesc::FLOAT, img.pixels.data());
+  EncodeRequest r;
+  r.width = img.width;
+  r.height = img.height;
+  r.channels = 1;
+  r.type = SampleType::kFloat;
+  r.channel_names = {"Y"};
+  r.colour_space = "Linear";
+  r.data = img.pixels.data();
+  encodeAtomically(path, r);
 }
 
 void writePngRgb(const std::string& path, int width, int height, const std::vector<float>& rgb) {
-  OIIO::ImageSpec spec(width, height, 3, OIIO::TypeDesc::UINT8);
-  spec.attribute("Software", "caustica");
-  writeWithOiio(path, spec, OIIO::TypeDesc::FLOAT, rgb.data());
+  EncodeRequest r;
+  r.width = width;
+  r.height = height;
+  r.channels = 3;
+  r.type = SampleType::kUint8;
+  r.data = rgb.data();
+  encodeAtomically(path, r);
 }
 
 void writePngGrey16(const std::string& path, int width, int height,
                     const std::vector<float>& grey) {
-  OIIO::ImageSpec spec(width, height, 1, OIIO::TypeDesc::UINT16);
-  spec.attribute("Software", "caustica");
-  spec.attribute("oiio:ColorSpace", "Linear");
-  writeWithOiio(path, spec, OIIO::TypeDesc::FLOAT, grey.data());
+  EncodeRequest r;
+  r.width = width;
+  r.height = height;
+  r.channels = 1;
+  r.type = SampleType::kUint16;
+  r.colour_space = "Linear";
+  r.data = grey.data();
+  encodeAtomically(path, r);
 }
 
 std::vector<float> toneMap(const Image& img, float white) {

@@ -19,6 +19,7 @@
 #include "examples/examples.h"
 #include "geometry/heights.h"
 #include "geometry/outline_clip.h"
+#include "image/image_library.h"
 #include "image/outline_mask.h"
 #include "meshio/mesh_io.h"
 #include "optics/optics.h"
@@ -747,6 +748,11 @@ DesignRecord runDesign(const DesignOptions& opts, std::ostream& log) {
     prepare(opts, r, log);
     checkReach(r, reach(r), false, log);  // before solving: nothing is reachable is an error
   });
+  // The first image this design writes comes after its solve: the codec loads beside it. TBB
+  // starts its workers first, since that takes the dynamic loader's lock, which the load
+  // holds throughout.
+  tbb::parallel_for(0, 2, [](int) {});
+  loadImageCodecAhead();
   const auto solve_start = Clock::now();
   timed(r, "solve", [&] {
     solveDirections(r, log);

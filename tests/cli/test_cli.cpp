@@ -49,6 +49,34 @@ TEST(Cli, LauncherStartsTheProgramWithHugePagesAndPassesEverythingThrough) {
   fs::remove_all(dir);
 }
 
+// The image codec (OpenImageIO) is a module beside the program, loaded while the design
+// solves; a program without it stops with an I/O error naming the module before it solves or
+// writes anything, and the commands that need no image (--help) run without it.
+TEST(Cli, WithoutItsImageCodecModuleADesignStopsAtOnceNamingIt) {
+  namespace fs = std::filesystem;
+  TempDir dir;
+  std::string out;
+  ASSERT_EQ(runCommand(causticaBinary() + " example single -o " + dir.file("scene"), &out), 0)
+      << out;
+  const fs::path bin = fs::path(causticaBinary()).parent_path();
+  ASSERT_TRUE(fs::exists(bin / "caustica-oiio.so"));
+  const fs::path lone = dir.file("lone");
+  fs::create_directories(lone);
+  fs::copy_file(bin / "caustica", lone / "caustica");
+  fs::copy_file(bin / "caustica-main", lone / "caustica-main");
+  const std::string program = (lone / "caustica").string();
+  EXPECT_EQ(runCommand(program + " --help", &out), 0) << out;
+  EXPECT_EQ(
+      runCommand(program + " design " + dir.file("scene/scene.json") + " -o " + dir.file("out"),
+                 &out),
+      3)
+      << out;
+  EXPECT_NE(out.find("caustica-oiio.so"), std::string::npos) << out;
+  EXPECT_NE(out.find("is missing"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(dir.file("out/object.stl")));
+  EXPECT_FALSE(fs::exists(dir.file("out/metrics.json")));
+}
+
 TEST(Cli, DesignWritesAValidStlWhoseTraceMatchesTheTarget) {
   TempDir dir;
   std::string out;

@@ -1,4 +1,4 @@
-// libFuzzer target: the target-image loader (OpenImageIO) on arbitrary files.
+// libFuzzer target: the target-image loader (libpng for plain PNGs, else OpenImageIO) on arbitrary files.
 #include "core/error.h"
 #include "fuzz_file.h"
 #include "image/image.h"

@@ -1,13 +1,19 @@
 // Target images: formats, linearisation, alpha, resampling, and the errors for bad files.
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
+#include <png.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
 
+#include "core/atomic_file.h"
 #include "core/error.h"
 #include "core/rng.h"
+#include "image/codec.h"
 #include "image/image.h"
+#include "image/image_library.h"
 #include "image/outline_mask.h"
 #include "image/targets.h"
 #include "scene/scene.h"
@@ -138,6 +144,141 @@ TEST(Images, BadFilesAreClearErrors) {
   ImageLoadOptions small;
   small.max_pixels = 1000;
   EXPECT_THROW(loadLuminance(dir.file("big.exr"), small), InputError);
+}
+
+// One PNG written with libpng itself: `type` and `depth` as the file stores them, random
+// samples, and the chunks asked for (each one the reader must decline or may take).
+struct PngKind {
+  int type = PNG_COLOR_TYPE_GRAY, depth = 8;
+  bool interlaced = false, srgb = false, gamma = false, transparency = false, sbit = false;
+};
+
+void writePng(const std::string& path, int w, int h, const PngKind& k, Rng& rng) {
+  FILE* f = std::fopen(path.c_str(), "wb");
+  ASSERT_TRUE(f);
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png_create_info_struct(png);
+  png_init_io(png, f);
+  png_set_IHDR(png, info, png_uint_32(w), png_uint_32(h), k.depth, k.type,
+               k.interlaced ? PNG_INTERLACE_ADAM7 : PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  const int channels = png_get_channels(png, info);
+  if (k.type == PNG_COLOR_TYPE_PALETTE) {
+    std::vector<png_color> palette(size_t(1) << k.depth);
+    for (png_color& c : palette)
+      c = {png_byte(rng.below(256)), png_byte(rng.below(256)), png_byte(rng.below(256))};
+    png_set_PLTE(png, info, palette.data(), int(palette.size()));
+  }
+  if (k.srgb) png_set_sRGB(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
+  if (k.gamma) png_set_gAMA(png, info, 1.0);
+  if (k.transparency) {
+    png_byte alpha[1] = {0};
+    png_color_16 grey{};
+    png_set_tRNS(png, info, alpha, 1, &grey);
+  }
+  if (k.sbit) {
+    png_color_8 bits{};
+    bits.gray = bits.red = bits.green = bits.blue = png_byte(std::max(1, k.depth - 1));
+    bits.alpha = png_byte(k.depth);
+    png_set_sBIT(png, info, &bits);
+  }
+  png_write_info(png, info);
+  const size_t row_bytes = (size_t(w) * size_t(channels) * size_t(k.depth) + 7) / 8;
+  std::vector<png_byte> bytes(row_bytes * size_t(h));
+  for (png_byte& b : bytes) b = png_byte(rng.below(256));
+  std::vector<png_bytep> rows(static_cast<size_t>(h));
+  for (int y = 0; y < h; ++y) rows[size_t(y)] = bytes.data() + size_t(y) * row_bytes;
+  png_write_image(png, rows.data());
+  png_write_end(png, info);
+  png_destroy_write_struct(&png, &info);
+  std::fclose(f);
+}
+
+// Every kind of PNG the libpng reader takes, random sizes and samples: the same samples, to the
+// bit, and the same description as OpenImageIO's (the codec module) gives, so a target reads
+// the same whichever reads it.
+TEST(ImageCodec, PlainPngsReadTheSameByLibpngAsByTheCodec) {
+  TempDir dir;
+  Rng rng(2026);
+  std::vector<PngKind> kinds;
+  for (int depth : {1, 2, 4, 8, 16}) kinds.push_back({PNG_COLOR_TYPE_GRAY, depth});
+  for (int depth : {8, 16}) kinds.push_back({PNG_COLOR_TYPE_RGB, depth});
+  for (int depth : {1, 2, 4, 8}) kinds.push_back({PNG_COLOR_TYPE_PALETTE, depth});
+  const size_t plain = kinds.size();
+  for (size_t i = 0; i < plain; ++i) {
+    PngKind k = kinds[i];
+    k.interlaced = true;
+    kinds.push_back(k);
+    k.interlaced = false;
+    k.srgb = true;
+    kinds.push_back(k);
+  }
+  int files = 0;
+  for (const PngKind& k : kinds)
+    for (int rep = 0; rep < 4; ++rep) {
+      const int w = 1 + int(rng.below(40)), h = 1 + int(rng.below(30));
+      const std::string path = dir.file("p" + std::to_string(files++) + ".png");
+      writePng(path, w, h, k, rng);
+      DecodedImage fast, codec;
+      ASSERT_TRUE(decodePlainPng(path, 1L << 27, fast))
+          << "type " << k.type << " depth " << k.depth;
+      ASSERT_EQ(imageCodec().decode(path, 1L << 27, codec), "");
+      SCOPED_TRACE("type " + std::to_string(k.type) + " depth " + std::to_string(k.depth) +
+                   (k.interlaced ? " interlaced" : "") + (k.srgb ? " sRGB" : ""));
+      EXPECT_EQ(fast.width, codec.width);
+      EXPECT_EQ(fast.height, codec.height);
+      EXPECT_EQ(fast.channels, codec.channels);
+      EXPECT_EQ(fast.is_float, codec.is_float);
+      EXPECT_EQ(fast.sample_bytes, codec.sample_bytes);
+      EXPECT_EQ(fast.colour_space, codec.colour_space);
+      EXPECT_EQ(fast.alpha_channel, codec.alpha_channel);
+      ASSERT_EQ(fast.samples.size(), codec.samples.size());
+      EXPECT_EQ(std::memcmp(fast.samples.data(), codec.samples.data(),
+                            fast.samples.size() * sizeof(float)),
+                0);
+    }
+  EXPECT_EQ(files, int(kinds.size()) * 4);
+  // What caustica writes itself (the bundled scenes' targets) is plain too.
+  const std::string own = dir.file("own.png");
+  writePngRgb(own, 3, 2, std::vector<float>(18, 0.25f));
+  DecodedImage d;
+  EXPECT_TRUE(decodePlainPng(own, 1L << 27, d));
+}
+
+// Transparency, alpha channels, a stated gamma or significant bits, a file that is not a PNG or
+// is cut short, one over the pixel limit: the libpng reader declines them all, and
+// loadLuminance reads or refuses them through the codec as before.
+TEST(ImageCodec, TheLibpngReaderLeavesEveryOtherFileToTheCodec) {
+  TempDir dir;
+  Rng rng(7);
+  const std::vector<PngKind> others = {{PNG_COLOR_TYPE_GRAY_ALPHA, 8},
+                                       {PNG_COLOR_TYPE_RGB_ALPHA, 8},
+                                       {PNG_COLOR_TYPE_RGB_ALPHA, 16},
+                                       {PNG_COLOR_TYPE_GRAY, 8, false, false, true},
+                                       {PNG_COLOR_TYPE_RGB, 16, false, false, true},
+                                       {PNG_COLOR_TYPE_PALETTE, 8, false, false, false, true},
+                                       {PNG_COLOR_TYPE_GRAY, 16, false, false, false, false, true}};
+  for (size_t i = 0; i < others.size(); ++i) {
+    const std::string path = dir.file(std::to_string(i) + "-other.png");
+    writePng(path, 9, 7, others[i], rng);
+    DecodedImage d;
+    EXPECT_FALSE(decodePlainPng(path, 1L << 27, d)) << i;
+    const Image img = loadLuminance(path);
+    EXPECT_EQ(img.width, 9);
+    EXPECT_EQ(img.height, 7);
+  }
+  const std::string whole = dir.file("whole.png"), cut = dir.file("cut.png");
+  writePng(whole, 64, 64, {}, rng);
+  DecodedImage d;
+  EXPECT_FALSE(decodePlainPng(whole, 1000, d));  // over the limit: the codec's message
+  ImageLoadOptions small;
+  small.max_pixels = 1000;
+  EXPECT_THROW(loadLuminance(whole, small), InputError);
+  const std::string bytes = readFileBytes(whole);
+  { std::ofstream(cut, std::ios::binary) << bytes.substr(0, bytes.size() / 2); }
+  EXPECT_FALSE(decodePlainPng(cut, 1L << 27, d));
+  EXPECT_THROW(loadLuminance(cut), InputError);
+  EXPECT_FALSE(decodePlainPng(dir.file("missing.png"), 1L << 27, d));
 }
 
 // A mask's contour: a lit square with a hole gives its outside and the hole, counter-clockwise,
