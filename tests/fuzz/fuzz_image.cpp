@@ -1,4 +1,5 @@
-// libFuzzer target: the target-image loader (libpng for plain PNGs, else OpenImageIO) on arbitrary files.
+// libFuzzer target: the target-image loader (libpng for plain PNGs, else OpenImageIO) on
+// arbitrary files.
 #include "core/error.h"
 #include "fuzz_file.h"
 #include "image/image.h"
