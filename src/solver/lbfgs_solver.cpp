@@ -424,13 +424,20 @@ class Problem {
   /// dark margin around every target, the single star's finest images at 256^2 are lit on
   /// 30% of their pixels. Per-pixel work in the loss follows the same rectangles (dataLoss):
   /// the single star's 256^2 solve 2.26 -> 2.17 s, the four bars' 5.71 -> 5.32 s, same bits.
+  /// The slices' cost is counted on the pixels the last evaluation lit (a slice's clearing and
+  /// adding follow its lit rectangle), not on the whole image, which left the finest two
+  /// levels of a 256^2 grid on one slice and one core: the four bars' 256^2 solve 11.7 ->
+  /// 10.6 s (median of 3 alternating runs on a slow period of the 2-core machine; the single
+  /// star's, within the noise, the same STL).
   std::vector<double>& boxImage(size_t k, const std::vector<double>& t) {
     const LevelImage& L = images_[k];
     const size_t pixels = size_t(L.w) * L.h;
-    size_t slices = std::clamp<size_t>(n_ / 4096, 1, 4);
-    while (slices > 1 && slices * pixels > 8 * n_) --slices;  // clearing and adding images
     std::vector<std::vector<double>>& part = parts_[k];
     std::vector<PixelRect>& lit = lit_rects_[k];  // where each slice's image is not zero
+    const bool kept = !part.empty() && part[0].size() == pixels;
+    const size_t cleared = kept ? lit[0].area() : pixels;  // per slice: cleared, then added
+    size_t slices = std::clamp<size_t>(n_ / 4096, 1, 4);
+    while (slices > 1 && slices * cleared > 16 * n_) --slices;
     part.resize(slices);
     lit.resize(slices);
     tbb::parallel_for(

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <algorithm>
+#include <cstddef>
 #include <vector>
 
 namespace caustica {
@@ -14,6 +15,7 @@ namespace caustica {
 struct PixelRect {
   int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
   bool empty() const { return x0 >= x1 || y0 >= y1; }
+  size_t area() const { return empty() ? 0 : size_t(x1 - x0) * size_t(y1 - y0); }
   static PixelRect whole(int w, int h) { return {0, 0, w, h}; }
   /// The smallest rectangle holding both (either may be empty).
   void add(const PixelRect& o) {
