@@ -64,9 +64,14 @@ struct RunResult {
   /// A run with threads set: 1 when its STL is byte for byte the same run's on every core, 0
   /// when it differs, -1 where there is no such run to compare.
   int same_stl = -1;
+  /// BenchRun::repeats above 1: every process's wall seconds, in order, and whether every
+  /// repeat wrote the first one's STL byte for byte.
+  std::vector<double> repeat_walls;
+  bool repeats_same_stl = true;
 };
 
 constexpr int kCommonPixels = 64;
+constexpr int kSpeedRepeats = 3;  ///< processes per speed goal's run (BenchRun::repeats)
 constexpr double kOffGrid = 1.5;
 
 /// Mean over the run's patterns of rel_l2 at a common resolution: the STL stage's render and the
@@ -167,7 +172,9 @@ double offGridRelL2(const std::string& scene_path, const std::string& run_dir, i
 }
 
 /// Runs `caustica design` on the scene as a child process; its output goes to `log_path`.
-RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::string& run_dir) {
+/// One `caustica design` process of run r into run_dir/out: its seconds, peak memory and
+/// metrics.json's numbers.
+RunResult runProcess(const BenchRun& r, const std::string& scene_path, const std::string& run_dir) {
   RunResult res;
   res.run = r;
   const std::string out = run_dir + "/out", log_path = run_dir + "/log.txt";
@@ -207,6 +214,33 @@ RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::st
     res.noise = n / res.patterns;
     res.leak = l / res.patterns;
     res.rays_per_cell = s["rays_per_cell"].get<int>();
+  }
+  return res;
+}
+
+/// Run r: its process (BenchRun::repeats of them, the fastest one's seconds and profile
+/// kept, the highest peak memory), then the errors at a common resolution and off its grid.
+RunResult runOne(const BenchRun& r, const std::string& scene_path, const std::string& run_dir) {
+  RunResult res = runProcess(r, scene_path, run_dir);
+  if (!res.ok) return res;
+  const std::string out = run_dir + "/out";
+  if (r.repeats > 1) {
+    const std::string stl = readFileBytes(out + "/object.stl");
+    res.repeat_walls = {res.wall_s};
+    for (int k = 1; k < r.repeats; ++k) {
+      RunResult again = runProcess(r, scene_path, run_dir);
+      if (!again.ok) return again;
+      res.repeat_walls.push_back(again.wall_s);
+      res.repeats_same_stl = res.repeats_same_stl && readFileBytes(out + "/object.stl") == stl;
+      again.peak_mb = std::max(again.peak_mb, res.peak_mb);
+      if (again.wall_s < res.wall_s) {
+        again.repeat_walls = std::move(res.repeat_walls);
+        again.repeats_same_stl = res.repeats_same_stl;
+        res = std::move(again);
+      } else {
+        res.peak_mb = again.peak_mb;
+      }
+    }
   }
   res.rel_l2_common = commonRelL2(scene_path, out);
   if (r.scene == "default") res.rel_l2_off_grid = offGridRelL2(scene_path, run_dir, r.cells);
@@ -366,7 +400,7 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
   };
   if (suite == "smoke") {
     runs.push_back({"single", "joint-pmf", false, 16, 4});
-    runs.push_back({"single", "lbfgs", false, 16, 4});
+    runs.push_back({"single", "lbfgs", false, 16, 4, 0, 0, 2});  // repeated: the fastest kept
     runs.push_back({"single", "lbfgs", false, 16, 4, 0, 1});
     runs.push_back({"default", "joint-pmf", true, 16, 4});
     runs.push_back({"default", "lbfgs", false, 24, 4});
@@ -393,13 +427,14 @@ std::vector<BenchRun> benchSuite(const std::string& suite) {
     runs.push_back({"default", "joint-pmf", false, 128, 16});
     runs.push_back({"default", "lbfgs", false, 128, 16});
     runs.push_back({"default", "lbfgs", false, 256, 16});
-    // The speed goals' runs: one pattern and four patterns at 256^2, four at 512^2.
-    runs.push_back({"single", "lbfgs", false, 256, 16});
+    // The speed goals' runs: one pattern and four patterns at 256^2, four at 512^2, the
+    // fastest of three processes each (BenchRun::repeats).
+    runs.push_back({"single", "lbfgs", false, 256, 16, 0, 0, kSpeedRepeats});
     // The same on one thread: every step's own CPU time, the profile's steps that run beside
     // others (the facets trace, the exports) included.
     runs.push_back({"single", "lbfgs", false, 256, 16, 0, 1});
-    runs.push_back({"four-bars", "lbfgs", false, 256, 16});
-    runs.push_back({"four-bars", "lbfgs", false, 512, 16});
+    runs.push_back({"four-bars", "lbfgs", false, 256, 16, 0, 0, kSpeedRepeats});
+    runs.push_back({"four-bars", "lbfgs", false, 512, 16, 0, 0, kSpeedRepeats});
     return runs;
   }
   if (suite == "full") {
@@ -508,6 +543,10 @@ json runJson(const RunResult& r) {
   rj["total_s"] = r.total_s;
   if (r.run.dark_weight > 0) rj["dark_weight"] = r.run.dark_weight;
   if (r.run.threads > 0) rj["threads"] = r.run.threads;
+  if (r.repeat_walls.size() > 1) {
+    rj["repeat_wall_s"] = r.repeat_walls;
+    rj["repeats_same_stl"] = r.repeats_same_stl;
+  }
   if (r.same_stl >= 0) rj["stl_same_as_all_cores"] = r.same_stl == 1;
   rj["solve_s"] = r.solve_s;
   rj["optimize_s"] = r.optimize_s;
@@ -661,6 +700,22 @@ void docRuns(std::ostream& md, const std::vector<RunResult>& results) {
        << fmt(r.rel_l2) << " | " << fmt(r.noise, 2) << " | " << fmt(r.ssim) << " | "
        << fmt(100 * r.leak, 3) << "% | " << fmt(r.efficiency) << " | " << r.rays_per_cell << " | "
        << fmt(r.peak_mb, 4) << " |\n";
+  }
+  bool repeated = false;
+  for (const RunResult& r : results) {
+    if (!r.ok || r.repeat_walls.size() < 2) continue;
+    if (!repeated)
+      md << "\nThe repeated runs (the speed goals', in the quick suite) are each the fastest of "
+         << r.repeat_walls.size()
+         << " processes (their `design s`, `process s`, `solve s` and profile; the peak memory "
+            "the highest): a process on this shared machine can read much slower than the next "
+            "one. Every process's seconds, in order:\n\n";
+    repeated = true;
+    md << "- " << r.run.scene << " " << r.run.config() << " " << r.run.cells << "²:";
+    for (size_t i = 0; i < r.repeat_walls.size(); ++i)
+      md << (i ? ", " : " ") << fmt(r.repeat_walls[i]) << " s";
+    md << (r.repeats_same_stl ? "; the same STL every time" : "; NOT the same STL every time")
+       << "\n";
   }
   // lbfgs against joint-pmf + both steps, scene by scene at the same grid.
   md << "\n## lbfgs against joint-pmf with both optimisation steps\n\n`lbfgs+place` also moves "

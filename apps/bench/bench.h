@@ -28,6 +28,10 @@ struct BenchRun {
   /// step's own CPU time, the steps that run beside others included, and its STL is compared
   /// with the same run's on every core (the same bits whatever the thread count).
   int threads = 0;
+  /// Processes run (the speed goals' runs: several); the fastest one's seconds are the run's.
+  /// On a shared machine one process can read 30% slow; the errors are the same every time
+  /// (one scene, one seed), and so is the STL, which the bench checks.
+  int repeats = 1;
   std::string id() const;
   /// "joint-pmf", "joint-pmf+opt", "lbfgs" or "lbfgs+place" (with "+dark", and " on 1 thread"
   /// for a run with threads set).

@@ -65,8 +65,24 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
     } else {
       EXPECT_FALSE(r.contains("stl_same_as_all_cores")) << r.dump();
     }
+    // A repeated run keeps its fastest process, and every repeat wrote the same STL.
+    const auto planned = std::find_if(suite.begin(), suite.end(),
+                                      [&](const BenchRun& b) { return b.id() == r["id"]; });
+    ASSERT_NE(planned, suite.end()) << r.dump();
+    if (planned->repeats > 1) {
+      ASSERT_TRUE(r.contains("repeat_wall_s")) << r.dump();
+      const std::vector<double> walls = r["repeat_wall_s"];
+      ASSERT_EQ(walls.size(), size_t(planned->repeats)) << r.dump();
+      EXPECT_EQ(r["wall_s"].get<double>(), *std::min_element(walls.begin(), walls.end()));
+      EXPECT_TRUE(r["repeats_same_stl"].get<bool>()) << r.dump();
+    } else {
+      EXPECT_FALSE(r.contains("repeat_wall_s")) << r.dump();
+    }
     ids.insert(r["id"]);
   }
+  EXPECT_EQ(
+      std::count_if(suite.begin(), suite.end(), [](const BenchRun& r) { return r.repeats > 1; }),
+      1);
   EXPECT_EQ(std::count_if(suite.begin(), suite.end(), [](const BenchRun& r) { return r.threads; }),
             1);
   for (const BenchRun& r : suite) EXPECT_TRUE(ids.count(r.id())) << r.id();
@@ -121,6 +137,8 @@ TEST(Bench, SmokeSuiteWritesTableJsonPlotsAndDoc) {
   for (const BenchRun& r : suite) EXPECT_NE(doc.find(r.scene), std::string::npos) << r.scene;
   EXPECT_NE(doc.find("caustica bench"), std::string::npos);
   EXPECT_NE(doc.find(j["machine"].get<std::string>()), std::string::npos);
+  EXPECT_NE(doc.find("the fastest of 2 processes"), std::string::npos);
+  EXPECT_NE(doc.find("the same STL every time"), std::string::npos);
 }
 
 TEST(Bench, UnknownSuiteIsAClearError) {
