@@ -428,7 +428,8 @@ class Problem {
   /// adding follow its lit rectangle), not on the whole image, which left the finest two
   /// levels of a 256^2 grid on one slice and one core: the four bars' 256^2 solve 11.7 ->
   /// 10.6 s (median of 3 alternating runs on a slow period of the 2-core machine; the single
-  /// star's, within the noise, the same STL).
+  /// star's, within the noise, the same STL), for 0.1-0.27 GB more at 512^2 (the slices'
+  /// images). Capping the slices by the pattern count (4 / patterns) read as slow as before.
   std::vector<double>& boxImage(size_t k, const std::vector<double>& t) {
     const LevelImage& L = images_[k];
     const size_t pixels = size_t(L.w) * L.h;
